@@ -1,0 +1,1 @@
+"""A simulated NAO observing another NAO move a coloured ball (PyBullet + Gymnasium)."""
