@@ -6,7 +6,7 @@ height; the width (not given) is chosen here. World frame: x along the box (pres
 -x end facing +x, observer at the +x end facing -x), z up, the floor at z = 0.
 
 Distances ("carefully adjusted so that the observer was able to keep track of movement
-trajectories in its visual field"): the torsos stand ``torso_distance`` = 0.44 m apart on the
+trajectories in its visual field"): the torsos stand ``torso_distance`` = 0.48 m apart on the
 box's long axis, centred in the box. The observer stands sideways in front of the presenter's
 RIGHT hand, offset by ``observer_y`` so that its straight-ahead view (HeadYaw 0) looks at the
 centre of the mapped curves; its head starts tilted up (HeadPitch ``initial_head_pitch``). At
@@ -46,7 +46,7 @@ class SceneLayout:
     box_length: float = 0.615
     box_wall_height: float = 0.192
     box_width: float = 0.46
-    torso_distance: float = 0.44
+    torso_distance: float = 0.48
     observer_y: float = DEFAULT_REACH.centre_reach[0]
     torso_height: float = TORSO_HEIGHT
     initial_head_yaw: float = 0.0

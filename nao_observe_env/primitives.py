@@ -193,14 +193,20 @@ class ReachMapping:
 
     ``x -> x_reach``; ``(y, z) -> centre_reach + scale * ((y, z) - centre_paper)``.
 
+    The curves give the BALL centre, which the presenter holds ~3 cm beyond its tool point
+    ``r_gripper`` (see :mod:`nao_observe_env.kinematics`), so the ball's reach is the tool
+    point's shell pushed out: 0.162..0.250 m from the shoulder instead of 0.138..0.220 m. At
+    x = 18 cm the whole band y in [-24, 0] cm, z in [0, 20] cm is reachable except two corners
+    (checked with the IK solver); at x = 14 cm it is not.
+
     Defaults: the paper's curves (x = 12 cm; y -8.6..16.6 cm, z 6..14 cm after erratum 2) are
-    centred at (y, z) = (4, 10) cm. They move to x = 14 cm and centre (-12, 10) cm, and shrink
-    by 0.8 (the cosine is 25 cm wide, wider than the fully reachable band y in [-24, 0] cm at
-    x = 14 cm): mapped y spans -22..-2 cm and z 6.8..13.2 cm, inside the checked box with
-    margin. A uniform scale keeps the circle round and the square square.
+    centred at (y, z) = (4, 10) cm. They move to x = 18 cm and centre (-12, 10) cm (in front of
+    the right shoulder at y = -9.8 cm) and shrink by 0.8 (the cosine is 25 cm wide, wider than
+    the reachable band): mapped y spans -22..-2 cm and z 6.8..13.2 cm. A uniform scale keeps
+    the circle round and the square square.
     """
 
-    x_reach: float = 0.14
+    x_reach: float = 0.18
     centre_paper: tuple[float, float] = (0.04, 0.10)
     centre_reach: tuple[float, float] = (-0.12, 0.10)
     scale: float = 0.8

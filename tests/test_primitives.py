@@ -94,10 +94,10 @@ def test_minimum_jerk_profile() -> None:
 def test_reach_mapping_lands_in_checked_box() -> None:
     for name in ("cosine", "square", "circle"):
         pts = sample_path(name, timing="smooth", dt=0.05)
-        assert np.allclose(pts[:, 0], 0.14)
+        assert np.allclose(pts[:, 0], 0.18)
         assert pts[:, 1].min() >= -0.24 and pts[:, 1].max() <= 0.0
         assert pts[:, 2].min() >= 0.0 and pts[:, 2].max() <= 0.20
-    assert np.allclose(DEFAULT_REACH.apply(np.array([0.12, 0.04, 0.10])), [0.14, -0.12, 0.10])
+    assert np.allclose(DEFAULT_REACH.apply(np.array([0.12, 0.04, 0.10])), [0.18, -0.12, 0.10])
     with pytest.raises(ValueError, match="scale"):
         ReachMapping(scale=0.0)
 
