@@ -1,8 +1,37 @@
 """HP-RNNPB: the horizontal-product recurrent network with parametric bias units.
 
-A PyTorch implementation of Zhong et al., "Sensorimotor integration of visual features and
-movements with a horizontal-product RNNPB" (see ``shared/paper``). The library imports torch
-and numpy only; it never imports a simulator or an RL stack.
+A PyTorch implementation of Zhong, Cangelosi and Wermter's HP-RNNPB (see ``shared/paper``):
+learning (:func:`fit`), recognition (:func:`recognize`) and prediction (:func:`generate`)
+modes, the paper's optimizer, datasets and checkpoints. The library imports torch, numpy and
+tqdm only; it never imports a simulator or an RL stack.
 """
 
+from hprnnpb.checkpoint import Checkpoint, CheckpointError, load, save
+from hprnnpb.config import HPConfig
+from hprnnpb.data import DatasetError, SequenceDataset, encode, pad
+from hprnnpb.learning import EarlyStop, FitResult, fit
+from hprnnpb.model import HPRNNPB
+from hprnnpb.pb import PB
+from hprnnpb.prediction import generate
+from hprnnpb.recognition import recognize
+
 __version__ = "0.1.0"
+
+__all__ = [
+    "HPRNNPB",
+    "PB",
+    "Checkpoint",
+    "CheckpointError",
+    "DatasetError",
+    "EarlyStop",
+    "FitResult",
+    "HPConfig",
+    "SequenceDataset",
+    "encode",
+    "fit",
+    "generate",
+    "load",
+    "pad",
+    "recognize",
+    "save",
+]

@@ -1,0 +1,180 @@
+"""Command line: ``hprnnpb train | recognize | predict`` over ``.npz`` datasets.
+
+Examples::
+
+    hprnnpb train data.npz --out model.pt --epochs 2000
+    hprnnpb recognize model.pt test.npz --out pb.json
+    hprnnpb predict model.pt test.npz --out prediction.npz
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+import tempfile
+from collections.abc import Sequence
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from hprnnpb.checkpoint import CheckpointError, load, save
+from hprnnpb.config import HPConfig
+from hprnnpb.data import DatasetError, SequenceDataset
+from hprnnpb.learning import OPTIMIZERS, EarlyStop, fit
+from hprnnpb.metrics import nearest_centroid, per_unit_mse
+from hprnnpb.model import HPRNNPB
+from hprnnpb.prediction import generate
+from hprnnpb.recognition import METHODS, recognize
+
+
+def _write_text_atomic(path: Path, text: str) -> None:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=path.name, suffix=".tmp", dir=path.parent)
+    with os.fdopen(fd, "w") as f:
+        f.write(text)
+    os.replace(tmp, path)
+
+
+def _recognise_dataset(args: argparse.Namespace):
+    model, result = load(args.checkpoint)
+    data = SequenceDataset.load(args.data)
+    if data.n_features != model.config.n_features:
+        raise DatasetError(
+            f"{args.data} has {data.n_features} features, the model {model.config.n_features}"
+        )
+    pb = recognize(
+        model,
+        list(data.sequences),
+        window=args.window,
+        iterations=args.iterations,
+        lr=args.lr,
+        method=args.method,
+    )
+    return model, result, data, pb
+
+
+def cmd_train(args: argparse.Namespace) -> int:
+    data = SequenceDataset.load(args.data)
+    config = HPConfig(
+        n_features=data.n_features,
+        n_dorsal=args.n_dorsal,
+        n_ventral=args.n_ventral,
+        n_pb_dorsal=args.n_pb,
+        n_pb_ventral=args.n_pb,
+        bias=args.bias,
+    )
+    model = HPRNNPB(config, seed=args.seed)
+    result = fit(
+        model,
+        list(data.sequences),
+        list(data.labels),
+        optimizer=args.optimizer,
+        epochs=args.epochs,
+        seed=args.seed,
+        early_stop=EarlyStop(target_loss=args.target_loss) if args.target_loss else None,
+        lr=args.lr,
+        pb_lr=args.pb_lr,
+        input_noise=args.input_noise,
+        max_seconds=args.max_seconds,
+        progress=not args.quiet,
+    )
+    save(args.out, model, result)
+    print(
+        f"trained {result.epochs} epochs ({result.optimizer}) in {result.seconds:.1f} s, "
+        f"final C = {result.final_loss:.5g}; wrote {args.out}"
+    )
+    return 0
+
+
+def cmd_recognize(args: argparse.Namespace) -> int:
+    _, result, data, pb = _recognise_dataset(args)
+    values = pb.numpy()
+    guess = (
+        nearest_centroid(result.pb.numpy(), result.labels, values)
+        if result.labels
+        else [None] * len(values)
+    )
+    rows = [
+        {"label": label, "pb": [float(x) for x in v], "nearest_class": g}
+        for label, v, g in zip(data.labels, values, guess, strict=True)
+    ]
+    for r in rows:
+        print(f"{r['label']:>16}  PB = {np.round(r['pb'], 4)}  nearest: {r['nearest_class']}")
+    if args.out:
+        _write_text_atomic(Path(args.out), json.dumps({"sequences": rows}, indent=2))
+        print(f"wrote {args.out}")
+    return 0
+
+
+def cmd_predict(args: argparse.Namespace) -> int:
+    model, _, data, pb = _recognise_dataset(args)
+    predictions = []
+    for i, x in enumerate(data.sequences):
+        gen = generate(model, pb[i], x[: args.prefix], len(x) - args.prefix)
+        mse = per_unit_mse(gen, x[args.prefix :])
+        predictions.append(gen.astype(np.float32))
+        print(f"{data.labels[i]:>16}  per-unit MSE {np.array2string(mse, precision=3)}")
+    if args.out:
+        out = SequenceDataset(tuple(predictions), data.labels, data.features, data.dt).save(
+            args.out
+        )
+        print(f"wrote {out}")
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="hprnnpb", description=__doc__.split("\n")[0])
+    sub = parser.add_subparsers(dest="command", required=True)
+
+    train = sub.add_parser("train", help="learning mode: fit weights and PB to a dataset")
+    train.add_argument("data", help="training set (.npz)")
+    train.add_argument("--out", required=True, help="checkpoint to write (.pt)")
+    train.add_argument("--optimizer", choices=OPTIMIZERS, default="adam")
+    train.add_argument("--epochs", type=int, default=2000)
+    train.add_argument("--seed", type=int, default=0)
+    train.add_argument("--lr", type=float, default=3e-3, help="Adam step size of the weights")
+    train.add_argument("--pb-lr", type=float, default=3e-2, help="Adam step size of rho")
+    train.add_argument("--input-noise", type=float, default=0.0)
+    train.add_argument("--target-loss", type=float, default=None)
+    train.add_argument("--max-seconds", type=float, default=None)
+    train.add_argument("--n-dorsal", type=int, default=50)
+    train.add_argument("--n-ventral", type=int, default=50)
+    train.add_argument("--n-pb", type=int, default=1, help="PB units per stream")
+    train.add_argument("--bias", action="store_true", help="add hidden/output biases")
+    train.add_argument("--quiet", action="store_true", help="no progress bar")
+    train.set_defaults(func=cmd_train)
+
+    for name, func, text in (
+        ("recognize", cmd_recognize, "recognition mode: PB of each sequence"),
+        ("predict", cmd_predict, "prediction mode: recognise, then generate closed loop"),
+    ):
+        p = sub.add_parser(name, help=text)
+        p.add_argument("checkpoint", help="checkpoint written by `hprnnpb train`")
+        p.add_argument("data", help="sequences to recognise (.npz)")
+        p.add_argument("--window", type=int, default=None, help="last a targets in the cost")
+        p.add_argument("--iterations", type=int, default=300)
+        p.add_argument("--lr", type=float, default=0.05)
+        p.add_argument("--method", choices=METHODS, default="adam")
+        p.add_argument("--out", default=None, help="write results here (.json / .npz)")
+        p.set_defaults(func=func)
+        if name == "predict":
+            p.add_argument("--prefix", type=int, default=1, help="teacher-forced steps")
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point of the ``hprnnpb`` console script."""
+    args = build_parser().parse_args(argv)
+    torch.set_num_threads(1)
+    try:
+        return args.func(args)
+    except (DatasetError, CheckpointError, FileNotFoundError, ValueError) as exc:
+        print(f"hprnnpb {args.command}: error: {exc}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

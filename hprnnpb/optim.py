@@ -1,0 +1,97 @@
+"""The paper's optimizer ("Learning mode") and its PB update rules.
+
+* Weights: gradient descent with one adaptive rate per weight (Kleesiek et al. 2013):
+  ``Delta w_ij = -eta_ij dC/dw_ij``; eta_ij is multiplied by xi+ (capped at eta_max) when
+  the gradients of two consecutive epochs agree in sign (sigma_ij > 0), by xi- (floored at
+  eta_min) when they disagree (sigma_ij < 0), and kept otherwise.
+* PB in learning mode, Eq. PB-error: ``rho_i(e+1) = rho_i(e) + gamma_i sum_t delta^PB_i(t)``
+  with ``gamma_i = M_gamma |1/T sum_t delta^PB_i(t)|`` and ``delta^PB = -dC/drho``.
+* PB in recognition mode, Eq. PB_recognition: the same sum over the last ``a`` steps with a
+  constant rate gamma (plain gradient descent on rho).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable
+
+import torch
+
+from hprnnpb import paper
+
+
+class AdaptiveRateGD(torch.optim.Optimizer):
+    """Per-weight adaptive learning rates of the paper (equations of "Learning mode").
+
+    Args:
+        params: parameters or parameter groups; a group's ``lr`` is the initial eta of its
+            weights (the paper: 1e-3 dorsal, 1e-5 ventral).
+        xi_plus, xi_minus: rate multipliers (> 1 and < 1).
+        eta_min, eta_max: bounds of every rate.
+    """
+
+    def __init__(
+        self,
+        params: Iterable[torch.Tensor] | Iterable[dict],
+        lr: float = paper.ETA_DORSAL,
+        xi_plus: float = paper.XI_PLUS,
+        xi_minus: float = paper.XI_MINUS,
+        eta_min: float = paper.ETA_MIN,
+        eta_max: float = paper.ETA_MAX,
+    ) -> None:
+        if not xi_plus > 1.0 or not 0.0 < xi_minus < 1.0:
+            raise ValueError(
+                f"need xi_plus > 1 and 0 < xi_minus < 1, got {xi_plus}, {xi_minus}"
+            )
+        if not 0.0 < eta_min <= eta_max:
+            raise ValueError(f"need 0 < eta_min <= eta_max, got {eta_min}, {eta_max}")
+        defaults = {
+            "lr": lr,
+            "xi_plus": xi_plus,
+            "xi_minus": xi_minus,
+            "eta_min": eta_min,
+            "eta_max": eta_max,
+        }
+        super().__init__(params, defaults)
+
+    @torch.no_grad()
+    def step(self, closure=None):
+        """One full-batch epoch update."""
+        loss = None
+        if closure is not None:
+            with torch.enable_grad():
+                loss = closure()
+        for group in self.param_groups:
+            for p in group["params"]:
+                if p.grad is None:
+                    continue
+                grad = p.grad
+                state = self.state[p]
+                if not state:
+                    state["eta"] = torch.full_like(p, group["lr"])
+                    state["prev_grad"] = torch.zeros_like(p)
+                eta, prev = state["eta"], state["prev_grad"]
+                sigma = prev * grad
+                grown = torch.clamp(eta * group["xi_plus"], max=group["eta_max"])
+                shrunk = torch.clamp(eta * group["xi_minus"], min=group["eta_min"])
+                eta.copy_(torch.where(sigma > 0, grown, torch.where(sigma < 0, shrunk, eta)))
+                p.add_(-eta * grad)
+                prev.copy_(grad)
+        return loss
+
+
+@torch.no_grad()
+def pb_learning_step(
+    rho: torch.Tensor, grad: torch.Tensor, lengths: torch.Tensor, m_gamma: float = paper.M_GAMMA
+) -> None:
+    """Eq. PB-error, in place, for the PB rows of N sequences.
+
+    Args:
+        rho: internal values (N, n_pb).
+        grad: dC/drho (N, n_pb); since rho is constant over a sequence this is
+            ``-sum_t delta^PB(t)``.
+        lengths: T of each sequence (N,), for gamma's mean over time.
+        m_gamma: the proportionality constant M_gamma.
+    """
+    delta_sum = -grad
+    gamma = m_gamma * delta_sum.abs() / lengths.to(rho.dtype).unsqueeze(1)
+    rho.add_(gamma * delta_sum)

@@ -1,0 +1,116 @@
+"""Recognition mode: weights frozen, only PB adapts to an observed sequence."""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+import torch
+
+from hprnnpb.cost import energy
+from hprnnpb.data import pad
+from hprnnpb.model import HPRNNPB
+from hprnnpb.pb import PB
+
+METHODS = ("gd", "adam")
+
+
+def _window_mask(mask: torch.Tensor, lengths: torch.Tensor, window: int | None) -> torch.Tensor:
+    """Keep only the last ``window`` targets of each sequence (t = T-a .. T)."""
+    if window is None:
+        return mask
+    steps = torch.arange(mask.shape[1], device=mask.device).unsqueeze(0)
+    first = (lengths - 1 - window).clamp(min=0).unsqueeze(1)
+    return mask * (steps >= first).to(mask.dtype)
+
+
+def recognize(
+    model: HPRNNPB,
+    sequences: np.ndarray | torch.Tensor | Sequence[np.ndarray | torch.Tensor],
+    *,
+    window: int | None = None,
+    init: PB | None = None,
+    iterations: int = 300,
+    lr: float = 0.1,
+    method: str = "adam",
+    tol: float | None = 1e-5,
+    return_history: bool = False,
+) -> PB | tuple[PB, np.ndarray]:
+    """Find the PB that best explains observed sequences (Eq. PB_recognition).
+
+    The network runs teacher-forced over each whole sequence; the cost is Eq. energy on the
+    last ``window`` targets only, and only rho is updated. ``method="gd"`` is the paper's
+    rule ``rho += gamma sum_{t=T-a}^{T} delta^PB`` with ``gamma = lr``; ``"adam"`` uses the
+    same gradient with Adam steps, which converges in far fewer iterations.
+
+    Args:
+        model: a trained network (its weights are not changed).
+        sequences: one (T, 2k) array or a list of them (recognised independently, batched).
+        window: a, the number of final targets in the cost; ``None`` uses them all (T = a,
+            as in the paper's experiment).
+        init: starting PB (warm start), N rows; default rho = 0.
+        iterations: maximum number of updates.
+        lr: gamma for ``"gd"``, the step size for ``"adam"``.
+        method: ``"gd"`` or ``"adam"``.
+        tol: stop once no rho moved by more than ``tol`` in an update (``None``: never).
+        return_history: also return rho after every update, (iterations + 1, N, n_pb_d +
+            n_pb_v), starting with ``init``.
+
+    Returns:
+        The recognised PB (N rows), and the history when asked.
+    """
+    if method not in METHODS:
+        raise ValueError(f"method must be one of {METHODS}, got {method!r}")
+    if not isinstance(iterations, int) or iterations < 0:
+        raise ValueError(f"iterations must be an int >= 0, got {iterations!r}")
+    if not lr > 0:
+        raise ValueError(f"lr must be positive, got {lr}")
+    if window is not None and (not isinstance(window, int) or window <= 0):
+        raise ValueError(f"window must be a positive int or None, got {window!r}")
+    if isinstance(sequences, np.ndarray | torch.Tensor) and sequences.ndim == 2:
+        sequences = [sequences]
+    batch = pad(list(sequences), dtype=model.dtype, device=model.device)
+    if batch.inputs.shape[-1] != model.config.n_io:
+        raise ValueError(
+            f"sequences have {batch.inputs.shape[-1]} features, the model expects "
+            f"{model.config.n_io}"
+        )
+    n = batch.inputs.shape[0]
+    if init is None:
+        init = PB.zeros(n, model.config, dtype=model.dtype)
+    if len(init) != n:
+        raise ValueError(f"init holds {len(init)} PB rows for {n} sequences")
+    init = init.to(dtype=model.dtype, device=model.device)
+    rho_d = init.rho_d.detach().clone().requires_grad_(True)
+    rho_v = init.rho_v.detach().clone().requires_grad_(True)
+    mask = _window_mask(batch.mask, batch.lengths, window)
+    opt = (
+        torch.optim.Adam([rho_d, rho_v], lr=lr)
+        if method == "adam"
+        else torch.optim.SGD([rho_d, rho_v], lr=lr)
+    )
+    frozen = [p.requires_grad for p in model.parameters()]
+    for p in model.parameters():
+        p.requires_grad_(False)
+    history = [torch.cat([rho_d, rho_v], dim=1).detach().cpu().clone()]
+    try:
+        for _ in range(iterations):
+            opt.zero_grad(set_to_none=True)
+            outputs, _ = model(batch.inputs, PB(rho_d, rho_v))
+            energy(outputs, batch.targets, mask).backward()
+            before = (
+                history[-1] if return_history else torch.cat([rho_d, rho_v], 1).detach().cpu()
+            )
+            opt.step()
+            now = torch.cat([rho_d, rho_v], dim=1).detach().cpu().clone()
+            if return_history:
+                history.append(now)
+            if tol is not None and float((now - before).abs().max()) <= tol:
+                break
+    finally:
+        for p, flag in zip(model.parameters(), frozen, strict=True):
+            p.requires_grad_(flag)
+    pb = PB(rho_d, rho_v).detach()
+    if return_history:
+        return pb, torch.stack(history).double().numpy()
+    return pb
