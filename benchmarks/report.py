@@ -1,0 +1,100 @@
+"""Shared report plumbing: every benchmark writes NAME.md, NAME.json and NAME_*.png."""
+
+from __future__ import annotations
+
+import json
+import os
+import platform
+import tempfile
+import time
+from pathlib import Path
+from typing import Any
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt
+import numpy as np
+import torch
+
+
+def _atomic_write(path: Path, data: bytes) -> None:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=path.name, suffix=".tmp", dir=path.parent)
+    try:
+        with os.fdopen(fd, "wb") as f:
+            f.write(data)
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+
+
+def _jsonable(obj: Any) -> Any:
+    if isinstance(obj, dict):
+        return {str(k): _jsonable(v) for k, v in obj.items()}
+    if isinstance(obj, list | tuple):
+        return [_jsonable(v) for v in obj]
+    if isinstance(obj, np.ndarray):
+        return _jsonable(obj.tolist())
+    if isinstance(obj, np.generic):
+        return obj.item()
+    if isinstance(obj, float) and not np.isfinite(obj):
+        return None
+    return obj
+
+
+class Report:
+    """Collects a benchmark's outputs in one folder.
+
+    Args:
+        name: the benchmark name (file stem).
+        out: the output folder.
+    """
+
+    def __init__(self, name: str, out: str | os.PathLike) -> None:
+        self.name = name
+        self.out = Path(out)
+        self.out.mkdir(parents=True, exist_ok=True)
+        self.figures: list[Path] = []
+
+    def figure(self, fig: plt.Figure, suffix: str) -> str:
+        """Save ``fig`` as NAME_suffix.png; returns the file name for markdown links."""
+        path = self.out / f"{self.name}_{suffix}.png"
+        fd, tmp = tempfile.mkstemp(prefix=path.name, suffix=".tmp.png", dir=self.out)
+        os.close(fd)
+        fig.savefig(tmp, dpi=110, bbox_inches="tight")
+        os.replace(tmp, path)
+        plt.close(fig)
+        self.figures.append(path)
+        return path.name
+
+    def write_json(self, payload: dict) -> Path:
+        path = self.out / f"{self.name}.json"
+        _atomic_write(path, json.dumps(_jsonable(payload), indent=2).encode())
+        return path
+
+    def write_markdown(self, text: str) -> Path:
+        path = self.out / f"{self.name}.md"
+        _atomic_write(path, text.encode())
+        return path
+
+
+def machine_meta() -> dict[str, Any]:
+    """Where and with what a benchmark ran."""
+    return {
+        "date": time.strftime("%Y-%m-%d %H:%M:%S"),
+        "python": platform.python_version(),
+        "torch": torch.__version__,
+        "numpy": np.__version__,
+        "machine": platform.machine(),
+        "cpu_count": os.cpu_count(),
+        "torch_threads": torch.get_num_threads(),
+    }
+
+
+def md_table(header: list[str], rows: list[list[Any]]) -> str:
+    """A GitHub markdown table."""
+    lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
+    lines += ["| " + " | ".join(str(c) for c in row) + " |" for row in rows]
+    return "\n".join(lines)

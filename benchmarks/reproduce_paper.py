@@ -1,0 +1,565 @@
+"""Reproduce the paper's experiments: learning, recognition, prediction, generalisation and
+coarse sampling ("PB representation with different speeds").
+
+    python -m benchmarks.reproduce_paper [--quick] [--source analytic|sim]
+        [--optimizer adam|paper|both] [--out reports/]
+
+Data (``--source analytic``, the default): the paper's curves in the presenter's torso frame,
+mapped into the NAO arm's reach with 3-D presenter noise, projected through the observer's
+bottom camera (``nao_observe_env.analytic``), with the paper's timing: 20 waypoints a loop,
+4 s each, observed every 0.2 s (400 samples a loop). The network is trained on a resampled
+variant that keeps every 5th sample (1.0 s, 80 steps a loop): the held samples in between
+repeat the same point. Coarse sampling keeps every 10th (2.0 s, 40 steps), so the ball
+appears to move faster. ``--source sim`` records the same sets with the PyBullet simulator.
+
+Writes ``OUT/reproduce_paper.md``, ``OUT/reproduce_paper.json`` and
+``OUT/reproduce_paper_*.png``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+import torch
+from tqdm.auto import tqdm
+
+from benchmarks.report import Report, machine_meta, md_table, plt
+from hprnnpb import HPRNNPB, PB, HPConfig, SequenceDataset, encode, fit, generate, recognize
+from hprnnpb import paper as P
+from hprnnpb.metrics import nearest_centroid, pb_separation, per_unit_mse
+
+CLASSES = ("cosine,yellow", "cosine,green", "square,yellow", "square,green")
+RESAMPLE = 5  # 0.2 s -> 1.0 s
+COARSE = 10  # 0.2 s -> 2.0 s
+SAMPLE_OFFSET = 3  # first kept sample at 0.6 s: mid-move, so each step sees the move
+
+
+@dataclass(frozen=True)
+class Settings:
+    """Hyper-parameters of one reproduction (defaults: the full run)."""
+
+    epochs: int = 3000
+    lr: float = 3e-3
+    pb_lr: float = 0.1
+    input_noise: float = 0.05
+    model_seed: int = 2
+    data_seed: int = 0
+    per_class: int = 5
+    paper_max_seconds: float = 240.0
+    recognition_iterations: int = 300
+    recognition_lr: float = 0.05
+
+
+# ---------------------------------------------------------------------------- data
+def analytic_dataset(
+    primitives: Sequence[str], per_class: int, seed: int, loops: int = 1
+) -> SequenceDataset:
+    """Recordings with the paper's timing at 0.2 s, through the camera model."""
+    from nao_observe_env.analytic import observe_trajectory
+
+    rng = np.random.default_rng(seed)
+    seqs, labels = [], []
+    for prim in primitives:
+        for layer, colour in enumerate(P.FEATURES):
+            for _ in range(per_class):
+                uv, in_view = observe_trajectory(
+                    prim, timing="paper", dt=P.TRAINING_SAMPLING_S, loops=loops, rng=rng
+                )
+                if not in_view.all():
+                    raise RuntimeError(f"a {prim} trajectory leaves the observer's image")
+                seqs.append(encode(uv, layer, len(P.FEATURES)))
+                labels.append(f"{prim},{colour}")
+    return SequenceDataset(tuple(seqs), tuple(labels), P.FEATURES, P.TRAINING_SAMPLING_S)
+
+
+def sim_dataset(primitives: Sequence[str], per_class: int, seed: int) -> SequenceDataset:
+    """The same recordings made in the PyBullet scene (rendered camera + OpenCV vision)."""
+    from nao_observe_env.record import record_dataset
+
+    return record_dataset(
+        primitives=tuple(primitives),
+        colours=P.FEATURES,
+        per_class=per_class,
+        timing="paper",
+        dt=P.TRAINING_SAMPLING_S,
+        vision="render",
+        seed=seed,
+        progress=True,
+    )
+
+
+def resample(data: SequenceDataset, every: int, offset: int = SAMPLE_OFFSET) -> SequenceDataset:
+    """Keep every ``every``-th sample starting at ``offset`` (a longer sampling period)."""
+    return SequenceDataset(
+        tuple(s[offset::every] for s in data.sequences), data.labels, data.features, data.dt * every
+    )
+
+
+# ---------------------------------------------------------------------------- one run
+def _train(data: SequenceDataset, optimizer: str, s: Settings, quiet: bool):
+    model = HPRNNPB(HPConfig(n_features=data.n_features), seed=s.model_seed)
+    result = fit(
+        model,
+        list(data.sequences),
+        list(data.labels),
+        optimizer=optimizer,
+        epochs=s.epochs if optimizer == "adam" else 10**9,
+        lr=s.lr,
+        pb_lr=s.pb_lr,
+        input_noise=s.input_noise if optimizer == "adam" else 0.0,
+        seed=s.model_seed,
+        max_seconds=None if optimizer == "adam" else s.paper_max_seconds,
+        progress=not quiet,
+    )
+    return model, result
+
+
+def _recognise(model: HPRNNPB, data: SequenceDataset, s: Settings) -> tuple[PB, np.ndarray]:
+    pb, history = recognize(
+        model,
+        list(data.sequences),
+        iterations=s.recognition_iterations,
+        lr=s.recognition_lr,
+        tol=None,
+        return_history=True,
+    )
+    return pb, PB(
+        torch.as_tensor(history[..., :1]).reshape(-1, 1),
+        torch.as_tensor(history[..., 1:]).reshape(-1, 1),
+    ).numpy().reshape(history.shape)
+
+
+def run_one(
+    optimizer: str,
+    train: SequenceDataset,
+    test: SequenceDataset,
+    circle: SequenceDataset | None,
+    coarse: SequenceDataset | None,
+    s: Settings,
+    report: Report,
+    quiet: bool,
+) -> dict[str, Any]:
+    """Items 1-5 for one optimizer; returns the JSON record R."""
+    t0 = time.perf_counter()
+    model, result = _train(train, optimizer, s, quiet)
+    trained = result.pb.numpy()
+    R: dict[str, Any] = {
+        "training": {
+            "epochs": result.epochs,
+            "final_loss": result.final_loss,
+            "seconds": result.seconds,
+            "stopped_early": result.stopped_early,
+        }
+    }
+    # 1. Learning: PB self-organisation.
+    R["pb_separation"] = pb_separation(trained, train.labels)
+    R["trained_pb"] = {c: trained[np.array(train.labels) == c].tolist() for c in CLASSES}
+    # 2. Recognition of new trajectories.
+    pb, history = _recognise(model, test, s)
+    recognised = pb.numpy()
+    guess = nearest_centroid(trained, train.labels, recognised)
+    R["recognition_accuracy"] = float(
+        np.mean([g == t for g, t in zip(guess, test.labels, strict=True)])
+    )
+    R["recognition"] = {
+        t: {"pb": v.tolist(), "nearest_class": g}
+        for t, v, g in zip(test.labels, recognised, guess, strict=True)
+    }
+    # 3. Prediction from the recognised PB and the first step.
+    predictions = {}
+    for i, (x, label) in enumerate(zip(test.sequences, test.labels, strict=True)):
+        predictions[label] = generate(model, pb[i], x[:1], len(x) - 1)
+    R["prediction_error"] = {
+        label: per_unit_mse(predictions[label], x[1:]).tolist()
+        for x, label in zip(test.sequences, test.labels, strict=True)
+    }
+    # 4. Generalisation: circles.
+    if circle is not None:
+        cpb = recognize(
+            model, list(circle.sequences), iterations=s.recognition_iterations, lr=s.recognition_lr
+        ).numpy()
+        centroids = {c: trained[np.array(train.labels) == c].mean(0) for c in CLASSES}
+        rows = []
+        for label, v in zip(circle.labels, cpb, strict=True):
+            colour = label.split(",")[1]
+            same = {
+                m: bool(np.all(np.sign(v) == np.sign(centroids[f"{m},{colour}"])))
+                for m in ("cosine", "square")
+            }
+            dist = {
+                m: float(np.linalg.norm(v - centroids[f"{m},{colour}"]))
+                for m in ("cosine", "square")
+            }
+            rows.append(
+                {
+                    "label": label,
+                    "pb": v.tolist(),
+                    "signs_match": same,
+                    "distance": dist,
+                    "nearest_class": nearest_centroid(trained, train.labels, v[None])[0],
+                }
+            )
+        R["generalisation"] = {
+            "circles": rows,
+            "closer_to_square": float(
+                np.mean([r["distance"]["square"] < r["distance"]["cosine"] for r in rows])
+            ),
+        }
+        circle_pb = cpb
+    # 5. Coarse sampling.
+    if coarse is not None:
+        _cmodel, cres = _train(coarse, optimizer, s, quiet)
+        cvals = cres.pb.numpy()
+        R["coarse_sampling"] = {
+            "dt": coarse.dt,
+            "steps": int(coarse.lengths[0]),
+            "final_loss": cres.final_loss,
+            "pb_separation": pb_separation(cvals, coarse.labels),
+            "mean_abs_pb": np.abs(cvals).mean(0).tolist(),
+            "mean_abs_pb_main": np.abs(trained).mean(0).tolist(),
+            "trained_pb": {c: cvals[np.array(coarse.labels) == c].tolist() for c in CLASSES},
+        }
+    R["goals"] = goals(R)
+    R["seconds"] = time.perf_counter() - t0
+    _figures(
+        report,
+        optimizer,
+        train,
+        test,
+        trained,
+        history,
+        predictions,
+        result.loss_history,
+        circle_pb if circle is not None else None,
+        circle.labels if circle is not None else None,
+        R.get("coarse_sampling"),
+    )
+    return R
+
+
+def goals(R: dict[str, Any]) -> dict[str, bool]:
+    """The issue's goals for one run."""
+    sep = R["pb_separation"]
+    out = {
+        "colour_and_movement_on_different_units": sep["colour"]["unit"] != sep["movement"]["unit"],
+        "separation_scores_above_1": sep["colour"]["score"] > 1 and sep["movement"]["score"] > 1,
+        "recognition_accuracy_1": R["recognition_accuracy"] == 1.0,
+        "prediction_cells_within_paper_max": all(
+            v <= P.PREDICTION_ERROR_MAX for row in R["prediction_error"].values() for v in row
+        ),
+    }
+    return out
+
+
+# ---------------------------------------------------------------------------- figures
+MARK = {"cosine": "^", "square": "s", "circle": "o"}
+COL = {"yellow": "#d4b000", "green": "#2a9d3a"}
+
+
+def _scatter(ax: plt.Axes, values: np.ndarray, labels: Sequence[str], hollow: bool = False) -> None:
+    for v, label in zip(values, labels, strict=True):
+        m, c = label.split(",")
+        ax.scatter(
+            v[0],
+            v[1],
+            marker=MARK.get(m, "x"),
+            s=60,
+            edgecolors=COL[c],
+            facecolors="none" if hollow else COL[c],
+            linewidths=1.5,
+        )
+    ax.axhline(0, color="0.8", lw=0.8)
+    ax.axvline(0, color="0.8", lw=0.8)
+    ax.set_xlabel("PB$^d$ (feeds the ventral layer)")
+    ax.set_ylabel("PB$^v$ (feeds the dorsal layer)")
+
+
+def _figures(
+    report,
+    optimizer,
+    train,
+    test,
+    trained,
+    history,
+    predictions,
+    loss,
+    circle_pb,
+    circle_labels,
+    coarse,
+) -> None:
+    fig, ax = plt.subplots(figsize=(5, 4.2))
+    _scatter(ax, trained, train.labels)
+    ax.set_title(f"PB after training ({optimizer}); ^ cosine, ■ square")
+    report.figure(fig, f"{optimizer}_pb")
+
+    fig, axes = plt.subplots(1, 2, figsize=(10, 3.5))
+    for j, ax in enumerate(axes):
+        for i, label in enumerate(test.labels):
+            m, c = label.split(",")
+            ax.plot(history[:, i, j], color=COL[c], ls="-" if m == "cosine" else "--", label=label)
+        ax.set_xlabel("recognition iteration")
+        ax.set_ylabel(["PB$^d$", "PB$^v$"][j])
+    axes[0].legend(fontsize=8)
+    fig.suptitle(f"PB during recognition ({optimizer})")
+    report.figure(fig, f"{optimizer}_recognition")
+
+    fig, axes = plt.subplots(2, 2, figsize=(11, 7), sharex=True)
+    unit_colours = ["#d4b000", "#d62728", "#2a9d3a", "#17becf"]
+    for ax, (x, label) in zip(
+        axes.flat, zip(test.sequences, test.labels, strict=True), strict=True
+    ):
+        pred = predictions[label]
+        for k in range(x.shape[1]):
+            ax.plot(np.arange(1, len(x)), x[1:, k], ".", color=unit_colours[k], ms=3)
+            ax.plot(
+                np.arange(1, len(x)),
+                pred[:, k],
+                "-",
+                color=unit_colours[k],
+                lw=1,
+                label=f"unit {k + 1}",
+            )
+        ax.set_title(label)
+    axes[0, 0].legend(fontsize=8, ncol=4)
+    fig.suptitle(
+        f"Generated (lines) vs true (dots), from the recognised PB and step 1 ({optimizer})"
+    )
+    report.figure(fig, f"{optimizer}_prediction")
+
+    fig, ax = plt.subplots(figsize=(5, 3.2))
+    ax.semilogy(loss)
+    ax.set_xlabel("epoch")
+    ax.set_ylabel("C (Eq. energy)")
+    ax.set_title(f"training cost ({optimizer})")
+    report.figure(fig, f"{optimizer}_loss")
+
+    if circle_pb is not None or coarse is not None:
+        fig, axes = plt.subplots(1, 2, figsize=(10, 4.2))
+        if circle_pb is not None:
+            _scatter(axes[0], trained, train.labels, hollow=True)
+            _scatter(axes[0], circle_pb, circle_labels)
+            axes[0].set_title("circles (filled ●) among the trained PB")
+        if coarse is not None:
+            labels = [c for c in CLASSES for _ in coarse["trained_pb"][c]]
+            vals = np.array([v for c in CLASSES for v in coarse["trained_pb"][c]])
+            _scatter(axes[1], vals, labels)
+            axes[1].set_title(f"PB after training, sampling {coarse['dt']:.1f} s")
+        report.figure(fig, f"{optimizer}_generalisation_speed")
+
+
+# ---------------------------------------------------------------------------- report
+def _unit_score(sep: dict[str, Any], prop: str) -> str:
+    return f"{sep[prop]['unit']} / {sep[prop]['score']:.2f}"
+
+
+def _markdown(payload: dict[str, Any], report: Report) -> str:
+    meta = payload["meta"]
+    lines = [
+        "# Reproducing the HP-RNNPB paper",
+        "",
+        f"Source: **{meta['source']}**; {meta['train_sequences']} training sequences of "
+        f"{meta['train_steps']} steps (sampling {meta['train_dt']:.1f} s, resampled from the "
+        f"paper's 0.2 s timing); {meta['mode']} run; {meta['date']}.",
+        "",
+    ]
+    for opt, R in payload["runs"].items():
+        sep = R["pb_separation"]
+        lines += [
+            f"## Optimizer: {opt}",
+            "",
+            f"Training: {R['training']['epochs']} epochs, "
+            f"final C = {R['training']['final_loss']:.4g}, {R['training']['seconds']:.1f} s.",
+            "",
+            "### 1. Learning: PB self-organisation",
+            "",
+            f"![PB]({report.name}_{opt}_pb.png) ![loss]({report.name}_{opt}_loss.png)",
+            "",
+            md_table(
+                ["property", "best unit", "score", "score pb_d", "score pb_v"],
+                [
+                    [
+                        p,
+                        sep[p]["unit"],
+                        f"{sep[p]['score']:.2f}",
+                        f"{sep[p]['scores']['pb_d']:.2f}",
+                        f"{sep[p]['scores']['pb_v']:.2f}",
+                    ]
+                    for p in ("colour", "movement")
+                ],
+            ),
+            "",
+            "score = |mean_A - mean_B| / largest within-class std along the unit.",
+            "",
+            "### 2. Recognition",
+            "",
+            f"Nearest-centroid accuracy: **{R['recognition_accuracy']:.2f}**",
+            "",
+            f"![recognition]({report.name}_{opt}_recognition.png)",
+            "",
+            "### 3. Prediction (closed loop from the recognised PB and the first step)",
+            "",
+            f"![prediction]({report.name}_{opt}_prediction.png)",
+            "",
+            md_table(
+                ["MSE", "unit 1", "unit 2", "unit 3", "unit 4", "paper (units 1-4)"],
+                [
+                    [c]
+                    + [f"{v:.2e}" for v in R["prediction_error"][c]]
+                    + [", ".join(f"{v:.2e}" for v in P.PREDICTION_ERROR[c])]
+                    for c in CLASSES
+                ],
+            ),
+            "",
+        ]
+        if "generalisation" in R:
+            g = R["generalisation"]
+            lines += [
+                "### 4. Generalisation: circles",
+                "",
+                f"![generalisation]({report.name}_{opt}_generalisation_speed.png)",
+                "",
+                md_table(
+                    ["circle", "PB", "signs as square", "signs as cosine", "nearest class"],
+                    [
+                        [
+                            r["label"],
+                            np.round(r["pb"], 3).tolist(),
+                            r["signs_match"]["square"],
+                            r["signs_match"]["cosine"],
+                            r["nearest_class"],
+                        ]
+                        for r in g["circles"]
+                    ],
+                ),
+                "",
+                f"Share of circles closer to the square centroid of their colour: "
+                f"{g['closer_to_square']:.2f} (the paper: circle PB signs resemble square's).",
+                "",
+            ]
+        if "coarse_sampling" in R:
+            c = R["coarse_sampling"]
+            lines += [
+                f"### 5. Coarse sampling ({c['dt']:.1f} s, {c['steps']} steps)",
+                "",
+                md_table(
+                    [
+                        "",
+                        "mean abs PB^d",
+                        "mean abs PB^v",
+                        "colour unit / score",
+                        "movement unit / score",
+                    ],
+                    [
+                        [
+                            "main",
+                            *[f"{v:.3f}" for v in c["mean_abs_pb_main"]],
+                            f"{sep['colour']['unit']} / {sep['colour']['score']:.2f}",
+                            f"{sep['movement']['unit']} / {sep['movement']['score']:.2f}",
+                        ],
+                        [
+                            "coarse",
+                            *[f"{v:.3f}" for v in c["mean_abs_pb"]],
+                            _unit_score(c["pb_separation"], "colour"),
+                            _unit_score(c["pb_separation"], "movement"),
+                        ],
+                    ],
+                ),
+                "",
+            ]
+        lines += [
+            "### Goals",
+            "",
+            md_table(["goal", "met"], [[k, v] for k, v in R["goals"].items()]),
+            "",
+        ]
+    lines += ["## Settings", "", "```", str(meta["settings"]), "```", ""]
+    return "\n".join(lines)
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(
+        prog="python -m benchmarks.reproduce_paper", description=__doc__.split("\n")[0]
+    )
+    parser.add_argument("--quick", action="store_true", help="Adam only, under 2 minutes")
+    parser.add_argument("--source", choices=("analytic", "sim"), default="analytic")
+    parser.add_argument("--optimizer", choices=("adam", "paper", "both"), default="both")
+    parser.add_argument("--out", default="reports")
+    parser.add_argument("--seed", type=int, default=None, help="model seed (default 2)")
+    parser.add_argument("--epochs", type=int, default=None)
+    parser.add_argument("--paper-seconds", type=float, default=None, help="time cap of 'paper'")
+    parser.add_argument("--quiet", action="store_true")
+    args = parser.parse_args(argv)
+
+    torch.set_num_threads(1)  # tiny matrices: one thread is fastest here (see DESIGN.md)
+    s = Settings()
+    overrides = {}
+    if args.seed is not None:
+        overrides["model_seed"] = args.seed
+    if args.epochs is not None:
+        overrides["epochs"] = args.epochs
+    if args.paper_seconds is not None:
+        overrides["paper_max_seconds"] = args.paper_seconds
+    s = Settings(**{**s.__dict__, **overrides})
+    optimizers = (
+        ["adam"]
+        if args.quick
+        else (["adam", "paper"] if args.optimizer == "both" else [args.optimizer])
+    )
+
+    make = analytic_dataset if args.source == "analytic" else sim_dataset
+    t0 = time.perf_counter()
+    steps = tqdm(total=4, desc="data", disable=args.quiet, leave=False)
+    raw_train = make(("cosine", "square"), s.per_class, s.data_seed)
+    steps.update()
+    raw_test = make(("cosine", "square"), 1, s.data_seed + 1)
+    steps.update()
+    raw_circle = make(("circle",), 2, s.data_seed + 2)
+    steps.update()
+    train, test, circle = (resample(d, RESAMPLE) for d in (raw_train, raw_test, raw_circle))
+    coarse = resample(raw_train, COARSE)
+    steps.update()
+    steps.close()
+    data_seconds = time.perf_counter() - t0
+
+    report = Report("reproduce_paper", args.out)
+    runs = {}
+    for opt in optimizers:
+        runs[opt] = run_one(opt, train, test, circle, coarse, s, report, args.quiet)
+    payload = {
+        "meta": {
+            **machine_meta(),
+            "source": args.source,
+            "mode": "quick" if args.quick else "full",
+            "settings": s.__dict__,
+            "train_sequences": len(train),
+            "train_steps": int(train.lengths[0]),
+            "train_dt": train.dt,
+            "recorded_dt": raw_train.dt,
+            "recorded_steps": int(raw_train.lengths[0]),
+            "data_seconds": data_seconds,
+            "paper_prediction_error": P.PREDICTION_ERROR,
+        },
+        "runs": runs,
+    }
+    report.write_json(payload)
+    md = report.write_markdown(_markdown(payload, report))
+    for opt, R in runs.items():
+        print(
+            f"[{opt}] separation colour {_unit_score(R['pb_separation'], 'colour')}, "
+            f"movement {_unit_score(R['pb_separation'], 'movement')}"
+        )
+        print(
+            f"[{opt}] recognition accuracy {R['recognition_accuracy']:.2f}; worst prediction cell "
+            f"{max(max(v) for v in R['prediction_error'].values()):.2e}; goals {R['goals']}"
+        )
+    print(f"Report: {md}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
