@@ -257,21 +257,29 @@ def view_matrix(cam_pose: np.ndarray) -> list[float]:
 
 
 def projection_matrix(
-    intrinsics: Intrinsics, near: float = 0.01, far: float = 5.0
+    intrinsics: Intrinsics,
+    near: float = 0.01,
+    far: float = 5.0,
+    pixel_shift: tuple[float, float] = (0.0, 0.0),
 ) -> list[float]:
     """OpenGL projection matrix (column-major, 16 floats) with exactly these intrinsics.
 
     Built from ``fx, fy, cx, cy`` rather than one field-of-view angle so the rendered image
     and :func:`project` agree to the rasteriser's precision.
+
+    :param pixel_shift: (dx, dy) pixels added to the principal point (dy in the image's
+        top-down y) for the matrix only, to compensate a rasteriser that samples pixels at
+        integer rather than half-integer coordinates.
     """
     if not 0 < near < far:
         raise ValueError(f"need 0 < near < far, got near={near!r}, far={far!r}")
     w, h = intrinsics.width, intrinsics.height
+    cx, cy = intrinsics.cx + pixel_shift[0], intrinsics.cy + pixel_shift[1]
     proj = np.zeros((4, 4))
     proj[0, 0] = 2 * intrinsics.fx / w
     proj[1, 1] = 2 * intrinsics.fy / h
-    proj[0, 2] = 1 - 2 * intrinsics.cx / w
-    proj[1, 2] = 2 * intrinsics.cy / h - 1
+    proj[0, 2] = 1 - 2 * cx / w
+    proj[1, 2] = 2 * cy / h - 1
     proj[2, 2] = -(far + near) / (far - near)
     proj[2, 3] = -2 * far * near / (far - near)
     proj[3, 2] = -1.0

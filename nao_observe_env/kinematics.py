@@ -120,6 +120,7 @@ def solve_ik(
     targets: np.ndarray,
     *,
     q0: np.ndarray | None = None,
+    q_init: np.ndarray | None = None,
     iterations: int = 60,
     damping: float = 1e-3,
     rest_gain: float = 0.05,
@@ -133,7 +134,9 @@ def solve_ik(
     limits each iteration.
 
     :param targets: (N, 3) ball centres in the presenter's torso frame (m).
-    :param q0: (5,) start and rest pose, :data:`ARM_REST` by default.
+    :param q0: (5,) rest pose (and start pose), :data:`ARM_REST` by default.
+    :param q_init: (N, 5) per-target start poses (a warm start, e.g. the solution for nearby
+        targets); overrides ``q0`` as the start, ``q0`` stays the rest pose.
     :param iterations: solver iterations (> 0).
     :param damping: DLS damping (m^2, > 0).
     :param rest_gain: null-space gain towards ``q0`` (>= 0).
@@ -153,7 +156,14 @@ def solve_ik(
     if rest.shape != (len(_REVOLUTE),):
         raise ValueError(f"q0 must have shape ({len(_REVOLUTE)},), got {rest.shape}")
     active = np.array([1.0, 1.0, 1.0, 1.0, 0.0])  # wrist yaw fixed
-    q = np.tile(np.clip(rest, ARM_LOWER, ARM_UPPER), (targets.shape[0], 1))
+    if q_init is None:
+        q = np.tile(np.clip(rest, ARM_LOWER, ARM_UPPER), (targets.shape[0], 1))
+    else:
+        q = np.clip(np.asarray(q_init, dtype=float), ARM_LOWER, ARM_UPPER)
+        if q.shape != (targets.shape[0], len(_REVOLUTE)):
+            raise ValueError(
+                f"q_init must have shape {(targets.shape[0], len(_REVOLUTE))}, got {q.shape}"
+            )
     eye3 = np.eye(3)
     for it in range(iterations):
         gain = rest_gain if it < (2 * iterations) // 3 else 0.0  # last third: pure DLS
