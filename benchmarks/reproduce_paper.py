@@ -183,33 +183,7 @@ def run_one(
         cpb = recognize(
             model, list(circle.sequences), iterations=s.recognition_iterations, lr=s.recognition_lr
         ).numpy()
-        centroids = {c: trained[np.array(train.labels) == c].mean(0) for c in CLASSES}
-        rows = []
-        for label, v in zip(circle.labels, cpb, strict=True):
-            colour = label.split(",")[1]
-            same = {
-                m: bool(np.all(np.sign(v) == np.sign(centroids[f"{m},{colour}"])))
-                for m in ("cosine", "square")
-            }
-            dist = {
-                m: float(np.linalg.norm(v - centroids[f"{m},{colour}"]))
-                for m in ("cosine", "square")
-            }
-            rows.append(
-                {
-                    "label": label,
-                    "pb": v.tolist(),
-                    "signs_match": same,
-                    "distance": dist,
-                    "nearest_class": nearest_centroid(trained, train.labels, v[None])[0],
-                }
-            )
-        R["generalisation"] = {
-            "circles": rows,
-            "closer_to_square": float(
-                np.mean([r["distance"]["square"] < r["distance"]["cosine"] for r in rows])
-            ),
-        }
+        R["generalisation"] = generalisation(trained, train.labels, cpb, circle.labels, R)
         circle_pb = cpb
     # 5. Coarse sampling.
     if coarse is not None:
@@ -240,6 +214,48 @@ def run_one(
         R.get("coarse_sampling"),
     )
     return R
+
+
+def generalisation(
+    trained: np.ndarray,
+    labels: Sequence[str],
+    circle_pb: np.ndarray,
+    circle_labels: Sequence[str],
+    R: dict[str, Any],
+) -> dict[str, Any]:
+    """Where recognised circles fall relative to the trained cosine and square classes.
+
+    Signs are taken relative to the centre of the trained PB (the paper's PB are centred on
+    0); ``movement_coordinate`` is the position along the movement unit with cosine's
+    centroid (same colour) at 0 and square's at 1.
+    """
+    lab = np.asarray(labels)
+    centre = trained.mean(0)
+    unit = ("pb_d", "pb_v").index(R["pb_separation"]["movement"]["unit"])
+    rows = []
+    for label, v in zip(circle_labels, circle_pb, strict=True):
+        colour = label.split(",")[1]
+        cen = {m: trained[lab == f"{m},{colour}"].mean(0) for m in ("cosine", "square")}
+        signs = {
+            m: bool(np.all(np.sign(v - centre) == np.sign(cen[m] - centre)))
+            for m in ("cosine", "square")
+        }
+        span = cen["square"][unit] - cen["cosine"][unit]
+        rows.append(
+            {
+                "label": label,
+                "pb": v.tolist(),
+                "signs_match": signs,
+                "movement_coordinate": float((v[unit] - cen["cosine"][unit]) / span),
+                "nearest_class": nearest_centroid(trained, labels, v[None])[0],
+            }
+        )
+    return {
+        "circles": rows,
+        "signs_as_square": float(np.mean([r["signs_match"]["square"] for r in rows])),
+        "signs_as_cosine": float(np.mean([r["signs_match"]["cosine"] for r in rows])),
+        "closer_to_square": float(np.mean([r["movement_coordinate"] > 0.5 for r in rows])),
+    }
 
 
 def goals(R: dict[str, Any]) -> dict[str, bool]:
@@ -424,21 +440,31 @@ def _markdown(payload: dict[str, Any], report: Report) -> str:
                 f"![generalisation]({report.name}_{opt}_generalisation_speed.png)",
                 "",
                 md_table(
-                    ["circle", "PB", "signs as square", "signs as cosine", "nearest class"],
+                    [
+                        "circle",
+                        "PB",
+                        "signs as square",
+                        "signs as cosine",
+                        "movement coord.",
+                        "nearest class",
+                    ],
                     [
                         [
                             r["label"],
                             np.round(r["pb"], 3).tolist(),
                             r["signs_match"]["square"],
                             r["signs_match"]["cosine"],
+                            f"{r['movement_coordinate']:.2f}",
                             r["nearest_class"],
                         ]
                         for r in g["circles"]
                     ],
                 ),
                 "",
-                f"Share of circles closer to the square centroid of their colour: "
-                f"{g['closer_to_square']:.2f} (the paper: circle PB signs resemble square's).",
+                "Signs relative to the centre of the trained PB; movement coordinate: 0 at the "
+                "cosine centroid of the same colour, 1 at the square one. Circles closer to "
+                f"square: {g['closer_to_square']:.2f} (the paper: circle PB signs resemble "
+                "square's).",
                 "",
             ]
         if "coarse_sampling" in R:

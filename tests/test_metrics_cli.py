@@ -1,0 +1,92 @@
+"""Metrics against hand-computed values, and the hprnnpb command line."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from hprnnpb import SequenceDataset, load
+from hprnnpb.cli import main
+from hprnnpb.metrics import nearest_centroid, pb_separation, per_unit_mse, separation_score
+
+
+def test_per_unit_mse() -> None:
+    got = per_unit_mse(np.array([[1.0, 0.0], [3.0, 0.0]]), np.array([[0.0, 0.0], [1.0, 1.0]]))
+    np.testing.assert_allclose(got, [(1 + 4) / 2, (0 + 1) / 2])
+    with pytest.raises(ValueError, match="shapes differ"):
+        per_unit_mse(np.zeros((2, 2)), np.zeros((2, 3)))
+
+
+def test_separation_score_literal() -> None:
+    # A: 0, 2 (mean 1, std 1); B: 5, 5 (mean 5, std 0) -> |1 - 5| / 1 = 4
+    assert separation_score(np.array([0.0, 2.0, 5.0, 5.0]), ["a", "a", "b", "b"]) == 4.0
+    with pytest.raises(ValueError, match="exactly two groups"):
+        separation_score(np.zeros(3), ["a", "b", "c"])
+
+
+def test_pb_separation_picks_the_unit_per_property() -> None:
+    labels = ["cos,y", "cos,g", "sq,y", "sq,g"] * 2
+    colour = np.array([1.0 if lab.endswith("y") else -1.0 for lab in labels])
+    movement = np.array([1.0 if lab.startswith("sq") else -1.0 for lab in labels])
+    values = np.stack([colour + 0.01 * np.arange(8), movement - 0.01 * np.arange(8)], 1)
+    sep = pb_separation(values, labels)
+    assert sep["colour"]["unit"] == "pb_d" and sep["movement"]["unit"] == "pb_v"
+    assert sep["colour"]["score"] > 10 and sep["colour"]["scores"]["pb_v"] < 1
+
+
+def test_nearest_centroid() -> None:
+    train = np.array([[0.0, 0.0], [0.2, 0.0], [5.0, 5.0]])
+    assert nearest_centroid(train, ["a", "a", "b"], np.array([[4.0, 4.0], [0.0, 1.0]])) == [
+        "b",
+        "a",
+    ]
+
+
+def test_cli_train_recognize_predict(
+    tmp_path: Path, capsys: pytest.CaptureFixture, toy_dataset: SequenceDataset
+) -> None:
+    data = toy_dataset.save(tmp_path / "toy.npz")
+    ckpt = tmp_path / "m.pt"
+    assert (
+        main(
+            [
+                "train",
+                str(data),
+                "--out",
+                str(ckpt),
+                "--epochs",
+                "60",
+                "--n-dorsal",
+                "6",
+                "--n-ventral",
+                "6",
+                "--quiet",
+            ]
+        )
+        == 0
+    )
+    model, result = load(ckpt)
+    assert model.config.n_dorsal == 6 and result.epochs == 60 and len(result.pb) == 8
+    out_json = tmp_path / "pb.json"
+    assert (
+        main(["recognize", str(ckpt), str(data), "--iterations", "20", "--out", str(out_json)]) == 0
+    )
+    rows = json.loads(out_json.read_text())["sequences"]
+    assert len(rows) == 8 and {"label", "pb", "nearest_class"} <= set(rows[0])
+    out_npz = tmp_path / "pred.npz"
+    assert main(["predict", str(ckpt), str(data), "--iterations", "5", "--out", str(out_npz)]) == 0
+    pred = SequenceDataset.load(out_npz)
+    assert pred.lengths.tolist() == [11] * 8
+    assert "per-unit MSE" in capsys.readouterr().out
+
+
+def test_cli_reports_bad_files(tmp_path: Path, capsys: pytest.CaptureFixture) -> None:
+    bad = tmp_path / "bad.npz"
+    bad.write_bytes(b"nope")
+    assert main(["train", str(bad), "--out", str(tmp_path / "m.pt")]) == 2
+    assert "not a readable" in capsys.readouterr().err
+    assert main(["recognize", str(bad), str(bad)]) == 2
+    assert "hprnnpb recognize: error" in capsys.readouterr().err

@@ -1,0 +1,236 @@
+"""Learning, recognition and prediction modes."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import torch
+
+from hprnnpb import HPRNNPB, PB, EarlyStop, HPConfig, fit, generate, recognize
+from hprnnpb.cost import energy
+from hprnnpb.data import pad
+from hprnnpb.optim import AdaptiveRateGD, pb_learning_step
+from hprnnpb.recognition import _window_mask
+
+SMALL = HPConfig(n_dorsal=8, n_ventral=8)
+
+
+def test_energy_is_half_the_masked_sum_of_squares() -> None:
+    out = torch.tensor([[[1.0, 2.0], [3.0, 4.0]]])
+    tgt = torch.tensor([[[0.0, 0.0], [1.0, 1.0]]])
+    assert float(energy(out, tgt, torch.tensor([[1.0, 1.0]]))) == pytest.approx(
+        0.5 * (1 + 4 + 4 + 9)
+    )
+    assert float(energy(out, tgt, torch.tensor([[0.0, 1.0]]))) == pytest.approx(0.5 * (4 + 9))
+
+
+def test_fit_learns_and_is_deterministic(toy) -> None:
+    seqs, labels = toy
+    runs = []
+    for _ in range(2):
+        model = HPRNNPB(SMALL, seed=1)
+        r = fit(model, seqs, labels, epochs=150, seed=3, progress=False)
+        runs.append((model, r))
+    (m1, r1), (m2, r2) = runs
+    assert r1.loss_history == r2.loss_history
+    assert torch.equal(r1.pb.rho_d, r2.pb.rho_d) and torch.equal(m1.U_v, m2.U_v)
+    assert r1.final_loss < 0.2 * r1.loss_history[0]
+    assert len(r1.pb) == len(seqs) and r1.labels == labels and r1.epochs == 150
+    assert not r1.stopped_early and r1.optimizer == "adam"
+
+
+def test_fit_gradient_reaches_pb_as_minus_delta_pb(toy) -> None:
+    """One Adam epoch moves rho against dC/drho, i.e. along delta^PB (Eq. PB-error sign)."""
+    seqs, _ = toy
+    model = HPRNNPB(SMALL, seed=0)
+    batch = pad(seqs)
+    rho_d = torch.zeros(len(seqs), 1, requires_grad=True)
+    rho_v = torch.zeros(len(seqs), 1, requires_grad=True)
+    energy(model(batch.inputs, PB(rho_d, rho_v))[0], batch.targets, batch.mask).backward()
+    probe = HPRNNPB(SMALL, seed=0)
+    r = fit(probe, seqs, epochs=1, progress=False, pb_lr=0.01)
+    assert torch.equal(torch.sign(r.pb.rho_d), -torch.sign(rho_d.grad))
+    assert torch.equal(torch.sign(r.pb.rho_v), -torch.sign(rho_v.grad))
+
+
+def test_paper_optimizer_reduces_the_cost(toy) -> None:
+    seqs, _ = toy
+    model = HPRNNPB(SMALL, seed=0)
+    r = fit(model, seqs, optimizer="paper", epochs=60, progress=False)
+    assert r.optimizer == "paper" and r.final_loss < r.loss_history[0]
+
+
+def test_early_stop_and_time_cap(toy) -> None:
+    seqs, _ = toy
+    r = fit(HPRNNPB(SMALL, seed=0), seqs, epochs=500, early_stop=1e9, progress=False)
+    assert r.epochs == 1 and r.stopped_early
+    r = fit(
+        HPRNNPB(SMALL, seed=0),
+        seqs,
+        epochs=500,
+        early_stop=EarlyStop(patience=2, min_delta=1e9),
+        progress=False,
+    )
+    assert r.epochs == 3 and r.stopped_early
+    r = fit(HPRNNPB(SMALL, seed=0), seqs, epochs=10**6, max_seconds=0.2, progress=False)
+    assert r.stopped_early and r.seconds < 5
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "match"),
+    [
+        ({"optimizer": "sgd"}, "optimizer must be one of"),
+        ({"epochs": 0}, "epochs must be a positive int"),
+        ({"labels": ["a"]}, "1 labels for 8 sequences"),
+        ({"input_noise": -1.0}, "input_noise must be >= 0"),
+    ],
+)
+def test_fit_rejects_bad_arguments(toy, kwargs: dict, match: str) -> None:
+    seqs, _ = toy
+    with pytest.raises(ValueError, match=match):
+        fit(HPRNNPB(SMALL), seqs, progress=False, **kwargs)
+
+
+def test_fit_rejects_mismatched_features() -> None:
+    with pytest.raises(ValueError, match="model expects 4"):
+        fit(HPRNNPB(SMALL), [np.zeros((5, 6))], progress=False)
+
+
+def test_adaptive_rates_follow_the_rule() -> None:
+    w = torch.nn.Parameter(torch.zeros(3))
+    opt = AdaptiveRateGD([{"params": [w], "lr": 0.01}], xi_plus=2.0, xi_minus=0.5, eta_max=0.03)
+    grads = [
+        torch.tensor([1.0, 1.0, 1.0]),
+        torch.tensor([1.0, -1.0, 0.0]),
+        torch.tensor([1.0, 1.0, 1.0]),
+    ]
+    eta = np.array([0.01, 0.01, 0.01])
+    prev = np.zeros(3)
+    expected = np.zeros(3)
+    for g in grads:
+        w.grad = g.clone()
+        opt.step()
+        sigma = prev * g.numpy()
+        eta = np.where(
+            sigma > 0,
+            np.minimum(eta * 2, 0.03),
+            np.where(sigma < 0, np.maximum(eta * 0.5, 1e-7), eta),
+        )
+        expected -= eta * g.numpy()
+        prev = g.numpy()
+    np.testing.assert_allclose(w.detach().numpy(), expected, rtol=1e-6)
+    np.testing.assert_allclose(opt.state[w]["eta"].numpy(), [0.03, 0.0025, 0.01], rtol=1e-6)
+
+
+def test_adaptive_rates_reject_bad_multipliers() -> None:
+    with pytest.raises(ValueError, match="xi_plus > 1"):
+        AdaptiveRateGD([torch.nn.Parameter(torch.zeros(1))], xi_plus=0.9)
+
+
+def test_pb_learning_step_is_eq_pb_error() -> None:
+    rho = torch.tensor([[0.0], [1.0]])
+    grad = torch.tensor([[2.0], [-4.0]])  # dC/drho = -sum_t delta
+    pb_learning_step(rho, grad, torch.tensor([10, 20]), m_gamma=0.5)
+    # delta_sum = (-2, 4); gamma = 0.5 |delta_sum| / T = (0.1, 0.1)
+    torch.testing.assert_close(rho, torch.tensor([[-0.2], [1.4]]))
+
+
+def test_recognition_finds_a_pb_at_least_as_good_as_the_learned_one(trained) -> None:
+    model, result, seqs = trained
+    pb = recognize(model, seqs, iterations=300, lr=0.05)
+    batch = pad(seqs)
+    with torch.no_grad():
+        c_rec = energy(model(batch.inputs, pb)[0], batch.targets, batch.mask)
+        c_zero = energy(
+            model(batch.inputs, PB.zeros(len(seqs), SMALL))[0], batch.targets, batch.mask
+        )
+        c_fit = energy(model(batch.inputs, result.pb)[0], batch.targets, batch.mask)
+    assert float(c_rec) <= float(c_fit) * 1.05 and float(c_rec) < float(c_zero)
+
+
+def test_recognition_leaves_weights_untouched_and_records_history(trained) -> None:
+    model, _, seqs = trained
+    before = {k: v.clone() for k, v in model.state_dict().items()}
+    pb, hist = recognize(
+        model, seqs[0], iterations=5, lr=0.1, method="gd", tol=None, return_history=True
+    )
+    assert all(torch.equal(before[k], v) for k, v in model.state_dict().items())
+    assert all(p.requires_grad for p in model.parameters())
+    assert hist.shape == (6, 1, 2) and len(pb) == 1
+    np.testing.assert_allclose(
+        hist[-1, 0], torch.cat([pb.rho_d, pb.rho_v], 1)[0].numpy(), atol=1e-6
+    )
+    warm = recognize(model, seqs[0], init=pb, iterations=0)
+    torch.testing.assert_close(warm.rho_d, pb.rho_d)
+
+
+def test_gd_recognition_step_is_eq_pb_recognition(trained) -> None:
+    """One 'gd' update is rho + gamma * sum_{t=T-a}^{T} delta^PB, with a window."""
+    model, _, seqs = trained
+    x = seqs[1]
+    gamma, a = 0.2, 4
+    rho_d = torch.zeros(1, 1, requires_grad=True)
+    rho_v = torch.zeros(1, 1, requires_grad=True)
+    out, _ = model(torch.as_tensor(x[:-1])[None], PB(rho_d, rho_v))
+    diff = out[0, -a:] - torch.as_tensor(x[1:])[-a:]
+    (0.5 * diff.square().sum()).backward()
+    pb = recognize(model, x, window=a, iterations=1, lr=gamma, method="gd", tol=None)
+    torch.testing.assert_close(pb.rho_d, -gamma * rho_d.grad)
+    torch.testing.assert_close(pb.rho_v, -gamma * rho_v.grad)
+
+
+def test_window_mask_keeps_the_last_targets() -> None:
+    mask = torch.tensor([[1.0, 1, 1, 1, 1], [1, 1, 1, 0, 0]])
+    got = _window_mask(mask, torch.tensor([6, 4]), 2)
+    assert got.tolist() == [[0, 0, 0, 1, 1], [0, 1, 1, 0, 0]]
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "match"),
+    [
+        ({"method": "newton"}, "method must be one of"),
+        ({"iterations": -1}, "iterations must be"),
+        ({"lr": 0.0}, "lr must be positive"),
+        ({"window": 0}, "window must be a positive int"),
+        ({"init": PB.zeros(3, SMALL)}, "init holds 3 PB rows for 1"),
+    ],
+)
+def test_recognize_rejects_bad_arguments(trained, kwargs: dict, match: str) -> None:
+    model, _, seqs = trained
+    with pytest.raises(ValueError, match=match):
+        recognize(model, seqs[0], **kwargs)
+
+
+def test_generate_row_zero_predicts_the_element_after_the_prefix(trained) -> None:
+    model, result, seqs = trained
+    x, pb = seqs[0], result.pb[0]
+    with torch.no_grad():
+        teacher, _ = model(torch.as_tensor(x)[None], pb)
+    for p in (1, 4):
+        gen = generate(model, pb, x[:p], 3)
+        np.testing.assert_allclose(gen[0], teacher[0, p - 1].numpy(), atol=1e-6)
+
+
+def test_generate_is_the_closed_loop_of_step(trained) -> None:
+    model, result, seqs = trained
+    x, pb = seqs[2], result.pb[2]
+    gen = generate(model, pb, x[:1], len(x) - 1)
+    state = model.initial_state(1)
+    cur = torch.as_tensor(x[:1])
+    want = []
+    with torch.no_grad():
+        for _ in range(len(x) - 1):
+            cur, state = model.step(cur, pb, state)
+            want.append(cur[0].numpy())
+    np.testing.assert_allclose(gen, np.array(want), atol=1e-5)
+    assert gen.shape == (len(x) - 1, 4)
+    batched = generate(model, result.pb[:2], np.stack([seqs[0][:2], seqs[1][:2]]), 5)
+    assert batched.shape == (2, 5, 4)
+
+
+def test_generate_rejects_bad_arguments(trained) -> None:
+    model, result, seqs = trained
+    with pytest.raises(ValueError, match="steps must be a positive int"):
+        generate(model, result.pb[0], seqs[0][:1], 0)
+    with pytest.raises(ValueError, match="P >= 1"):
+        generate(model, result.pb[0], np.zeros((0, 4)), 2)
