@@ -151,7 +151,8 @@ def fit(
             [
                 {"params": list(model.parameters()), "lr": lr},
                 {"params": [rho_d, rho_v], "lr": pb_lr},
-            ]
+            ],
+            fused=model.device.type in ("cpu", "cuda"),
         )
     else:
         opt = AdaptiveRateGD(_paper_groups(model))

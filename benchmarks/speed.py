@@ -1,0 +1,207 @@
+"""Speed, as ratios against reference implementations measured in the same run.
+
+    python -m benchmarks.speed [--out reports/] [--repeats 30]
+
+* ``train_epoch_ms``: one full learning epoch (forward + backward + Adam update) on 20
+  sequences x 80 steps with 50 + 50 hidden units; ``reference`` is the literal step loop of
+  :mod:`hprnnpb.reference` batched over the 20 sequences, ``fast`` the fused path of
+  :meth:`HPRNNPB.forward`. Medians over repeats.
+* ``recognition_s``: one 80-step sequence recognised to convergence by :func:`recognize`,
+  against a naive loop of 300 Adam iterations over the reference implementation.
+* ``env_steps_per_s``: single-process steps per second of ``NaoObserve-v0`` with rendered
+  (160 x 120) and analytic vision, where the simulator package is present.
+
+Writes ``OUT/speed.json``, ``OUT/speed.md`` and ``OUT/speed_times.png``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import statistics
+import time
+from collections.abc import Callable, Sequence
+from typing import Any
+
+import numpy as np
+import torch
+
+from benchmarks.report import Report, machine_meta, md_table, plt
+from hprnnpb import HPRNNPB, PB, HPConfig, fit, recognize
+from hprnnpb.cost import energy
+from hprnnpb.data import pad
+from hprnnpb.reference import reference_forward
+
+N_SEQ, T_STEPS = 20, 80
+
+
+def median_seconds(fn: Callable[[], Any], repeats: int, warmup: int = 3) -> float:
+    """Median wall-clock seconds of ``fn`` over ``repeats`` calls after ``warmup``."""
+    for _ in range(warmup):
+        fn()
+    times = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        fn()
+        times.append(time.perf_counter() - t0)
+    return statistics.median(times)
+
+
+def paper_sized_data(seed: int = 0) -> list[np.ndarray]:
+    """20 sequences of 80 steps in the paper's encoding (smooth random curves)."""
+    rng = np.random.default_rng(seed)
+    t = np.linspace(0, 2 * np.pi, T_STEPS)
+    seqs = []
+    for i in range(N_SEQ):
+        x = np.zeros((T_STEPS, 4), dtype=np.float32)
+        layer = i % 2
+        x[:, 2 * layer] = 0.5 + 0.3 * np.sin(t + rng.uniform(0, 6))
+        x[:, 2 * layer + 1] = 0.5 + 0.2 * np.cos(2 * t + rng.uniform(0, 6))
+        seqs.append(x)
+    return seqs
+
+
+def train_epoch(forward: Callable, model: HPRNNPB, seqs: list[np.ndarray]) -> Callable[[], None]:
+    """One learning epoch (forward, BPTT, Adam on weights and rho) with ``forward``."""
+    batch = pad(seqs)
+    rho_d = torch.zeros(len(seqs), 1, requires_grad=True)
+    rho_v = torch.zeros(len(seqs), 1, requires_grad=True)
+    opt = torch.optim.Adam([*model.parameters(), rho_d, rho_v], lr=1e-3, fused=True)
+
+    def epoch() -> None:
+        opt.zero_grad(set_to_none=True)
+        outputs, _ = forward(model, batch.inputs, PB(rho_d, rho_v))
+        energy(outputs, batch.targets, batch.mask).backward()
+        opt.step()
+
+    return epoch
+
+
+def naive_recognition(model: HPRNNPB, x: np.ndarray, iterations: int = 300) -> None:
+    """The baseline: Adam on rho through the literal step loop, a fixed iteration count."""
+    batch = pad([x])
+    rho_d = torch.zeros(1, 1, requires_grad=True)
+    rho_v = torch.zeros(1, 1, requires_grad=True)
+    opt = torch.optim.Adam([rho_d, rho_v], lr=0.05)
+    for _ in range(iterations):
+        opt.zero_grad()
+        out, _ = reference_forward(model, batch.inputs, PB(rho_d, rho_v))
+        energy(out, batch.targets, batch.mask).backward()
+        opt.step()
+
+
+def env_speed(n_steps: int) -> dict[str, float] | None:
+    """Steps per second of the env, or None where the simulator package lacks the probe."""
+    try:
+        from nao_observe_env.benchmark import env_steps_per_s
+    except ImportError:
+        return None
+    return {
+        "render_160x120": env_steps_per_s("render", n_steps=n_steps),
+        "analytic": env_steps_per_s("analytic", n_steps=n_steps * 10),
+    }
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(
+        prog="python -m benchmarks.speed", description=__doc__.split("\n")[0]
+    )
+    parser.add_argument("--out", default="reports")
+    parser.add_argument("--repeats", type=int, default=30)
+    parser.add_argument("--threads", type=int, default=1, help="torch threads (default 1)")
+    parser.add_argument("--env-steps", type=int, default=300)
+    parser.add_argument("--no-env", action="store_true", help="skip the env measurement")
+    args = parser.parse_args(argv)
+    torch.set_num_threads(args.threads)
+
+    seqs = paper_sized_data()
+    model = HPRNNPB(HPConfig(), seed=0)
+    fast = median_seconds(train_epoch(HPRNNPB.forward, model, seqs), args.repeats)
+    model = HPRNNPB(HPConfig(), seed=0)
+    ref = median_seconds(train_epoch(reference_forward, model, seqs), max(5, args.repeats // 3))
+    epoch = {"reference": ref * 1e3, "fast": fast * 1e3, "ratio": fast / ref}
+    print(
+        f"train_epoch_ms: reference {ref * 1e3:.2f}, fast {fast * 1e3:.2f}, ratio {fast / ref:.3f}"
+    )
+
+    trained = HPRNNPB(HPConfig(), seed=0)
+    fit(trained, seqs, epochs=300, progress=False)
+    x = seqs[3]
+    iters: list[int] = []
+
+    def converge() -> None:
+        _, hist = recognize(trained, x, iterations=1000, lr=0.05, tol=1e-4, return_history=True)
+        iters.append(len(hist) - 1)
+
+    rec = median_seconds(converge, repeats=5, warmup=1)
+    t0 = time.perf_counter()
+    naive_recognition(trained, x)
+    naive = time.perf_counter() - t0
+    recognition = {
+        "fast": rec,
+        "iterations": int(statistics.median(iters)),
+        "naive_300_adam_reference": naive,
+        "ratio": rec / naive,
+    }
+    print(
+        f"recognition_s: {rec:.3f} ({recognition['iterations']} iterations to tol 1e-4); "
+        f"naive 300 Adam iterations on the reference: {naive:.2f} s"
+    )
+
+    envs = None if args.no_env else env_speed(args.env_steps)
+    if envs is not None:
+        print("env_steps_per_s: " + ", ".join(f"{k} {v:.0f}" for k, v in envs.items()))
+
+    payload: dict[str, Any] = {
+        "meta": {**machine_meta(), "sequences": N_SEQ, "steps": T_STEPS, "hidden": "50 + 50"},
+        "train_epoch_ms": epoch,
+        "recognition_s": recognition,
+        "goals": {
+            "train_epoch_fast_le_5ms": epoch["fast"] <= 5.0,
+            "train_epoch_ratio_le_0.15": epoch["ratio"] <= 0.15,
+            "recognition_le_0.5s": rec <= 0.5,
+        },
+    }
+    if envs is not None:
+        payload["env_steps_per_s"] = envs
+        payload["goals"]["env_render_ge_100"] = envs["render_160x120"] >= 100
+        payload["goals"]["env_analytic_ge_2000"] = envs["analytic"] >= 2000
+
+    report = Report("speed", args.out)
+    fig, axes = plt.subplots(1, 2, figsize=(9, 3.2))
+    axes[0].bar(["reference", "fast"], [epoch["reference"], epoch["fast"]], color=["0.6", "C0"])
+    axes[0].set_ylabel("ms per epoch")
+    axes[0].set_title(f"learning epoch (ratio {epoch['ratio']:.2f})")
+    axes[1].bar(["naive 300 Adam", "recognize"], [naive, rec], color=["0.6", "C0"])
+    axes[1].set_ylabel("seconds")
+    axes[1].set_title("recognition of one 80-step sequence")
+    fig_name = report.figure(fig, "times")
+    report.write_json(payload)
+    rows = [
+        [
+            "train epoch (ms)",
+            f"{epoch['reference']:.2f}",
+            f"{epoch['fast']:.2f}",
+            f"{epoch['ratio']:.3f}",
+        ],
+        ["recognition (s)", f"{naive:.2f}", f"{rec:.3f}", f"{rec / naive:.3f}"],
+    ]
+    lines = [
+        "# Speed",
+        "",
+        f"{payload['meta']['date']}, torch {torch.__version__}, {args.threads} thread(s).",
+        "",
+        md_table(["measure", "reference", "fast", "ratio"], rows),
+        "",
+        f"![times]({fig_name})",
+        "",
+    ]
+    if envs is not None:
+        lines += [md_table(["env", "steps/s"], [[k, f"{v:.0f}"] for k, v in envs.items()]), ""]
+    lines += [md_table(["goal", "met"], [[k, v] for k, v in payload["goals"].items()]), ""]
+    md = report.write_markdown("\n".join(lines))
+    print(f"Report: {md}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
