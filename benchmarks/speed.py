@@ -110,6 +110,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("--threads", type=int, default=1, help="torch threads (default 1)")
     parser.add_argument("--env-steps", type=int, default=300)
     parser.add_argument("--no-env", action="store_true", help="skip the env measurement")
+    parser.add_argument(
+        "--naive-iterations", type=int, default=300, help="iterations of the naive recognition"
+    )
     args = parser.parse_args(argv)
     torch.set_num_threads(args.threads)
 
@@ -134,12 +137,13 @@ def main(argv: Sequence[str] | None = None) -> int:
 
     rec = median_seconds(converge, repeats=5, warmup=1)
     t0 = time.perf_counter()
-    naive_recognition(trained, x)
-    naive = time.perf_counter() - t0
+    naive_recognition(trained, x, args.naive_iterations)
+    naive = (time.perf_counter() - t0) * 300 / args.naive_iterations
     recognition = {
         "fast": rec,
         "iterations": int(statistics.median(iters)),
         "naive_300_adam_reference": naive,
+        "naive_iterations_timed": args.naive_iterations,
         "ratio": rec / naive,
     }
     print(

@@ -1,0 +1,59 @@
+"""The benchmarks run end to end and write their reports (small, fast variants)."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+
+from benchmarks import reproduce_paper, speed
+from hprnnpb import paper
+
+CELLS = {"cosine,yellow", "cosine,green", "square,yellow", "square,green"}
+
+
+def _check_run(R: dict) -> None:
+    for prop in ("colour", "movement"):
+        assert R["pb_separation"][prop]["unit"] in ("pb_d", "pb_v")
+        assert R["pb_separation"][prop]["score"] >= 0
+    assert 0.0 <= R["recognition_accuracy"] <= 1.0
+    assert set(R["prediction_error"]) == CELLS
+    assert all(len(v) == 4 for v in R["prediction_error"].values())
+    assert len(R["generalisation"]["circles"]) == 4
+    assert R["coarse_sampling"]["steps"] == 40
+    assert set(R["goals"]) >= {"recognition_accuracy_1", "prediction_cells_within_paper_max"}
+
+
+def test_reproduce_paper_quick_writes_the_report(tmp_path: Path) -> None:
+    assert (
+        reproduce_paper.main(["--quick", "--epochs", "200", "--quiet", "--out", str(tmp_path)]) == 0
+    )
+    payload = json.loads((tmp_path / "reproduce_paper.json").read_text())
+    assert set(payload["runs"]) == {"adam"} and payload["meta"]["train_steps"] == 80
+    assert payload["meta"]["recorded_steps"] == 400 and payload["meta"]["mode"] == "quick"
+    _check_run(payload["runs"]["adam"])
+    md = (tmp_path / "reproduce_paper.md").read_text()
+    for png in ("adam_pb", "adam_recognition", "adam_prediction", "adam_loss"):
+        assert (tmp_path / f"reproduce_paper_{png}.png").stat().st_size > 1000
+        assert f"reproduce_paper_{png}.png" in md
+
+
+@pytest.mark.slow
+def test_reproduce_paper_quick_meets_the_goals(tmp_path: Path) -> None:
+    """The full quick run (3000 Adam epochs): every goal of the issue is met."""
+    reproduce_paper.main(["--quick", "--quiet", "--out", str(tmp_path)])
+    R = json.loads((tmp_path / "reproduce_paper.json").read_text())["runs"]["adam"]
+    assert all(R["goals"].values()), R["goals"]
+    worst = max(max(v) for v in R["prediction_error"].values())
+    assert worst <= paper.PREDICTION_ERROR_MAX
+
+
+def test_speed_writes_its_json(tmp_path: Path) -> None:
+    args = ["--out", str(tmp_path), "--repeats", "2", "--no-env", "--naive-iterations", "3"]
+    assert speed.main(args) == 0
+    data = json.loads((tmp_path / "speed.json").read_text())
+    epoch = data["train_epoch_ms"]
+    assert epoch["ratio"] == pytest.approx(epoch["fast"] / epoch["reference"])
+    assert data["recognition_s"]["fast"] > 0 and "goals" in data
+    assert (tmp_path / "speed_times.png").exists()
