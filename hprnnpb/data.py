@@ -92,9 +92,7 @@ class SequenceDataset:
                     f"{len(features)} features"
                 )
             if a.shape[0] < 2:
-                raise DatasetError(
-                    f"sequence {i} has {a.shape[0]} steps; at least 2 are needed"
-                )
+                raise DatasetError(f"sequence {i} has {a.shape[0]} steps; at least 2 are needed")
             if not np.isfinite(a).all():
                 raise DatasetError(f"sequence {i} contains NaN or inf")
             seqs.append(a)
@@ -193,9 +191,7 @@ class SequenceDataset:
                 features = tuple(str(x) for x in npz["features"])
                 dt = float(npz["dt"])
             except ValueError as exc:  # object arrays refused by allow_pickle=False
-                raise DatasetError(
-                    f"{path} holds arrays of an unsupported type: {exc}"
-                ) from exc
+                raise DatasetError(f"{path} holds arrays of an unsupported type: {exc}") from exc
         if flat.ndim != 2 or lengths.ndim != 1 or not np.issubdtype(lengths.dtype, np.integer):
             raise DatasetError(
                 f"{path}: sequences must be 2-D and lengths 1-D integers, got shapes "

@@ -39,9 +39,7 @@ class AdaptiveRateGD(torch.optim.Optimizer):
         eta_max: float = paper.ETA_MAX,
     ) -> None:
         if not xi_plus > 1.0 or not 0.0 < xi_minus < 1.0:
-            raise ValueError(
-                f"need xi_plus > 1 and 0 < xi_minus < 1, got {xi_plus}, {xi_minus}"
-            )
+            raise ValueError(f"need xi_plus > 1 and 0 < xi_minus < 1, got {xi_plus}, {xi_minus}")
         if not 0.0 < eta_min <= eta_max:
             raise ValueError(f"need 0 < eta_min <= eta_max, got {eta_min}, {eta_max}")
         defaults = {

@@ -21,9 +21,7 @@ def lecun_tanh(y: torch.Tensor) -> torch.Tensor:
 def lecun_tanh_inverse(s: torch.Tensor) -> torch.Tensor:
     """Inverse of :func:`lecun_tanh` on (-1.7159, 1.7159)."""
     if torch.any(s.abs() >= paper.LECUN_A):
-        raise ValueError(
-            f"PB values must lie strictly inside (-{paper.LECUN_A}, {paper.LECUN_A})"
-        )
+        raise ValueError(f"PB values must lie strictly inside (-{paper.LECUN_A}, {paper.LECUN_A})")
     return torch.atanh(s / paper.LECUN_A) / paper.LECUN_B
 
 

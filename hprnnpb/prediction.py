@@ -10,9 +10,7 @@ from hprnnpb.pb import PB
 
 
 @torch.no_grad()
-def generate(
-    model: HPRNNPB, pb: PB, prefix: np.ndarray | torch.Tensor, steps: int
-) -> np.ndarray:
+def generate(model: HPRNNPB, pb: PB, prefix: np.ndarray | torch.Tensor, steps: int) -> np.ndarray:
     """Teacher-force ``prefix``, then feed each output back as the next input.
 
     Row 0 of the result predicts the element right after the prefix. The paper's prediction
@@ -34,9 +32,7 @@ def generate(
     if unbatched:
         x = x.unsqueeze(0)
     if x.ndim != 3 or x.shape[1] < 1:
-        raise ValueError(
-            f"prefix must be (P, 2k) or (N, P, 2k) with P >= 1, got {tuple(x.shape)}"
-        )
+        raise ValueError(f"prefix must be (P, 2k) or (N, P, 2k) with P >= 1, got {tuple(x.shape)}")
     x = x.to(dtype=model.dtype, device=model.device)
     outputs, state = model(x, pb)
     current = outputs[:, -1]

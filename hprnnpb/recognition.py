@@ -98,9 +98,7 @@ def recognize(
             opt.zero_grad(set_to_none=True)
             outputs, _ = model(batch.inputs, PB(rho_d, rho_v))
             energy(outputs, batch.targets, mask).backward()
-            before = (
-                history[-1] if return_history else torch.cat([rho_d, rho_v], 1).detach().cpu()
-            )
+            before = history[-1] if return_history else torch.cat([rho_d, rho_v], 1).detach().cpu()
             opt.step()
             now = torch.cat([rho_d, rho_v], dim=1).detach().cpu().clone()
             if return_history:
