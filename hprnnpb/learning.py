@@ -109,7 +109,8 @@ def fit(
             rates starting at 1e-3 dorsal / 1e-5 ventral, PB by Eq. PB-error);
             ``"adam"``: Adam on the weights (``lr``) and on rho (``pb_lr``).
         epochs: maximum number of epochs.
-        seed: seeds torch's generator for the run, so a run is reproducible.
+        seed: seeds the run's own random generator (the input noise), so a run is
+            reproducible; torch's global generator is left alone.
         early_stop: an :class:`EarlyStop`, or a float read as ``EarlyStop(target_loss=...)``.
         progress: show a tqdm progress bar.
         lr, pb_lr: Adam step sizes (ignored by ``"paper"``).
@@ -135,7 +136,7 @@ def fit(
         raise TypeError(f"early_stop must be an EarlyStop, a float or None, got {early_stop!r}")
     if input_noise < 0:
         raise ValueError(f"input_noise must be >= 0, got {input_noise}")
-    torch.manual_seed(seed)
+    generator = torch.Generator(device=model.device).manual_seed(seed)
     batch = pad(sequences, dtype=model.dtype, device=model.device)
     if batch.inputs.shape[-1] != model.config.n_io:
         raise ValueError(
@@ -167,7 +168,10 @@ def fit(
         rho_d.grad = rho_v.grad = None
         inputs = batch.inputs
         if input_noise > 0:
-            inputs = inputs + input_noise * torch.randn_like(inputs) * (inputs != 0)
+            noise = torch.randn(
+                inputs.shape, generator=generator, dtype=inputs.dtype, device=inputs.device
+            )
+            inputs = inputs + input_noise * noise * (inputs != 0)
         outputs, _ = model(inputs, PB(rho_d, rho_v))
         loss = energy(outputs, batch.targets, batch.mask)
         loss.backward()

@@ -234,3 +234,28 @@ def test_generate_rejects_bad_arguments(trained) -> None:
         generate(model, result.pb[0], seqs[0][:1], 0)
     with pytest.raises(ValueError, match="P >= 1"):
         generate(model, result.pb[0], np.zeros((0, 4)), 2)
+
+
+def test_input_noise_is_seeded_and_leaves_the_global_generator_alone(toy) -> None:
+    seqs, _ = toy
+    torch.manual_seed(123)
+    before = torch.random.get_rng_state()
+    r1 = fit(HPRNNPB(SMALL, seed=0), seqs, epochs=20, input_noise=0.05, seed=7, progress=False)
+    assert torch.equal(torch.random.get_rng_state(), before)
+    r2 = fit(HPRNNPB(SMALL, seed=0), seqs, epochs=20, input_noise=0.05, seed=7, progress=False)
+    r3 = fit(HPRNNPB(SMALL, seed=0), seqs, epochs=20, input_noise=0.05, seed=8, progress=False)
+    assert r1.loss_history == r2.loss_history != r3.loss_history
+
+
+@pytest.mark.skipif(not torch.cuda.is_available(), reason="needs a CUDA device")
+def test_cuda_matches_cpu(toy) -> None:
+    seqs, _ = toy
+    cpu = HPRNNPB(SMALL, seed=0).double()
+    gpu = HPRNNPB(SMALL, seed=0).double().to("cuda")
+    x = torch.as_tensor(np.stack(seqs)).double()
+    pb = PB(torch.randn(len(seqs), 1).double(), torch.randn(len(seqs), 1).double())
+    out_c, _ = cpu(x, pb)
+    out_g, _ = gpu(x.cuda(), pb.to("cuda"))
+    torch.testing.assert_close(out_g.cpu(), out_c, atol=1e-10, rtol=0)
+    r = fit(gpu, seqs, epochs=5, progress=False)
+    assert np.isfinite(r.final_loss)
