@@ -52,6 +52,7 @@ def _recognise_dataset(args: argparse.Namespace):
         iterations=args.iterations,
         lr=args.lr,
         method=args.method,
+        progress=not args.quiet,
     )
     return model, result, data, pb
 
@@ -159,6 +160,7 @@ def build_parser() -> argparse.ArgumentParser:
         p.add_argument("--lr", type=float, default=0.05)
         p.add_argument("--method", choices=METHODS, default="adam")
         p.add_argument("--out", default=None, help="write results here (.json / .npz)")
+        p.add_argument("--quiet", action="store_true", help="no progress bar")
         p.set_defaults(func=func)
         if name == "predict":
             p.add_argument("--prefix", type=int, default=1, help="teacher-forced steps")

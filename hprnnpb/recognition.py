@@ -6,6 +6,7 @@ from collections.abc import Sequence
 
 import numpy as np
 import torch
+from tqdm.auto import tqdm
 
 from hprnnpb.cost import energy
 from hprnnpb.data import pad
@@ -35,6 +36,7 @@ def recognize(
     method: str = "adam",
     tol: float | None = 1e-5,
     return_history: bool = False,
+    progress: bool = False,
 ) -> PB | tuple[PB, np.ndarray]:
     """Find the PB that best explains observed sequences (Eq. PB_recognition).
 
@@ -53,6 +55,7 @@ def recognize(
         lr: gamma for ``"gd"``, the step size for ``"adam"``.
         method: ``"gd"`` or ``"adam"``.
         tol: stop once no rho moved by more than ``tol`` in an update (``None``: never).
+        progress: show a tqdm progress bar over the iterations.
         return_history: also return rho after every update, (iterations + 1, N, n_pb_d +
             n_pb_v), starting with ``init``.
 
@@ -94,7 +97,7 @@ def recognize(
         p.requires_grad_(False)
     history = [torch.cat([rho_d, rho_v], dim=1).detach().cpu().clone()]
     try:
-        for _ in range(iterations):
+        for _ in tqdm(range(iterations), desc="recognize", disable=not progress, leave=False):
             opt.zero_grad(set_to_none=True)
             outputs, _ = model(batch.inputs, PB(rho_d, rho_v))
             energy(outputs, batch.targets, mask).backward()
