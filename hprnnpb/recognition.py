@@ -32,7 +32,7 @@ def recognize(
     window: int | None = None,
     init: PB | None = None,
     iterations: int = 300,
-    lr: float = 0.1,
+    lr: float = 0.05,
     method: str = "adam",
     tol: float | None = 1e-5,
     return_history: bool = False,
