@@ -138,8 +138,8 @@ def run_one(
     optimizer: str,
     train: SequenceDataset,
     test: SequenceDataset,
-    circle: SequenceDataset | None,
-    coarse: SequenceDataset | None,
+    circle: SequenceDataset,
+    coarse: SequenceDataset,
     s: Settings,
     report: Report,
     quiet: bool,
@@ -179,40 +179,26 @@ def run_one(
         for x, label in zip(test.sequences, test.labels, strict=True)
     }
     # 4. Generalisation: circles.
-    if circle is not None:
-        cpb = recognize(
-            model, list(circle.sequences), iterations=s.recognition_iterations, lr=s.recognition_lr
-        ).numpy()
-        R["generalisation"] = generalisation(trained, train.labels, cpb, circle.labels, R)
-        circle_pb = cpb
+    circle_pb = recognize(
+        model, list(circle.sequences), iterations=s.recognition_iterations, lr=s.recognition_lr
+    ).numpy()
+    R["generalisation"] = generalisation(trained, train.labels, circle_pb, circle.labels, R)
     # 5. Coarse sampling.
-    if coarse is not None:
-        _cmodel, cres = _train(coarse, optimizer, s, quiet)
-        cvals = cres.pb.numpy()
-        R["coarse_sampling"] = {
-            "dt": coarse.dt,
-            "steps": int(coarse.lengths[0]),
-            "final_loss": cres.final_loss,
-            "pb_separation": pb_separation(cvals, coarse.labels),
-            "mean_abs_pb": np.abs(cvals).mean(0).tolist(),
-            "mean_abs_pb_main": np.abs(trained).mean(0).tolist(),
-            "trained_pb": {c: cvals[np.array(coarse.labels) == c].tolist() for c in CLASSES},
-        }
+    _, coarse_result = _train(coarse, optimizer, s, quiet)
+    coarse_pb = coarse_result.pb.numpy()
+    R["coarse_sampling"] = {
+        "dt": coarse.dt,
+        "steps": int(coarse.lengths[0]),
+        "final_loss": coarse_result.final_loss,
+        "pb_separation": pb_separation(coarse_pb, coarse.labels),
+        "mean_abs_pb": np.abs(coarse_pb).mean(0).tolist(),
+        "mean_abs_pb_main": np.abs(trained).mean(0).tolist(),
+        "trained_pb": {c: coarse_pb[np.array(coarse.labels) == c].tolist() for c in CLASSES},
+    }
     R["goals"] = goals(R)
     R["seconds"] = time.perf_counter() - t0
-    _figures(
-        report,
-        optimizer,
-        train,
-        test,
-        trained,
-        history,
-        predictions,
-        result.loss_history,
-        circle_pb if circle is not None else None,
-        circle.labels if circle is not None else None,
-        R.get("coarse_sampling"),
-    )
+    arrays = RunArrays(trained, history, predictions, result.loss_history, circle_pb, coarse_pb)
+    _figures(report, optimizer, train, test, circle, coarse, arrays)
     return R
 
 
@@ -295,19 +281,28 @@ def _scatter(ax: plt.Axes, values: np.ndarray, labels: Sequence[str], hollow: bo
     ax.set_ylabel("PB$^v$ (feeds the dorsal layer)")
 
 
+@dataclass(frozen=True)
+class RunArrays:
+    """What one run's figures draw."""
+
+    trained: np.ndarray
+    history: np.ndarray
+    predictions: dict[str, np.ndarray]
+    loss: list[float]
+    circle_pb: np.ndarray
+    coarse_pb: np.ndarray
+
+
 def _figures(
-    report,
-    optimizer,
-    train,
-    test,
-    trained,
-    history,
-    predictions,
-    loss,
-    circle_pb,
-    circle_labels,
-    coarse,
+    report: Report,
+    optimizer: str,
+    train: SequenceDataset,
+    test: SequenceDataset,
+    circle: SequenceDataset,
+    coarse: SequenceDataset,
+    arrays: RunArrays,
 ) -> None:
+    trained, history, predictions = arrays.trained, arrays.history, arrays.predictions
     fig, ax = plt.subplots(figsize=(5, 4.2))
     _scatter(ax, trained, train.labels)
     ax.set_title(f"PB after training ({optimizer}); ^ cosine, ■ square")
@@ -348,24 +343,19 @@ def _figures(
     report.figure(fig, f"{optimizer}_prediction")
 
     fig, ax = plt.subplots(figsize=(5, 3.2))
-    ax.semilogy(loss)
+    ax.semilogy(arrays.loss)
     ax.set_xlabel("epoch")
     ax.set_ylabel("C (Eq. energy)")
     ax.set_title(f"training cost ({optimizer})")
     report.figure(fig, f"{optimizer}_loss")
 
-    if circle_pb is not None or coarse is not None:
-        fig, axes = plt.subplots(1, 2, figsize=(10, 4.2))
-        if circle_pb is not None:
-            _scatter(axes[0], trained, train.labels, hollow=True)
-            _scatter(axes[0], circle_pb, circle_labels)
-            axes[0].set_title("circles (filled ●) among the trained PB")
-        if coarse is not None:
-            labels = [c for c in CLASSES for _ in coarse["trained_pb"][c]]
-            vals = np.array([v for c in CLASSES for v in coarse["trained_pb"][c]])
-            _scatter(axes[1], vals, labels)
-            axes[1].set_title(f"PB after training, sampling {coarse['dt']:.1f} s")
-        report.figure(fig, f"{optimizer}_generalisation_speed")
+    fig, axes = plt.subplots(1, 2, figsize=(10, 4.2))
+    _scatter(axes[0], trained, train.labels, hollow=True)
+    _scatter(axes[0], arrays.circle_pb, circle.labels)
+    axes[0].set_title("circles (filled ●) among the trained PB")
+    _scatter(axes[1], arrays.coarse_pb, coarse.labels)
+    axes[1].set_title(f"PB after training, sampling {coarse.dt:.1f} s")
+    report.figure(fig, f"{optimizer}_generalisation_speed")
 
 
 # ---------------------------------------------------------------------------- report
@@ -432,71 +422,69 @@ def _markdown(payload: dict[str, Any], report: Report) -> str:
             ),
             "",
         ]
-        if "generalisation" in R:
-            g = R["generalisation"]
-            lines += [
-                "### 4. Generalisation: circles",
-                "",
-                f"![generalisation]({report.name}_{opt}_generalisation_speed.png)",
-                "",
-                md_table(
+        g = R["generalisation"]
+        lines += [
+            "### 4. Generalisation: circles",
+            "",
+            f"![generalisation]({report.name}_{opt}_generalisation_speed.png)",
+            "",
+            md_table(
+                [
+                    "circle",
+                    "PB",
+                    "signs as square",
+                    "signs as cosine",
+                    "movement coord.",
+                    "nearest class",
+                ],
+                [
                     [
-                        "circle",
-                        "PB",
-                        "signs as square",
-                        "signs as cosine",
-                        "movement coord.",
-                        "nearest class",
+                        r["label"],
+                        np.round(r["pb"], 3).tolist(),
+                        r["signs_match"]["square"],
+                        r["signs_match"]["cosine"],
+                        f"{r['movement_coordinate']:.2f}",
+                        r["nearest_class"],
+                    ]
+                    for r in g["circles"]
+                ],
+            ),
+            "",
+            "Signs relative to the centre of the trained PB; movement coordinate: 0 at the "
+            "cosine centroid of the same colour, 1 at the square one. Circles closer to "
+            f"square: {g['closer_to_square']:.2f} (the paper: circle PB signs resemble "
+            "square's).",
+            "",
+        ]
+        c = R["coarse_sampling"]
+        lines += [
+            f"### 5. Coarse sampling ({c['dt']:.1f} s, {c['steps']} steps)",
+            "",
+            md_table(
+                [
+                    "",
+                    "mean abs PB^d",
+                    "mean abs PB^v",
+                    "colour unit / score",
+                    "movement unit / score",
+                ],
+                [
+                    [
+                        "main",
+                        *[f"{v:.3f}" for v in c["mean_abs_pb_main"]],
+                        f"{sep['colour']['unit']} / {sep['colour']['score']:.2f}",
+                        f"{sep['movement']['unit']} / {sep['movement']['score']:.2f}",
                     ],
                     [
-                        [
-                            r["label"],
-                            np.round(r["pb"], 3).tolist(),
-                            r["signs_match"]["square"],
-                            r["signs_match"]["cosine"],
-                            f"{r['movement_coordinate']:.2f}",
-                            r["nearest_class"],
-                        ]
-                        for r in g["circles"]
+                        "coarse",
+                        *[f"{v:.3f}" for v in c["mean_abs_pb"]],
+                        _unit_score(c["pb_separation"], "colour"),
+                        _unit_score(c["pb_separation"], "movement"),
                     ],
-                ),
-                "",
-                "Signs relative to the centre of the trained PB; movement coordinate: 0 at the "
-                "cosine centroid of the same colour, 1 at the square one. Circles closer to "
-                f"square: {g['closer_to_square']:.2f} (the paper: circle PB signs resemble "
-                "square's).",
-                "",
-            ]
-        if "coarse_sampling" in R:
-            c = R["coarse_sampling"]
-            lines += [
-                f"### 5. Coarse sampling ({c['dt']:.1f} s, {c['steps']} steps)",
-                "",
-                md_table(
-                    [
-                        "",
-                        "mean abs PB^d",
-                        "mean abs PB^v",
-                        "colour unit / score",
-                        "movement unit / score",
-                    ],
-                    [
-                        [
-                            "main",
-                            *[f"{v:.3f}" for v in c["mean_abs_pb_main"]],
-                            f"{sep['colour']['unit']} / {sep['colour']['score']:.2f}",
-                            f"{sep['movement']['unit']} / {sep['movement']['score']:.2f}",
-                        ],
-                        [
-                            "coarse",
-                            *[f"{v:.3f}" for v in c["mean_abs_pb"]],
-                            _unit_score(c["pb_separation"], "colour"),
-                            _unit_score(c["pb_separation"], "movement"),
-                        ],
-                    ],
-                ),
-                "",
-            ]
+                ],
+            ),
+            "",
+        ]
         lines += [
             "### Goals",
             "",

@@ -79,6 +79,20 @@ def test_invalid_datasets_are_refused(kwargs: dict, match: str) -> None:
         SequenceDataset(**args)
 
 
+def _raw_npz(path: Path, **overrides: np.ndarray) -> Path:
+    """A hand-made one-sequence file in the layout, with some arrays replaced."""
+    arrays = {
+        "sequences": np.zeros((3, 4), np.float32),
+        "lengths": np.array([3]),
+        "labels": np.array(["a"]),
+        "features": np.array(["y", "g"]),
+        "dt": np.float64(0.2),
+        **overrides,
+    }
+    np.savez(path, **arrays)
+    return path
+
+
 def test_bad_files_give_clear_errors(tmp_path: Path) -> None:
     data = _dataset()
     with pytest.raises(DatasetError, match=r"end in \.npz"):
@@ -91,26 +105,12 @@ def test_bad_files_give_clear_errors(tmp_path: Path) -> None:
     np.savez(partial, sequences=np.zeros((3, 4), np.float32))
     with pytest.raises(DatasetError, match="lacks the keys"):
         SequenceDataset.load(partial)
-    pickled = tmp_path / "pickled.npz"
-    np.savez(
-        pickled,
-        sequences=np.zeros((3, 4), np.float32),
-        lengths=np.array([3]),
-        labels=np.array([{"evil": 1}], dtype=object),
-        features=np.array(["y", "g"]),
-        dt=0.2,
-    )
+    pickled = _raw_npz(tmp_path / "pickled.npz", labels=np.array([{"evil": 1}], dtype=object))
     with pytest.raises(DatasetError, match="unsupported type"):
         SequenceDataset.load(pickled)
-    wrong = tmp_path / "wrong.npz"
-    np.savez(
-        wrong,
-        sequences=np.zeros((3, 4), np.float32),
-        lengths=np.array([5]),
-        labels=np.array(["a"]),
-        features=np.array(["y", "g"]),
-        dt=0.2,
-    )
+    wrong = _raw_npz(tmp_path / "wrong.npz", lengths=np.array([5]))
+    with pytest.raises(DatasetError, match="format 'other'"):
+        SequenceDataset.load(_raw_npz(tmp_path / "other.npz", format=np.str_("other")))
     with pytest.raises(DatasetError, match="lengths sum to 5"):
         SequenceDataset.load(wrong)
     with pytest.raises(FileNotFoundError):
