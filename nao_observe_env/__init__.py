@@ -1,1 +1,35 @@
-"""A simulated NAO observing another NAO move a coloured ball (PyBullet + Gymnasium)."""
+"""A simulated NAO observing another NAO move a coloured ball (PyBullet + Gymnasium).
+
+Importing the package registers the Gymnasium ids in :data:`ENV_IDS` (Gymnasium 1.x does not
+load plugin entry points); ``gym.make("nao_observe_env:NaoObserve-v0")`` imports it for you.
+The pure-numpy modules (:mod:`~nao_observe_env.primitives`, :mod:`~nao_observe_env.camera`,
+:mod:`~nao_observe_env.layout`, :mod:`~nao_observe_env.analytic`) import no simulator.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import gymnasium
+
+__all__ = ["ENV_IDS", "ENV_KWARGS", "MAX_EPISODE_STEPS"]
+
+#: Registered ids, each with its default constructor keywords.
+ENV_KWARGS: dict[str, dict[str, Any]] = {
+    "NaoObserve-v0": {},
+    "NaoObserveOccluded-v0": {"occlusion": "random"},
+}
+#: Every registered id (tests are parametrised over this).
+ENV_IDS: tuple[str, ...] = tuple(ENV_KWARGS)
+#: Step cap at registration: one "paper" loop is 400 observations (the env itself truncates
+#: when the presenter finishes its loops, after 399 steps for one paper loop).
+MAX_EPISODE_STEPS = 400
+
+for _env_id, _kwargs in ENV_KWARGS.items():
+    if _env_id not in gymnasium.registry:
+        gymnasium.register(
+            id=_env_id,
+            entry_point="nao_observe_env.env:NaoObserveEnv",
+            max_episode_steps=MAX_EPISODE_STEPS,
+            kwargs=_kwargs,
+        )

@@ -183,6 +183,15 @@ class BulletClient:
         """Change a body's (link's) visual colour."""
         p.changeVisualShape(body_id, link, rgbaColor=list(rgba), physicsClientId=self.id)
 
+    def disable_collisions(self, body_a: int, body_b: int) -> None:
+        """No contacts between any link of ``body_a`` and any link of ``body_b`` (ray tests
+        still see both)."""
+        links_a = range(-1, p.getNumJoints(body_a, physicsClientId=self.id))
+        links_b = range(-1, p.getNumJoints(body_b, physicsClientId=self.id))
+        for la in links_a:
+            for lb in links_b:
+                p.setCollisionFilterPair(body_a, body_b, la, lb, 0, physicsClientId=self.id)
+
     def step(self) -> None:
         """Advance the physics by one time step."""
         p.stepSimulation(physicsClientId=self.id)

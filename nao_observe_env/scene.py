@@ -17,8 +17,6 @@ import numpy as np
 from nao_observe_env.camera import (
     DEFAULT_RESOLUTION,
     Intrinsics,
-    in_view_mask,
-    project,
     projection_matrix,
     view_matrix,
 )
@@ -57,6 +55,7 @@ class BallView:
     :param occluded: the line of sight to the centre is blocked by another body.
     :param visible_fraction: share of the sampled rays (centre + 4 rim points) that reach it.
     :param fully_visible: the whole ball is inside the image and no ray is blocked.
+    :param camera_point: the ball centre in the camera frame (x forward, y left, z up).
     """
 
     px: np.ndarray
@@ -65,6 +64,7 @@ class BallView:
     occluded: bool
     visible_fraction: float
     fully_visible: bool
+    camera_point: np.ndarray
 
     @property
     def visible(self) -> bool:
@@ -97,6 +97,7 @@ class NaoScene:
         )
         self._light = self._light_direction()
         self.head = (layout.initial_head_yaw, layout.initial_head_pitch)
+        self._camera_cache: tuple[tuple[float, float] | None, np.ndarray] = (None, np.eye(4))
         self.observer.set_head(*self.head)
         self._colour: str | None = None
         self.initial_state = self.client.save_state()
@@ -126,6 +127,9 @@ class NaoScene:
         self.occluder_id = c.create_shape_body(
             "occluder", "box", OCCLUDER_HALF_EXTENTS, (0.0, 1.0, 0.4), SCENE_COLOURS["occluder"]
         )
+        # The ball and the screen are placed kinematically: no contact forces on the arm.
+        for body in (self.ball_id, self.occluder_id):
+            c.disable_collisions(body, self.presenter.body_id)
 
     def _light_direction(self) -> list[float]:
         """Light from behind and above the observer, so the ball's visible side is lit."""
@@ -163,8 +167,10 @@ class NaoScene:
 
     # -- sensing -------------------------------------------------------------------------
     def camera_pose(self) -> np.ndarray:
-        """World pose (4x4) of the observer's bottom camera at the current head."""
-        return self.layout.observer_camera_pose(*self.head)
+        """World pose (4x4) of the observer's bottom camera at the current head (cached)."""
+        if self._camera_cache[0] != self.head:
+            self._camera_cache = (self.head, self.layout.observer_camera_pose(*self.head))
+        return self._camera_cache[1]
 
     def render(self) -> np.ndarray:
         """The observer's bottom-camera image, uint8 RGB (H, W, 3)."""
@@ -177,34 +183,38 @@ class NaoScene:
     def view_ball(self, ball: np.ndarray) -> BallView:
         """Project the ball centre and ray-test its line of sight (analytic vision path).
 
-        Five rays from the camera: to the centre and to four points at 0.85 r on the ball's
-        silhouette; a ray that first hits anything but the ball is blocked. ``occluded``
-        refers to the centre ray.
+        Five rays from the camera: to the centre and to four points offset by 0.85 r along the
+        camera's y and z axes (all inside the ball's silhouette); a ray that first hits
+        anything but the ball is blocked. ``occluded`` refers to the centre ray.
         """
         cam = self.camera_pose()
-        origin = cam[:3, 3]
+        rot, origin = cam[:3, :3], cam[:3, 3]
         ball = np.asarray(ball, dtype=float)
-        px, depth = project(ball, cam, self.intrinsics)
+        rel = ball - origin
+        pc = rel @ rot
+        intr = self.intrinsics
+        depth = float(pc[0])
+        if depth > 1e-9:
+            px = np.array([intr.cx - intr.fx * pc[1] / depth, intr.cy - intr.fy * pc[2] / depth])
+            radius_px = intr.fx * self.layout.ball_radius / depth
+        else:
+            px = np.full(2, np.nan)
+            radius_px = np.inf
         r = self.layout.ball_radius
-        view = ball - origin
-        dist = float(np.linalg.norm(view))
-        view /= dist
-        side = np.cross(view, cam[:3, 2])
-        side /= np.linalg.norm(side)
-        up = np.cross(side, view)
-        points = ball + _RIM * r * np.array([[0, 0, 0], side, -side, up, -up])
-        dirs = points - origin
-        ends = origin + dirs * ((dist + r) / np.linalg.norm(dirs, axis=1))[:, None]
-        hits = self.client.ray_test(np.tile(origin, (5, 1)), ends)
-        free = np.array([h.body in ("ball", None) for h in hits])
-        w, h = self.intrinsics.width, self.intrinsics.height
-        radius_px = self.intrinsics.fx * r / depth if depth > 0 else np.inf
-        in_image = bool(in_view_mask(px, depth, self.intrinsics))
-        whole_in = bool(in_view_mask(px, depth, self.intrinsics, margin=radius_px + 1))
+        offsets = _RIM * r * np.array([np.zeros(3), rot[:, 1], -rot[:, 1], rot[:, 2], -rot[:, 2]])
+        dirs = rel + offsets
+        lengths = np.sqrt(np.einsum("ij,ij->i", dirs, dirs))
+        ends = origin + dirs * ((lengths[0] + r) / lengths)[:, None]
+        hits = self.client.ray_test(np.broadcast_to(origin, (5, 3)), ends)
+        free = [h.body in ("ball", None) for h in hits]
+        w, h = intr.width, intr.height
+        in_image = depth > 1e-9 and 0 <= px[0] <= w and 0 <= px[1] <= h
+        m = radius_px + 1
+        whole_in = in_image and m <= px[0] <= w - m and m <= px[1] <= h - m
         return BallView(
-            px=px, uv=px / np.array([w, h], dtype=float), in_image=in_image,
-            occluded=not free[0], visible_fraction=float(free.mean()),
-            fully_visible=whole_in and bool(free.all()),
+            px=px, uv=px / np.array([w, h], dtype=float), in_image=bool(in_image),
+            occluded=not free[0], visible_fraction=sum(free) / len(free),
+            fully_visible=bool(whole_in and all(free)), camera_point=pc,
         )
 
     @staticmethod

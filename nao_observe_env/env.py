@@ -1,0 +1,364 @@
+"""``NaoObserve-v0``: the observer tracks the presenter's ball with its head (Gymnasium env).
+
+One env step is one sampling period of the paper's observer (``dt`` = 0.2 s by default): the
+presenter's arm moves on along its motion primitive, the observer's head turns by the action,
+and the observer's bottom camera sees (or does not see) the ball.
+
+Action: ``Box(-1, 1, (2,), float32)`` = (HeadYaw, HeadPitch) velocity as a fraction of
+``max_head_speed`` (rad/s, default 1.0 for both, i.e. at most 0.2 rad a step at dt 0.2); the
+head angles are clipped at NAO's joint limits. NaN / inf actions raise ``ValueError``.
+
+Observation (``obs_mode``):
+
+- ``"vector"`` (default), float32 of size 3k + 2 for k colours (8 for yellow, green):
+  ``[u_0, v_0, ..., u_{k-1}, v_{k-1}, seen_0, ..., seen_{k-1}, yaw, pitch]``: the paper's
+  encoding (the ball's centroid ``u = x / W``, ``v = y / H`` in the layer of the colour filter
+  that saw it, zeros elsewhere), one 0/1 flag per layer, and the head angles mapped linearly
+  from their joint limits onto [-1, 1];
+- ``"image"``: the uint8 (H, W, 3) camera image;
+- ``"dict"``: ``{"vector": ..., "image": ...}``.
+
+Vision (``vision``): ``"render"`` renders the camera with TinyRenderer and runs the HSV
+pipeline of :mod:`nao_observe_env.vision`; ``"analytic"`` projects the true ball centre with
+:mod:`nao_observe_env.camera` and ray-tests its line of sight (fast, no rendering unless an
+image is requested).
+
+Reward: with ``e`` the TRUE projected ball centre in normalised image coordinates
+(``e = (2u - 1, 2v - 1)``, the image border at |e| = 1; computed from the camera-frame
+direction, so it is defined while the ball is hidden), ``r = -min(|e|, 2)``, minus 1 more while
+the centre is outside the image (or behind the camera).
+
+Episodes end (``truncated``) when the presenter has finished its ``loops`` loops: 399 steps
+after reset for one "paper" loop (400 observations, 80 s), 79 for one "smooth" loop.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any, ClassVar
+
+import gymnasium as gym
+import numpy as np
+from gymnasium import spaces
+
+from nao_observe_env.camera import check_resolution
+from nao_observe_env.episode import VIOLATIONS, EpisodePlan, parse_occlusion, plan_episode
+from nao_observe_env.layout import DEFAULT_LAYOUT, SceneLayout
+from nao_observe_env.nao_facts import BOTTOM_CAMERA
+from nao_observe_env.primitives import PRIMITIVES, TIMINGS, get_primitive
+from nao_observe_env.scene import BallView, NaoScene
+from nao_observe_env.vision import Detection, detect, draw_detections, encode, get_colour
+
+__all__ = ["OBS_MODES", "PRESENTERS", "VISIONS", "NaoObserveEnv"]
+
+VISIONS: tuple[str, ...] = ("render", "analytic")
+OBS_MODES: tuple[str, ...] = ("vector", "image", "dict")
+PRESENTERS: tuple[str, ...] = ("kinematic", "dynamic")
+_RESET_OPTIONS = frozenset({"primitive", "colour", "occlusion", "violation"})
+_TAN_H = math.tan(BOTTOM_CAMERA.hfov / 2)
+_TAN_V = math.tan(BOTTOM_CAMERA.vfov / 2)
+
+
+def _choice(name: str, value: object, allowed: tuple[str, ...]) -> str:
+    if not isinstance(value, str) or value not in allowed:
+        raise ValueError(f"{name} must be one of {allowed}, got {value!r}")
+    return value
+
+
+class NaoObserveEnv(gym.Env):
+    """The simulated NAO observer watching the presenter move a coloured ball.
+
+    :param vision: ``"render"`` or ``"analytic"`` (see the module docstring).
+    :param resolution: 4:3 camera image size (width, height).
+    :param dt: step = sampling period (s).
+    :param obs_mode: ``"vector"``, ``"image"`` or ``"dict"``.
+    :param presenter: ``"kinematic"`` (joint states set each step) or ``"dynamic"`` (position
+        control at 240 Hz; the ball is where the simulated hand really is).
+    :param timing: the presenter's timing preset, ``"paper"`` or ``"smooth"``.
+    :param render_mode: ``None`` or ``"rgb_array"`` (the camera image with the detection).
+    :param primitives: motion primitives drawn at reset when not given in ``options``.
+    :param colours: colour filters in layer order (also the colours drawn at reset).
+    :param occlusion: default occlusion (``None``, ``"random"`` or ``(start_s, end_s)``
+        windows), overridable per episode.
+    :param violation: default violation, one of :data:`~nao_observe_env.episode.VIOLATIONS`.
+    :param noise_std: presenter noise (m) in 3-D.
+    :param loops: loops of the curve per episode.
+    :param speed: presenter speed factor (divides its durations).
+    :param max_head_speed: head speed (rad/s) at action magnitude 1.
+    :param layout: the scene layout.
+    """
+
+    metadata: ClassVar[dict[str, Any]] = {"render_modes": ["rgb_array"], "render_fps": 5}
+
+    def __init__(
+        self,
+        *,
+        vision: str = "render",
+        resolution: tuple[int, int] = (160, 120),
+        dt: float = 0.2,
+        obs_mode: str = "vector",
+        presenter: str = "kinematic",
+        timing: str = "paper",
+        render_mode: str | None = None,
+        primitives: tuple[str, ...] = ("cosine", "square"),
+        colours: tuple[str, ...] = ("yellow", "green"),
+        occlusion: object = None,
+        violation: str = "none",
+        noise_std: float = 0.003,
+        loops: int = 1,
+        speed: float = 1.0,
+        max_head_speed: float = 1.0,
+        layout: SceneLayout = DEFAULT_LAYOUT,
+    ) -> None:
+        super().__init__()
+        self.vision = _choice("vision", vision, VISIONS)
+        self.obs_mode = _choice("obs_mode", obs_mode, OBS_MODES)
+        self.presenter = _choice("presenter", presenter, PRESENTERS)
+        self.timing = _choice("timing", timing, TIMINGS)
+        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
+            raise ValueError(
+                f"render_mode must be None or one of {self.metadata['render_modes']}, "
+                f"got {render_mode!r}"
+            )
+        self.render_mode = render_mode
+        self.resolution = check_resolution(resolution)
+        if not (isinstance(dt, int | float) and math.isfinite(dt) and dt > 0):
+            raise ValueError(f"dt must be a positive number of seconds, got {dt!r}")
+        self.dt = float(dt)
+        if not primitives or isinstance(primitives, str):
+            raise ValueError(f"primitives must be a non-empty tuple of names, got {primitives!r}")
+        self.primitives = tuple(get_primitive(p).name for p in primitives)
+        if not colours or isinstance(colours, str) or len(set(colours)) != len(colours):
+            raise ValueError(f"colours must be a tuple of distinct names, got {colours!r}")
+        self.colours = tuple(get_colour(c).name for c in colours)
+        self._filters = [get_colour(c) for c in self.colours]
+        parse_occlusion(occlusion, 80.0, np.random.default_rng(0))  # validate early
+        self.occlusion = occlusion
+        self.violation = _choice("violation", violation, VIOLATIONS)
+        if not (math.isfinite(noise_std) and noise_std >= 0):
+            raise ValueError(f"noise_std must be a finite number >= 0, got {noise_std!r}")
+        self.noise_std = float(noise_std)
+        if isinstance(loops, bool) or not isinstance(loops, int) or loops < 1:
+            raise ValueError(f"loops must be an integer >= 1, got {loops!r}")
+        self.loops = loops
+        if not (math.isfinite(speed) and speed > 0):
+            raise ValueError(f"speed must be a positive number, got {speed!r}")
+        self.speed = float(speed)
+        if not (math.isfinite(max_head_speed) and max_head_speed > 0):
+            raise ValueError(f"max_head_speed must be positive (rad/s), got {max_head_speed!r}")
+        self.max_head_speed = float(max_head_speed)
+        self.layout = layout
+
+        k = len(self.colours)
+        width, height = self.resolution
+        self.action_space = spaces.Box(-1.0, 1.0, (2,), np.float32)
+        low = np.concatenate([np.zeros(3 * k), [-1.0, -1.0]]).astype(np.float32)
+        high = np.ones(3 * k + 2, dtype=np.float32)
+        vector_space = spaces.Box(low, high, dtype=np.float32)
+        self._vector_low = low
+        image_space = spaces.Box(0, 255, (height, width, 3), np.uint8)
+        self.observation_space = {
+            "vector": vector_space,
+            "image": image_space,
+            "dict": spaces.Dict({"vector": vector_space, "image": image_space}),
+        }[self.obs_mode]
+
+        self._scene = NaoScene(self.resolution, layout)
+        self._head_low, self._head_high = NaoScene.head_limits()
+        self._substeps = max(1, round(self.dt / self._scene.client.time_step))
+        self._plan: EpisodePlan | None = None
+        self._k = 0
+        self._ball = np.zeros(3)
+        self._view: BallView | None = None
+        self._image: np.ndarray | None = None
+        self._dets: list[Detection] = []
+        self._vector = np.zeros(3 * k + 2, dtype=np.float32)
+        self._occluder_at: np.ndarray | None = None
+
+    # -- Gymnasium API ---------------------------------------------------------------------
+    def reset(
+        self, *, seed: int | None = None, options: dict[str, Any] | None = None
+    ) -> tuple[Any, dict[str, Any]]:
+        """Start an episode; ``options``: ``primitive``, ``colour``, ``occlusion``,
+        ``violation`` (each drawn or taken from the constructor when absent)."""
+        super().reset(seed=seed)
+        options = dict(options or {})
+        unknown = sorted(set(options) - _RESET_OPTIONS)
+        if unknown:
+            raise ValueError(f"unknown reset options {unknown}; known: {sorted(_RESET_OPTIONS)}")
+        rng = self.np_random
+        primitive = options.get("primitive")
+        if primitive is None:
+            primitive = self.primitives[int(rng.integers(len(self.primitives)))]
+        elif primitive not in PRIMITIVES:
+            raise ValueError(
+                f"options['primitive'] must be one of {sorted(PRIMITIVES)}, got {primitive!r}"
+            )
+        colour = options.get("colour")
+        if colour is None:
+            colour = self.colours[int(rng.integers(len(self.colours)))]
+        elif colour not in self.colours:
+            raise ValueError(f"options['colour'] must be one of {self.colours}, got {colour!r}")
+        violation = options.get("violation", self.violation)
+        if violation not in VIOLATIONS:
+            raise ValueError(
+                f"options['violation'] must be one of {VIOLATIONS}, got {violation!r}"
+            )
+        occlusion = options.get("occlusion", self.occlusion)
+        try:
+            self._plan = plan_episode(
+                primitive, self.colours.index(colour), n_colours=len(self.colours), rng=rng,
+                layout=self.layout, timing=self.timing, dt=self.dt, loops=self.loops,
+                speed=self.speed, noise_std=self.noise_std, occlusion=occlusion,
+                violation=violation,
+            )
+        except ValueError as err:
+            raise ValueError(f"bad reset options {options!r}: {err}") from None
+        self._scene.restore()
+        self._occluder_at = None
+        self._k = 0
+        self._scene.presenter.set_arm(self._plan.arm_q[0])
+        self._sense()
+        return self._get_obs(), self._get_info()
+
+    def step(self, action: np.ndarray) -> tuple[Any, float, bool, bool, dict[str, Any]]:
+        """Turn the head by ``action`` (velocity fraction), advance the presenter by ``dt``."""
+        if self._plan is None:
+            raise RuntimeError("call reset() before step()")
+        act = np.asarray(action, dtype=np.float64).reshape(-1)
+        if act.shape != (2,):
+            raise ValueError(f"action must have shape (2,), got {np.shape(action)}")
+        if not np.isfinite(act).all():
+            raise ValueError(f"action must be finite, got {action!r}")
+        act = np.clip(act, -1.0, 1.0)
+        if self._k >= self._plan.n_steps - 1:
+            raise RuntimeError("episode is over (truncated); call reset()")
+        head = np.clip(
+            np.array(self._scene.head) + act * self.max_head_speed * self.dt,
+            self._head_low, self._head_high,
+        )
+        self._scene.set_head(head[0], head[1], sync=False)
+        prev = self._k
+        self._k += 1
+        if self.presenter == "dynamic":
+            self._drive_presenter(prev, self._k)
+        else:
+            self._scene.presenter.set_arm(self._plan.arm_q[self._k])
+        self._sense()
+        truncated = self._k >= self._plan.n_steps - 1
+        return self._get_obs(), self._reward(), False, truncated, self._get_info()
+
+    def render(self) -> np.ndarray | None:
+        """The observer's image with the detections (or the true projection) drawn."""
+        if self.render_mode is None:
+            return None
+        if self._plan is None:
+            raise RuntimeError("call reset() before render()")
+        image = self._image if self._image is not None else self._scene.render()
+        if self.vision == "render":
+            dets = self._dets
+        else:
+            assert self._view is not None
+            found = self._view.visible
+            dets = [
+                Detection(found and i == self._colour_index, *self._view.px, 0)
+                for i in range(len(self.colours))
+            ]
+        return draw_detections(image, dets, self._filters)
+
+    def close(self) -> None:
+        """Disconnect the simulator."""
+        scene = getattr(self, "_scene", None)
+        if scene is not None:
+            scene.close()
+        super().close()
+
+    # -- internals -------------------------------------------------------------------------
+    @property
+    def _colour_index(self) -> int:
+        assert self._plan is not None
+        return int(self._plan.colour_index[self._k])
+
+    def _drive_presenter(self, prev: int, cur: int) -> None:
+        """Position control towards the interpolated joint targets for one env step."""
+        assert self._plan is not None
+        q0, q1 = self._plan.arm_q[prev], self._plan.arm_q[cur]
+        for i in range(1, self._substeps + 1):
+            self._scene.presenter.drive_arm(q0 + (q1 - q0) * (i / self._substeps))
+            self._scene.client.step()
+
+    def _sense(self) -> None:
+        """Place ball and occluder for the current step and run the vision."""
+        plan, scene, k = self._plan, self._scene, self._k
+        assert plan is not None
+        if self.presenter == "dynamic":
+            self._ball = scene.presenter.ball_position()
+        else:
+            self._ball = plan.ball[k]
+        scene.set_ball(self._ball)
+        scene.set_ball_colour(self.colours[self._colour_index])
+        occ = plan.occluder[k]
+        if self._occluder_at is None or not np.array_equal(occ, self._occluder_at):
+            scene.set_occluder(occ)
+            self._occluder_at = occ
+        self._view = scene.view_ball(self._ball)
+        need_image = self.vision == "render" or self.obs_mode != "vector"
+        self._image = scene.render() if need_image else None
+        n = len(self.colours)
+        vec = self._vector = np.zeros(3 * n + 2, dtype=np.float32)
+        if self.vision == "render":
+            assert self._image is not None
+            self._dets = detect(self._image, self._filters)
+            vec[: 2 * n] = encode(self._dets, *self.resolution)
+            vec[2 * n : 3 * n] = [d.found for d in self._dets]
+        elif self._view.visible:
+            c = self._colour_index
+            vec[2 * c : 2 * c + 2] = self._view.uv
+            vec[2 * n + c] = 1.0
+        yaw, pitch = scene.head
+        vec[3 * n :] = 2 * (np.array([yaw, pitch]) - self._head_low) / (
+            self._head_high - self._head_low
+        ) - 1
+        np.clip(vec, self._vector_low, 1.0, out=vec)
+
+    def _get_obs(self) -> Any:
+        if self.obs_mode == "vector":
+            return self._vector.copy()
+        assert self._image is not None
+        if self.obs_mode == "image":
+            return self._image.copy()
+        return {"vector": self._vector.copy(), "image": self._image.copy()}
+
+    def _normalised_error(self) -> float | None:
+        """|e| of the true ball centre (None behind the camera)."""
+        assert self._view is not None
+        pc = self._view.camera_point
+        if pc[0] <= 1e-9:
+            return None
+        return math.hypot(pc[1] / pc[0] / _TAN_H, pc[2] / pc[0] / _TAN_V)
+
+    def _reward(self) -> float:
+        assert self._view is not None
+        err = self._normalised_error()
+        dist = 2.0 if err is None else min(err, 2.0)
+        return float(-dist - (0.0 if self._view.in_image else 1.0))
+
+    def _get_info(self) -> dict[str, Any]:
+        plan, view = self._plan, self._view
+        assert plan is not None and view is not None
+        return {
+            "ball_uv": view.uv.copy(),
+            "ball_px": view.px.copy(),
+            "visible": bool(view.visible),
+            "occluded": bool(view.occluded),
+            "fully_visible": bool(view.fully_visible),
+            "primitive": plan.primitive,
+            "colour": self.colours[self._colour_index],
+            "violation": plan.violation,
+            "violation_active": bool(0 <= plan.violation_step <= self._k),
+            "occluder_in": not bool(plan.occluder_out[self._k]),
+            "t": float(plan.times[self._k]),
+            "step": self._k,
+            "head": np.array(self._scene.head),
+            "ball_world": np.array(self._ball, dtype=float),
+        }

@@ -1,0 +1,249 @@
+"""The registered Gymnasium envs: checkers, determinism, render, bad input."""
+
+from __future__ import annotations
+
+import gymnasium as gym
+import numpy as np
+import pytest
+from gymnasium.utils.env_checker import check_env as gym_check_env
+
+import nao_observe_env
+from nao_observe_env import ENV_IDS
+from nao_observe_env.env import NaoObserveEnv
+
+
+def _make(env_id: str, **kw: object) -> gym.Env:
+    return gym.make(env_id, **kw)
+
+
+def test_ids_registered() -> None:
+    assert "NaoObserve-v0" in ENV_IDS and "NaoObserveOccluded-v0" in ENV_IDS
+    for env_id in ENV_IDS:
+        assert gym.spec(env_id).max_episode_steps == nao_observe_env.MAX_EPISODE_STEPS
+    env = gym.make("nao_observe_env:NaoObserve-v0", vision="analytic")
+    assert isinstance(env.unwrapped, NaoObserveEnv)
+    env.close()
+    assert NaoObserveEnv.metadata["render_modes"] == ["rgb_array"]
+
+
+@pytest.mark.parametrize("env_id", ENV_IDS)
+@pytest.mark.parametrize("obs_mode", ["vector", "dict"])
+def test_gymnasium_checker(env_id: str, obs_mode: str) -> None:
+    env = _make(env_id, obs_mode=obs_mode, timing="smooth", render_mode="rgb_array")
+    gym_check_env(env.unwrapped, skip_render_check=False)
+    env.close()
+
+
+@pytest.mark.parametrize("env_id", ENV_IDS)
+def test_sb3_checker(env_id: str) -> None:
+    from stable_baselines3.common.env_checker import check_env as sb3_check_env
+
+    for obs_mode in ("vector", "image"):
+        env = _make(env_id, obs_mode=obs_mode, timing="smooth", vision="analytic")
+        sb3_check_env(env.unwrapped, warn=True)
+        env.close()
+
+
+def _rollout(env: gym.Env, seed: int, n: int = 30) -> tuple[list, list]:
+    obs, info = env.reset(seed=seed)
+    env.action_space.seed(seed)
+    observations, infos = [obs], [info]
+    for _ in range(n):
+        obs, reward, term, trunc, info = env.step(env.action_space.sample())
+        observations.append(np.append(obs, reward))
+        infos.append(info)
+        if term or trunc:
+            break
+    return observations, infos
+
+
+@pytest.mark.parametrize("env_id", ENV_IDS)
+@pytest.mark.parametrize("vision", ["render", "analytic"])
+def test_seeded_episodes_identical(env_id: str, vision: str) -> None:
+    env = _make(env_id, vision=vision, timing="smooth")
+    a_obs, a_info = _rollout(env, 7)
+    _rollout(env, 8)
+    b_obs, b_info = _rollout(env, 7)
+    env.close()
+    other = _make(env_id, vision=vision, timing="smooth")
+    c_obs, _ = _rollout(other, 7)
+    other.close()
+    for x, y, z in zip(a_obs, b_obs, c_obs, strict=True):
+        assert np.array_equal(x, y) and np.array_equal(x, z)
+    for x, y in zip(a_info, b_info, strict=True):
+        assert x.keys() == y.keys()
+        assert np.array_equal(x["ball_px"], y["ball_px"]) and x["colour"] == y["colour"]
+
+
+@pytest.mark.parametrize("env_id", ENV_IDS)
+def test_render_and_info_keys(env_id: str) -> None:
+    env = _make(env_id, render_mode="rgb_array", timing="smooth")
+    _, info = env.reset(seed=0)
+    frame = env.render()
+    assert frame.shape == (120, 160, 3) and frame.dtype == np.uint8
+    keys = set(info)
+    assert {
+        "ball_uv",
+        "ball_px",
+        "visible",
+        "occluded",
+        "primitive",
+        "colour",
+        "violation",
+        "t",
+    } <= keys
+    _obs, _reward, _term, _trunc, info = env.step(np.zeros(2, np.float32))
+    assert set(info) == keys and info["t"] == pytest.approx(0.2)
+    assert np.allclose(info["ball_uv"] * [160, 120], info["ball_px"])
+    env.close()
+
+
+def test_vector_observation_layout_and_reward() -> None:
+    env = NaoObserveEnv(vision="analytic", timing="smooth")
+    obs, info = env.reset(seed=1, options={"primitive": "circle", "colour": "green"})
+    assert obs.shape == (8,) and obs.dtype == np.float32
+    assert np.array_equal(obs[:2], [0, 0]) and np.allclose(obs[2:4], info["ball_uv"], atol=1e-6)
+    assert obs[4:6].tolist() == [0.0, 1.0]
+    yaw_n, pitch_n = obs[6:]
+    assert yaw_n == pytest.approx(0.0) and -1 < pitch_n < 0
+    # Looking far away (head turned to the limit) costs the out-of-image penalty.
+    for _ in range(15):
+        obs, reward, *_, info = env.step(np.array([1.0, 0.0], np.float32))
+    assert not info["visible"] and reward < -1.0 and obs[6] == pytest.approx(1.0)
+    assert info["head"][0] == pytest.approx(2.08567)  # clipped at the joint limit
+    env.close()
+
+
+def test_rendered_and_analytic_env_agree() -> None:
+    envs = [NaoObserveEnv(vision=v, timing="smooth") for v in ("render", "analytic")]
+    worst = 0.0
+    for colour in ("yellow", "green"):
+        outs = [e.reset(seed=3, options={"primitive": "cosine", "colour": colour}) for e in envs]
+        for _ in range(79):
+            (ro, _ri), (ao, ai) = outs
+            if ai["fully_visible"]:
+                worst = max(worst, float(np.abs(ro[:4] - ao[:4]).max() * 160))
+                assert np.array_equal(ro[4:], ao[4:])
+            outs = [e.step(np.zeros(2, np.float32))[::4] for e in envs]
+    assert worst < 1.0
+    for e in envs:
+        e.close()
+
+
+def test_occluded_env_hides_the_ball() -> None:
+    env = NaoObserveEnv(vision="render", timing="smooth")
+    obs, info = env.reset(seed=0, options={"occlusion": [(3.0, 6.0)], "violation": "colour"})
+    seen = []
+    for _ in range(50):
+        obs, _, _, _, info = env.step(np.zeros(2, np.float32))
+        seen.append((info["t"], bool(obs[4:6].any()), info["occluded"], info["colour"]))
+    hidden = [s for s in seen if 3.6 <= s[0] <= 5.4]
+    assert hidden and all(not s[1] and s[2] for s in hidden)
+    assert all(s[1] for s in seen if s[0] >= 6.4 or s[0] <= 2.8)
+    assert seen[0][3] != seen[-1][3]  # the colour changed while hidden
+    env.close()
+
+
+def test_dynamic_presenter_follows_the_plan() -> None:
+    env = NaoObserveEnv(vision="analytic", presenter="dynamic", timing="smooth", noise_std=0.0)
+    kin = NaoObserveEnv(vision="analytic", timing="smooth", noise_std=0.0)
+    env.reset(seed=0, options={"primitive": "square"})
+    kin.reset(seed=0, options={"primitive": "square"})
+    for _ in range(10):
+        _, _, _, _, info = env.step(np.zeros(2, np.float32))
+        _, _, _, _, kinfo = kin.step(np.zeros(2, np.float32))
+    assert np.linalg.norm(info["ball_world"] - kinfo["ball_world"]) < 0.01
+    env.close()
+    kin.close()
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "match"),
+    [
+        ({"vision": "camera"}, "vision"),
+        ({"obs_mode": "pixels"}, "obs_mode"),
+        ({"presenter": "ghost"}, "presenter"),
+        ({"timing": "fast"}, "timing"),
+        ({"render_mode": "human"}, "render_mode"),
+        ({"resolution": (160, 90)}, "resolution"),
+        ({"dt": 0.0}, "dt"),
+        ({"primitives": ("zigzag",)}, "primitive"),
+        ({"colours": ("red",)}, "colour"),
+        ({"occlusion": "often"}, "occlusion"),
+        ({"violation": "teleport"}, "violation"),
+        ({"max_head_speed": -1.0}, "max_head_speed"),
+        ({"loops": 0}, "loops"),
+    ],
+)
+def test_bad_constructor_arguments(kwargs: dict, match: str) -> None:
+    with pytest.raises(ValueError, match=match):
+        NaoObserveEnv(**kwargs)
+
+
+def test_bad_reset_options_and_actions() -> None:
+    env = NaoObserveEnv(vision="analytic", timing="smooth")
+    for options, match in [
+        ({"speed": 2}, "unknown reset options"),
+        ({"primitive": "zigzag"}, "primitive"),
+        ({"colour": "red"}, "colour"),
+        ({"violation": "teleport"}, "violation"),
+        ({"occlusion": "often"}, "occlusion"),
+        ({"violation": "colour"}, "occlusion"),
+    ]:
+        with pytest.raises(ValueError, match=match):
+            env.reset(seed=0, options=options)
+    with pytest.raises(RuntimeError, match="reset"):
+        env.step(np.zeros(2))
+    env.reset(seed=0)
+    for bad in (np.array([np.nan, 0.0]), np.array([0.0, np.inf])):
+        with pytest.raises(ValueError, match="finite"):
+            env.step(bad)
+    with pytest.raises(ValueError, match="shape"):
+        env.step(np.zeros(3))
+    env.close()
+    env.close()  # idempotent
+
+
+def test_episode_length_and_truncation() -> None:
+    env = NaoObserveEnv(vision="analytic", timing="smooth")
+    env.reset(seed=0)
+    steps, trunc = 0, False
+    while not trunc:
+        *_, trunc, _ = env.step(np.zeros(2, np.float32))
+        steps += 1
+    assert steps == 79
+    with pytest.raises(RuntimeError, match="reset"):
+        env.step(np.zeros(2, np.float32))
+    env.close()
+
+
+def _make_analytic() -> gym.Env:
+    return gym.make("NaoObserve-v0", vision="analytic", timing="smooth")
+
+
+def test_subproc_vec_env_two_workers() -> None:
+    from stable_baselines3.common.vec_env import SubprocVecEnv
+
+    vec = SubprocVecEnv([_make_analytic, _make_analytic], start_method="fork")
+    vec.seed(0)
+    obs = vec.reset()
+    assert obs.shape == (2, 8)
+    for _ in range(5):
+        obs, rewards, _dones, infos = vec.step(np.zeros((2, 2), np.float32))
+    assert rewards.shape == (2,) and "ball_uv" in infos[0]
+    vec.close()
+
+
+def _make_rendered() -> gym.Env:
+    return gym.make("NaoObserveOccluded-v0")
+
+
+@pytest.mark.slow
+def test_subproc_vec_env_spawn_rendered() -> None:
+    from stable_baselines3.common.vec_env import SubprocVecEnv
+
+    vec = SubprocVecEnv([_make_rendered, _make_rendered], start_method="spawn")
+    vec.reset()
+    for _ in range(20):
+        vec.step(np.zeros((2, 2), np.float32))
+    vec.close()
