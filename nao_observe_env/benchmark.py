@@ -7,6 +7,7 @@ from typing import Any
 
 import numpy as np
 
+from nao_observe_env.checks import check_int
 from nao_observe_env.env import NaoObserveEnv
 
 __all__ = ["env_steps_per_s"]
@@ -23,8 +24,7 @@ def env_steps_per_s(vision: str, n_steps: int = 500, **env_kwargs: Any) -> float
     :param env_kwargs: further :class:`~nao_observe_env.env.NaoObserveEnv` keywords
         (``resolution``, ``presenter``, ``obs_mode``, ...).
     """
-    if isinstance(n_steps, bool) or not isinstance(n_steps, int) or n_steps < 1:
-        raise ValueError(f"n_steps must be an integer >= 1, got {n_steps!r}")
+    n_steps = check_int("n_steps", n_steps)
     env = NaoObserveEnv(vision=vision, **env_kwargs)
     try:
         env.reset(seed=0)

@@ -42,6 +42,7 @@ import numpy as np
 from gymnasium import spaces
 
 from nao_observe_env.camera import check_resolution
+from nao_observe_env.checks import check_choice, check_int, check_non_negative, check_positive
 from nao_observe_env.episode import VIOLATIONS, EpisodePlan, parse_occlusion, plan_episode
 from nao_observe_env.layout import DEFAULT_LAYOUT, SceneLayout
 from nao_observe_env.nao_facts import BOTTOM_CAMERA
@@ -57,12 +58,6 @@ PRESENTERS: tuple[str, ...] = ("kinematic", "dynamic")
 _RESET_OPTIONS = frozenset({"primitive", "colour", "occlusion", "violation"})
 _TAN_H = math.tan(BOTTOM_CAMERA.hfov / 2)
 _TAN_V = math.tan(BOTTOM_CAMERA.vfov / 2)
-
-
-def _choice(name: str, value: object, allowed: tuple[str, ...]) -> str:
-    if not isinstance(value, str) or value not in allowed:
-        raise ValueError(f"{name} must be one of {allowed}, got {value!r}")
-    return value
 
 
 class NaoObserveEnv(gym.Env):
@@ -111,10 +106,10 @@ class NaoObserveEnv(gym.Env):
         layout: SceneLayout = DEFAULT_LAYOUT,
     ) -> None:
         super().__init__()
-        self.vision = _choice("vision", vision, VISIONS)
-        self.obs_mode = _choice("obs_mode", obs_mode, OBS_MODES)
-        self.presenter = _choice("presenter", presenter, PRESENTERS)
-        self.timing = _choice("timing", timing, TIMINGS)
+        self.vision = check_choice("vision", vision, VISIONS)
+        self.obs_mode = check_choice("obs_mode", obs_mode, OBS_MODES)
+        self.presenter = check_choice("presenter", presenter, PRESENTERS)
+        self.timing = check_choice("timing", timing, TIMINGS)
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(
                 f"render_mode must be None or one of {self.metadata['render_modes']}, "
@@ -122,9 +117,7 @@ class NaoObserveEnv(gym.Env):
             )
         self.render_mode = render_mode
         self.resolution = check_resolution(resolution)
-        if not (isinstance(dt, int | float) and math.isfinite(dt) and dt > 0):
-            raise ValueError(f"dt must be a positive number of seconds, got {dt!r}")
-        self.dt = float(dt)
+        self.dt = check_positive("dt", dt)
         if not primitives or isinstance(primitives, str):
             raise ValueError(f"primitives must be a non-empty tuple of names, got {primitives!r}")
         self.primitives = tuple(get_primitive(p).name for p in primitives)
@@ -134,19 +127,11 @@ class NaoObserveEnv(gym.Env):
         self._filters = [get_colour(c) for c in self.colours]
         parse_occlusion(occlusion, 80.0, np.random.default_rng(0))  # validate early
         self.occlusion = occlusion
-        self.violation = _choice("violation", violation, VIOLATIONS)
-        if not (math.isfinite(noise_std) and noise_std >= 0):
-            raise ValueError(f"noise_std must be a finite number >= 0, got {noise_std!r}")
-        self.noise_std = float(noise_std)
-        if isinstance(loops, bool) or not isinstance(loops, int) or loops < 1:
-            raise ValueError(f"loops must be an integer >= 1, got {loops!r}")
-        self.loops = loops
-        if not (math.isfinite(speed) and speed > 0):
-            raise ValueError(f"speed must be a positive number, got {speed!r}")
-        self.speed = float(speed)
-        if not (math.isfinite(max_head_speed) and max_head_speed > 0):
-            raise ValueError(f"max_head_speed must be positive (rad/s), got {max_head_speed!r}")
-        self.max_head_speed = float(max_head_speed)
+        self.violation = check_choice("violation", violation, VIOLATIONS)
+        self.noise_std = check_non_negative("noise_std", noise_std)
+        self.loops = check_int("loops", loops)
+        self.speed = check_positive("speed", speed)
+        self.max_head_speed = check_positive("max_head_speed", max_head_speed)
         self.layout = layout
 
         k = len(self.colours)
@@ -190,20 +175,16 @@ class NaoObserveEnv(gym.Env):
         primitive = options.get("primitive")
         if primitive is None:
             primitive = self.primitives[int(rng.integers(len(self.primitives)))]
-        elif primitive not in PRIMITIVES:
-            raise ValueError(
-                f"options['primitive'] must be one of {sorted(PRIMITIVES)}, got {primitive!r}"
-            )
+        else:
+            check_choice("options['primitive']", primitive, sorted(PRIMITIVES))
         colour = options.get("colour")
         if colour is None:
             colour = self.colours[int(rng.integers(len(self.colours)))]
-        elif colour not in self.colours:
-            raise ValueError(f"options['colour'] must be one of {self.colours}, got {colour!r}")
-        violation = options.get("violation", self.violation)
-        if violation not in VIOLATIONS:
-            raise ValueError(
-                f"options['violation'] must be one of {VIOLATIONS}, got {violation!r}"
-            )
+        else:
+            check_choice("options['colour']", colour, self.colours)
+        violation = check_choice(
+            "options['violation']", options.get("violation", self.violation), VIOLATIONS
+        )
         occlusion = options.get("occlusion", self.occlusion)
         try:
             self._plan = plan_episode(

@@ -25,6 +25,7 @@ from functools import lru_cache
 
 import numpy as np
 
+from nao_observe_env.checks import check_choice
 from nao_observe_env.kinematics import ball_positions, solve_ik
 from nao_observe_env.layout import SceneLayout
 from nao_observe_env.primitives import (
@@ -231,8 +232,7 @@ def plan_episode(
     :param occlusion: see :func:`parse_occlusion`.
     :param violation: one of :data:`VIOLATIONS`; all but ``"none"`` need an occlusion window.
     """
-    if violation not in VIOLATIONS:
-        raise ValueError(f"violation must be one of {VIOLATIONS}, got {violation!r}")
+    check_choice("violation", violation, VIOLATIONS)
     n = sample_times(timing, dt=dt, loops=loops, speed=speed).size
     times = dt * np.arange(n)
     windows = parse_occlusion(occlusion, n * dt, rng)

@@ -26,6 +26,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from nao_observe_env.checks import check_choice, check_int, check_non_negative, check_positive
+
 __all__ = [
     "DEFAULT_REACH",
     "PRIMITIVES",
@@ -158,22 +160,6 @@ for _fn in (cosine, square, circle):
     register_primitive(_fn.__name__, _fn)
 
 
-def _check_int(name: str, value: int, minimum: int) -> int:
-    if isinstance(value, bool) or not isinstance(value, int | np.integer) or value < minimum:
-        raise ValueError(f"{name} must be an integer >= {minimum}, got {value!r}")
-    return int(value)
-
-
-def _check_positive(name: str, value: float) -> float:
-    try:
-        val = float(value)
-    except (TypeError, ValueError):
-        raise ValueError(f"{name} must be a positive number, got {value!r}") from None
-    if not math.isfinite(val) or val <= 0:
-        raise ValueError(f"{name} must be a positive finite number, got {value!r}")
-    return val
-
-
 def waypoints(name: str, n: int = 20) -> np.ndarray:
     """The paper's ``n`` waypoints of one loop: ``t_i = -pi + 2 pi (i + 1) / n``, i = 0..n-1.
 
@@ -182,7 +168,7 @@ def waypoints(name: str, n: int = 20) -> np.ndarray:
 
     :return: (n, 3) positions in metres.
     """
-    n = _check_int("n", n, 2)
+    n = check_int("n", n, 2)
     t = -math.pi + 2 * math.pi * (np.arange(n) + 1) / n
     return get_primitive(name)(t)
 
@@ -212,7 +198,7 @@ class ReachMapping:
     scale: float = 0.8
 
     def __post_init__(self) -> None:
-        _check_positive("scale", self.scale)
+        check_positive("scale", self.scale)
 
     def apply(self, points: np.ndarray) -> np.ndarray:
         """Map (..., 3) paper-frame points (m) to reachable (..., 3) torso-frame points (m)."""
@@ -247,13 +233,12 @@ def loop_duration(
 ) -> float:
     """Seconds per loop: ``n_waypoints * period_s / speed`` ("paper") or
     ``smooth_loop_s / speed`` ("smooth")."""
-    if timing not in TIMINGS:
-        raise ValueError(f"timing must be one of {TIMINGS}, got {timing!r}")
-    speed = _check_positive("speed", speed)
+    check_choice("timing", timing, TIMINGS)
+    speed = check_positive("speed", speed)
     if timing == "paper":
-        n_waypoints = _check_int("n_waypoints", n_waypoints, 2)
-        return n_waypoints * _check_positive("period_s", period_s) / speed
-    return _check_positive("smooth_loop_s", smooth_loop_s) / speed
+        n_waypoints = check_int("n_waypoints", n_waypoints, 2)
+        return n_waypoints * check_positive("period_s", period_s) / speed
+    return check_positive("smooth_loop_s", smooth_loop_s) / speed
 
 
 def sample_times(
@@ -268,10 +253,9 @@ def sample_times(
     t0: float = 0.0,
 ) -> np.ndarray:
     """The sampling instants ``t0 + n dt`` for ``n < round(loops * loop_duration / dt)``."""
-    dt = _check_positive("dt", dt)
-    loops = _check_int("loops", loops, 1)
-    if not math.isfinite(t0) or t0 < 0:
-        raise ValueError(f"t0 must be a finite time >= 0 s, got {t0!r}")
+    dt = check_positive("dt", dt)
+    loops = check_int("loops", loops, 1)
+    t0 = check_non_negative("t0", t0)
     duration = loops * loop_duration(
         timing, speed=speed, n_waypoints=n_waypoints, period_s=period_s,
         smooth_loop_s=smooth_loop_s,
@@ -323,16 +307,14 @@ def sample_path(
         ``T = round(loops * loop_duration / dt)``.
     """
     prim = get_primitive(name)
-    if timing not in TIMINGS:
-        raise ValueError(f"timing must be one of {TIMINGS}, got {timing!r}")
-    n_waypoints = _check_int("n_waypoints", n_waypoints, 2)
-    speed = _check_positive("speed", speed)
-    period = _check_positive("period_s", period_s) / speed
-    move = _check_positive("move_s", move_s) / speed
+    check_choice("timing", timing, TIMINGS)
+    n_waypoints = check_int("n_waypoints", n_waypoints, 2)
+    speed = check_positive("speed", speed)
+    period = check_positive("period_s", period_s) / speed
+    move = check_positive("move_s", move_s) / speed
     if move > period:
         raise ValueError(f"move_s ({move_s!r}) must not exceed period_s ({period_s!r})")
-    if not math.isfinite(noise_std) or noise_std < 0:
-        raise ValueError(f"noise_std must be a finite number >= 0, got {noise_std!r}")
+    noise_std = check_non_negative("noise_std", noise_std)
     if noise_std > 0 and rng is None:
         raise ValueError("rng (a numpy Generator) is required when noise_std > 0")
     times = sample_times(
@@ -347,7 +329,7 @@ def sample_path(
         prev = wps[np.where(k == 0, 0, (k - 1) % n_waypoints + 1)]
         pos = prev + (wps[k % n_waypoints + 1] - prev) * blend
     else:
-        loop_s = _check_positive("smooth_loop_s", smooth_loop_s) / speed
+        loop_s = check_positive("smooth_loop_s", smooth_loop_s) / speed
         knot_s = loop_s / n_waypoints
         k = np.floor(times / knot_s).astype(int)
         blend = minimum_jerk((times - k * knot_s) / knot_s)[:, None]

@@ -16,6 +16,7 @@ import numpy as np
 from tqdm.auto import tqdm
 
 from hprnnpb.data import SequenceDataset
+from nao_observe_env.checks import check_int
 from nao_observe_env.env import NaoObserveEnv
 from nao_observe_env.primitives import get_primitive
 from nao_observe_env.vision import get_colour
@@ -71,8 +72,7 @@ def record_dataset(
     :param progress: show a tqdm progress bar.
     :return: a :class:`hprnnpb.data.SequenceDataset` with labels like "cosine,yellow".
     """
-    if isinstance(per_class, bool) or not isinstance(per_class, int) or per_class < 1:
-        raise ValueError(f"per_class must be an integer >= 1, got {per_class!r}")
+    per_class = check_int("per_class", per_class)
     primitives = tuple(get_primitive(p).name for p in primitives)
     colours = tuple(get_colour(c).name for c in colours)
     if not primitives or not colours:
