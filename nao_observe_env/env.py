@@ -128,6 +128,11 @@ class NaoObserveEnv(gym.Env):
         parse_occlusion(occlusion, 80.0, np.random.default_rng(0))  # validate early
         self.occlusion = occlusion
         self.violation = check_choice("violation", violation, VIOLATIONS)
+        if self.violation != "none" and occlusion in (None, "none"):
+            raise ValueError(
+                f"violation={violation!r} happens while the ball is hidden: it needs occlusion "
+                f"('random' or windows), got occlusion={occlusion!r}"
+            )
         self.noise_std = check_non_negative("noise_std", noise_std)
         self.loops = check_int("loops", loops)
         self.speed = check_positive("speed", speed)

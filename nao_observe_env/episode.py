@@ -233,6 +233,8 @@ def plan_episode(
     :param violation: one of :data:`VIOLATIONS`; all but ``"none"`` need an occlusion window.
     """
     check_choice("violation", violation, VIOLATIONS)
+    if violation == "colour" and n_colours < 2:
+        raise ValueError(f"violation 'colour' needs at least 2 colours, got n_colours={n_colours}")
     n = sample_times(timing, dt=dt, loops=loops, speed=speed).size
     times = dt * np.arange(n)
     windows = parse_occlusion(occlusion, n * dt, rng)

@@ -173,6 +173,7 @@ def test_dynamic_presenter_follows_the_plan() -> None:
         ({"violation": "teleport"}, "violation"),
         ({"max_head_speed": -1.0}, "max_head_speed"),
         ({"loops": 0}, "loops"),
+        ({"violation": "colour"}, "occlusion"),
     ],
 )
 def test_bad_constructor_arguments(kwargs: dict, match: str) -> None:
@@ -201,6 +202,7 @@ def test_bad_reset_options_and_actions() -> None:
     with pytest.raises(ValueError, match="shape"):
         env.step(np.zeros(3))
     env.close()
+    assert not env._scene.client.connected
     env.close()  # idempotent
 
 
