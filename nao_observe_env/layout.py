@@ -1,17 +1,20 @@
 """The scene layout in one place (pure numpy; no simulator import).
 
 Paper "Results": two NAOs "placed face-to-face in a rectangle box of 61.5cm x 19.2cm". A NAO
-is ~31 cm wide at the shoulders, so 19.2 cm cannot be the box's width: it is read as the wall
+is ~27 cm wide at the shoulders, so 19.2 cm cannot be the box's width: it is read as the wall
 height; the width (not given) is chosen here. World frame: x along the box (presenter at the
 -x end facing +x, observer at the +x end facing -x), z up, the floor at z = 0.
 
 Distances ("carefully adjusted so that the observer was able to keep track of movement
 trajectories in its visual field"): the torsos stand ``torso_distance`` = 0.48 m apart on the
-box's long axis, centred in the box. The observer stands sideways in front of the presenter's
-RIGHT hand, offset by ``observer_y`` so that its straight-ahead view (HeadYaw 0) looks at the
-centre of the mapped curves; its head starts tilted up (HeadPitch ``initial_head_pitch``). At
-that pose every registered curve (cosine, square, circle) stays inside a 160x120 image with a
-margin of more than the ball's radius (tested).
+box's long axis, centred in the box, each 6.75 cm from its end wall. The observer, facing the
+presenter, stands offset sideways by ``observer_y`` = -12 cm, in front of the presenter's
+RIGHT hand, so that its straight-ahead view (HeadYaw 0) points at the centre of the mapped
+curves; the ball is then ~0.26 m from its bottom camera. Its head starts tilted up by
+HeadPitch ``initial_head_pitch`` = -0.45 rad, which centres the curves vertically (v from 0.34
+to 0.63; u from 0.16 to 0.83 for the widest, the cosine). At that pose every registered curve
+(cosine, square, circle) stays inside a 160x120 image with the whole ball plus 5 px of
+margin (tested).
 """
 
 from __future__ import annotations
