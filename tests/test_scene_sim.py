@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from collections.abc import Iterator
 
+import cv2
 import numpy as np
 import pytest
 
@@ -56,23 +57,37 @@ def test_camera_mount_matches_camera_model(scene: NaoScene) -> None:
 
 
 def _plan(**kw: object):
-    return plan_episode("circle", 0, n_colours=2, rng=np.random.default_rng(5),
-                        layout=DEFAULT_LAYOUT, timing="smooth", **kw)
+    return plan_episode(
+        "circle",
+        0,
+        n_colours=2,
+        rng=np.random.default_rng(5),
+        layout=DEFAULT_LAYOUT,
+        timing="smooth",
+        **kw,
+    )
 
 
 def test_occluder_hides_the_ball_only_in_its_window(scene: NaoScene) -> None:
     plan = _plan(occlusion=[(4.0, 7.0)])
-    hidden = []
+    hidden, screen_px = [], []
     for k in range(plan.n_steps):
         scene.presenter.set_arm(plan.arm_q[k])
         scene.set_ball(plan.ball[k])
         scene.set_occluder(plan.occluder[k])
         hidden.append(scene.view_ball(plan.ball[k]).occluded)
+        if k % 5 == 0:
+            hsv = cv2.cvtColor(scene.render(), cv2.COLOR_RGB2HSV)
+            blue = (hsv[..., 0] > 100) & (hsv[..., 1] > 150)  # the screen's colour
+            screen_px.append((plan.occluder_out[k], int(blue.sum())))
     hidden = np.array(hidden)
     t = plan.times
     assert hidden[(t >= 4.4) & (t <= 6.6)].all()
     assert not hidden[(t <= 3.8) | (t >= 7.2)].any()
     assert plan.occluder_out[t < 4.0].all() and not plan.occluder_out[(t > 4) & (t < 7)].any()
+    # The parked screen is out of the initial view; in its window it fills part of the image.
+    assert all(n == 0 for out, n in screen_px if out)
+    assert any(n > 500 for out, n in screen_px if not out)
 
 
 def test_violations_while_hidden() -> None:
