@@ -111,7 +111,7 @@ def _train(data: SequenceDataset, optimizer: str, s: Settings, quiet: bool):
         epochs=s.epochs if optimizer == "adam" else 10**9,
         lr=s.lr,
         pb_lr=s.pb_lr,
-        input_noise=s.input_noise if optimizer == "adam" else 0.0,
+        input_noise=s.input_noise,
         seed=s.model_seed,
         max_seconds=None if optimizer == "adam" else s.paper_max_seconds,
         progress=not quiet,
