@@ -13,6 +13,8 @@ the arm's one redundant direction; solutions are clipped to the joint limits.
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 
 from nao_observe_env.nao_facts import BALL_DIAMETER, RIGHT_ARM_JOINTS
@@ -87,6 +89,7 @@ def ball_positions(q: np.ndarray, ball_in_hand: np.ndarray = BALL_IN_HAND) -> np
     return pos + rot @ np.asarray(ball_in_hand, dtype=float)
 
 
+@dataclass(frozen=True)
 class IKResult:
     """Joint angles from :func:`solve_ik` and how well they reach their targets.
 
@@ -94,9 +97,8 @@ class IKResult:
     :param error: distance from each reached ball centre to its target (N,), metres.
     """
 
-    def __init__(self, q: np.ndarray, error: np.ndarray) -> None:
-        self.q = q
-        self.error = error
+    q: np.ndarray
+    error: np.ndarray
 
     @property
     def max_error(self) -> float:
