@@ -19,6 +19,7 @@ Writes ``OUT/reproduce_paper.md``, ``OUT/reproduce_paper.json`` and
 from __future__ import annotations
 
 import argparse
+import functools
 import time
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -57,7 +58,7 @@ class Settings:
 
 # ---------------------------------------------------------------------------- data
 def analytic_dataset(
-    primitives: Sequence[str], per_class: int, seed: int, loops: int = 1
+    primitives: Sequence[str], per_class: int, seed: int, progress: bool = False
 ) -> SequenceDataset:
     """Recordings with the paper's timing at 0.2 s, through the camera model."""
     from nao_observe_env.analytic import observe_trajectory
@@ -68,7 +69,7 @@ def analytic_dataset(
         for layer, colour in enumerate(P.FEATURES):
             for _ in range(per_class):
                 uv, in_view = observe_trajectory(
-                    prim, timing="paper", dt=P.TRAINING_SAMPLING_S, loops=loops, rng=rng
+                    prim, timing="paper", dt=P.TRAINING_SAMPLING_S, rng=rng
                 )
                 if not in_view.all():
                     raise RuntimeError(f"a {prim} trajectory leaves the observer's image")
@@ -77,8 +78,15 @@ def analytic_dataset(
     return SequenceDataset(tuple(seqs), tuple(labels), P.FEATURES, P.TRAINING_SAMPLING_S)
 
 
-def sim_dataset(primitives: Sequence[str], per_class: int, seed: int) -> SequenceDataset:
-    """The same recordings made in the PyBullet scene (rendered camera + OpenCV vision)."""
+def sim_dataset(
+    primitives: Sequence[str],
+    per_class: int,
+    seed: int,
+    progress: bool = True,
+    vision: str = "render",
+) -> SequenceDataset:
+    """The same recordings made in the PyBullet scene (by default the rendered camera and the
+    OpenCV colour-threshold pipeline; ``vision="analytic"`` ray-tests the projection)."""
     from nao_observe_env.record import record_dataset
 
     return record_dataset(
@@ -87,9 +95,9 @@ def sim_dataset(primitives: Sequence[str], per_class: int, seed: int) -> Sequenc
         per_class=per_class,
         timing="paper",
         dt=P.TRAINING_SAMPLING_S,
-        vision="render",
+        vision=vision,
         seed=seed,
-        progress=True,
+        progress=progress,
     )
 
 
@@ -97,6 +105,44 @@ def resample(data: SequenceDataset, every: int, offset: int = SAMPLE_OFFSET) -> 
     """Keep every ``every``-th sample starting at ``offset`` (a longer sampling period)."""
     return SequenceDataset(
         tuple(s[offset::every] for s in data.sequences), data.labels, data.features, data.dt * every
+    )
+
+
+@dataclass(frozen=True)
+class ExperimentData:
+    """The data sets of one reproduction, already resampled for training."""
+
+    train: SequenceDataset
+    test: SequenceDataset
+    circle: SequenceDataset
+    coarse: SequenceDataset
+    recorded_dt: float
+    recorded_steps: int
+
+    def splits(self) -> tuple[SequenceDataset, ...]:
+        return self.train, self.test, self.circle, self.coarse
+
+
+def experiment_data(
+    source: str, s: Settings, quiet: bool = False, sim_vision: str = "render"
+) -> ExperimentData:
+    """Training (5 per class), test (1 per class), circle (2 per colour) and coarse sets."""
+    if source == "analytic":
+        make = analytic_dataset
+    else:
+        make = functools.partial(sim_dataset, vision=sim_vision)
+    plan = [
+        (("cosine", "square"), s.per_class, 0),
+        (("cosine", "square"), 1, 1),
+        (("circle",), 2, 2),
+    ]
+    raw = [
+        make(prims, n, s.data_seed + offset, progress=not quiet)
+        for prims, n, offset in tqdm(plan, desc=f"data[{source}]", disable=quiet, leave=False)
+    ]
+    train, test, circle = (resample(d, RESAMPLE) for d in raw)
+    return ExperimentData(
+        train, test, circle, resample(raw[0], COARSE), raw[0].dt, int(raw[0].lengths[0])
     )
 
 
@@ -141,10 +187,10 @@ def run_one(
     circle: SequenceDataset,
     coarse: SequenceDataset,
     s: Settings,
-    report: Report,
+    report: Report | None,
     quiet: bool,
 ) -> dict[str, Any]:
-    """Items 1-5 for one optimizer; returns the JSON record R."""
+    """Items 1-5 for one optimizer; returns the JSON record R (figures when ``report``)."""
     t0 = time.perf_counter()
     model, result = _train(train, optimizer, s, quiet)
     trained = result.pb.numpy()
@@ -198,7 +244,8 @@ def run_one(
     R["goals"] = goals(R)
     R["seconds"] = time.perf_counter() - t0
     arrays = RunArrays(trained, history, predictions, result.loss_history, circle_pb, coarse_pb)
-    _figures(report, optimizer, train, test, circle, coarse, arrays)
+    if report is not None:
+        _figures(report, optimizer, train, test, circle, coarse, arrays)
     return R
 
 
@@ -359,6 +406,36 @@ def _figures(
 
 
 # ---------------------------------------------------------------------------- report
+def _comparison(sim: dict[str, Any], analytic: dict[str, Any]) -> list[str]:
+    """Simulated-robot numbers next to the analytic ones (Adam, same settings)."""
+
+    def row(name: str, R: dict[str, Any]) -> list[str]:
+        worst = max(max(v) for v in R["prediction_error"].values())
+        return [
+            name,
+            _unit_score(R["pb_separation"], "colour"),
+            _unit_score(R["pb_separation"], "movement"),
+            f"{R['recognition_accuracy']:.2f}",
+            f"{worst:.2e}",
+            f"{R['training']['final_loss']:.3g}",
+        ]
+
+    header = [
+        "data",
+        "colour unit / score",
+        "movement unit / score",
+        "recognition",
+        "worst prediction cell",
+        "final C",
+    ]
+    return [
+        "## Simulated robot vs analytic camera model (Adam)",
+        "",
+        md_table(header, [row("sim (rendered + OpenCV)", sim), row("analytic", analytic)]),
+        "",
+    ]
+
+
 def _unit_score(sep: dict[str, Any], prop: str) -> str:
     return f"{sep[prop]['unit']} / {sep[prop]['score']:.2f}"
 
@@ -491,6 +568,8 @@ def _markdown(payload: dict[str, Any], report: Report) -> str:
             md_table(["goal", "met"], [[k, v] for k, v in R["goals"].items()]),
             "",
         ]
+    if "analytic_comparison" in payload:
+        lines += _comparison(payload["runs"]["adam"], payload["analytic_comparison"]["adam"])
     lines += ["## Settings", "", "```", str(meta["settings"]), "```", ""]
     return "\n".join(lines)
 
@@ -507,6 +586,16 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("--epochs", type=int, default=None)
     parser.add_argument("--paper-seconds", type=float, default=None, help="time cap of 'paper'")
     parser.add_argument("--quiet", action="store_true")
+    parser.add_argument("--per-class", type=int, default=None, help="training sequences per class")
+    parser.add_argument(
+        "--sim-vision",
+        choices=("render", "analytic"),
+        default="render",
+        help="vision of the simulator's recorder (render = camera + OpenCV)",
+    )
+    parser.add_argument(
+        "--no-compare", action="store_true", help="with --source sim: skip the analytic run"
+    )
     args = parser.parse_args(argv)
 
     torch.set_num_threads(1)  # tiny matrices: one thread is fastest here (see DESIGN.md)
@@ -516,6 +605,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         overrides["model_seed"] = args.seed
     if args.epochs is not None:
         overrides["epochs"] = args.epochs
+    if args.per_class is not None:
+        overrides["per_class"] = args.per_class
     if args.paper_seconds is not None:
         overrides["paper_max_seconds"] = args.paper_seconds
     s = Settings(**{**s.__dict__, **overrides})
@@ -525,41 +616,33 @@ def main(argv: Sequence[str] | None = None) -> int:
         else (["adam", "paper"] if args.optimizer == "both" else [args.optimizer])
     )
 
-    make = analytic_dataset if args.source == "analytic" else sim_dataset
     t0 = time.perf_counter()
-    steps = tqdm(total=4, desc="data", disable=args.quiet, leave=False)
-    raw_train = make(("cosine", "square"), s.per_class, s.data_seed)
-    steps.update()
-    raw_test = make(("cosine", "square"), 1, s.data_seed + 1)
-    steps.update()
-    raw_circle = make(("circle",), 2, s.data_seed + 2)
-    steps.update()
-    train, test, circle = (resample(d, RESAMPLE) for d in (raw_train, raw_test, raw_circle))
-    coarse = resample(raw_train, COARSE)
-    steps.update()
-    steps.close()
+    sets = experiment_data(args.source, s, quiet=args.quiet, sim_vision=args.sim_vision)
     data_seconds = time.perf_counter() - t0
-
     report = Report("reproduce_paper", args.out)
-    runs = {}
-    for opt in optimizers:
-        runs[opt] = run_one(opt, train, test, circle, coarse, s, report, args.quiet)
-    payload = {
+    runs = {opt: run_one(opt, *sets.splits(), s, report, args.quiet) for opt in optimizers}
+    payload: dict[str, Any] = {
         "meta": {
             **machine_meta(),
             "source": args.source,
+            "sim_vision": args.sim_vision if args.source == "sim" else None,
             "mode": "quick" if args.quick else "full",
             "settings": s.__dict__,
-            "train_sequences": len(train),
-            "train_steps": int(train.lengths[0]),
-            "train_dt": train.dt,
-            "recorded_dt": raw_train.dt,
-            "recorded_steps": int(raw_train.lengths[0]),
+            "train_sequences": len(sets.train),
+            "train_steps": int(sets.train.lengths[0]),
+            "train_dt": sets.train.dt,
+            "recorded_dt": sets.recorded_dt,
+            "recorded_steps": sets.recorded_steps,
             "data_seconds": data_seconds,
             "paper_prediction_error": P.PREDICTION_ERROR,
         },
         "runs": runs,
     }
+    if args.source == "sim" and not args.no_compare:
+        analytic = experiment_data("analytic", s, quiet=True)
+        payload["analytic_comparison"] = {
+            "adam": run_one("adam", *analytic.splits(), s, None, args.quiet)
+        }
     report.write_json(payload)
     md = report.write_markdown(_markdown(payload, report))
     for opt, R in runs.items():
@@ -570,6 +653,12 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(
             f"[{opt}] recognition accuracy {R['recognition_accuracy']:.2f}; worst prediction cell "
             f"{max(max(v) for v in R['prediction_error'].values()):.2e}; goals {R['goals']}"
+        )
+    for name, R in payload.get("analytic_comparison", {}).items():
+        print(
+            f"[analytic {name}] separation colour {_unit_score(R['pb_separation'], 'colour')}, "
+            f"movement {_unit_score(R['pb_separation'], 'movement')}; recognition "
+            f"{R['recognition_accuracy']:.2f}"
         )
     print(f"Report: {md}")
     return 0

@@ -39,6 +39,19 @@ def test_reproduce_paper_quick_writes_the_report(tmp_path: Path) -> None:
         assert f"reproduce_paper_{png}.png" in md
 
 
+def test_reproduce_paper_from_the_simulator(tmp_path: Path) -> None:
+    """--source sim records in the PyBullet scene (analytic vision here, for speed)."""
+    args = ["--quick", "--source", "sim", "--sim-vision", "analytic", "--per-class", "1"]
+    args += ["--epochs", "50", "--quiet", "--out", str(tmp_path)]
+    assert reproduce_paper.main(args) == 0
+    payload = json.loads((tmp_path / "reproduce_paper.json").read_text())
+    assert payload["meta"]["source"] == "sim" and payload["meta"]["train_sequences"] == 4
+    assert payload["meta"]["recorded_steps"] == 400
+    _check_run(payload["runs"]["adam"])
+    _check_run(payload["analytic_comparison"]["adam"])
+    assert "Simulated robot vs analytic" in (tmp_path / "reproduce_paper.md").read_text()
+
+
 @pytest.mark.slow
 def test_reproduce_paper_quick_meets_the_goals(tmp_path: Path) -> None:
     """The full quick run (3000 Adam epochs): every goal of the issue is met."""
