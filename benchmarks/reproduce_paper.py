@@ -51,7 +51,7 @@ class Settings:
     model_seed: int = 2
     data_seed: int = 0
     per_class: int = 5
-    paper_max_seconds: float = 240.0
+    paper_max_seconds: float = 150.0
     recognition_iterations: int = 300
     recognition_lr: float = 0.05
 
