@@ -158,7 +158,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     payload: dict[str, Any] = {
         "meta": {**machine_meta(), "sequences": N_SEQ, "steps": T_STEPS, "hidden": "50 + 50"},
         "train_epoch_ms": epoch,
-        "recognition_s": recognition,
+        "recognition_s": rec,
+        "recognition": recognition,
         "goals": {
             "train_epoch_fast_le_5ms": epoch["fast"] <= 5.0,
             "train_epoch_ratio_le_0.15": epoch["ratio"] <= 0.15,

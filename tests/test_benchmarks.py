@@ -68,5 +68,5 @@ def test_speed_writes_its_json(tmp_path: Path) -> None:
     data = json.loads((tmp_path / "speed.json").read_text())
     epoch = data["train_epoch_ms"]
     assert epoch["ratio"] == pytest.approx(epoch["fast"] / epoch["reference"])
-    assert data["recognition_s"]["fast"] > 0 and "goals" in data
+    assert data["recognition_s"] == data["recognition"]["fast"] > 0 and "goals" in data
     assert (tmp_path / "speed_times.png").exists()
