@@ -171,6 +171,7 @@ def _recognise(model: HPRNNPB, data: SequenceDataset, s: Settings) -> tuple[PB, 
         list(data.sequences),
         iterations=s.recognition_iterations,
         lr=s.recognition_lr,
+        method="adam",  # many small steps: the PB traces of the paper's recognition figure
         tol=None,
         return_history=True,
     )
@@ -226,7 +227,11 @@ def run_one(
     }
     # 4. Generalisation: circles.
     circle_pb = recognize(
-        model, list(circle.sequences), iterations=s.recognition_iterations, lr=s.recognition_lr
+        model,
+        list(circle.sequences),
+        iterations=s.recognition_iterations,
+        lr=s.recognition_lr,
+        method="adam",
     ).numpy()
     R["generalisation"] = generalisation(trained, train.labels, circle_pb, circle.labels, R)
     # 5. Coarse sampling.

@@ -6,8 +6,9 @@
   sequences x 80 steps with 50 + 50 hidden units; ``reference`` is the literal step loop of
   :mod:`hprnnpb.reference` batched over the 20 sequences, ``fast`` the fused path of
   :meth:`HPRNNPB.forward`. Medians over repeats.
-* ``recognition_s``: one 80-step sequence recognised to convergence by :func:`recognize`,
-  against a naive loop of 300 Adam iterations over the reference implementation.
+* ``recognition_s``: one 80-step sequence recognised to convergence (max |delta rho| <= 1e-4)
+  by :func:`recognize` (L-BFGS; Adam on the fast path is timed too), against a naive loop of
+  300 Adam iterations over the reference implementation.
 * ``env_steps_per_s``: single-process steps per second of ``NaoObserve-v0`` with rendered
   (160 x 120) and analytic vision, where the simulator package is present.
 
@@ -129,25 +130,36 @@ def main(argv: Sequence[str] | None = None) -> int:
     trained = HPRNNPB(HPConfig(), seed=0)
     fit(trained, seqs, epochs=300, progress=False)
     x = seqs[3]
-    iters: list[int] = []
 
-    def converge() -> None:
-        _, hist = recognize(trained, x, iterations=1000, lr=0.05, tol=1e-4, return_history=True)
-        iters.append(len(hist) - 1)
+    def converge(method: str, iters: list[int]) -> Callable[[], None]:
+        def run() -> None:
+            _, hist = recognize(
+                trained, x, method=method, iterations=1000, lr=0.05, tol=1e-4, return_history=True
+            )
+            iters.append(len(hist) - 1)
 
-    rec = median_seconds(converge, repeats=5, warmup=1)
+        return run
+
+    iters_lbfgs: list[int] = []
+    iters_adam: list[int] = []
+    rec = median_seconds(converge("lbfgs", iters_lbfgs), repeats=5, warmup=1)
+    rec_adam = median_seconds(converge("adam", iters_adam), repeats=3, warmup=1)
     t0 = time.perf_counter()
     naive_recognition(trained, x, args.naive_iterations)
     naive = (time.perf_counter() - t0) * 300 / args.naive_iterations
     recognition = {
         "fast": rec,
-        "iterations": int(statistics.median(iters)),
+        "method": "lbfgs",
+        "iterations": int(statistics.median(iters_lbfgs)),
+        "adam_fast_path": rec_adam,
+        "adam_iterations": int(statistics.median(iters_adam)),
         "naive_300_adam_reference": naive,
         "naive_iterations_timed": args.naive_iterations,
         "ratio": rec / naive,
     }
     print(
-        f"recognition_s: {rec:.3f} ({recognition['iterations']} iterations to tol 1e-4); "
+        f"recognition_s: {rec:.3f} (L-BFGS, {recognition['iterations']} iterations to tol 1e-4); "
+        f"Adam on the fast path {rec_adam:.3f} ({recognition['adam_iterations']} iterations); "
         f"naive 300 Adam iterations on the reference: {naive:.2f} s"
     )
 
@@ -176,7 +188,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     axes[0].bar(["reference", "fast"], [epoch["reference"], epoch["fast"]], color=["0.6", "C0"])
     axes[0].set_ylabel("ms per epoch")
     axes[0].set_title(f"learning epoch (ratio {epoch['ratio']:.2f})")
-    axes[1].bar(["naive 300 Adam", "recognize"], [naive, rec], color=["0.6", "C0"])
+    axes[1].bar(
+        ["naive 300 Adam", "Adam", "L-BFGS"], [naive, rec_adam, rec], color=["0.6", "C1", "C0"]
+    )
     axes[1].set_ylabel("seconds")
     axes[1].set_title("recognition of one 80-step sequence")
     fig_name = report.figure(fig, "times")
@@ -188,7 +202,8 @@ def main(argv: Sequence[str] | None = None) -> int:
             f"{epoch['fast']:.2f}",
             f"{epoch['ratio']:.3f}",
         ],
-        ["recognition (s)", f"{naive:.2f}", f"{rec:.3f}", f"{rec / naive:.3f}"],
+        ["recognition, L-BFGS (s)", f"{naive:.2f}", f"{rec:.3f}", f"{rec / naive:.3f}"],
+        ["recognition, Adam (s)", f"{naive:.2f}", f"{rec_adam:.3f}", f"{rec_adam / naive:.3f}"],
     ]
     lines = [
         "# Speed",

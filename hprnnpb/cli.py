@@ -158,7 +158,7 @@ def build_parser() -> argparse.ArgumentParser:
         p.add_argument("--window", type=int, default=None, help="last a targets in the cost")
         p.add_argument("--iterations", type=int, default=300)
         p.add_argument("--lr", type=float, default=0.05)
-        p.add_argument("--method", choices=METHODS, default="adam")
+        p.add_argument("--method", choices=METHODS, default="lbfgs")
         p.add_argument("--out", default=None, help="write results here (.json / .npz)")
         p.add_argument("--quiet", action="store_true", help="no progress bar")
         p.set_defaults(func=func)

@@ -13,7 +13,7 @@ from hprnnpb.data import pad
 from hprnnpb.model import HPRNNPB
 from hprnnpb.pb import PB
 
-METHODS = ("gd", "adam")
+METHODS = ("gd", "adam", "lbfgs")
 
 
 def _window_mask(mask: torch.Tensor, lengths: torch.Tensor, window: int | None) -> torch.Tensor:
@@ -33,7 +33,7 @@ def recognize(
     init: PB | None = None,
     iterations: int = 300,
     lr: float = 0.05,
-    method: str = "adam",
+    method: str = "lbfgs",
     tol: float | None = 1e-5,
     return_history: bool = False,
     progress: bool = False,
@@ -43,7 +43,9 @@ def recognize(
     The network runs teacher-forced over each whole sequence; the cost is Eq. energy on the
     last ``window`` targets only, and only rho is updated. ``method="gd"`` is the paper's
     rule ``rho += gamma sum_{t=T-a}^{T} delta^PB`` with ``gamma = lr``; ``"adam"`` uses the
-    same gradient with Adam steps, which converges in far fewer iterations.
+    same gradient with Adam steps, which converges in far fewer iterations; ``"lbfgs"`` is
+    L-BFGS with a strong-Wolfe line search (``lr`` unused), which needs only a dozen or so
+    cost evaluations for the few PB dimensions.
 
     Args:
         model: a trained network (its weights are not changed).
@@ -53,7 +55,7 @@ def recognize(
         init: starting PB (warm start), N rows; default rho = 0.
         iterations: maximum number of updates.
         lr: gamma for ``"gd"``, the step size for ``"adam"``.
-        method: ``"gd"`` or ``"adam"``.
+        method: ``"gd"``, ``"adam"`` or ``"lbfgs"``.
         tol: stop once no rho moved by more than ``tol`` in an update (``None``: never).
         progress: show a tqdm progress bar over the iterations.
         return_history: also return rho after every update, (iterations + 1, N, n_pb_d +
@@ -87,22 +89,37 @@ def recognize(
     rho_d = init.rho_d.detach().clone().requires_grad_(True)
     rho_v = init.rho_v.detach().clone().requires_grad_(True)
     mask = _window_mask(batch.mask, batch.lengths, window)
-    opt = (
-        torch.optim.Adam([rho_d, rho_v], lr=lr)
-        if method == "adam"
-        else torch.optim.SGD([rho_d, rho_v], lr=lr)
-    )
+    params = [rho_d, rho_v]
+    if method == "adam":
+        opt: torch.optim.Optimizer = torch.optim.Adam(params, lr=lr)
+    elif method == "gd":
+        opt = torch.optim.SGD(params, lr=lr)
+    else:  # one L-BFGS iteration per call; its curvature memory persists between calls
+        opt = torch.optim.LBFGS(
+            params,
+            lr=1.0,
+            max_iter=1,
+            max_eval=25,
+            tolerance_grad=1e-9,
+            tolerance_change=1e-12,
+            line_search_fn="strong_wolfe",
+        )
+
+    def closure() -> torch.Tensor:
+        opt.zero_grad(set_to_none=True)
+        outputs, _ = model(batch.inputs, PB(rho_d, rho_v))
+        cost = energy(outputs, batch.targets, mask)
+        cost.backward()
+        return cost
+
     frozen = [p.requires_grad for p in model.parameters()]
     for p in model.parameters():
         p.requires_grad_(False)
     history = [torch.cat([rho_d, rho_v], dim=1).detach().cpu().clone()]
     try:
         for _ in tqdm(range(iterations), desc="recognize", disable=not progress, leave=False):
-            opt.zero_grad(set_to_none=True)
-            outputs, _ = model(batch.inputs, PB(rho_d, rho_v))
-            energy(outputs, batch.targets, mask).backward()
             before = history[-1] if return_history else torch.cat([rho_d, rho_v], 1).detach().cpu()
-            opt.step()
+            opt.step(closure)
             now = torch.cat([rho_d, rho_v], dim=1).detach().cpu().clone()
             if return_history:
                 history.append(now)

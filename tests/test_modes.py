@@ -259,3 +259,15 @@ def test_cuda_matches_cpu(toy) -> None:
     torch.testing.assert_close(out_g.cpu(), out_c, atol=1e-10, rtol=0)
     r = fit(gpu, seqs, epochs=5, progress=False)
     assert np.isfinite(r.final_loss)
+
+
+def test_recognition_methods_agree(trained) -> None:
+    model, _, seqs = trained
+    quick = recognize(model, seqs, method="lbfgs", iterations=200, tol=1e-7)
+    slow = recognize(model, seqs, method="adam", iterations=1500, lr=0.02, tol=1e-7)
+    np.testing.assert_allclose(quick.numpy(), slow.numpy(), atol=2e-2)
+    batch = pad(seqs)
+    with torch.no_grad():
+        c_quick = energy(model(batch.inputs, quick)[0], batch.targets, batch.mask)
+        c_slow = energy(model(batch.inputs, slow)[0], batch.targets, batch.mask)
+    assert float(c_quick) <= float(c_slow) * 1.01
