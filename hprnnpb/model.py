@@ -116,6 +116,8 @@ class HPRNNPB(nn.Module):
         if not isinstance(pb, PB):
             raise TypeError(f"pb must be a hprnnpb.PB, got {type(pb).__name__}")
         n = inputs.shape[0]
+        if inputs.shape[1] < 1:
+            raise ValueError(f"inputs must hold at least one time step, got {tuple(inputs.shape)}")
         if inputs.shape[-1] != self.config.n_io:
             raise ValueError(
                 f"inputs must have {self.config.n_io} features (2 x n_features), "
