@@ -176,13 +176,8 @@ def test_seeded_initialisation_is_reproducible() -> None:
         (torch.rand(2, 5, 3), PB.zeros(2, HPConfig()), "4 features"),
         (torch.rand(2, 5, 4), PB.zeros(3, HPConfig()), "3 sequences"),
         (torch.rand(2, 5, 4), PB(torch.zeros(2, 2), torch.zeros(2, 1)), "do not match"),
-        (
-            torch.rand(
-                5,
-            ),
-            PB.zeros(1, HPConfig()),
-            r"\(N, T, 2k\)",
-        ),
+        (torch.rand(5), PB.zeros(1, HPConfig()), r"\(N, T, 2k\)"),
+        (torch.rand(1, 0, 4), PB.zeros(1, HPConfig()), "at least one time step"),
     ],
 )
 def test_bad_inputs_raise_clear_errors(inputs: torch.Tensor, pb: PB, match: str) -> None:
