@@ -181,18 +181,22 @@ def _recognise(model: HPRNNPB, data: SequenceDataset, s: Settings) -> tuple[PB, 
     ).numpy().reshape(history.shape)
 
 
-def run_one(
-    optimizer: str,
-    train: SequenceDataset,
-    test: SequenceDataset,
-    circle: SequenceDataset,
-    coarse: SequenceDataset,
-    s: Settings,
-    report: Report | None,
-    quiet: bool,
-) -> dict[str, Any]:
-    """Items 1-5 for one optimizer; returns the JSON record R (figures when ``report``)."""
-    t0 = time.perf_counter()
+@dataclass(frozen=True)
+class Core:
+    """Items 1-3 of one run: the trained model and what the figures need."""
+
+    R: dict[str, Any]
+    model: HPRNNPB
+    trained: np.ndarray
+    history: np.ndarray
+    predictions: dict[str, np.ndarray]
+    loss: list[float]
+
+
+def learn_recognise_predict(
+    optimizer: str, train: SequenceDataset, test: SequenceDataset, s: Settings, quiet: bool
+) -> Core:
+    """Items 1-3: learning (PB self-organisation), recognition, prediction."""
     model, result = _train(train, optimizer, s, quiet)
     trained = result.pb.numpy()
     R: dict[str, Any] = {
@@ -218,13 +222,54 @@ def run_one(
         for t, v, g in zip(test.labels, recognised, guess, strict=True)
     }
     # 3. Prediction from the recognised PB and the first step.
-    predictions = {}
-    for i, (x, label) in enumerate(zip(test.sequences, test.labels, strict=True)):
-        predictions[label] = generate(model, pb[i], x[:1], len(x) - 1)
+    predictions = {
+        label: generate(model, pb[i], x[:1], len(x) - 1)
+        for i, (x, label) in enumerate(zip(test.sequences, test.labels, strict=True))
+    }
     R["prediction_error"] = {
         label: per_unit_mse(predictions[label], x[1:]).tolist()
         for x, label in zip(test.sequences, test.labels, strict=True)
     }
+    R["goals"] = goals(R)
+    return Core(R, model, trained, history, predictions, result.loss_history)
+
+
+def seed_sweep(
+    seeds: Sequence[int], train: SequenceDataset, test: SequenceDataset, s: Settings, quiet: bool
+) -> list[dict[str, Any]]:
+    """Items 1-3 with Adam for several model seeds: how robust the headline result is."""
+    rows = []
+    for seed in tqdm(seeds, desc="seeds", disable=quiet, leave=False):
+        R = learn_recognise_predict(
+            "adam", train, test, Settings(**{**s.__dict__, "model_seed": seed}), True
+        ).R
+        rows.append(
+            {
+                "seed": seed,
+                "colour": R["pb_separation"]["colour"],
+                "movement": R["pb_separation"]["movement"],
+                "recognition_accuracy": R["recognition_accuracy"],
+                "worst_prediction_cell": max(max(v) for v in R["prediction_error"].values()),
+                "goals": R["goals"],
+            }
+        )
+    return rows
+
+
+def run_one(
+    optimizer: str,
+    train: SequenceDataset,
+    test: SequenceDataset,
+    circle: SequenceDataset,
+    coarse: SequenceDataset,
+    s: Settings,
+    report: Report | None,
+    quiet: bool,
+) -> dict[str, Any]:
+    """Items 1-5 for one optimizer; returns the JSON record R (figures when ``report``)."""
+    t0 = time.perf_counter()
+    core = learn_recognise_predict(optimizer, train, test, s, quiet)
+    R, model, trained = core.R, core.model, core.trained
     # 4. Generalisation: circles.
     circle_pb = recognize(
         model,
@@ -246,11 +291,9 @@ def run_one(
         "mean_abs_pb_main": np.abs(trained).mean(0).tolist(),
         "trained_pb": {c: coarse_pb[np.array(coarse.labels) == c].tolist() for c in CLASSES},
     }
-    R["goals"] = goals(R)
     R["seconds"] = time.perf_counter() - t0
-    arrays = RunArrays(trained, history, predictions, result.loss_history, circle_pb, coarse_pb)
     if report is not None:
-        _figures(report, optimizer, train, test, circle, coarse, arrays)
+        _figures(report, optimizer, (train, test, circle, coarse), core, circle_pb, coarse_pb)
     return R
 
 
@@ -333,28 +376,17 @@ def _scatter(ax: plt.Axes, values: np.ndarray, labels: Sequence[str], hollow: bo
     ax.set_ylabel("PB$^v$ (feeds the dorsal layer)")
 
 
-@dataclass(frozen=True)
-class RunArrays:
-    """What one run's figures draw."""
-
-    trained: np.ndarray
-    history: np.ndarray
-    predictions: dict[str, np.ndarray]
-    loss: list[float]
-    circle_pb: np.ndarray
-    coarse_pb: np.ndarray
-
-
 def _figures(
     report: Report,
     optimizer: str,
-    train: SequenceDataset,
-    test: SequenceDataset,
-    circle: SequenceDataset,
-    coarse: SequenceDataset,
-    arrays: RunArrays,
+    sets: tuple[SequenceDataset, ...],
+    core: Core,
+    circle_pb: np.ndarray,
+    coarse_pb: np.ndarray,
 ) -> None:
-    trained, history, predictions = arrays.trained, arrays.history, arrays.predictions
+    """The run's PNGs: PB map, recognition traces, prediction, loss, circles + speeds."""
+    train, test, circle, coarse = sets
+    trained, history, predictions = core.trained, core.history, core.predictions
     fig, ax = plt.subplots(figsize=(5, 4.2))
     _scatter(ax, trained, train.labels)
     ax.set_title(f"PB after training ({optimizer}); ^ cosine, ■ square")
@@ -395,7 +427,7 @@ def _figures(
     report.figure(fig, f"{optimizer}_prediction")
 
     fig, ax = plt.subplots(figsize=(5, 3.2))
-    ax.semilogy(arrays.loss)
+    ax.semilogy(core.loss)
     ax.set_xlabel("epoch")
     ax.set_ylabel("C (Eq. energy)")
     ax.set_title(f"training cost ({optimizer})")
@@ -403,14 +435,45 @@ def _figures(
 
     fig, axes = plt.subplots(1, 2, figsize=(10, 4.2))
     _scatter(axes[0], trained, train.labels, hollow=True)
-    _scatter(axes[0], arrays.circle_pb, circle.labels)
+    _scatter(axes[0], circle_pb, circle.labels)
     axes[0].set_title("circles (filled ●) among the trained PB")
-    _scatter(axes[1], arrays.coarse_pb, coarse.labels)
+    _scatter(axes[1], coarse_pb, coarse.labels)
     axes[1].set_title(f"PB after training, sampling {coarse.dt:.1f} s")
     report.figure(fig, f"{optimizer}_generalisation_speed")
 
 
 # ---------------------------------------------------------------------------- report
+def _sweep_table(rows: list[dict[str, Any]]) -> list[str]:
+    met = sum(all(r["goals"].values()) for r in rows)
+    body = [
+        [
+            r["seed"],
+            f"{r['colour']['unit']} / {r['colour']['score']:.2f}",
+            f"{r['movement']['unit']} / {r['movement']['score']:.2f}",
+            f"{r['recognition_accuracy']:.2f}",
+            f"{r['worst_prediction_cell']:.2e}",
+            all(r["goals"].values()),
+        ]
+        for r in rows
+    ]
+    header = [
+        "model seed",
+        "colour unit / score",
+        "movement unit / score",
+        "recognition",
+        "worst prediction cell",
+        "all goals",
+    ]
+    return [
+        "## Robustness over model seeds (Adam, items 1-3)",
+        "",
+        md_table(header, body),
+        "",
+        f"All goals met for {met} of {len(rows)} seeds.",
+        "",
+    ]
+
+
 def _comparison(sim: dict[str, Any], analytic: dict[str, Any]) -> list[str]:
     """Simulated-robot numbers next to the analytic ones (Adam, same settings)."""
 
@@ -573,6 +636,8 @@ def _markdown(payload: dict[str, Any], report: Report) -> str:
             md_table(["goal", "met"], [[k, v] for k, v in R["goals"].items()]),
             "",
         ]
+    if "seed_sweep" in payload:
+        lines += _sweep_table(payload["seed_sweep"])
     if "analytic_comparison" in payload:
         lines += _comparison(payload["runs"]["adam"], payload["analytic_comparison"]["adam"])
     lines += ["## Settings", "", "```", str(meta["settings"]), "```", ""]
@@ -591,6 +656,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("--epochs", type=int, default=None)
     parser.add_argument("--paper-seconds", type=float, default=None, help="time cap of 'paper'")
     parser.add_argument("--quiet", action="store_true")
+    parser.add_argument(
+        "--seeds", type=int, default=5, help="full run: Adam model seeds 0..N-1 for robustness"
+    )
     parser.add_argument("--per-class", type=int, default=None, help="training sequences per class")
     parser.add_argument(
         "--sim-vision",
@@ -643,6 +711,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         },
         "runs": runs,
     }
+    if not args.quick and args.seeds > 0:
+        payload["seed_sweep"] = seed_sweep(range(args.seeds), sets.train, sets.test, s, args.quiet)
     if args.source == "sim" and not args.no_compare:
         analytic = experiment_data("analytic", s, quiet=True)
         payload["analytic_comparison"] = {

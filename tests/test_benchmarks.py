@@ -62,6 +62,17 @@ def test_reproduce_paper_quick_meets_the_goals(tmp_path: Path) -> None:
     assert worst <= paper.PREDICTION_ERROR_MAX
 
 
+def test_full_mode_adds_the_paper_run_and_the_seed_sweep(tmp_path: Path) -> None:
+    args = ["--epochs", "30", "--paper-seconds", "1", "--seeds", "2", "--per-class", "1"]
+    assert reproduce_paper.main([*args, "--quiet", "--out", str(tmp_path)]) == 0
+    payload = json.loads((tmp_path / "reproduce_paper.json").read_text())
+    assert set(payload["runs"]) == {"adam", "paper"} and payload["meta"]["mode"] == "full"
+    _check_run(payload["runs"]["paper"])
+    assert payload["runs"]["paper"]["training"]["stopped_early"]  # time cap
+    assert [r["seed"] for r in payload["seed_sweep"]] == [0, 1]
+    assert "Robustness over model seeds" in (tmp_path / "reproduce_paper.md").read_text()
+
+
 def test_speed_writes_its_json(tmp_path: Path) -> None:
     args = ["--out", str(tmp_path), "--repeats", "2", "--no-env", "--naive-iterations", "3"]
     assert speed.main(args) == 0
