@@ -70,14 +70,12 @@ class FitResult:
         return self.loss_history[-1] if self.loss_history else float("nan")
 
 
-def _paper_groups(model: HPRNNPB) -> list[dict]:
+def _stream_groups(model: HPRNNPB, dorsal_lr: float, ventral_lr: float) -> list[dict]:
+    """One parameter group per stream (the paper gives the streams different rates)."""
     params = dict(model.named_parameters())
     dorsal = [params[n] for n in HPRNNPB.DORSAL if n in params]
     ventral = [params[n] for n in HPRNNPB.VENTRAL if n in params]
-    return [
-        {"params": dorsal, "lr": paper.ETA_DORSAL},
-        {"params": ventral, "lr": paper.ETA_VENTRAL},
-    ]
+    return [{"params": dorsal, "lr": dorsal_lr}, {"params": ventral, "lr": ventral_lr}]
 
 
 def fit(
@@ -92,6 +90,7 @@ def fit(
     progress: bool = True,
     lr: float = 3e-3,
     pb_lr: float = 3e-2,
+    ventral_lr_scale: float = 1.0,
     max_seconds: float | None = None,
     input_noise: float = 0.0,
     callback: Callable[[int, float], None] | None = None,
@@ -113,7 +112,9 @@ def fit(
             reproducible; torch's global generator is left alone.
         early_stop: an :class:`EarlyStop`, or a float read as ``EarlyStop(target_loss=...)``.
         progress: show a tqdm progress bar.
-        lr, pb_lr: Adam step sizes (ignored by ``"paper"``).
+        lr, pb_lr: Adam step sizes of the weights and of rho (ignored by ``"paper"``).
+        ventral_lr_scale: Adam's rate of the ventral-stream weights is ``lr`` times this
+            (the paper starts the ventral stream 100 x slower than the dorsal one).
         max_seconds: wall-clock cap; training stops (early) when reached.
         input_noise: std of Gaussian noise added to the *present* input coordinates (the
             non-zero layers) afresh every epoch; targets stay clean. Not in the paper: it
@@ -134,6 +135,11 @@ def fit(
         early_stop = EarlyStop(target_loss=float(early_stop))
     if early_stop is not None and not isinstance(early_stop, EarlyStop):
         raise TypeError(f"early_stop must be an EarlyStop, a float or None, got {early_stop!r}")
+    if not (lr > 0 and pb_lr > 0 and ventral_lr_scale > 0):
+        raise ValueError(
+            f"lr, pb_lr and ventral_lr_scale must be positive, got {lr}, {pb_lr}, "
+            f"{ventral_lr_scale}"
+        )
     if input_noise < 0:
         raise ValueError(f"input_noise must be >= 0, got {input_noise}")
     generator = torch.Generator(device=model.device).manual_seed(seed)
@@ -150,13 +156,13 @@ def fit(
     if optimizer == "adam":
         opt: torch.optim.Optimizer = torch.optim.Adam(
             [
-                {"params": list(model.parameters()), "lr": lr},
+                *_stream_groups(model, lr, lr * ventral_lr_scale),
                 {"params": [rho_d, rho_v], "lr": pb_lr},
             ],
             fused=model.device.type in ("cpu", "cuda"),
         )
     else:
-        opt = AdaptiveRateGD(_paper_groups(model))
+        opt = AdaptiveRateGD(_stream_groups(model, paper.ETA_DORSAL, paper.ETA_VENTRAL))
     model.train()
     history: list[float] = []
     best, since_best, stopped = float("inf"), 0, False
