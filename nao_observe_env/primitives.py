@@ -38,6 +38,7 @@ __all__ = [
     "circle",
     "cosine",
     "get_primitive",
+    "is_closed",
     "loop_duration",
     "minimum_jerk",
     "register_primitive",
@@ -217,6 +218,23 @@ class ReachMapping:
 DEFAULT_REACH = ReachMapping()
 
 
+def is_closed(primitive: Primitive, tol: float = 1e-4) -> bool:
+    """Whether a curve ends where it starts (within ``tol`` metres): ``fn(-pi) == fn(pi)``."""
+    ends = primitive(np.array([-math.pi, math.pi]))
+    return bool(np.linalg.norm(ends[1] - ends[0]) <= tol)
+
+
+def _loop_phase(loops_done: np.ndarray, closed: bool) -> np.ndarray:
+    """Phase in [0, 1] along the curve after ``loops_done`` loops (a float per sample).
+
+    Closed curves wrap (``loops_done % 1``); open ones go back and forth (a triangle wave),
+    so the position stays continuous at every loop boundary.
+    """
+    if closed:
+        return loops_done % 1.0
+    return 1.0 - np.abs(loops_done % 2.0 - 1.0)
+
+
 def minimum_jerk(s: np.ndarray) -> np.ndarray:
     """Minimum-jerk blend ``10 s^3 - 15 s^4 + 6 s^5`` of a phase clipped to [0, 1]."""
     s = np.clip(s, 0.0, 1.0)
@@ -257,7 +275,10 @@ def sample_times(
     loops = check_int("loops", loops, 1)
     t0 = check_non_negative("t0", t0)
     duration = loops * loop_duration(
-        timing, speed=speed, n_waypoints=n_waypoints, period_s=period_s,
+        timing,
+        speed=speed,
+        n_waypoints=n_waypoints,
+        period_s=period_s,
         smooth_loop_s=smooth_loop_s,
     )
     n = round(duration / dt)
@@ -293,7 +314,10 @@ def sample_path(
       (the same point for the closed square and circle; the cosine sweeps back). One loop =
       ``n_waypoints * period_s`` (80 s = 400 samples at dt 0.2 by default).
     - ``"smooth"``: ``t`` advances uniformly from -pi over ``smooth_loop_s`` (16 s = 80
-      samples at dt 0.2 by default) and follows the exact curve.
+      samples at dt 0.2 by default) and follows the exact curve. A closed curve (square,
+      circle) starts its next loop where the last one ended; an open one (the cosine, see
+      :func:`is_closed`) sweeps back along itself on every second loop (``t`` runs from pi
+      back to -pi) instead of jumping from its end to its start.
 
     Presenter noise (3-D, metres, the paper's "noisy position control"): each waypoint visit
     ("paper"), or each of ``n_waypoints`` equally spaced knots a loop ("smooth"), gets an
@@ -318,8 +342,14 @@ def sample_path(
     if noise_std > 0 and rng is None:
         raise ValueError("rng (a numpy Generator) is required when noise_std > 0")
     times = sample_times(
-        timing, dt=dt, loops=loops, speed=speed, n_waypoints=n_waypoints, period_s=period_s,
-        smooth_loop_s=smooth_loop_s, t0=t0,
+        timing,
+        dt=dt,
+        loops=loops,
+        speed=speed,
+        n_waypoints=n_waypoints,
+        period_s=period_s,
+        smooth_loop_s=smooth_loop_s,
+        t0=t0,
     )
     if timing == "paper":
         k = np.floor(times / period).astype(int)
@@ -333,7 +363,7 @@ def sample_path(
         knot_s = loop_s / n_waypoints
         k = np.floor(times / knot_s).astype(int)
         blend = minimum_jerk((times - k * knot_s) / knot_s)[:, None]
-        pos = prim(-math.pi + 2 * math.pi * ((times / loop_s) % 1.0))
+        pos = prim(-math.pi + 2 * math.pi * _loop_phase(times / loop_s, is_closed(prim)))
     if reach is not None:
         pos = reach.apply(pos)
     if noise_std > 0:

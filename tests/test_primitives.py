@@ -12,6 +12,7 @@ from nao_observe_env.primitives import (
     PRIMITIVES,
     ReachMapping,
     get_primitive,
+    is_closed,
     minimum_jerk,
     register_primitive,
     sample_path,
@@ -132,3 +133,14 @@ def test_noise_is_seeded_and_small() -> None:
 def test_sample_path_rejects_bad_arguments(kwargs: dict, match: str) -> None:
     with pytest.raises(ValueError, match=match):
         sample_path("cosine", **kwargs)
+
+
+def test_open_curves_sweep_back_instead_of_wrapping() -> None:
+    assert not is_closed(get_primitive("cosine"))
+    assert is_closed(get_primitive("square")) and is_closed(get_primitive("circle"))
+    for name in ("cosine", "square", "circle"):
+        path = sample_path(name, timing="smooth", loops=3)
+        steps = np.linalg.norm(np.diff(path, axis=0), axis=1)
+        assert steps.max() < 0.01, (name, steps.max(), steps.argmax())  # was 19.9 cm at step 80
+    cos = sample_path("cosine", timing="smooth", loops=2)
+    assert np.allclose(cos[80:], cos[80:0:-1])  # the second loop retraces the first backwards
