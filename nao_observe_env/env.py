@@ -29,12 +29,22 @@ direction, so it is defined while the ball is hidden), ``r = -min(|e|, 2)``, min
 the centre is outside the image (or behind the camera).
 
 Episodes end (``truncated``) when the presenter has finished its ``loops`` loops: 399 steps
-after reset for one "paper" loop (400 observations, 80 s), 79 for one "smooth" loop.
+after reset for one "paper" loop (400 observations, 80 s), 79 for one "smooth" loop; ``dt``,
+``loops`` and ``speed`` change that. The env truncates itself, so the ``max_episode_steps``
+of the registered ids (:data:`nao_observe_env.MAX_EPISODE_STEPS`) is only a backstop far
+above that; ``reset`` warns if an episode is longer than its spec's cap.
+
+``None`` means "the default" everywhere: in the constructor ``occlusion=None`` and
+``violation=None`` are ``"none"``; in ``reset`` options a key set to ``None`` is the same as
+a missing key (``primitive`` / ``colour`` drawn from the constructor's ``primitives`` /
+``colours``, ``occlusion`` / ``violation`` the constructor's). Ask for no occlusion in an
+episode with ``options={"occlusion": "none"}``.
 """
 
 from __future__ import annotations
 
 import math
+import warnings
 from typing import Any, ClassVar
 
 import gymnasium as gym
@@ -43,7 +53,15 @@ from gymnasium import spaces
 
 from nao_observe_env.camera import check_resolution
 from nao_observe_env.checks import check_choice, check_int, check_non_negative, check_positive
-from nao_observe_env.episode import VIOLATIONS, EpisodePlan, parse_occlusion, plan_episode
+from nao_observe_env.episode import (
+    VIOLATIONS,
+    EpisodePlan,
+    OcclusionWindow,
+    episode_times,
+    parse_occlusion,
+    plan_episode,
+    violation_step,
+)
 from nao_observe_env.layout import DEFAULT_LAYOUT, SceneLayout
 from nao_observe_env.nao_facts import BOTTOM_CAMERA
 from nao_observe_env.primitives import PRIMITIVES, TIMINGS, get_primitive
@@ -73,14 +91,20 @@ class NaoObserveEnv(gym.Env):
     :param render_mode: ``None`` or ``"rgb_array"`` (the camera image with the detection).
     :param primitives: motion primitives drawn at reset when not given in ``options``.
     :param colours: colour filters in layer order (also the colours drawn at reset).
-    :param occlusion: default occlusion (``None``, ``"random"`` or ``(start_s, end_s)``
-        windows), overridable per episode.
-    :param violation: default violation, one of :data:`~nao_observe_env.episode.VIOLATIONS`.
+    :param occlusion: default occlusion (``None`` / ``"none"``, ``"random"`` or
+        ``(start_s, end_s)`` windows inside the episode), overridable per episode.
+    :param violation: default violation, one of :data:`~nao_observe_env.episode.VIOLATIONS`
+        (``None`` = ``"none"``); all but ``"none"`` need an occlusion.
     :param noise_std: presenter noise (m) in 3-D.
     :param loops: loops of the curve per episode.
     :param speed: presenter speed factor (divides its durations).
     :param max_head_speed: head speed (rad/s) at action magnitude 1.
     :param layout: the scene layout.
+
+    ``metadata["render_fps"]`` is ``1 / dt`` on each instance (a copy of the class dict).
+    With ``presenter="dynamic"`` the physics runs ``ceil(dt * 240)`` substeps of exactly
+    ``dt / substeps`` seconds per env step (1/240 s at the default ``dt``), so simulated time
+    matches ``dt``.
     """
 
     metadata: ClassVar[dict[str, Any]] = {"render_modes": ["rgb_array"], "render_fps": 5}
@@ -98,7 +122,7 @@ class NaoObserveEnv(gym.Env):
         primitives: tuple[str, ...] = ("cosine", "square"),
         colours: tuple[str, ...] = ("yellow", "green"),
         occlusion: object = None,
-        violation: str = "none",
+        violation: str | None = "none",
         noise_std: float = 0.003,
         loops: int = 1,
         speed: float = 1.0,
@@ -106,6 +130,7 @@ class NaoObserveEnv(gym.Env):
         layout: SceneLayout = DEFAULT_LAYOUT,
     ) -> None:
         super().__init__()
+        self._closed = False
         self.vision = check_choice("vision", vision, VISIONS)
         self.obs_mode = check_choice("obs_mode", obs_mode, OBS_MODES)
         self.presenter = check_choice("presenter", presenter, PRESENTERS)
@@ -118,6 +143,7 @@ class NaoObserveEnv(gym.Env):
         self.render_mode = render_mode
         self.resolution = check_resolution(resolution)
         self.dt = check_positive("dt", dt)
+        self.metadata = {**type(self).metadata, "render_fps": 1.0 / self.dt}
         if not primitives or isinstance(primitives, str):
             raise ValueError(f"primitives must be a non-empty tuple of names, got {primitives!r}")
         self.primitives = tuple(get_primitive(p).name for p in primitives)
@@ -125,19 +151,43 @@ class NaoObserveEnv(gym.Env):
             raise ValueError(f"colours must be a tuple of distinct names, got {colours!r}")
         self.colours = tuple(get_colour(c).name for c in colours)
         self._filters = [get_colour(c) for c in self.colours]
-        parse_occlusion(occlusion, 80.0, np.random.default_rng(0))  # validate early
-        self.occlusion = occlusion
-        self.violation = check_choice("violation", violation, VIOLATIONS)
-        if self.violation != "none" and occlusion in (None, "none"):
-            raise ValueError(
-                f"violation={violation!r} happens while the ball is hidden: it needs occlusion "
-                f"('random' or windows), got occlusion={occlusion!r}"
-            )
         self.noise_std = check_non_negative("noise_std", noise_std)
         self.loops = check_int("loops", loops)
         self.speed = check_positive("speed", speed)
         self.max_head_speed = check_positive("max_head_speed", max_head_speed)
+        if not isinstance(layout, SceneLayout):
+            raise ValueError(f"layout must be a SceneLayout, got {layout!r}")
         self.layout = layout
+        try:
+            self._times = episode_times(timing, dt=self.dt, loops=self.loops, speed=self.speed)
+        except ValueError as err:
+            raise ValueError(f"dt / loops / speed give no episode: {err}") from None
+        if self._times.size < 2:
+            raise ValueError(
+                f"dt={dt!r} leaves no step in an episode of {self._times.size * self.dt:g} s "
+                f"(timing={timing!r}, loops={loops!r}, speed={speed!r}): use a smaller dt"
+            )
+        self.violation = check_choice(
+            "violation", "none" if violation is None else violation, VIOLATIONS
+        )
+        self.occlusion = self._check_occlusion(occlusion, self.violation)
+        if isinstance(self.occlusion, tuple):
+            # Given windows: check now that the screen can hide every (noise-free) curve.
+            for prim in self.primitives:
+                plan_episode(
+                    prim,
+                    0,
+                    n_colours=len(self.colours),
+                    rng=np.random.default_rng(0),
+                    layout=layout,
+                    timing=self.timing,
+                    dt=self.dt,
+                    loops=self.loops,
+                    speed=self.speed,
+                    noise_std=0.0,
+                    occlusion=self.occlusion,
+                    violation=self.violation,
+                )
 
         k = len(self.colours)
         width, height = self.resolution
@@ -155,7 +205,8 @@ class NaoObserveEnv(gym.Env):
 
         self._scene = NaoScene(self.resolution, layout)
         self._head_low, self._head_high = NaoScene.head_limits()
-        self._substeps = max(1, round(self.dt / self._scene.client.time_step))
+        self._substeps = max(1, math.ceil(self.dt * 240.0 - 1e-9))
+        self._scene.client.set_time_step(self.dt / self._substeps)
         self._plan: EpisodePlan | None = None
         self._k = 0
         self._ball = np.zeros(3)
@@ -171,11 +222,13 @@ class NaoObserveEnv(gym.Env):
     ) -> tuple[Any, dict[str, Any]]:
         """Start an episode; ``options``: ``primitive``, ``colour``, ``occlusion``,
         ``violation`` (each drawn or taken from the constructor when absent)."""
+        self._check_open()
         super().reset(seed=seed)
-        options = dict(options or {})
-        unknown = sorted(set(options) - _RESET_OPTIONS)
+        given = dict(options or {})
+        unknown = sorted(set(given) - _RESET_OPTIONS)
         if unknown:
             raise ValueError(f"unknown reset options {unknown}; known: {sorted(_RESET_OPTIONS)}")
+        options = {k: v for k, v in given.items() if v is not None}
         rng = self.np_random
         primitive = options.get("primitive")
         if primitive is None:
@@ -191,16 +244,37 @@ class NaoObserveEnv(gym.Env):
             "options['violation']", options.get("violation", self.violation), VIOLATIONS
         )
         occlusion = options.get("occlusion", self.occlusion)
+        from_options = "occlusion" in options or "violation" in options
         try:
+            if from_options:
+                occlusion = self._check_occlusion(occlusion, violation)
             self._plan = plan_episode(
-                primitive, self.colours.index(colour), n_colours=len(self.colours), rng=rng,
-                layout=self.layout, timing=self.timing, dt=self.dt, loops=self.loops,
-                speed=self.speed, noise_std=self.noise_std, occlusion=occlusion,
+                primitive,
+                self.colours.index(colour),
+                n_colours=len(self.colours),
+                rng=rng,
+                layout=self.layout,
+                timing=self.timing,
+                dt=self.dt,
+                loops=self.loops,
+                speed=self.speed,
+                noise_std=self.noise_std,
+                occlusion=occlusion,
                 violation=violation,
             )
         except ValueError as err:
-            raise ValueError(f"bad reset options {options!r}: {err}") from None
+            if not from_options:
+                raise
+            raise ValueError(f"bad reset options {given!r}: {err}") from None
+        cap = self.spec.max_episode_steps if self.spec is not None else None
+        if cap is not None and self._plan.n_steps - 1 > cap:
+            warnings.warn(
+                f"this episode has {self._plan.n_steps - 1} steps but the spec's "
+                f"max_episode_steps={cap} cuts it (pass max_episode_steps to gym.make)",
+                stacklevel=2,
+            )
         self._scene.restore()
+        self._scene.client.set_time_step(self.dt / self._substeps)
         self._occluder_at = None
         self._k = 0
         self._scene.presenter.set_arm(self._plan.arm_q[0])
@@ -209,6 +283,7 @@ class NaoObserveEnv(gym.Env):
 
     def step(self, action: np.ndarray) -> tuple[Any, float, bool, bool, dict[str, Any]]:
         """Turn the head by ``action`` (velocity fraction), advance the presenter by ``dt``."""
+        self._check_open()
         if self._plan is None:
             raise RuntimeError("call reset() before step()")
         act = np.asarray(action, dtype=np.float64).reshape(-1)
@@ -221,7 +296,8 @@ class NaoObserveEnv(gym.Env):
             raise RuntimeError("episode is over (truncated); call reset()")
         head = np.clip(
             np.array(self._scene.head) + act * self.max_head_speed * self.dt,
-            self._head_low, self._head_high,
+            self._head_low,
+            self._head_high,
         )
         self._scene.set_head(head[0], head[1], sync=False)
         prev = self._k
@@ -238,6 +314,7 @@ class NaoObserveEnv(gym.Env):
         """The observer's image with the detections (or the true projection) drawn."""
         if self.render_mode is None:
             return None
+        self._check_open()
         if self._plan is None:
             raise RuntimeError("call reset() before render()")
         image = self._image if self._image is not None else self._scene.render()
@@ -253,13 +330,46 @@ class NaoObserveEnv(gym.Env):
         return draw_detections(image, dets, self._filters)
 
     def close(self) -> None:
-        """Disconnect the simulator."""
+        """Disconnect the simulator (idempotent); the env cannot be used afterwards."""
+        self._closed = True
         scene = getattr(self, "_scene", None)
         if scene is not None:
             scene.close()
         super().close()
 
     # -- internals -------------------------------------------------------------------------
+    def _check_open(self) -> None:
+        if self._closed:
+            raise RuntimeError("this NaoObserveEnv is closed; make a new one")
+
+    def _check_occlusion(
+        self, occlusion: object, violation: str
+    ) -> str | tuple[OcclusionWindow, ...]:
+        """Validate an occlusion setting against this env's episodes; returns it normalised
+        (``"none"``, ``"random"`` or the windows).
+
+        Checks what does not depend on the random draw: windows fit the episode and each
+        hides the ball at some step, a violation has two hidden steps in the first window,
+        and the colour violation has a second colour.
+        """
+        windows = parse_occlusion(
+            occlusion, self._times.size * self.dt, np.random.default_rng(0), dt=self.dt
+        )
+        if violation != "none" and not windows:
+            raise ValueError(
+                f"violation={violation!r} happens while the ball is hidden: it needs occlusion "
+                f"('random' or windows), got occlusion={occlusion!r}"
+            )
+        violation_step(windows, self._times, violation)
+        if violation == "colour" and len(self.colours) < 2:
+            raise ValueError(
+                f"violation='colour' switches to another colour: it needs at least 2 colours,"
+                f" got colours={self.colours!r}"
+            )
+        if isinstance(occlusion, str) and occlusion == "random":
+            return "random"
+        return tuple(windows) if windows else "none"
+
     @property
     def _colour_index(self) -> int:
         assert self._plan is not None
@@ -302,9 +412,9 @@ class NaoObserveEnv(gym.Env):
             vec[2 * c : 2 * c + 2] = self._view.uv
             vec[2 * n + c] = 1.0
         yaw, pitch = scene.head
-        vec[3 * n :] = 2 * (np.array([yaw, pitch]) - self._head_low) / (
-            self._head_high - self._head_low
-        ) - 1
+        vec[3 * n :] = (
+            2 * (np.array([yaw, pitch]) - self._head_low) / (self._head_high - self._head_low) - 1
+        )
         np.clip(vec, self._vector_low, 1.0, out=vec)
 
     def _get_obs(self) -> Any:

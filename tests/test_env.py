@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from collections.abc import Iterator
+
 import gymnasium as gym
 import numpy as np
 import pytest
@@ -10,6 +12,8 @@ from gymnasium.utils.env_checker import check_env as gym_check_env
 import nao_observe_env
 from nao_observe_env import ENV_IDS
 from nao_observe_env.env import NaoObserveEnv
+from nao_observe_env.episode import VIOLATIONS
+from nao_observe_env.primitives import TIMINGS
 
 
 def _make(env_id: str, **kw: object) -> gym.Env:
@@ -249,3 +253,95 @@ def test_subproc_vec_env_spawn_rendered() -> None:
     for _ in range(20):
         vec.step(np.zeros((2, 2), np.float32))
     vec.close()
+
+
+# -- violations happen out of sight --------------------------------------------------------
+@pytest.fixture(scope="module")
+def analytic_envs() -> Iterator[dict[str, NaoObserveEnv]]:
+    envs = {t: NaoObserveEnv(vision="analytic", timing=t, occlusion="random") for t in TIMINGS}
+    yield envs
+    for env in envs.values():
+        env.close()
+
+
+def _run_to_violation(env: NaoObserveEnv, seed: int, options: dict) -> dict[int, tuple]:
+    """Zero-action rollout up to one step after the violation: step -> (obs, info)."""
+    obs, info = env.reset(seed=seed, options=options)
+    plan = env._plan
+    assert plan is not None
+    last = plan.violation_step + 1 if plan.violation_step >= 0 else plan.n_steps - 1
+    rows = {0: (obs, info)}
+    for k in range(1, last + 1):
+        obs, _, _, _, info = env.step(np.zeros(2, np.float32))
+        rows[k] = (obs, info)
+    return rows
+
+
+def _assert_hidden_around_violation(env: NaoObserveEnv, rows: dict[int, tuple]) -> None:
+    plan = env._plan
+    assert plan is not None
+    n = len(env.colours)
+    covered = np.zeros(plan.n_steps, bool)
+    for w in plan.windows:
+        covered |= w.covered(plan.times)
+    for k, (obs, info) in rows.items():
+        if covered[k]:
+            assert not obs[2 * n : 3 * n].any(), (k, info["t"], obs)
+            assert info["occluded"] and not info["visible"], (k, info["t"])
+    v = plan.violation_step
+    if plan.violation != "none":
+        assert covered[v - 1] and covered[v]
+        for k in (v - 1, v):
+            obs, info = rows[k]
+            assert not obs[2 * n : 3 * n].any() and not obs[: 2 * n].any()
+            assert info["occluded"]
+        assert rows[v][1]["violation_active"] and not rows[v - 1][1]["violation_active"]
+
+
+@pytest.mark.parametrize("timing", TIMINGS)
+@pytest.mark.parametrize("primitive", ["cosine", "square", "circle"])
+@pytest.mark.parametrize("violation", VIOLATIONS)
+def test_violations_are_hidden_analytic(
+    analytic_envs: dict[str, NaoObserveEnv], timing: str, primitive: str, violation: str
+) -> None:
+    env = analytic_envs[timing]
+    for seed in (1, 2):
+        options = {"primitive": primitive, "violation": violation}
+        _assert_hidden_around_violation(env, _run_to_violation(env, seed, options))
+
+
+def test_jump_curve_is_hidden_rendered() -> None:
+    """The review's case: smooth cosine, seed 2, random window (was visible from 11.4 s)."""
+    env = NaoObserveEnv(vision="render", timing="smooth", occlusion="random")
+    rows = _run_to_violation(env, 2, {"primitive": "cosine", "violation": "jump_curve"})
+    _assert_hidden_around_violation(env, rows)
+    env.close()
+
+
+@pytest.mark.parametrize(
+    ("occlusion", "match"),
+    [
+        ([(20.0, 25.0)], "does not fit the episode"),  # outside a 16 s episode
+        ([(1.0, 1.5)], "two consecutive fully hidden steps"),  # too short to hide it
+        ([(1.0, 12.0)], "use a shorter window"),  # too long: the ball sweeps out
+        (np.array([[20.0, 25.0]]), "does not fit the episode"),
+    ],
+)
+def test_occlusion_windows_that_cannot_hide_a_violation(occlusion: object, match: str) -> None:
+    with pytest.raises(ValueError, match=match):
+        NaoObserveEnv(vision="analytic", timing="smooth", occlusion=occlusion, violation="colour")
+    env = NaoObserveEnv(vision="analytic", timing="smooth")
+    with pytest.raises(ValueError, match=rf"reset options.*{match}"):
+        env.reset(
+            seed=0, options={"occlusion": occlusion, "violation": "colour", "primitive": "cosine"}
+        )
+    env.close()
+
+
+def test_window_fitting_the_real_duration_is_accepted() -> None:
+    # 16 s smooth episode: a window up to its end is fine, one past it is not; a paper
+    # episode (80 s) accepts what the 16 s one rejects.
+    NaoObserveEnv(vision="analytic", timing="smooth", occlusion=[(13.0, 16.0)]).close()
+    with pytest.raises(ValueError, match="16 s"):
+        NaoObserveEnv(vision="analytic", timing="smooth", occlusion=[(14.0, 17.0)])
+    NaoObserveEnv(vision="analytic", timing="paper", occlusion=[(14.0, 17.0)]).close()

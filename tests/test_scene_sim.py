@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import itertools
+import math
 from collections.abc import Iterator
 
 import cv2
@@ -10,10 +12,13 @@ import pytest
 
 from nao_observe_env.episode import (
     JUMP_OFF_M,
+    OCCLUDER_HALF_EXTENTS,
+    VIOLATIONS,
     OcclusionWindow,
     parse_occlusion,
     plan_episode,
     random_windows,
+    violation_step,
 )
 from nao_observe_env.kinematics import ARM_LOWER, ARM_UPPER, ball_positions
 from nao_observe_env.layout import DEFAULT_LAYOUT
@@ -115,8 +120,84 @@ def test_occlusion_parsing() -> None:
     assert len(wins) == 2 and all(2.0 <= w.end_s - w.start_s <= 4.0 for w in wins)
     assert all(0 < w.start_s and w.end_s < 80 for w in wins)
     assert parse_occlusion([(1.0, 3.0)], 10.0, rng)[0].end_s == 3.0
-    for bad in ("sometimes", [(3.0, 1.0)], [(1.0, 3.0), (2.0, 4.0)], [("a",)], 5):
+    for bad in ("sometimes", [(3.0, 1.0)], [(1.0, 3.0), (2.0, 4.0)], [("a",)], 5, [(8.0, 11.0)]):
         with pytest.raises(ValueError, match="occlusion"):
             parse_occlusion(bad, 10.0, rng)
     with pytest.raises(ValueError, match="occlusion window"):
         OcclusionWindow(-1.0, 2.0)
+
+
+def _silhouette_behind_screen(plan, k: int) -> bool:
+    """Independent geometry: do the rays to 24 points of the ball's silhouette rim (seen from
+    the initial camera) all pass through the screen's rectangle?"""
+    cam = DEFAULT_LAYOUT.observer_camera_pose()[:3, 3]
+    rel = plan.ball[k] - cam
+    dist = np.linalg.norm(rel)
+    d = rel / dist
+    a = np.cross(d, [0.0, 0.0, 1.0])
+    a /= np.linalg.norm(a)
+    b = np.cross(d, a)
+    alpha = math.asin(DEFAULT_LAYOUT.ball_radius / dist)
+    phi = np.linspace(0, 2 * math.pi, 24, endpoint=False)[:, None]
+    rays = math.cos(alpha) * d + math.sin(alpha) * (np.cos(phi) * a + np.sin(phi) * b)
+    screen = plan.occluder[k]
+    hits = cam + rays * ((screen[0] - cam[0]) / rays[:, 0])[:, None]
+    half = np.array(OCCLUDER_HALF_EXTENTS[1:])
+    return bool((np.abs(hits[:, 1:] - screen[1:]) <= half).all())
+
+
+@pytest.mark.parametrize("timing", ["smooth", "paper"])
+@pytest.mark.parametrize("violation", VIOLATIONS)
+def test_screen_hides_the_whole_ball_at_covered_steps(timing: str, violation: str) -> None:
+    for primitive, seed, speed in itertools.product(
+        ("cosine", "square", "circle"), (1, 2), (1.0, 2.0)
+    ):
+        plan = plan_episode(
+            primitive,
+            0,
+            n_colours=2,
+            rng=np.random.default_rng(seed),
+            layout=DEFAULT_LAYOUT,
+            timing=timing,
+            speed=speed,
+            occlusion="random",
+            violation=violation,
+        )
+        for w in plan.windows:
+            steps = np.flatnonzero(w.covered(plan.times))
+            assert steps.size >= 1
+            assert all(_silhouette_behind_screen(plan, k) for k in steps), (primitive, seed, w)
+        v = plan.violation_step
+        if violation != "none":
+            assert plan.windows[0].covered(plan.times)[[v - 1, v]].all()
+
+
+def test_violation_step_between_covered_steps() -> None:
+    times = np.round(0.2 * np.arange(80), 9)
+    assert violation_step([OcclusionWindow(4.0, 7.0)], times, "colour") == 28  # 5.6 s
+    assert violation_step([OcclusionWindow(4.0, 7.0)], times, "none") == -1
+    # Two covered steps (1.2, 1.4 s): the violation is at the second.
+    assert violation_step([OcclusionWindow(1.0, 1.6, 0.2)], times, "colour") == 7
+    with pytest.raises(ValueError, match="two consecutive"):
+        violation_step([OcclusionWindow(1.0, 1.5, 0.5 / 3)], times, "jump_off")
+    with pytest.raises(ValueError, match="at no step"):
+        violation_step([OcclusionWindow(1.01, 1.19, 0.05)], times, "none")
+    with pytest.raises(ValueError, match="needs an occlusion window"):
+        violation_step([], times, "colour")
+
+
+def test_plan_rejects_windows_that_cannot_hide_the_ball() -> None:
+    with pytest.raises(ValueError, match=r"does not fit the episode, which lasts 16 s"):
+        _plan(occlusion=[(20.0, 25.0)], violation="colour")
+    with pytest.raises(ValueError, match="shorter window"):
+        plan_episode(
+            "cosine",
+            0,
+            n_colours=2,
+            rng=np.random.default_rng(0),
+            layout=DEFAULT_LAYOUT,
+            timing="smooth",
+            occlusion=[(1.0, 12.0)],
+        )
+    plan = _plan(occlusion=np.array([[4.0, 7.0]]), violation="jump_off")
+    assert plan.windows == (OcclusionWindow(4.0, 7.0),)
