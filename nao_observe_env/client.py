@@ -6,6 +6,7 @@ number of scenes (one per env, one per worker process) can live side by side.
 
 from __future__ import annotations
 
+import weakref
 from collections.abc import Sequence
 from dataclasses import dataclass
 
@@ -26,8 +27,17 @@ class RayHit:
     fraction: float
 
 
+def _disconnect(client_id: int) -> None:
+    """Disconnect a client id if it is still connected (the finalizer; holds no client)."""
+    if p.isConnected(physicsClientId=client_id):
+        p.disconnect(physicsClientId=client_id)
+
+
 class BulletClient:
     """One PyBullet physics client in DIRECT mode (no GUI), rendering with TinyRenderer.
+
+    :meth:`close` disconnects it; so does garbage collection of an unclosed client (a
+    :func:`weakref.finalize`), so a dropped env does not leak its physics server.
 
     :param time_step: physics time step (s) for :meth:`step` (PyBullet's default 1/240 s).
     :param gravity: gravity along z (m/s^2).
@@ -37,11 +47,19 @@ class BulletClient:
         self.id: int = p.connect(p.DIRECT)
         if self.id < 0:
             raise RuntimeError("could not connect a PyBullet DIRECT client")
-        self.time_step = time_step
+        self._finalizer = weakref.finalize(self, _disconnect, self.id)
         p.setGravity(0.0, 0.0, gravity, physicsClientId=self.id)
-        p.setTimeStep(time_step, physicsClientId=self.id)
+        self.time_step = 0.0
+        self.set_time_step(time_step)
         self._bodies: dict[str, int] = {}
         self._names: dict[int, str] = {}
+
+    def set_time_step(self, time_step: float) -> None:
+        """Set the physics time step (s) of :meth:`step`."""
+        if not (isinstance(time_step, int | float) and 0 < time_step < float("inf")):
+            raise ValueError(f"time_step must be a positive finite number, got {time_step!r}")
+        self.time_step = float(time_step)
+        p.setTimeStep(self.time_step, physicsClientId=self.id)
 
     # -- bodies ---------------------------------------------------------------------------
     @property
@@ -63,15 +81,6 @@ class BulletClient:
         except KeyError:
             raise ValueError(f"no body named {name!r}; bodies: {sorted(self._bodies)}") from None
 
-    def body_name(self, body_id: int) -> str | None:
-        """Name of a body id, ``None`` if it has no name here."""
-        return self._names.get(body_id)
-
-    @property
-    def body_names(self) -> tuple[str, ...]:
-        """Names of all bodies."""
-        return tuple(self._bodies)
-
     def load_urdf(
         self,
         name: str,
@@ -83,8 +92,12 @@ class BulletClient:
     ) -> int:
         """Load a URDF file as body ``name``."""
         body_id = p.loadURDF(
-            path, basePosition=position, baseOrientation=orientation, useFixedBase=fixed_base,
-            flags=p.URDF_USE_INERTIA_FROM_FILE, physicsClientId=self.id,
+            path,
+            basePosition=position,
+            baseOrientation=orientation,
+            useFixedBase=fixed_base,
+            flags=p.URDF_USE_INERTIA_FROM_FILE,
+            physicsClientId=self.id,
         )
         return self._register(name, body_id)
 
@@ -114,8 +127,11 @@ class BulletClient:
         visual = p.createVisualShape(geom, rgbaColor=list(rgba), physicsClientId=self.id, **kw)
         coll = p.createCollisionShape(geom, physicsClientId=self.id, **kw) if collision else -1
         body_id = p.createMultiBody(
-            baseMass=mass, baseCollisionShapeIndex=coll, baseVisualShapeIndex=visual,
-            basePosition=list(position), baseOrientation=list(orientation),
+            baseMass=mass,
+            baseCollisionShapeIndex=coll,
+            baseVisualShapeIndex=visual,
+            basePosition=list(position),
+            baseOrientation=list(orientation),
             physicsClientId=self.id,
         )
         return self._register(name, body_id)
@@ -159,8 +175,13 @@ class BulletClient:
         """Position-control motors towards ``targets`` with torque and velocity limits."""
         for j, target, force, vel in zip(indices, targets, forces, max_velocities, strict=True):
             p.setJointMotorControl2(
-                body_id, j, p.POSITION_CONTROL, targetPosition=float(target), force=force,
-                maxVelocity=vel, physicsClientId=self.id,
+                body_id,
+                j,
+                p.POSITION_CONTROL,
+                targetPosition=float(target),
+                force=force,
+                maxVelocity=vel,
+                physicsClientId=self.id,
             )
 
     def link_pose(self, body_id: int, link: int) -> tuple[np.ndarray, np.ndarray]:
@@ -207,10 +228,17 @@ class BulletClient:
     ) -> np.ndarray:
         """Render an RGB uint8 image (height, width, 3) with TinyRenderer, row 0 at the top."""
         _, _, rgba, _, _ = p.getCameraImage(
-            width, height, viewMatrix=view, projectionMatrix=projection,
-            lightDirection=list(light_direction), lightAmbientCoeff=0.6,
-            lightDiffuseCoeff=0.45, lightSpecularCoeff=0.0, shadow=0,
-            renderer=p.ER_TINY_RENDERER, flags=p.ER_NO_SEGMENTATION_MASK,
+            width,
+            height,
+            viewMatrix=view,
+            projectionMatrix=projection,
+            lightDirection=list(light_direction),
+            lightAmbientCoeff=0.6,
+            lightDiffuseCoeff=0.45,
+            lightSpecularCoeff=0.0,
+            shadow=0,
+            renderer=p.ER_TINY_RENDERER,
+            flags=p.ER_NO_SEGMENTATION_MASK,
             physicsClientId=self.id,
         )
         return np.asarray(rgba, dtype=np.uint8).reshape(height, width, 4)[:, :, :3]
@@ -218,7 +246,8 @@ class BulletClient:
     def ray_test(self, starts: np.ndarray, ends: np.ndarray) -> list[RayHit]:
         """First hit of each ray ``starts[i] -> ends[i]`` (rays (N, 3))."""
         results = p.rayTestBatch(
-            np.asarray(starts, dtype=float).tolist(), np.asarray(ends, dtype=float).tolist(),
+            np.asarray(starts, dtype=float).tolist(),
+            np.asarray(ends, dtype=float).tolist(),
             physicsClientId=self.id,
         )
         return [RayHit(self._names.get(r[0]), r[1], r[2]) for r in results]
@@ -234,7 +263,5 @@ class BulletClient:
 
     def close(self) -> None:
         """Disconnect the client (idempotent)."""
-        if self.id >= 0:
-            if p.isConnected(physicsClientId=self.id):
-                p.disconnect(physicsClientId=self.id)
-            self.id = -1
+        self._finalizer()
+        self.id = -1

@@ -345,3 +345,21 @@ def test_window_fitting_the_real_duration_is_accepted() -> None:
     with pytest.raises(ValueError, match="16 s"):
         NaoObserveEnv(vision="analytic", timing="smooth", occlusion=[(14.0, 17.0)])
     NaoObserveEnv(vision="analytic", timing="paper", occlusion=[(14.0, 17.0)]).close()
+
+
+def test_closed_env_raises_and_dropped_env_disconnects() -> None:
+    import gc
+
+    import pybullet as p
+
+    env = NaoObserveEnv(vision="analytic", timing="smooth", render_mode="rgb_array")
+    env.reset(seed=0)
+    env.close()
+    for call in (lambda: env.reset(seed=0), lambda: env.step(np.zeros(2)), env.render):
+        with pytest.raises(RuntimeError, match="closed"):
+            call()
+    dropped = NaoObserveEnv(vision="analytic")
+    cid = dropped._scene.client.id
+    del dropped
+    gc.collect()
+    assert not p.isConnected(physicsClientId=cid)

@@ -201,3 +201,24 @@ def test_plan_rejects_windows_that_cannot_hide_the_ball() -> None:
         )
     plan = _plan(occlusion=np.array([[4.0, 7.0]]), violation="jump_off")
     assert plan.windows == (OcclusionWindow(4.0, 7.0),)
+
+
+def test_dropped_client_disconnects() -> None:
+    import gc
+
+    import pybullet as p
+
+    from nao_observe_env.client import BulletClient
+
+    client = BulletClient()
+    cid = client.id
+    assert p.isConnected(physicsClientId=cid)
+    del client
+    gc.collect()
+    assert not p.isConnected(physicsClientId=cid)
+    closed = BulletClient()
+    closed.close()
+    closed.close()  # idempotent
+    assert not closed.connected
+    with pytest.raises(ValueError, match="time_step"):
+        BulletClient(time_step=0.0)
