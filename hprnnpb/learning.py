@@ -93,6 +93,7 @@ def fit(
     ventral_lr_scale: float = 1.0,
     max_seconds: float | None = None,
     input_noise: float = 0.0,
+    input_dropout: float = 0.0,
     callback: Callable[[int, float], None] | None = None,
 ) -> FitResult:
     """Train ``model`` in place on sequences of varying length (learning mode).
@@ -120,6 +121,10 @@ def fit(
             non-zero layers) afresh every epoch; targets stay clean. Not in the paper: it
             makes closed-loop generation robust to its own errors and pushes the
             sequence-constant information into PB. 0 disables it.
+        input_dropout: probability that an input frame is blanked (all zeros: "no ball
+            seen", as under occlusion) afresh every epoch, targets unchanged. Not in the
+            paper: the network must then carry position and colour through its context and
+            PB. 0 disables it.
         callback: called as ``callback(epoch, loss)`` after every epoch.
 
     Returns:
@@ -142,6 +147,8 @@ def fit(
         )
     if input_noise < 0:
         raise ValueError(f"input_noise must be >= 0, got {input_noise}")
+    if not 0.0 <= input_dropout < 1.0:
+        raise ValueError(f"input_dropout must be in [0, 1), got {input_dropout}")
     generator = torch.Generator(device=model.device).manual_seed(seed)
     batch = pad(sequences, dtype=model.dtype, device=model.device)
     if batch.inputs.shape[-1] != model.config.n_io:
@@ -178,6 +185,11 @@ def fit(
                 inputs.shape, generator=generator, dtype=inputs.dtype, device=inputs.device
             )
             inputs = inputs + input_noise * noise * (inputs != 0)
+        if input_dropout > 0:
+            keep = torch.rand(
+                inputs.shape[:2], generator=generator, dtype=inputs.dtype, device=inputs.device
+            )
+            inputs = inputs * (keep >= input_dropout).unsqueeze(-1)
         outputs, _ = model(inputs, PB(rho_d, rho_v))
         loss = energy(outputs, batch.targets, batch.mask)
         loss.backward()

@@ -83,6 +83,8 @@ def test_early_stop_and_time_cap(toy) -> None:
         ({"epochs": 0}, "epochs must be a positive int"),
         ({"labels": ["a"]}, "1 labels for 8 sequences"),
         ({"input_noise": -1.0}, "input_noise must be >= 0"),
+        ({"input_dropout": 1.0}, r"input_dropout must be in \[0, 1\)"),
+        ({"lr": 0.0}, "must be positive"),
     ],
 )
 def test_fit_rejects_bad_arguments(toy, kwargs: dict, match: str) -> None:
@@ -245,6 +247,9 @@ def test_input_noise_is_seeded_and_leaves_the_global_generator_alone(toy) -> Non
     r2 = fit(HPRNNPB(SMALL, seed=0), seqs, epochs=20, input_noise=0.05, seed=7, progress=False)
     r3 = fit(HPRNNPB(SMALL, seed=0), seqs, epochs=20, input_noise=0.05, seed=8, progress=False)
     assert r1.loss_history == r2.loss_history != r3.loss_history
+    d1 = fit(HPRNNPB(SMALL, seed=0), seqs, epochs=20, input_dropout=0.3, seed=7, progress=False)
+    d2 = fit(HPRNNPB(SMALL, seed=0), seqs, epochs=20, input_dropout=0.3, seed=7, progress=False)
+    assert d1.loss_history == d2.loss_history != r1.loss_history
 
 
 @pytest.mark.skipif(not torch.cuda.is_available(), reason="needs a CUDA device")
