@@ -48,35 +48,54 @@ def test_sb3_checker(env_id: str) -> None:
         env.close()
 
 
-def _rollout(env: gym.Env, seed: int, n: int = 30) -> tuple[list, list]:
-    obs, info = env.reset(seed=seed)
+def _rollout(env: gym.Env, seed: int, options: dict) -> tuple[list, list]:
+    """A whole seeded episode with seeded random actions: observations (+ reward), infos."""
+    obs, info = env.reset(seed=seed, options=options)
     env.action_space.seed(seed)
     observations, infos = [obs], [info]
-    for _ in range(n):
+    term = trunc = False
+    while not (term or trunc):
         obs, reward, term, trunc, info = env.step(env.action_space.sample())
         observations.append(np.append(obs, reward))
         infos.append(info)
-        if term or trunc:
-            break
     return observations, infos
 
 
-@pytest.mark.parametrize("env_id", ENV_IDS)
-@pytest.mark.parametrize("vision", ["render", "analytic"])
-def test_seeded_episodes_identical(env_id: str, vision: str) -> None:
-    env = _make(env_id, vision=vision, timing="smooth")
-    a_obs, a_info = _rollout(env, 7)
-    _rollout(env, 8)
-    b_obs, b_info = _rollout(env, 7)
-    env.close()
-    other = _make(env_id, vision=vision, timing="smooth")
-    c_obs, _ = _rollout(other, 7)
-    other.close()
-    for x, y, z in zip(a_obs, b_obs, c_obs, strict=True):
-        assert np.array_equal(x, y) and np.array_equal(x, z)
-    for x, y in zip(a_info, b_info, strict=True):
+def _assert_same_episode(a: tuple[list, list], b: tuple[list, list]) -> None:
+    assert len(a[0]) == len(b[0])
+    for x, y in zip(a[0], b[0], strict=True):
+        assert np.array_equal(x, y)
+    for x, y in zip(a[1], b[1], strict=True):
         assert x.keys() == y.keys()
-        assert np.array_equal(x["ball_px"], y["ball_px"]) and x["colour"] == y["colour"]
+        for key in x:
+            assert np.array_equal(x[key], y[key]), (key, x["step"], x[key], y[key])
+
+
+@pytest.mark.parametrize(
+    ("env_id", "vision", "violations"),
+    [(env_id, "analytic", VIOLATIONS) for env_id in ENV_IDS]
+    # Rendering costs ~5 ms a step: one id, one violation (the vision code is shared).
+    + [("NaoObserveOccluded-v0", "render", ("jump_curve",))],
+)
+def test_seeded_episodes_identical(env_id: str, vision: str, violations: tuple[str, ...]) -> None:
+    """Whole episodes with each violation: the same seed gives the same observations and
+    infos, in the same env after another episode and in a new env."""
+    env = _make(env_id, vision=vision, timing="smooth")
+    other = _make(env_id, vision=vision, timing="smooth")
+    for violation in violations:
+        options = {"violation": violation}
+        if not gym.spec(env_id).kwargs.get("occlusion"):
+            options["occlusion"] = "random"
+        a = _rollout(env, 7, options)
+        _rollout(env, 8, options)
+        _assert_same_episode(a, _rollout(env, 7, options))
+        _assert_same_episode(a, _rollout(other, 7, options))
+        infos = a[1]
+        assert len(infos) == 80 and any(i["occluded"] for i in infos)
+        assert infos[-1]["violation"] == violation
+        assert any(i["violation_active"] for i in infos) == (violation != "none")
+    env.close()
+    other.close()
 
 
 @pytest.mark.parametrize("env_id", ENV_IDS)
