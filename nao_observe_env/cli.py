@@ -9,6 +9,7 @@ from __future__ import annotations
 import argparse
 import sys
 from collections.abc import Sequence
+from pathlib import Path
 
 __all__ = ["main"]
 
@@ -48,12 +49,20 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = _parser().parse_args(argv)
     try:
         if args.command == "record":
+            if Path(args.out).suffix != ".npz":
+                raise ValueError(f"--out must end in .npz, got {args.out!r}")
             from nao_observe_env.record import record_dataset
 
             data = record_dataset(
-                primitives=tuple(args.primitives), colours=tuple(args.colours),
-                per_class=args.per_class, timing=args.timing, dt=args.dt, loops=args.loops,
-                vision=args.vision, resolution=args.resolution, seed=args.seed,
+                primitives=tuple(args.primitives),
+                colours=tuple(args.colours),
+                per_class=args.per_class,
+                timing=args.timing,
+                dt=args.dt,
+                loops=args.loops,
+                vision=args.vision,
+                resolution=args.resolution,
+                seed=args.seed,
                 progress=not args.quiet,
             )
             path = data.save(args.out)
