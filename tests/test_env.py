@@ -2,7 +2,10 @@
 
 from __future__ import annotations
 
-from collections.abc import Iterator
+import subprocess
+import sys
+import warnings
+from collections.abc import Callable, Iterator
 
 import gymnasium as gym
 import numpy as np
@@ -30,11 +33,32 @@ def test_ids_registered() -> None:
     assert NaoObserveEnv.metadata["render_modes"] == ["rgb_array"]
 
 
+def test_make_by_module_path_in_a_fresh_process() -> None:
+    """``gym.make("nao_observe_env:NaoObserve-v0")`` imports the package itself."""
+    code = (
+        "import sys, gymnasium as gym\n"
+        "assert 'nao_observe_env' not in sys.modules\n"
+        "env = gym.make('nao_observe_env:NaoObserve-v0', vision='analytic', timing='smooth')\n"
+        "obs, info = env.reset(seed=0)\n"
+        "print(type(env.unwrapped).__name__, obs.shape, env.spec.max_episode_steps)\n"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.split() == ["NaoObserveEnv", "(8,)", str(nao_observe_env.MAX_EPISODE_STEPS)]
+
+
+def _check_both(checker: Callable[[gym.Env], None], env: gym.Env) -> None:
+    """Run a checker on the env as gym.make returns it, and on the unwrapped env."""
+    with warnings.catch_warnings():
+        warnings.filterwarnings("ignore", message=".*different from the unwrapped")
+        checker(env)
+    checker(env.unwrapped)
+
+
 @pytest.mark.parametrize("env_id", ENV_IDS)
 @pytest.mark.parametrize("obs_mode", ["vector", "dict"])
 def test_gymnasium_checker(env_id: str, obs_mode: str) -> None:
     env = _make(env_id, obs_mode=obs_mode, timing="smooth", render_mode="rgb_array")
-    gym_check_env(env.unwrapped, skip_render_check=False)
+    _check_both(lambda e: gym_check_env(e, skip_render_check=False), env)
     env.close()
 
 
@@ -44,7 +68,7 @@ def test_sb3_checker(env_id: str) -> None:
 
     for obs_mode in ("vector", "image"):
         env = _make(env_id, obs_mode=obs_mode, timing="smooth", vision="analytic")
-        sb3_check_env(env.unwrapped, warn=True)
+        _check_both(lambda e: sb3_check_env(e, warn=True), env)
         env.close()
 
 
@@ -99,11 +123,18 @@ def test_seeded_episodes_identical(env_id: str, vision: str, violations: tuple[s
 
 
 @pytest.mark.parametrize("env_id", ENV_IDS)
-def test_render_and_info_keys(env_id: str) -> None:
-    env = _make(env_id, render_mode="rgb_array", timing="smooth")
+@pytest.mark.parametrize("vision", ["render", "analytic"])
+def test_render_and_info_keys(env_id: str, vision: str) -> None:
+    env = _make(env_id, render_mode="rgb_array", timing="smooth", vision=vision)
     _, info = env.reset(seed=0)
     frame = env.render()
     assert frame.shape == (120, 160, 3) and frame.dtype == np.uint8
+    # The detection (render) or the true projection (analytic) is drawn at the centroid.
+    assert info["visible"]
+    raw = env.unwrapped._scene.render()
+    x, y = (round(c - 0.5) for c in info["ball_px"])
+    assert (frame[y, x] != raw[y, x]).any()
+    assert (frame[0, 0] == raw[0, 0]).all()  # the rest of the image is the camera's
     keys = set(info)
     assert {
         "ball_uv",

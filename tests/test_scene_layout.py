@@ -50,7 +50,8 @@ def test_analytic_path_imports_no_simulator() -> None:
 
     code = (
         "import sys, nao_observe_env.analytic, nao_observe_env.primitives, "
-        "nao_observe_env.camera, nao_observe_env.layout\n"
+        "nao_observe_env.camera, nao_observe_env.layout, nao_observe_env.kinematics, "
+        "nao_observe_env.episode, nao_observe_env.nao_facts, nao_observe_env.checks\n"
         "print(','.join(m for m in ('pybullet', 'cv2', 'torch') if m in sys.modules))"
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
