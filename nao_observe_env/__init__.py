@@ -21,9 +21,13 @@ ENV_KWARGS: dict[str, dict[str, Any]] = {
 }
 #: Every registered id (tests are parametrised over this).
 ENV_IDS: tuple[str, ...] = tuple(ENV_KWARGS)
-#: Step cap at registration: one "paper" loop is 400 observations (the env itself truncates
-#: when the presenter finishes its loops, after 399 steps for one paper loop).
-MAX_EPISODE_STEPS = 400
+#: Step cap at registration (Gymnasium's ``TimeLimit``), only a backstop: the env truncates
+#: itself when the presenter finishes its loops (399 steps for one "paper" loop at dt 0.2, 79
+#: for one "smooth" loop), and ``loops`` / ``dt`` / ``speed`` change that length, so a cap
+#: tied to one setting would silently cut the others. 100000 steps (250 paper loops) is far
+#: above any setting in use. (The env cannot warn about a shorter cap: ``gym.make`` gives the
+#: unwrapped env a spec without one.)
+MAX_EPISODE_STEPS = 100_000
 
 for _env_id, _kwargs in ENV_KWARGS.items():
     if _env_id not in gymnasium.registry:

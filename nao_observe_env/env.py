@@ -31,8 +31,8 @@ the centre is outside the image (or behind the camera).
 Episodes end (``truncated``) when the presenter has finished its ``loops`` loops: 399 steps
 after reset for one "paper" loop (400 observations, 80 s), 79 for one "smooth" loop; ``dt``,
 ``loops`` and ``speed`` change that. The env truncates itself, so the ``max_episode_steps``
-of the registered ids (:data:`nao_observe_env.MAX_EPISODE_STEPS`) is only a backstop far
-above that; ``reset`` warns if an episode is longer than its spec's cap.
+of the registered ids (:data:`nao_observe_env.MAX_EPISODE_STEPS` = 100000) is only a backstop
+far above that (``gym.make(..., max_episode_steps=N)`` still cuts episodes at N steps).
 
 ``None`` means "the default" everywhere: in the constructor ``occlusion=None`` and
 ``violation=None`` are ``"none"``; in ``reset`` options a key set to ``None`` is the same as
@@ -44,7 +44,6 @@ episode with ``options={"occlusion": "none"}``.
 from __future__ import annotations
 
 import math
-import warnings
 from typing import Any, ClassVar
 
 import gymnasium as gym
@@ -266,13 +265,6 @@ class NaoObserveEnv(gym.Env):
             if not from_options:
                 raise
             raise ValueError(f"bad reset options {given!r}: {err}") from None
-        cap = self.spec.max_episode_steps if self.spec is not None else None
-        if cap is not None and self._plan.n_steps - 1 > cap:
-            warnings.warn(
-                f"this episode has {self._plan.n_steps - 1} steps but the spec's "
-                f"max_episode_steps={cap} cuts it (pass max_episode_steps to gym.make)",
-                stacklevel=2,
-            )
         self._scene.restore()
         self._scene.client.set_time_step(self.dt / self._substeps)
         self._occluder_at = None

@@ -413,3 +413,52 @@ def test_closed_env_raises_and_dropped_env_disconnects() -> None:
     del dropped
     gc.collect()
     assert not p.isConnected(physicsClientId=cid)
+
+
+def test_registered_cap_does_not_cut_longer_episodes() -> None:
+    env = gym.make("NaoObserve-v0", vision="analytic", timing="smooth", loops=6, dt=0.1)
+    env.reset(seed=0)
+    steps, trunc = 0, False
+    while not trunc:
+        *_, trunc, _ = env.step(np.zeros(2, np.float32))
+        steps += 1
+    assert steps == 6 * 160 - 1  # the env's own end, not the registered cap
+    env.close()
+    paper = NaoObserveEnv(vision="analytic", loops=2, speed=0.5)
+    assert paper._times.size - 1 == 1599 < nao_observe_env.MAX_EPISODE_STEPS
+    paper.close()
+
+
+def test_none_means_the_default() -> None:
+    env = NaoObserveEnv(vision="analytic", timing="smooth", occlusion="random", violation=None)
+    assert env.violation == "none"
+    _, info = env.reset(seed=0, options={"occlusion": None, "violation": None, "colour": None})
+    assert env._plan.windows and info["violation"] == "none"  # the constructor's occlusion
+    env.reset(seed=0, options={"occlusion": "none"})
+    assert env._plan.windows == ()
+    env.close()
+    assert NaoObserveEnv(vision="analytic", occlusion=None).occlusion == "none"
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "match"),
+    [
+        ({"dt": 100.0}, "dt=100.0 leaves no step"),
+        ({"dt": 100.0, "timing": "smooth"}, "dt=100.0"),
+        ({"colours": ("green",), "violation": "colour", "occlusion": "random"}, "2 colours"),
+        ({"layout": "x"}, "layout must be a SceneLayout"),
+        ({"occlusion": np.array([[1.0, 30.0]]), "timing": "smooth"}, "does not fit"),
+        ({"violation": "jump_off", "occlusion": np.zeros((0, 2))}, "needs occlusion"),
+    ],
+)
+def test_constructor_errors_surface_in_the_constructor(kwargs: dict, match: str) -> None:
+    with pytest.raises(ValueError, match=match) as err:
+        NaoObserveEnv(vision="analytic", **kwargs)
+    assert "reset options" not in str(err.value)
+
+
+def test_array_occlusion_is_accepted() -> None:
+    env = NaoObserveEnv(vision="analytic", timing="smooth", occlusion=np.array([[3.0, 6.0]]))
+    env.reset(seed=0)
+    assert [(w.start_s, w.end_s) for w in env._plan.windows] == [(3.0, 6.0)]
+    env.close()
