@@ -331,9 +331,10 @@ def _assert_hidden_around_violation(env: NaoObserveEnv, rows: dict[int, tuple]) 
     plan = env._plan
     assert plan is not None
     n = len(env.colours)
-    covered = np.zeros(plan.n_steps, bool)
+    covered = np.zeros(plan.n_steps, bool)  # steps with the screen fully in (not sliding)
     for w in plan.windows:
-        covered |= w.covered(plan.times)
+        t = plan.times
+        covered |= (t >= w.start_s + w.slide_s - 1e-9) & (t <= w.end_s - w.slide_s + 1e-9)
     for k, (obs, info) in rows.items():
         if covered[k]:
             assert not obs[2 * n : 3 * n].any(), (k, info["t"], obs)
