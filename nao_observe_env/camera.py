@@ -29,7 +29,7 @@ __all__ = [
     "in_view_mask",
     "pose_from",
     "project",
-    "project_uv",
+    "project_camera_points",
     "projection_matrix",
     "rot_x",
     "rot_y",
@@ -54,13 +54,16 @@ def check_resolution(resolution: tuple[int, int]) -> tuple[int, int]:
     :raises ValueError: if ``resolution`` is not two positive integers in the ratio 4:3.
     """
     try:
-        width, height = (int(r) for r in resolution)
-        if (width, height) != tuple(resolution):
-            raise TypeError
-    except (TypeError, ValueError):
-        raise ValueError(
-            f"resolution must be a (width, height) pair of ints, got {resolution!r}"
-        ) from None
+        values = tuple(resolution)
+    except TypeError:
+        values = ()
+    if (
+        isinstance(resolution, str)
+        or len(values) != 2
+        or not all(isinstance(r, int | np.integer) and not isinstance(r, bool) for r in values)
+    ):
+        raise ValueError(f"resolution must be a (width, height) pair of ints, got {resolution!r}")
+    width, height = (int(r) for r in values)
     if width < 8 or height < 6 or width * 3 != height * 4:
         raise ValueError(
             f"resolution must be 4:3 with width >= 8 (e.g. (160, 120), (320, 240), (640, 480)),"
@@ -85,9 +88,7 @@ class Intrinsics:
     cy: float
 
     @classmethod
-    def for_resolution(
-        cls, resolution: tuple[int, int] = DEFAULT_RESOLUTION
-    ) -> Intrinsics:
+    def for_resolution(cls, resolution: tuple[int, int] = DEFAULT_RESOLUTION) -> Intrinsics:
         """Intrinsics at ``resolution`` (4:3 only, see :func:`check_resolution`)."""
         width, height = check_resolution(resolution)
         return cls(
@@ -184,6 +185,19 @@ def to_camera_frame(points: np.ndarray, cam_pose: np.ndarray) -> np.ndarray:
     return (pts - pos) @ rot
 
 
+def project_camera_points(
+    points_camera: np.ndarray, intrinsics: Intrinsics
+) -> tuple[np.ndarray, np.ndarray]:
+    """Project camera-frame points (..., 3) (x forward, y left, z up); see :func:`project`."""
+    pc = _as_points(points_camera)
+    depth = pc[..., 0]
+    safe = np.where(depth > 0, depth, np.nan)  # NaN pixels behind the camera, no warnings
+    px = np.empty((*depth.shape, 2))
+    px[..., 0] = intrinsics.cx - intrinsics.fx * pc[..., 1] / safe
+    px[..., 1] = intrinsics.cy - intrinsics.fy * pc[..., 2] / safe
+    return px, depth
+
+
 def project(
     points: np.ndarray, cam_pose: np.ndarray, intrinsics: Intrinsics
 ) -> tuple[np.ndarray, np.ndarray]:
@@ -199,26 +213,7 @@ def project(
         ``x_c`` (...,) along the view direction. Points behind the camera (depth <= 0) get
         NaN pixels.
     """
-    pc = to_camera_frame(points, cam_pose)
-    depth = pc[..., 0]
-    with np.errstate(divide="ignore", invalid="ignore"):
-        safe = np.where(depth > 0, depth, np.nan)
-        px = np.stack(
-            (
-                intrinsics.cx - intrinsics.fx * pc[..., 1] / safe,
-                intrinsics.cy - intrinsics.fy * pc[..., 2] / safe,
-            ),
-            axis=-1,
-        )
-    return px, depth
-
-
-def project_uv(
-    points: np.ndarray, cam_pose: np.ndarray, intrinsics: Intrinsics
-) -> tuple[np.ndarray, np.ndarray]:
-    """Like :func:`project` but in the paper's encoding ``u = x / W``, ``v = y / H``."""
-    px, depth = project(points, cam_pose, intrinsics)
-    return px / np.array([intrinsics.width, intrinsics.height], dtype=float), depth
+    return project_camera_points(to_camera_frame(points, cam_pose), intrinsics)
 
 
 def in_view_mask(
@@ -232,14 +227,14 @@ def in_view_mask(
     """
     px = np.asarray(px, dtype=float)
     depth = np.asarray(depth, dtype=float)
-    with np.errstate(invalid="ignore"):
-        return (
-            (depth > 0)
-            & (px[..., 0] >= margin)
-            & (px[..., 0] <= intrinsics.width - margin)
-            & (px[..., 1] >= margin)
-            & (px[..., 1] <= intrinsics.height - margin)
-        )
+    x, y = px[..., 0], px[..., 1]
+    return (
+        (depth > 0)
+        & (x >= margin)
+        & (x <= intrinsics.width - margin)
+        & (y >= margin)
+        & (y <= intrinsics.height - margin)
+    )
 
 
 # OpenGL eye frame (x right, y up, looking along -z) from NAO's camera frame.

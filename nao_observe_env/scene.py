@@ -17,7 +17,10 @@ import numpy as np
 from nao_observe_env.camera import (
     DEFAULT_RESOLUTION,
     Intrinsics,
+    in_view_mask,
+    project_camera_points,
     projection_matrix,
+    to_camera_frame,
     view_matrix,
 )
 from nao_observe_env.client import BulletClient
@@ -53,7 +56,6 @@ class BallView:
     :param uv: the same as ``(x / W, y / H)``.
     :param in_image: the centre projects inside the image (in front of the camera).
     :param occluded: the line of sight to the centre is blocked by another body.
-    :param visible_fraction: share of the sampled rays (centre + 4 rim points) that reach it.
     :param fully_visible: the whole ball is inside the image and no ray is blocked.
     :param camera_point: the ball centre in the camera frame (x forward, y left, z up).
     """
@@ -62,7 +64,6 @@ class BallView:
     uv: np.ndarray
     in_image: bool
     occluded: bool
-    visible_fraction: float
     fully_visible: bool
     camera_point: np.ndarray
 
@@ -107,7 +108,10 @@ class NaoScene:
         cx, cy = lay.box_centre[:2]
         half_l, half_w = lay.box_length / 2, lay.box_width / 2
         c.create_shape_body(
-            "floor", "box", (half_l + _WALL, half_w + _WALL, 0.005), (cx, cy, -0.005),
+            "floor",
+            "box",
+            (half_l + _WALL, half_w + _WALL, 0.005),
+            (cx, cy, -0.005),
             SCENE_COLOURS["floor"],
         )
         h = lay.box_wall_height / 2
@@ -121,7 +125,10 @@ class NaoScene:
         self.presenter = NaoRobot(c, "presenter", lay.presenter_torso_pose)
         self.observer = NaoRobot(c, "observer", lay.observer_torso_pose)
         self.ball_id = c.create_shape_body(
-            "ball", "sphere", lay.ball_radius, lay.presenter_to_world([0.18, -0.12, 0.1]),
+            "ball",
+            "sphere",
+            lay.ball_radius,
+            lay.presenter_to_world([0.18, -0.12, 0.1]),
             COLOURS["yellow"].rgba,
         )
         self.occluder_id = c.create_shape_body(
@@ -176,8 +183,11 @@ class NaoScene:
         """The observer's bottom-camera image, uint8 RGB (H, W, 3)."""
         self.observer.set_head(*self.head)
         return self.client.render(
-            self.intrinsics.width, self.intrinsics.height, view_matrix(self.camera_pose()),
-            self._projection, self._light,
+            self.intrinsics.width,
+            self.intrinsics.height,
+            view_matrix(self.camera_pose()),
+            self._projection,
+            self._light,
         )
 
     def view_ball(self, ball: np.ndarray) -> BallView:
@@ -190,31 +200,26 @@ class NaoScene:
         cam = self.camera_pose()
         rot, origin = cam[:3, :3], cam[:3, 3]
         ball = np.asarray(ball, dtype=float)
+        intr, r = self.intrinsics, self.layout.ball_radius
+        pc = to_camera_frame(ball, cam)
+        px, depth = project_camera_points(pc, intr)
+        radius_px = intr.fx * r / depth if depth > 0 else np.inf
         rel = ball - origin
-        pc = rel @ rot
-        intr = self.intrinsics
-        depth = float(pc[0])
-        if depth > 1e-9:
-            px = np.array([intr.cx - intr.fx * pc[1] / depth, intr.cy - intr.fy * pc[2] / depth])
-            radius_px = intr.fx * self.layout.ball_radius / depth
-        else:
-            px = np.full(2, np.nan)
-            radius_px = np.inf
-        r = self.layout.ball_radius
         offsets = _RIM * r * np.array([np.zeros(3), rot[:, 1], -rot[:, 1], rot[:, 2], -rot[:, 2]])
         dirs = rel + offsets
         lengths = np.sqrt(np.einsum("ij,ij->i", dirs, dirs))
         ends = origin + dirs * ((lengths[0] + r) / lengths)[:, None]
         hits = self.client.ray_test(np.broadcast_to(origin, (5, 3)), ends)
         free = [h.body in ("ball", None) for h in hits]
-        w, h = intr.width, intr.height
-        in_image = depth > 1e-9 and 0 <= px[0] <= w and 0 <= px[1] <= h
-        m = radius_px + 1
-        whole_in = in_image and m <= px[0] <= w - m and m <= px[1] <= h - m
+        in_image = bool(in_view_mask(px, depth, intr))
+        whole_in = bool(in_view_mask(px, depth, intr, margin=radius_px + 1))
         return BallView(
-            px=px, uv=px / np.array([w, h], dtype=float), in_image=bool(in_image),
-            occluded=not free[0], visible_fraction=sum(free) / len(free),
-            fully_visible=bool(whole_in and all(free)), camera_point=pc,
+            px=px,
+            uv=px / np.array([intr.width, intr.height], dtype=float),
+            in_image=in_image,
+            occluded=not free[0],
+            fully_visible=whole_in and all(free),
+            camera_point=pc,
         )
 
     @staticmethod

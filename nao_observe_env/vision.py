@@ -29,7 +29,6 @@ __all__ = [
     "detect",
     "draw_detections",
     "encode",
-    "encode_point",
     "get_colour",
 ]
 
@@ -114,19 +113,6 @@ def encode(detections: Sequence[Detection], width: int, height: int) -> np.ndarr
         if d.found:
             vec[2 * k] = d.x / width
             vec[2 * k + 1] = d.y / height
-    return vec
-
-
-def encode_point(
-    layer: int, px: np.ndarray | None, n_layers: int, width: int, height: int
-) -> np.ndarray:
-    """Encode one ball at pixel ``px`` (x, y) in ``layer``; ``px=None`` means not seen."""
-    if not 0 <= layer < n_layers:
-        raise ValueError(f"layer must be in [0, {n_layers}), got {layer!r}")
-    vec = np.zeros(2 * n_layers, dtype=np.float32)
-    if px is not None:
-        vec[2 * layer] = px[0] / width
-        vec[2 * layer + 1] = px[1] / height
     return vec
 
 

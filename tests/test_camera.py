@@ -14,7 +14,7 @@ from nao_observe_env.camera import (
     head_camera_pose,
     in_view_mask,
     project,
-    project_uv,
+    project_camera_points,
     projection_matrix,
     rot_z,
     translation,
@@ -49,8 +49,8 @@ def test_optical_axis_projects_to_centre(cam: np.ndarray) -> None:
     point = cam[:3, 3] + 0.7 * cam[:3, 0]
     px, depth = project(point, cam, intr)
     assert np.allclose(px, [80.0, 60.0]) and depth == pytest.approx(0.7)
-    uv, _ = project_uv(point, cam, intr)
-    assert np.allclose(uv, [0.5, 0.5])
+    pc = (point - cam[:3, 3]) @ cam[:3, :3]
+    assert np.allclose(project_camera_points(pc, intr)[0], [80.0, 60.0])
 
 
 def test_literal_pinhole_reference(cam: np.ndarray) -> None:
@@ -84,7 +84,9 @@ def test_points_behind_are_masked(cam: np.ndarray) -> None:
     assert not in_view_mask(px, depth, intr)
 
 
-@pytest.mark.parametrize("res", [(160, 90), (160, 121), (0, 0), (4, 3), "160x120", (160.5, 120)])
+@pytest.mark.parametrize(
+    "res", [(160, 90), (160, 121), (0, 0), (4, 3), "160x120", (160.5, 120), (160.0, 120.0), 5]
+)
 def test_bad_resolutions_rejected(res: object) -> None:
     with pytest.raises(ValueError, match="resolution"):
         check_resolution(res)  # type: ignore[arg-type]
@@ -106,3 +108,7 @@ def test_opengl_matrices_match_projection(cam: np.ndarray) -> None:
 def test_non_finite_head_angles_rejected() -> None:
     with pytest.raises(ValueError, match="head_pitch"):
         head_camera_pose(0.0, float("nan"))
+
+
+def test_resolution_accepts_numpy_ints() -> None:
+    assert check_resolution((np.int64(320), 240)) == (320, 240)

@@ -463,3 +463,23 @@ def test_array_occlusion_is_accepted() -> None:
     env.reset(seed=0)
     assert [(w.start_s, w.end_s) for w in env._plan.windows] == [(3.0, 6.0)]
     env.close()
+
+
+def test_metadata_time_grid_and_physics_step() -> None:
+    env = NaoObserveEnv(vision="analytic", dt=0.1, presenter="dynamic", timing="smooth")
+    assert env.metadata["render_fps"] == pytest.approx(10.0)
+    assert NaoObserveEnv.metadata["render_fps"] == 5  # the class dict is not mutated
+    # Simulated time per env step is dt, also where dt is no multiple of 1/240 s (0.21 s).
+    assert env._substeps * env._scene.client.time_step == pytest.approx(0.1)
+    env.close()
+    odd = NaoObserveEnv(vision="analytic", dt=0.21, presenter="dynamic", timing="smooth")
+    assert odd._substeps == 51 and odd._substeps * odd._scene.client.time_step == pytest.approx(
+        0.21
+    )
+    odd.close()
+    paper = NaoObserveEnv(vision="analytic")
+    paper.reset(seed=0)
+    for _ in range(399):
+        *_, info = paper.step(np.zeros(2, np.float32))
+    assert info["t"] == 79.8 and info["step"] == 399  # on the grid, not 79.80000000000001
+    paper.close()

@@ -15,7 +15,6 @@ from nao_observe_env.vision import (
     detect,
     draw_detections,
     encode,
-    encode_point,
     get_colour,
 )
 
@@ -72,12 +71,6 @@ def test_no_other_body_passes_a_filter(scene: NaoScene) -> None:
 def test_encoding_layers() -> None:
     dets = [Detection(False, np.nan, np.nan, 0), Detection(True, 40.0, 30.0, 50)]
     assert np.array_equal(encode(dets, 160, 120), np.array([0, 0, 0.25, 0.25], np.float32))
-    assert np.array_equal(
-        encode_point(0, np.array([80.0, 60.0]), 2, 160, 120), np.array([0.5, 0.5, 0, 0], np.float32)
-    )
-    assert not encode_point(1, None, 2, 160, 120).any()
-    with pytest.raises(ValueError, match="layer"):
-        encode_point(2, None, 2, 160, 120)
 
 
 def test_draw_and_bad_input() -> None:
