@@ -219,8 +219,16 @@ class NaoObserveEnv(gym.Env):
     def reset(
         self, *, seed: int | None = None, options: dict[str, Any] | None = None
     ) -> tuple[Any, dict[str, Any]]:
-        """Start an episode; ``options``: ``primitive``, ``colour``, ``occlusion``,
-        ``violation`` (each drawn or taken from the constructor when absent)."""
+        """Start an episode.
+
+        :param seed: seeds the episode (noise, drawn primitive / colour, random windows).
+        :param options: ``primitive``, ``colour``, ``occlusion``, ``violation``; a missing
+            key or ``None`` is the default (primitive / colour drawn from the constructor's
+            tuples, occlusion / violation the constructor's); ``occlusion="none"`` turns the
+            occlusion off for this episode.
+        :raises ValueError: naming an unknown key, a bad value, or a window that cannot hide
+            the ball.
+        """
         self._check_open()
         super().reset(seed=seed)
         given = dict(options or {})
