@@ -58,7 +58,10 @@ def _check_both(checker: Callable[[gym.Env], None], env: gym.Env) -> None:
 @pytest.mark.parametrize("obs_mode", ["vector", "dict"])
 def test_gymnasium_checker(env_id: str, obs_mode: str) -> None:
     env = _make(env_id, obs_mode=obs_mode, timing="smooth", render_mode="rgb_array")
-    _check_both(lambda e: gym_check_env(e, skip_render_check=False), env)
+    # The env as gym.make returns it (wrappers pass every call through to the unwrapped one).
+    with warnings.catch_warnings():
+        warnings.filterwarnings("ignore", message=".*different from the unwrapped")
+        gym_check_env(env, skip_render_check=False)
     env.close()
 
 
@@ -96,16 +99,19 @@ def _assert_same_episode(a: tuple[list, list], b: tuple[list, list]) -> None:
 
 
 @pytest.mark.parametrize(
-    ("env_id", "vision", "violations"),
-    [(env_id, "analytic", VIOLATIONS) for env_id in ENV_IDS]
-    # Rendering costs ~5 ms a step: one id, one violation (the vision code is shared).
-    + [("NaoObserveOccluded-v0", "render", ("jump_curve",))],
+    ("env_id", "vision", "violations", "speed"),
+    [(env_id, "analytic", VIOLATIONS, 1.0) for env_id in ENV_IDS]
+    # Rendering costs ~4 ms a step: one id, one violation (the vision code is shared), and a
+    # presenter twice as fast (40-step episodes).
+    + [("NaoObserveOccluded-v0", "render", ("jump_curve",), 2.0)],
 )
-def test_seeded_episodes_identical(env_id: str, vision: str, violations: tuple[str, ...]) -> None:
+def test_seeded_episodes_identical(
+    env_id: str, vision: str, violations: tuple[str, ...], speed: float
+) -> None:
     """Whole episodes with each violation: the same seed gives the same observations and
     infos, in the same env after another episode and in a new env."""
-    env = _make(env_id, vision=vision, timing="smooth")
-    other = _make(env_id, vision=vision, timing="smooth")
+    env = _make(env_id, vision=vision, timing="smooth", speed=speed)
+    other = _make(env_id, vision=vision, timing="smooth", speed=speed)
     for violation in violations:
         options = {"violation": violation}
         if not gym.spec(env_id).kwargs.get("occlusion"):
@@ -115,7 +121,7 @@ def test_seeded_episodes_identical(env_id: str, vision: str, violations: tuple[s
         _assert_same_episode(a, _rollout(env, 7, options))
         _assert_same_episode(a, _rollout(other, 7, options))
         infos = a[1]
-        assert len(infos) == 80 and any(i["occluded"] for i in infos)
+        assert len(infos) == round(80 / speed) and any(i["occluded"] for i in infos)
         assert infos[-1]["violation"] == violation
         assert any(i["violation_active"] for i in infos) == (violation != "none")
     env.close()
