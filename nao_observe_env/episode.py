@@ -227,7 +227,8 @@ class EpisodePlan:
     :param occluder_out: screen parked out of the way (T,) bool.
     :param violation: the violation kind.
     :param violation_step: first step after the violation (-1 for none).
-    :param windows: the occlusion windows.
+    :param windows: the occlusion windows (random ones as shortened by :func:`plan_episode`
+        to keep the ball behind the screen).
     """
 
     primitive: str
