@@ -21,7 +21,6 @@ venv: $(STAMP)
 
 demo: $(STAMP)
 	$(BIN)/python -m benchmarks.reproduce_paper --quick --out $(OUT)
-	@echo "Report: $(OUT)/reproduce_paper.md"
 
 lint: $(STAMP)
 	$(BIN)/ruff check .
