@@ -192,14 +192,14 @@ def fit(
             inputs = inputs * (keep >= input_dropout).unsqueeze(-1)
         outputs, _ = model(inputs, PB(rho_d, rho_v))
         loss = energy(outputs, batch.targets, batch.mask)
+        value = float(loss.detach())
+        if not np.isfinite(value):  # before any update: the model keeps its last weights
+            raise FloatingPointError(f"the cost became {value} at epoch {epoch}; lower lr")
         loss.backward()
         opt.step()
         if optimizer == "paper":
             pb_learning_step(rho_d, rho_d.grad, batch.lengths)
             pb_learning_step(rho_v, rho_v.grad, batch.lengths)
-        value = float(loss.detach())
-        if not np.isfinite(value):
-            raise FloatingPointError(f"the cost became {value} at epoch {epoch}; lower lr")
         history.append(value)
         if callback is not None:
             callback(epoch, value)

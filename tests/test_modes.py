@@ -276,3 +276,14 @@ def test_recognition_methods_agree(trained) -> None:
         c_quick = energy(model(batch.inputs, quick)[0], batch.targets, batch.mask)
         c_slow = energy(model(batch.inputs, slow)[0], batch.targets, batch.mask)
     assert float(c_quick) <= float(c_slow) * 1.01
+
+
+def test_a_diverging_cost_stops_before_corrupting_the_weights(toy) -> None:
+    seqs, _ = toy
+    model = HPRNNPB(SMALL, seed=0)
+    bad = [s.copy() for s in seqs]
+    bad[0][3, 0] = 1e30  # overflows the float32 cost
+    before = {k: v.clone() for k, v in model.state_dict().items()}
+    with pytest.raises(FloatingPointError, match="the cost became"):
+        fit(model, bad, epochs=5, progress=False)
+    assert all(torch.equal(before[k], v) for k, v in model.state_dict().items())
