@@ -32,7 +32,7 @@ from tqdm.auto import tqdm
 from benchmarks.report import Report, machine_meta, md_table, plt
 from hprnnpb import HPRNNPB, PB, HPConfig, SequenceDataset, encode, fit, generate, recognize
 from hprnnpb import paper as P
-from hprnnpb.metrics import nearest_centroid, pb_separation, per_unit_mse
+from hprnnpb.metrics import conditional_separation, nearest_centroid, pb_separation, per_unit_mse
 
 CLASSES = ("cosine,yellow", "cosine,green", "square,yellow", "square,green")
 RESAMPLE = 5  # 0.2 s -> 1.0 s
@@ -209,6 +209,7 @@ def learn_recognise_predict(
     }
     # 1. Learning: PB self-organisation.
     R["pb_separation"] = pb_separation(trained, train.labels)
+    R["pb_separation_within"] = conditional_separation(trained, train.labels)
     R["trained_pb"] = {c: trained[np.array(train.labels) == c].tolist() for c in CLASSES}
     # 2. Recognition of new trajectories.
     pb, history = _recognise(model, test, s)
@@ -248,6 +249,7 @@ def seed_sweep(
                 "seed": seed,
                 "colour": R["pb_separation"]["colour"],
                 "movement": R["pb_separation"]["movement"],
+                "within": R["pb_separation_within"],
                 "recognition_accuracy": R["recognition_accuracy"],
                 "worst_prediction_cell": max(max(v) for v in R["prediction_error"].values()),
                 "goals": R["goals"],
@@ -450,6 +452,8 @@ def _sweep_table(rows: list[dict[str, Any]]) -> list[str]:
             r["seed"],
             f"{r['colour']['unit']} / {r['colour']['score']:.2f}",
             f"{r['movement']['unit']} / {r['movement']['score']:.2f}",
+            _unit_score(r["within"], "colour"),
+            _unit_score(r["within"], "movement"),
             f"{r['recognition_accuracy']:.2f}",
             f"{r['worst_prediction_cell']:.2e}",
             all(r["goals"].values()),
@@ -460,6 +464,8 @@ def _sweep_table(rows: list[dict[str, Any]]) -> list[str]:
         "model seed",
         "colour unit / score",
         "movement unit / score",
+        "colour within movement",
+        "movement within colour",
         "recognition",
         "worst prediction cell",
         "all goals",
@@ -531,7 +537,14 @@ def _markdown(payload: dict[str, Any], report: Report) -> str:
             f"![PB]({report.name}_{opt}_pb.png) ![loss]({report.name}_{opt}_loss.png)",
             "",
             md_table(
-                ["property", "best unit", "score", "score pb_d", "score pb_v"],
+                [
+                    "property",
+                    "best unit",
+                    "score",
+                    "score pb_d",
+                    "score pb_v",
+                    "within the other property: unit / score",
+                ],
                 [
                     [
                         p,
@@ -539,12 +552,15 @@ def _markdown(payload: dict[str, Any], report: Report) -> str:
                         f"{sep[p]['score']:.2f}",
                         f"{sep[p]['scores']['pb_d']:.2f}",
                         f"{sep[p]['scores']['pb_v']:.2f}",
+                        _unit_score(R["pb_separation_within"], p),
                     ]
                     for p in ("colour", "movement")
                 ],
             ),
             "",
-            "score = |mean_A - mean_B| / largest within-class std along the unit.",
+            "score = |mean_A - mean_B| / largest within-class std along the unit (the issue's "
+            "goal); the last column scores each property within every value of the other "
+            "(the worst one, 0 unless the unit orders the classes alike in all of them).",
             "",
             "### 2. Recognition",
             "",

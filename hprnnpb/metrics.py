@@ -57,6 +57,40 @@ def pb_separation(
     return out
 
 
+def conditional_separation(
+    pb_values: np.ndarray, labels: Sequence[str], unit_names: Sequence[str] = ("pb_d", "pb_v")
+) -> dict[str, dict[str, float | str]]:
+    """Like :func:`pb_separation`, but each property is scored within every value of the
+    other one (movement within yellow, within green, ...): the worst subgroup's score, and
+    0 unless the unit orders the two classes the same way in every subgroup.
+
+    A unit can order the movements alike for both colours while colour shifts the whole
+    cluster along it; the pooled score of :func:`pb_separation` is then low and this one high.
+
+    Returns:
+        ``{"movement": {"unit": name, "score": s, "scores": {...}}, "colour": {...}}``.
+    """
+    pb_values = np.asarray(pb_values, float)
+    parts = np.array([label.split(",") for label in labels])
+    if parts.ndim != 2 or parts.shape[1] != 2 or pb_values.shape != (len(parts), len(unit_names)):
+        raise ValueError("need labels 'movement,colour' and pb_values of shape (N, units)")
+    out: dict[str, dict] = {}
+    for prop, idx in (("movement", 0), ("colour", 1)):
+        groups, context = parts[:, idx], parts[:, 1 - idx]
+        first = sorted(set(groups))[0]
+        scores = {}
+        for j, name in enumerate(unit_names):
+            within, order = [], set()
+            for value in dict.fromkeys(context):
+                v, g = pb_values[context == value, j], groups[context == value]
+                within.append(separation_score(v, g))
+                order.add(bool(v[g == first].mean() > v[g != first].mean()))
+            scores[name] = min(within) if len(order) == 1 else 0.0
+        best = max(scores, key=scores.get)
+        out[prop] = {"unit": best, "score": scores[best], "scores": scores}
+    return out
+
+
 def nearest_centroid(
     train_values: np.ndarray, train_labels: Sequence[str], query: np.ndarray
 ) -> list[str]:

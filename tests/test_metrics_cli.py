@@ -10,7 +10,13 @@ import pytest
 
 from hprnnpb import SequenceDataset, load
 from hprnnpb.cli import main
-from hprnnpb.metrics import nearest_centroid, pb_separation, per_unit_mse, separation_score
+from hprnnpb.metrics import (
+    conditional_separation,
+    nearest_centroid,
+    pb_separation,
+    per_unit_mse,
+    separation_score,
+)
 
 
 def test_per_unit_mse() -> None:
@@ -35,6 +41,21 @@ def test_pb_separation_picks_the_unit_per_property() -> None:
     sep = pb_separation(values, labels)
     assert sep["colour"]["unit"] == "pb_d" and sep["movement"]["unit"] == "pb_v"
     assert sep["colour"]["score"] > 10 and sep["colour"]["scores"]["pb_v"] < 1
+
+
+def test_conditional_separation_sees_an_entangled_code() -> None:
+    """Movement ordered alike within each colour, but shifted by colour along the same unit."""
+    labels = ["cos,y", "cos,y", "cos,g", "cos,g", "sq,y", "sq,y", "sq,g", "sq,g"]
+    pb_d = np.array([-1.28, -1.29, -0.24, -0.25, -1.44, -1.45, -0.68, -0.67])
+    pb_v = np.array([0.60, 0.59, -1.17, -1.18, 0.53, 0.54, -1.07, -1.08])
+    values = np.stack([pb_d, pb_v], 1)
+    assert pb_separation(values, labels)["movement"]["score"] < 1
+    within = conditional_separation(values, labels)
+    # within yellow: |-1.285 - -1.445| / 0.005 = 32; within green: |-0.245 - -0.675| / 0.005 = 86
+    assert within["movement"]["unit"] == "pb_d"
+    assert within["movement"]["score"] == pytest.approx(32.0)
+    assert within["movement"]["scores"]["pb_v"] == 0.0  # cos > sq for yellow, < for green
+    assert within["colour"]["unit"] == "pb_v"
 
 
 def test_nearest_centroid() -> None:
