@@ -3,6 +3,7 @@ PY ?= python3
 VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
+TORCH := $(VENV)/.torch
 OUT ?= reports
 
 .PHONY: demo test lint venv clean
@@ -10,10 +11,14 @@ OUT ?= reports
 $(BIN)/python:
 	$(PY) -m venv $(VENV)
 	$(BIN)/python -m pip install -q --upgrade pip
-	# The CPU build of torch first: an unpinned torch pulls a multi-GB CUDA build.
-	$(BIN)/python -m pip install -q torch==2.13.0
 
-$(STAMP): $(BIN)/python pyproject.toml
+# The CPU build of torch first: an unpinned torch pulls a multi-GB CUDA build. Its own stamp,
+# so a failed install is retried before anything else can pull another torch.
+$(TORCH): $(BIN)/python
+	$(BIN)/python -m pip install -q torch==2.13.0
+	touch $(TORCH)
+
+$(STAMP): $(TORCH) pyproject.toml
 	$(BIN)/python -m pip install -q -e ".[dev]"
 	touch $(STAMP)
 

@@ -5,7 +5,6 @@ from __future__ import annotations
 import json
 import os
 import platform
-import tempfile
 import time
 from pathlib import Path
 from typing import Any
@@ -17,17 +16,7 @@ import matplotlib.pyplot as plt
 import numpy as np
 import torch
 
-
-def _atomic_write(path: Path, data: bytes) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=path.name, suffix=".tmp", dir=path.parent)
-    try:
-        with os.fdopen(fd, "wb") as f:
-            f.write(data)
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
+from hprnnpb.files import atomic_write, atomic_write_bytes
 
 
 def _jsonable(obj: Any) -> Any:
@@ -61,22 +50,19 @@ class Report:
     def figure(self, fig: plt.Figure, suffix: str) -> str:
         """Save ``fig`` as NAME_suffix.png; returns the file name for markdown links."""
         path = self.out / f"{self.name}_{suffix}.png"
-        fd, tmp = tempfile.mkstemp(prefix=path.name, suffix=".tmp.png", dir=self.out)
-        os.close(fd)
-        fig.savefig(tmp, dpi=110, bbox_inches="tight")
-        os.replace(tmp, path)
+        atomic_write(path, lambda f: fig.savefig(f, format="png", dpi=110, bbox_inches="tight"))
         plt.close(fig)
         self.figures.append(path)
         return path.name
 
     def write_json(self, payload: dict) -> Path:
         path = self.out / f"{self.name}.json"
-        _atomic_write(path, json.dumps(_jsonable(payload), indent=2).encode())
+        atomic_write_bytes(path, json.dumps(_jsonable(payload), indent=2).encode())
         return path
 
     def write_markdown(self, text: str) -> Path:
         path = self.out / f"{self.name}.md"
-        _atomic_write(path, text.encode())
+        atomic_write_bytes(path, text.encode())
         return path
 
 

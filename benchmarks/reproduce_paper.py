@@ -19,6 +19,7 @@ Writes ``OUT/reproduce_paper.md``, ``OUT/reproduce_paper.json`` and
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import functools
 import time
 from collections.abc import Sequence
@@ -33,6 +34,7 @@ from benchmarks.report import Report, machine_meta, md_table, plt
 from hprnnpb import HPRNNPB, PB, HPConfig, SequenceDataset, encode, fit, generate, recognize
 from hprnnpb import paper as P
 from hprnnpb.metrics import conditional_separation, nearest_centroid, pb_separation, per_unit_mse
+from hprnnpb.pb import lecun_tanh
 
 CLASSES = ("cosine,yellow", "cosine,green", "square,yellow", "square,green")
 RESAMPLE = 5  # 0.2 s -> 1.0 s
@@ -175,10 +177,7 @@ def _recognise(model: HPRNNPB, data: SequenceDataset, s: Settings) -> tuple[PB, 
         tol=None,
         return_history=True,
     )
-    return pb, PB(
-        torch.as_tensor(history[..., :1]).reshape(-1, 1),
-        torch.as_tensor(history[..., 1:]).reshape(-1, 1),
-    ).numpy().reshape(history.shape)
+    return pb, lecun_tanh(torch.as_tensor(history)).numpy()  # rho -> PB activations
 
 
 @dataclass(frozen=True)
@@ -236,14 +235,24 @@ def learn_recognise_predict(
 
 
 def seed_sweep(
-    seeds: Sequence[int], train: SequenceDataset, test: SequenceDataset, s: Settings, quiet: bool
+    seeds: Sequence[int],
+    train: SequenceDataset,
+    test: SequenceDataset,
+    s: Settings,
+    quiet: bool,
+    main_run: dict[str, Any] | None = None,
 ) -> list[dict[str, Any]]:
-    """Items 1-3 with Adam for several model seeds: how robust the headline result is."""
+    """Items 1-3 with Adam for several model seeds: how robust the headline result is.
+
+    ``main_run`` (the Adam record made with ``s.model_seed``) is reused, not recomputed.
+    """
     rows = []
     for seed in tqdm(seeds, desc="seeds", disable=quiet, leave=False):
-        R = learn_recognise_predict(
-            "adam", train, test, Settings(**{**s.__dict__, "model_seed": seed}), True
-        ).R
+        if main_run is not None and seed == s.model_seed:
+            R = main_run
+        else:
+            run_settings = dataclasses.replace(s, model_seed=seed)
+            R = learn_recognise_predict("adam", train, test, run_settings, True).R
         rows.append(
             {
                 "seed": seed,
@@ -666,7 +675,12 @@ def main(argv: Sequence[str] | None = None) -> int:
     )
     parser.add_argument("--quick", action="store_true", help="Adam only, under 2 minutes")
     parser.add_argument("--source", choices=("analytic", "sim"), default="analytic")
-    parser.add_argument("--optimizer", choices=("adam", "paper", "both"), default="both")
+    parser.add_argument(
+        "--optimizer",
+        choices=("adam", "paper", "both"),
+        default=None,
+        help="default: adam with --quick, both otherwise",
+    )
     parser.add_argument("--out", default="reports")
     parser.add_argument("--seed", type=int, default=None, help="model seed (default 2)")
     parser.add_argument("--epochs", type=int, default=None)
@@ -698,12 +712,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         overrides["per_class"] = args.per_class
     if args.paper_seconds is not None:
         overrides["paper_max_seconds"] = args.paper_seconds
-    s = Settings(**{**s.__dict__, **overrides})
-    optimizers = (
-        ["adam"]
-        if args.quick
-        else (["adam", "paper"] if args.optimizer == "both" else [args.optimizer])
-    )
+    s = dataclasses.replace(s, **overrides)
+    choice = args.optimizer or ("adam" if args.quick else "both")
+    optimizers = ["adam", "paper"] if choice == "both" else [choice]
 
     t0 = time.perf_counter()
     sets = experiment_data(args.source, s, quiet=args.quiet, sim_vision=args.sim_vision)
@@ -728,7 +739,15 @@ def main(argv: Sequence[str] | None = None) -> int:
         "runs": runs,
     }
     if not args.quick and args.seeds > 0:
-        payload["seed_sweep"] = seed_sweep(range(args.seeds), sets.train, sets.test, s, args.quiet)
+        sweep = seed_sweep(
+            range(args.seeds), sets.train, sets.test, s, args.quiet, runs.get("adam")
+        )
+        payload["seed_sweep"] = sweep
+        payload["seed_sweep_summary"] = {
+            "seeds": len(sweep),
+            "all_goals_met": sum(all(r["goals"].values()) for r in sweep),
+            "per_goal_met": {g: sum(r["goals"][g] for r in sweep) for g in sweep[0]["goals"]},
+        }
     if args.source == "sim" and not args.no_compare:
         analytic = experiment_data("analytic", s, quiet=True)
         payload["analytic_comparison"] = {

@@ -7,13 +7,13 @@ The file is a plain dict of tensors, strings and numbers, so it loads with
 from __future__ import annotations
 
 import os
-import tempfile
 from pathlib import Path
 from typing import NamedTuple
 
 import torch
 
 from hprnnpb.config import HPConfig
+from hprnnpb.files import atomic_write
 from hprnnpb.learning import FitResult
 from hprnnpb.model import HPRNNPB
 from hprnnpb.pb import PB
@@ -33,11 +33,27 @@ class Checkpoint(NamedTuple):
     fit_result: FitResult
 
 
+def _check_table(config: HPConfig, pb: PB, labels: object) -> None:
+    """The PB table must fit the config, and labels (if any) be one string per PB row."""
+    if len(pb) == 0:
+        raise ValueError("the fit result holds no PB rows")
+    widths = (pb.rho_d.shape[1], pb.rho_v.shape[1])
+    if widths != (config.n_pb_dorsal, config.n_pb_ventral):
+        raise ValueError(
+            f"PB widths {widths} do not match the config "
+            f"({config.n_pb_dorsal}, {config.n_pb_ventral})"
+        )
+    if labels is not None:
+        if not isinstance(labels, list) or not all(isinstance(x, str) for x in labels):
+            raise ValueError(f"labels must be a list of str, got {type(labels).__name__}")
+        if len(labels) != len(pb):
+            raise ValueError(f"{len(labels)} labels for {len(pb)} PB rows")
+
+
 def save(path: str | os.PathLike, model: HPRNNPB, fit_result: FitResult) -> Path:
     """Write ``model`` (weights + config) and ``fit_result`` (PB table, labels, history)."""
-    path = Path(path)
-    if len(fit_result.pb) == 0:
-        raise ValueError("fit_result holds no PB rows")
+    labels = None if fit_result.labels is None else [str(x) for x in fit_result.labels]
+    _check_table(model.config, fit_result.pb, labels)
     payload = {
         "format": FORMAT,
         "version": VERSION,
@@ -47,7 +63,7 @@ def save(path: str | os.PathLike, model: HPRNNPB, fit_result: FitResult) -> Path
             "rho_d": fit_result.pb.rho_d.detach().cpu(),
             "rho_v": fit_result.pb.rho_v.detach().cpu(),
         },
-        "labels": list(fit_result.labels) if fit_result.labels is not None else None,
+        "labels": labels,
         "fit": {
             "loss_history": torch.tensor(fit_result.loss_history, dtype=torch.float64),
             "epochs": int(fit_result.epochs),
@@ -56,16 +72,7 @@ def save(path: str | os.PathLike, model: HPRNNPB, fit_result: FitResult) -> Path
             "seconds": float(fit_result.seconds),
         },
     }
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=path.name, suffix=".tmp", dir=path.parent)
-    try:
-        with os.fdopen(fd, "wb") as f:
-            torch.save(payload, f)
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
-    return path
+    return atomic_write(path, lambda f: torch.save(payload, f))
 
 
 def load(path: str | os.PathLike, map_location: str | torch.device = "cpu") -> Checkpoint:
@@ -91,6 +98,7 @@ def load(path: str | os.PathLike, map_location: str | torch.device = "cpu") -> C
         model.to(dtype=first.dtype)
         model.load_state_dict(state)
         pb = PB(payload["pb"]["rho_d"], payload["pb"]["rho_v"])
+        _check_table(config, pb, payload["labels"])
         fit = payload["fit"]
         result = FitResult(
             pb=pb,

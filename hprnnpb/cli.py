@@ -11,11 +11,8 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
 import sys
-import tempfile
 from collections.abc import Sequence
-from pathlib import Path
 
 import numpy as np
 import torch
@@ -23,19 +20,12 @@ import torch
 from hprnnpb.checkpoint import CheckpointError, load, save
 from hprnnpb.config import HPConfig
 from hprnnpb.data import DatasetError, SequenceDataset
+from hprnnpb.files import atomic_write_bytes
 from hprnnpb.learning import OPTIMIZERS, EarlyStop, fit
 from hprnnpb.metrics import nearest_centroid, per_unit_mse
 from hprnnpb.model import HPRNNPB
 from hprnnpb.prediction import generate
 from hprnnpb.recognition import METHODS, recognize
-
-
-def _write_text_atomic(path: Path, text: str) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=path.name, suffix=".tmp", dir=path.parent)
-    with os.fdopen(fd, "w") as f:
-        f.write(text)
-    os.replace(tmp, path)
 
 
 def _recognise_dataset(args: argparse.Namespace):
@@ -75,7 +65,7 @@ def cmd_train(args: argparse.Namespace) -> int:
         optimizer=args.optimizer,
         epochs=args.epochs,
         seed=args.seed,
-        early_stop=EarlyStop(target_loss=args.target_loss) if args.target_loss else None,
+        early_stop=None if args.target_loss is None else EarlyStop(target_loss=args.target_loss),
         lr=args.lr,
         pb_lr=args.pb_lr,
         input_noise=args.input_noise,
@@ -105,12 +95,20 @@ def cmd_recognize(args: argparse.Namespace) -> int:
     for r in rows:
         print(f"{r['label']:>16}  PB = {np.round(r['pb'], 4)}  nearest: {r['nearest_class']}")
     if args.out:
-        _write_text_atomic(Path(args.out), json.dumps({"sequences": rows}, indent=2))
+        atomic_write_bytes(args.out, json.dumps({"sequences": rows}, indent=2).encode())
         print(f"wrote {args.out}")
     return 0
 
 
 def cmd_predict(args: argparse.Namespace) -> int:
+    shortest = int(SequenceDataset.load(args.data).lengths.min())
+    longest_prefix = shortest - (2 if args.out else 1)  # a saved prediction needs 2 rows
+    if not 1 <= args.prefix <= longest_prefix:
+        raise ValueError(
+            f"--prefix must be in [1, {longest_prefix}] for sequences of {shortest} steps"
+            + (" when --out saves the predictions" if args.out else "")
+            + f", got {args.prefix}"
+        )
     model, _, data, pb = _recognise_dataset(args)
     predictions = []
     for i, x in enumerate(data.sequences):
@@ -170,12 +168,15 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``hprnnpb`` console script."""
     args = build_parser().parse_args(argv)
-    torch.set_num_threads(1)
+    threads = torch.get_num_threads()
+    torch.set_num_threads(1)  # tiny matrices: one thread is fastest (see README)
     try:
         return args.func(args)
-    except (DatasetError, CheckpointError, FileNotFoundError, ValueError) as exc:
+    except (DatasetError, CheckpointError, OSError, ValueError) as exc:
         print(f"hprnnpb {args.command}: error: {exc}", file=sys.stderr)
         return 2
+    finally:
+        torch.set_num_threads(threads)
 
 
 if __name__ == "__main__":

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import numbers
 from dataclasses import asdict, dataclass, fields
 from typing import Any
 
@@ -37,10 +38,11 @@ class HPConfig:
                 if not isinstance(value, bool):
                     raise TypeError(f"HPConfig.bias must be a bool, got {value!r}")
                 continue
-            if isinstance(value, bool) or not isinstance(value, int):
+            if isinstance(value, bool) or not isinstance(value, numbers.Integral):
                 raise TypeError(f"HPConfig.{f.name} must be an int, got {value!r}")
             if value <= 0:
                 raise ValueError(f"HPConfig.{f.name} must be positive, got {value}")
+            object.__setattr__(self, f.name, int(value))
 
     @property
     def n_io(self) -> int:

@@ -22,13 +22,14 @@ filter that saw it; every other layer is 0, so 0 only ever means "absent".
 from __future__ import annotations
 
 import os
-import tempfile
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 import torch
+
+from hprnnpb.files import atomic_write
 
 FORMAT = "hprnnpb-sequences"
 VERSION = 1
@@ -112,10 +113,12 @@ class SequenceDataset:
 
     @property
     def n_features(self) -> int:
+        """k, the number of colour-filter layers."""
         return len(self.features)
 
     @property
     def lengths(self) -> np.ndarray:
+        """T_i of every sequence, (N,) int64."""
         return np.array([len(s) for s in self.sequences], dtype=np.int64)
 
     @property
@@ -148,7 +151,6 @@ class SequenceDataset:
         path = Path(path)
         if path.suffix != ".npz":
             raise DatasetError(f"dataset files end in .npz, got {path}")
-        path.parent.mkdir(parents=True, exist_ok=True)
         arrays = {
             "sequences": np.concatenate(self.sequences, axis=0).astype(np.float32),
             "lengths": self.lengths,
@@ -158,15 +160,7 @@ class SequenceDataset:
             "format": np.str_(FORMAT),
             "version": np.int64(VERSION),
         }
-        fd, tmp = tempfile.mkstemp(prefix=path.name, suffix=".tmp.npz", dir=path.parent)
-        try:
-            with os.fdopen(fd, "wb") as f:
-                np.savez(f, **arrays)
-            os.replace(tmp, path)
-        except BaseException:
-            Path(tmp).unlink(missing_ok=True)
-            raise
-        return path
+        return atomic_write(path, lambda f: np.savez(f, **arrays))
 
     @classmethod
     def load(cls, path: str | os.PathLike) -> SequenceDataset:
@@ -178,20 +172,34 @@ class SequenceDataset:
             raise
         except Exception as exc:  # zip / format errors from numpy
             raise DatasetError(f"{path} is not a readable .npz dataset: {exc}") from exc
+        if not isinstance(npz, np.lib.npyio.NpzFile):
+            raise DatasetError(f"{path} is a single array (.npy), not an .npz dataset")
         with npz:
             missing = [k for k in _KEYS if k not in npz.files]
             if missing:
                 raise DatasetError(f"{path} lacks the keys {missing} (has {sorted(npz.files)})")
-            if "format" in npz.files and str(npz["format"]) != FORMAT:
-                raise DatasetError(f"{path} has format {str(npz['format'])!r}, not {FORMAT!r}")
             try:
+                if "format" in npz.files and str(npz["format"]) != FORMAT:
+                    raise DatasetError(f"{path} has format {str(npz['format'])!r}, not {FORMAT!r}")
+                if "version" in npz.files and int(npz["version"]) != VERSION:
+                    raise DatasetError(
+                        f"{path} has layout version {int(npz['version'])}; this reader knows "
+                        f"{VERSION}"
+                    )
                 flat = npz["sequences"]
                 lengths = npz["lengths"]
                 labels = [str(x) for x in npz["labels"]]
                 features = tuple(str(x) for x in npz["features"])
-                dt = float(npz["dt"])
+                dt_array = npz["dt"]
+                if dt_array.shape != ():
+                    raise DatasetError(f"{path}: dt must be a scalar, got shape {dt_array.shape}")
+                dt = float(dt_array)
+            except DatasetError:
+                raise
             except ValueError as exc:  # object arrays refused by allow_pickle=False
                 raise DatasetError(f"{path} holds arrays of an unsupported type: {exc}") from exc
+            except Exception as exc:  # damaged members: bad CRC, truncated data, ...
+                raise DatasetError(f"{path} is a damaged .npz dataset: {exc}") from exc
         if flat.ndim != 2 or lengths.ndim != 1 or not np.issubdtype(lengths.dtype, np.integer):
             raise DatasetError(
                 f"{path}: sequences must be 2-D and lengths 1-D integers, got shapes "
@@ -228,13 +236,21 @@ def pad(
     """Zero-pad sequences of varying length into one :class:`Batch`."""
     if len(sequences) == 0:
         raise ValueError("no sequences given")
-    tensors = [torch.as_tensor(np.asarray(s), dtype=dtype) for s in sequences]
+    tensors = [
+        s.detach().to("cpu", dtype)
+        if isinstance(s, torch.Tensor)
+        else torch.as_tensor(np.asarray(s), dtype=dtype)
+        for s in sequences
+    ]
     widths = {t.shape[-1] for t in tensors if t.ndim == 2}
     if any(t.ndim != 2 for t in tensors) or len(widths) != 1:
         raise ValueError(
             f"sequences must all be (T_i, 2k) with one width, got shapes "
             f"{[tuple(t.shape) for t in tensors]}"
         )
+    for i, t in enumerate(tensors):
+        if not bool(torch.isfinite(t).all()):
+            raise ValueError(f"sequence {i} contains NaN or inf")
     lengths = torch.tensor([t.shape[0] for t in tensors])
     if int(lengths.min()) < 2:
         raise ValueError("every sequence needs at least 2 steps (one input and its target)")

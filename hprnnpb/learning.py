@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import math
+import numbers
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
@@ -37,10 +39,16 @@ class EarlyStop:
     def __post_init__(self) -> None:
         if self.target_loss is None and self.patience is None:
             raise ValueError("EarlyStop needs target_loss or patience")
-        if self.patience is not None and self.patience <= 0:
-            raise ValueError(f"patience must be positive, got {self.patience}")
-        if self.min_delta < 0:
-            raise ValueError(f"min_delta must be >= 0, got {self.min_delta}")
+        if self.target_loss is not None and not math.isfinite(self.target_loss):
+            raise ValueError(f"target_loss must be a finite number, got {self.target_loss}")
+        if self.patience is not None and (
+            isinstance(self.patience, bool)
+            or not isinstance(self.patience, numbers.Integral)
+            or self.patience <= 0
+        ):
+            raise ValueError(f"patience must be a positive int, got {self.patience!r}")
+        if not (math.isfinite(self.min_delta) and self.min_delta >= 0):
+            raise ValueError(f"min_delta must be a finite number >= 0, got {self.min_delta}")
 
 
 @dataclass(frozen=True)
@@ -67,6 +75,7 @@ class FitResult:
 
     @property
     def final_loss(self) -> float:
+        """The cost C of the last epoch (NaN when no epoch ran)."""
         return self.loss_history[-1] if self.loss_history else float("nan")
 
 
@@ -140,15 +149,17 @@ def fit(
         early_stop = EarlyStop(target_loss=float(early_stop))
     if early_stop is not None and not isinstance(early_stop, EarlyStop):
         raise TypeError(f"early_stop must be an EarlyStop, a float or None, got {early_stop!r}")
-    if not (lr > 0 and pb_lr > 0 and ventral_lr_scale > 0):
+    if not all(math.isfinite(x) and x > 0 for x in (lr, pb_lr, ventral_lr_scale)):
         raise ValueError(
             f"lr, pb_lr and ventral_lr_scale must be positive, got {lr}, {pb_lr}, "
             f"{ventral_lr_scale}"
         )
-    if input_noise < 0:
-        raise ValueError(f"input_noise must be >= 0, got {input_noise}")
+    if not (math.isfinite(input_noise) and input_noise >= 0):
+        raise ValueError(f"input_noise must be a finite number >= 0, got {input_noise}")
     if not 0.0 <= input_dropout < 1.0:
         raise ValueError(f"input_dropout must be in [0, 1), got {input_dropout}")
+    if max_seconds is not None and not max_seconds > 0:
+        raise ValueError(f"max_seconds must be positive or None, got {max_seconds}")
     generator = torch.Generator(device=model.device).manual_seed(seed)
     batch = pad(sequences, dtype=model.dtype, device=model.device)
     if batch.inputs.shape[-1] != model.config.n_io:
@@ -222,7 +233,7 @@ def fit(
     model.eval()
     return FitResult(
         pb=PB(rho_d, rho_v).detach(),
-        labels=list(labels) if labels is not None else None,
+        labels=[str(x) for x in labels] if labels is not None else None,
         loss_history=history,
         epochs=epoch + 1,
         stopped_early=stopped and epoch + 1 < epochs,

@@ -95,10 +95,12 @@ class HPRNNPB(nn.Module):
 
     @property
     def device(self) -> torch.device:
+        """Where the parameters live."""
         return self.W_d.device
 
     @property
     def dtype(self) -> torch.dtype:
+        """The parameters' floating-point type."""
         return self.W_d.dtype
 
     def _bias(self, name: str) -> torch.Tensor | None:
@@ -168,6 +170,9 @@ class HPRNNPB(nn.Module):
         Returns:
             (s^o(t), (s^d(t), s^v(t))).
         """
+        if s_b.ndim != 2:
+            raise ValueError(f"s_b must be (N, 2k), got {tuple(s_b.shape)}")
+        self._check(s_b.unsqueeze(1), pb, state)
         pb_d, pb_v = self._pb_values(pb)
         s_d_prev, s_v_prev = state
         y_d = s_b @ self.W_d.T + s_d_prev @ self.V_d.T + pb_v @ self.Wbar_d.T
@@ -206,31 +211,31 @@ class HPRNNPB(nn.Module):
         self._check(inputs, pb, state)
         inputs = inputs.to(dtype=self.dtype, device=self.device)
         n = inputs.shape[0]
-        a, g = paper.LECUN_B, paper.LECUN_A
+        two_thirds, scale = paper.LECUN_B, paper.LECUN_A
         nd = self.config.n_dorsal
         pb_d, pb_v = self._pb_values(pb)
         # Eq. input, time-major, with 2/3 folded in: z(t) = 2/3 (W s^b(t) + Wbar PB + b).
-        W = a * torch.cat([self.W_d, self.W_v], dim=0)
+        W = two_thirds * torch.cat([self.W_d, self.W_v], dim=0)
         constant = torch.cat([pb_v @ self.Wbar_d.T, pb_d @ self.Wbar_v.T], dim=1)
         if self.config.bias:
             constant = constant + torch.cat([self.b_d, self.b_v])
         z = torch.addmm(
-            (a * constant).expand(n, -1).repeat(inputs.shape[1], 1),
+            (two_thirds * constant).expand(n, -1).repeat(inputs.shape[1], 1),
             inputs.transpose(0, 1).reshape(-1, inputs.shape[2]),
             W.T,
         ).view(inputs.shape[1], n, -1)
-        A = (a * g) * torch.block_diag(self.V_d, self.V_v)
+        A = (two_thirds * scale) * torch.block_diag(self.V_d, self.V_v)
         if state is None:
             h0 = torch.zeros(n, W.shape[0], dtype=self.dtype, device=self.device)
         else:
-            h0 = torch.cat(state, dim=1).to(dtype=self.dtype, device=self.device) / g
+            h0 = torch.cat(state, dim=1).to(dtype=self.dtype, device=self.device) / scale
         # Eq. hidden: s = 1.7159 h; the 1.7159 is folded into the readout.
         h = tanh_recurrence(z, h0, A, (nd, self.config.n_ventral))
         h_d, h_v = h[..., :nd], h[..., nd:]
-        x_d = nn.functional.linear(h_d, g * self.U_d, self._bias("c_d"))
-        x_v = nn.functional.linear(h_v, g * self.U_v, self._bias("c_v"))
+        x_d = nn.functional.linear(h_d, scale * self.U_d, self._bias("c_d"))
+        x_v = nn.functional.linear(h_v, scale * self.U_v, self._bias("c_v"))
         outputs = (x_d * x_v).transpose(0, 1)
-        s_d, s_v = g * h_d[-1], g * h_v[-1]
+        s_d, s_v = scale * h_d[-1], scale * h_v[-1]
         new_state = (s_d, s_v)
         if unbatched:
             return outputs[0], (new_state[0][0], new_state[1][0])

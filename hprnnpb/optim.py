@@ -12,7 +12,7 @@
 
 from __future__ import annotations
 
-from collections.abc import Iterable
+from collections.abc import Callable, Iterable
 
 import torch
 
@@ -52,7 +52,7 @@ class AdaptiveRateGD(torch.optim.Optimizer):
         super().__init__(params, defaults)
 
     @torch.no_grad()
-    def step(self, closure=None):
+    def step(self, closure: Callable[[], torch.Tensor] | None = None) -> torch.Tensor | None:
         """One full-batch epoch update."""
         loss = None
         if closure is not None:
@@ -65,14 +65,15 @@ class AdaptiveRateGD(torch.optim.Optimizer):
                 grad = p.grad
                 state = self.state[p]
                 if not state:
-                    state["eta"] = torch.full_like(p, group["lr"])
+                    # float64: the factors 1 +- 1e-6 vanish in float32 rounding
+                    state["eta"] = torch.full_like(p, group["lr"], dtype=torch.float64)
                     state["prev_grad"] = torch.zeros_like(p)
                 eta, prev = state["eta"], state["prev_grad"]
                 sigma = prev * grad
                 grown = torch.clamp(eta * group["xi_plus"], max=group["eta_max"])
                 shrunk = torch.clamp(eta * group["xi_minus"], min=group["eta_min"])
                 eta.copy_(torch.where(sigma > 0, grown, torch.where(sigma < 0, shrunk, eta)))
-                p.add_(-eta * grad)
+                p.add_(-(eta * grad).to(p.dtype))
                 prev.copy_(grad)
         return loss
 
@@ -87,9 +88,10 @@ def pb_learning_step(
         rho: internal values (N, n_pb).
         grad: dC/drho (N, n_pb); since rho is constant over a sequence this is
             ``-sum_t delta^PB(t)``.
-        lengths: T of each sequence (N,), for gamma's mean over time.
+        lengths: T of each sequence (N,); the sum over time has T - 1 targets, and gamma's
+            mean over time divides by that count.
         m_gamma: the proportionality constant M_gamma.
     """
     delta_sum = -grad
-    gamma = m_gamma * delta_sum.abs() / lengths.to(rho.dtype).unsqueeze(1)
+    gamma = m_gamma * delta_sum.abs() / (lengths - 1).clamp(min=1).to(rho.dtype).unsqueeze(1)
     rho.add_(gamma * delta_sum)

@@ -32,9 +32,6 @@ XI_PLUS: float = 1.000001
 # Experimental protocol ("Results").
 TRAINING_SAMPLING_S: float = 0.2
 """The observer sampled the ball centroid every 0.2 s."""
-WAYPOINTS_PER_LOOP: int = 20
-WAYPOINT_PERIOD_S: float = 4.0
-"""Sleeping time between two consecutive waypoints of the presenter."""
 FEATURES: tuple[str, ...] = ("yellow", "green")
 """Colour filters in input-layer order: yellow in the first layer, green in the second."""
 

@@ -93,7 +93,11 @@ class PB:
     def __getitem__(self, index: int | slice | list[int] | np.ndarray) -> PB:
         """Select sequences; an int keeps the N axis (N = 1)."""
         if isinstance(index, int | np.integer):
-            index = slice(int(index), int(index) + 1) if index != -1 else slice(-1, None)
+            i = int(index)
+            if not -len(self) <= i < len(self):
+                raise IndexError(f"PB index {i} is out of range for {len(self)} sequences")
+            i %= len(self)
+            index = slice(i, i + 1)
         return PB(self.rho_d[index], self.rho_v[index])
 
     def detach(self) -> PB:

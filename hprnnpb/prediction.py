@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import numbers
+
 import numpy as np
 import torch
 
@@ -25,14 +27,17 @@ def generate(model: HPRNNPB, pb: PB, prefix: np.ndarray | torch.Tensor, steps: i
     Returns:
         (steps, 2k), or (N, steps, 2k) for a batched prefix, as float64.
     """
-    if not isinstance(steps, int) or steps < 1:
+    if isinstance(steps, bool) or not isinstance(steps, numbers.Integral) or steps < 1:
         raise ValueError(f"steps must be a positive int, got {steps!r}")
+    steps = int(steps)
     x = torch.as_tensor(np.asarray(prefix) if not isinstance(prefix, torch.Tensor) else prefix)
     unbatched = x.ndim == 2
     if unbatched:
         x = x.unsqueeze(0)
     if x.ndim != 3 or x.shape[1] < 1:
         raise ValueError(f"prefix must be (P, 2k) or (N, P, 2k) with P >= 1, got {tuple(x.shape)}")
+    if not bool(torch.isfinite(x).all()):
+        raise ValueError("prefix contains NaN or inf")
     x = x.to(dtype=model.dtype, device=model.device)
     outputs, state = model(x, pb)
     current = outputs[:, -1]

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import numbers
 from collections.abc import Sequence
 
 import numpy as np
@@ -49,7 +50,11 @@ def recognize(
 
     Args:
         model: a trained network (its weights are not changed).
-        sequences: one (T, 2k) array or a list of them (recognised independently, batched).
+        sequences: one (T, 2k) array or a list of them, recognised together in one batch:
+            the cost is the sum over sequences, so their PBs do not interact, except that
+            ``"lbfgs"`` shares one line search and curvature memory over the batch (its
+            results match one-at-a-time recognition to about 1e-3) and ``tol`` is checked
+            on the whole batch.
         window: a, the number of final targets in the cost; ``None`` uses them all (T = a,
             as in the paper's experiment).
         init: starting PB (warm start), N rows; default rho = 0.
@@ -58,20 +63,29 @@ def recognize(
         method: ``"gd"``, ``"adam"`` or ``"lbfgs"``.
         tol: stop once no rho moved by more than ``tol`` in an update (``None``: never).
         progress: show a tqdm progress bar over the iterations.
-        return_history: also return rho after every update, (iterations + 1, N, n_pb_d +
-            n_pb_v), starting with ``init``.
+        return_history: also return rho after every update, shape (updates + 1, N,
+            n_pb_d + n_pb_v) starting with ``init``, where updates <= ``iterations`` (fewer
+            when ``tol`` stops early).
 
     Returns:
         The recognised PB (N rows), and the history when asked.
     """
     if method not in METHODS:
         raise ValueError(f"method must be one of {METHODS}, got {method!r}")
-    if not isinstance(iterations, int) or iterations < 0:
+    if (
+        isinstance(iterations, bool)
+        or not isinstance(iterations, numbers.Integral)
+        or iterations < 0
+    ):
         raise ValueError(f"iterations must be an int >= 0, got {iterations!r}")
     if not lr > 0:
         raise ValueError(f"lr must be positive, got {lr}")
-    if window is not None and (not isinstance(window, int) or window <= 0):
+    if window is not None and (
+        isinstance(window, bool) or not isinstance(window, numbers.Integral) or window <= 0
+    ):
         raise ValueError(f"window must be a positive int or None, got {window!r}")
+    if tol is not None and not tol >= 0:
+        raise ValueError(f"tol must be >= 0 or None, got {tol}")
     if isinstance(sequences, np.ndarray | torch.Tensor) and sequences.ndim == 2:
         sequences = [sequences]
     batch = pad(list(sequences), dtype=model.dtype, device=model.device)

@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import numpy as np
 import torch
+from torch.autograd.function import once_differentiable
 
 
 def _forward_numpy(z: np.ndarray, h0: np.ndarray, a_t: np.ndarray) -> np.ndarray:
@@ -104,6 +105,7 @@ class TanhRecurrence(torch.autograd.Function):
         ctx.save_for_backward(h0, A, output)
 
     @staticmethod
+    @once_differentiable
     def backward(ctx, grad_h: torch.Tensor):
         h0, A, h = ctx.saved_tensors
         hidden = h.shape[-1]

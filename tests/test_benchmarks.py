@@ -63,13 +63,17 @@ def test_reproduce_paper_quick_meets_the_goals(tmp_path: Path) -> None:
 
 
 def test_full_mode_adds_the_paper_run_and_the_seed_sweep(tmp_path: Path) -> None:
-    args = ["--epochs", "30", "--paper-seconds", "1", "--seeds", "2", "--per-class", "1"]
+    args = ["--epochs", "30", "--paper-seconds", "0.5", "--seeds", "3", "--per-class", "1"]
     assert reproduce_paper.main([*args, "--quiet", "--out", str(tmp_path)]) == 0
     payload = json.loads((tmp_path / "reproduce_paper.json").read_text())
     assert set(payload["runs"]) == {"adam", "paper"} and payload["meta"]["mode"] == "full"
     _check_run(payload["runs"]["paper"])
     assert payload["runs"]["paper"]["training"]["stopped_early"]  # time cap
-    assert [r["seed"] for r in payload["seed_sweep"]] == [0, 1]
+    assert [r["seed"] for r in payload["seed_sweep"]] == [0, 1, 2]
+    main_run = payload["runs"]["adam"]  # seed 2 is the main run's, reused
+    assert payload["seed_sweep"][2]["recognition_accuracy"] == main_run["recognition_accuracy"]
+    summary = payload["seed_sweep_summary"]
+    assert summary["seeds"] == 3 and 0 <= summary["all_goals_met"] <= 3
     assert "Robustness over model seeds" in (tmp_path / "reproduce_paper.md").read_text()
 
 

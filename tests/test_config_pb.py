@@ -38,6 +38,11 @@ def test_bad_config_is_refused(kwargs: dict, error: type, match: str) -> None:
         HPConfig(**kwargs)
 
 
+def test_numpy_integers_are_ints() -> None:
+    c = HPConfig(n_dorsal=np.int64(5))
+    assert c.n_dorsal == 5 and type(c.n_dorsal) is int
+
+
 def test_from_dict_rejects_unknown_keys() -> None:
     with pytest.raises(ValueError, match="unknown HPConfig keys"):
         HPConfig.from_dict({"n_hidden": 3})
@@ -57,7 +62,10 @@ def test_pb_values_are_the_scaled_tanh_of_rho() -> None:
 def test_pb_indexing_and_cat() -> None:
     pb = PB(np.arange(3.0)[:, None], np.zeros((3, 1)))
     assert len(pb) == 3 and len(pb[1]) == 1 and float(pb[1].rho_d) == 1.0
-    assert float(pb[-1].rho_d) == 2.0
+    assert float(pb[-1].rho_d) == 2.0 and float(pb[-3].rho_d) == 0.0
+    for bad in (3, -4):
+        with pytest.raises(IndexError, match="out of range for 3"):
+            pb[bad]
     assert len(PB.cat([pb, pb[0]])) == 4
 
 

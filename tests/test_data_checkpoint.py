@@ -17,6 +17,7 @@ from hprnnpb import (
     HPConfig,
     SequenceDataset,
     encode,
+    fit,
     load,
     pad,
     save,
@@ -115,7 +116,27 @@ def test_bad_files_give_clear_errors(tmp_path: Path) -> None:
         SequenceDataset.load(wrong)
     with pytest.raises(FileNotFoundError):
         SequenceDataset.load(tmp_path / "missing.npz")
-    assert zipfile.is_zipfile(wrong)
+    with pytest.raises(DatasetError, match="layout version 99"):
+        SequenceDataset.load(_raw_npz(tmp_path / "future.npz", version=np.int64(99)))
+    with pytest.raises(DatasetError, match="dt must be a scalar"):
+        SequenceDataset.load(_raw_npz(tmp_path / "dt.npz", dt=np.array([0.2, 0.4])))
+    single = tmp_path / "single.npz"
+    with open(single, "wb") as f:
+        np.save(f, np.zeros(3))
+    with pytest.raises(DatasetError, match=r"single array \(\.npy\)"):
+        SequenceDataset.load(single)
+
+
+def test_a_damaged_member_is_a_dataset_error(tmp_path: Path) -> None:
+    path = _dataset().save(tmp_path / "d.npz")
+    with zipfile.ZipFile(path) as z:
+        info = z.getinfo("sequences.npy")
+    raw = bytearray(path.read_bytes())
+    start = info.header_offset + 30 + len(info.filename) + len(info.extra) + 140
+    raw[start] ^= 0xFF  # flip a byte inside the stored array: its CRC no longer matches
+    path.write_bytes(bytes(raw))
+    with pytest.raises(DatasetError, match="damaged"):
+        SequenceDataset.load(path)
 
 
 def test_pad_masks_the_missing_targets() -> None:
@@ -170,6 +191,30 @@ def test_foreign_and_damaged_checkpoints_are_refused(tmp_path: Path, trained) ->
     torch.save(payload, tmp_path / "future.pt")
     with pytest.raises(CheckpointError, match="version 99"):
         load(tmp_path / "future.pt")
+
+
+def test_checkpoint_with_numpy_labels_round_trips(tmp_path: Path, toy) -> None:
+    seqs, labels = toy
+    model = HPRNNPB(HPConfig(n_dorsal=4, n_ventral=4), seed=0)
+    result = fit(model, seqs, np.array(labels), epochs=2, progress=False)
+    _, back = load(save(tmp_path / "np.pt", model, result))
+    assert back.labels == labels and all(type(x) is str for x in back.labels)
+
+
+def test_checkpoint_tables_must_match(tmp_path: Path, trained) -> None:
+    model, result, _ = trained
+    from dataclasses import replace
+
+    with pytest.raises(ValueError, match="1 labels for 8 PB rows"):
+        save(tmp_path / "x.pt", model, replace(result, labels=["a"]))
+    wide = replace(result, pb=PB(torch.zeros(8, 3), torch.zeros(8, 1)))
+    with pytest.raises(ValueError, match="PB widths"):
+        save(tmp_path / "x.pt", model, wide)
+    payload = torch.load(save(tmp_path / "m.pt", model, result), weights_only=True)
+    payload["labels"] = "abc"
+    torch.save(payload, tmp_path / "bad.pt")
+    with pytest.raises(CheckpointError, match="labels must be a list of str"):
+        load(tmp_path / "bad.pt")
 
 
 def test_checkpoint_refuses_an_empty_pb_table(tmp_path: Path, trained) -> None:

@@ -104,6 +104,21 @@ def test_cli_train_recognize_predict(
     assert "per-unit MSE" in capsys.readouterr().out
 
 
+def test_cli_checks_prefix_before_working(
+    tmp_path: Path, capsys: pytest.CaptureFixture, toy_dataset: SequenceDataset
+) -> None:
+    data = toy_dataset.save(tmp_path / "toy.npz")
+    ckpt = tmp_path / "m.pt"
+    args = ["train", str(data), "--out", str(ckpt), "--epochs", "3", "--n-dorsal", "4"]
+    assert main([*args, "--n-ventral", "4", "--quiet", "--target-loss", "0"]) == 0
+    for prefix, extra in (("12", []), ("11", ["--out", str(tmp_path / "p.npz")])):
+        assert main(["predict", str(ckpt), str(data), "--prefix", prefix, *extra]) == 2
+        assert "--prefix must be in" in capsys.readouterr().err
+    assert not (tmp_path / "p.npz").exists()
+    assert main(["recognize", str(ckpt), str(data), "--out", str(tmp_path), "--quiet"]) == 2
+    assert "error" in capsys.readouterr().err
+
+
 def test_cli_reports_bad_files(tmp_path: Path, capsys: pytest.CaptureFixture) -> None:
     bad = tmp_path / "bad.npz"
     bad.write_bytes(b"nope")

@@ -96,6 +96,14 @@ def test_fast_path_matches_reference_in_outputs_and_gradients(bias: bool) -> Non
         torch.testing.assert_close(a, b, rtol=0, atol=1e-6)
 
 
+def test_fast_path_matches_reference_in_float32() -> None:
+    m = HPRNNPB(HPConfig(n_dorsal=7, n_ventral=3, n_pb_dorsal=2), seed=4)
+    x = torch.rand(2, 30, 4)
+    pb = PB(torch.randn(2, 2), torch.randn(2, 1))
+    with torch.no_grad():
+        torch.testing.assert_close(m(x, pb)[0], reference_forward(m, x, pb)[0], atol=2e-5, rtol=0)
+
+
 def test_state_lets_streaming_continue(small: HPRNNPB) -> None:
     x = torch.rand(2, 10, 4, dtype=torch.float64)
     pb = PB(torch.randn(2, 1), torch.randn(2, 1))

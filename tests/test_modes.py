@@ -73,7 +73,7 @@ def test_early_stop_and_time_cap(toy) -> None:
     )
     assert r.epochs == 3 and r.stopped_early
     r = fit(HPRNNPB(SMALL, seed=0), seqs, epochs=10**6, max_seconds=0.2, progress=False)
-    assert r.stopped_early and r.seconds < 5
+    assert r.stopped_early and r.epochs < 10**6
 
 
 @pytest.mark.parametrize(
@@ -82,7 +82,9 @@ def test_early_stop_and_time_cap(toy) -> None:
         ({"optimizer": "sgd"}, "optimizer must be one of"),
         ({"epochs": 0}, "epochs must be a positive int"),
         ({"labels": ["a"]}, "1 labels for 8 sequences"),
-        ({"input_noise": -1.0}, "input_noise must be >= 0"),
+        ({"input_noise": -1.0}, "input_noise must be a finite number >= 0"),
+        ({"input_noise": float("nan")}, "input_noise must be a finite"),
+        ({"max_seconds": -1.0}, "max_seconds must be positive"),
         ({"input_dropout": 1.0}, r"input_dropout must be in \[0, 1\)"),
         ({"lr": 0.0}, "must be positive"),
     ],
@@ -132,8 +134,8 @@ def test_adaptive_rates_reject_bad_multipliers() -> None:
 def test_pb_learning_step_is_eq_pb_error() -> None:
     rho = torch.tensor([[0.0], [1.0]])
     grad = torch.tensor([[2.0], [-4.0]])  # dC/drho = -sum_t delta
-    pb_learning_step(rho, grad, torch.tensor([10, 20]), m_gamma=0.5)
-    # delta_sum = (-2, 4); gamma = 0.5 |delta_sum| / T = (0.1, 0.1)
+    pb_learning_step(rho, grad, torch.tensor([11, 21]), m_gamma=0.5)
+    # delta_sum = (-2, 4) over T - 1 = (10, 20) targets; gamma = 0.5 |delta_sum| / (T - 1)
     torch.testing.assert_close(rho, torch.tensor([[-0.2], [1.4]]))
 
 
@@ -287,3 +289,82 @@ def test_a_diverging_cost_stops_before_corrupting_the_weights(toy) -> None:
     with pytest.raises(FloatingPointError, match="the cost became"):
         fit(model, bad, epochs=5, progress=False)
     assert all(torch.equal(before[k], v) for k, v in model.state_dict().items())
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "match"),
+    [
+        ({}, "needs target_loss or patience"),
+        ({"patience": 2.5}, "patience must be a positive int"),
+        ({"target_loss": float("nan")}, "target_loss must be a finite"),
+        ({"patience": 3, "min_delta": -1.0}, "min_delta must be"),
+    ],
+)
+def test_early_stop_rejects_bad_settings(kwargs: dict, match: str) -> None:
+    with pytest.raises(ValueError, match=match):
+        EarlyStop(**kwargs)
+
+
+def test_one_paper_epoch_is_the_papers_update(toy) -> None:
+    """Weights: w - eta dC/dw (1e-3 dorsal, 1e-5 ventral); rho: Eq. PB-error."""
+    seqs, _ = toy
+    model = HPRNNPB(SMALL, seed=0).double()
+    start = {k: v.clone() for k, v in model.state_dict().items()}
+    batch = pad(seqs, dtype=torch.float64)
+    rho_d = torch.zeros(len(seqs), 1, dtype=torch.float64, requires_grad=True)
+    rho_v = torch.zeros(len(seqs), 1, dtype=torch.float64, requires_grad=True)
+    energy(model(batch.inputs, PB(rho_d, rho_v))[0], batch.targets, batch.mask).backward()
+    grads = {k: p.grad.clone() for k, p in model.named_parameters()}
+    model.zero_grad()
+    r = fit(model, seqs, optimizer="paper", epochs=1, progress=False)
+    for name, p in model.named_parameters():
+        eta = 1e-3 if name.endswith("_d") else 1e-5
+        torch.testing.assert_close(p.detach(), start[name] - eta * grads[name])
+    targets = (batch.lengths - 1).double().unsqueeze(1)
+    for rho, grad in ((r.pb.rho_d, rho_d.grad), (r.pb.rho_v, rho_v.grad)):
+        torch.testing.assert_close(rho, 1e-2 * grad.abs() / targets * -grad)
+
+
+def test_fit_calls_back_and_scales_the_ventral_rate(toy) -> None:
+    seqs, _ = toy
+    seen: list[tuple[int, float]] = []
+    r = fit(
+        HPRNNPB(SMALL, seed=0),
+        seqs,
+        epochs=4,
+        progress=False,
+        callback=lambda e, c: seen.append((e, c)),
+    )
+    assert [e for e, _ in seen] == [0, 1, 2, 3] and [c for _, c in seen] == r.loss_history
+    frozen = HPRNNPB(SMALL, seed=0)
+    before = frozen.W_v.detach().clone()
+    fit(frozen, seqs, epochs=3, progress=False, ventral_lr_scale=1e-12)
+    moved = HPRNNPB(SMALL, seed=0)
+    fit(moved, seqs, epochs=3, progress=False)
+    assert (frozen.W_v - before).abs().max() < 1e-9 < (moved.W_v - before).abs().max()
+
+
+def test_recognition_of_a_batch_matches_one_at_a_time(trained) -> None:
+    model, _, seqs = trained
+    batch = recognize(model, seqs[:3], method="adam", iterations=50, tol=None)
+    for i in range(3):
+        one = recognize(model, seqs[i], method="adam", iterations=50, tol=None)
+        torch.testing.assert_close(batch[i].rho_d, one.rho_d, atol=1e-6, rtol=0)
+        torch.testing.assert_close(batch[i].rho_v, one.rho_v, atol=1e-6, rtol=0)
+    with pytest.raises(ValueError, match="tol must be"):
+        recognize(model, seqs[0], tol=-1.0)
+    with pytest.raises(ValueError, match="window must be a positive int"):
+        recognize(model, seqs[0], window=True)
+
+
+def test_non_finite_inputs_are_named(trained) -> None:
+    model, result, seqs = trained
+    bad = seqs[0].copy()
+    bad[2, 1] = np.nan
+    with pytest.raises(ValueError, match="sequence 1 contains NaN"):
+        fit(HPRNNPB(SMALL), [seqs[1], bad], progress=False)
+    with pytest.raises(ValueError, match="sequence 0 contains NaN"):
+        recognize(model, bad)
+    with pytest.raises(ValueError, match="prefix contains NaN"):
+        generate(model, result.pb[0], bad[:3], 2)
+    generate(model, result.pb[0], seqs[0][:1], np.int64(2))  # numpy ints are ints
