@@ -162,6 +162,7 @@ def _train(data: SequenceDataset, optimizer: str, s: Settings, quiet: bool):
         input_noise=s.input_noise,
         seed=s.model_seed,
         max_seconds=None if optimizer == "adam" else s.paper_max_seconds,
+        stop_on_divergence=True,
         progress=not quiet,
     )
     return model, result
@@ -204,6 +205,7 @@ def learn_recognise_predict(
             "final_loss": result.final_loss,
             "seconds": result.seconds,
             "stopped_early": result.stopped_early,
+            "diverged": result.diverged,
         }
     }
     # 1. Learning: PB self-organisation.
@@ -539,7 +541,12 @@ def _markdown(payload: dict[str, Any], report: Report) -> str:
             f"## Optimizer: {opt}",
             "",
             f"Training: {R['training']['epochs']} epochs, "
-            f"final C = {R['training']['final_loss']:.4g}, {R['training']['seconds']:.1f} s.",
+            f"final C = {R['training']['final_loss']:.4g}, {R['training']['seconds']:.1f} s"
+            + (
+                " (the cost diverged; the last finite epoch is kept)."
+                if R["training"]["diverged"]
+                else "."
+            ),
             "",
             "### 1. Learning: PB self-organisation",
             "",

@@ -68,6 +68,7 @@ def save(path: str | os.PathLike, model: HPRNNPB, fit_result: FitResult) -> Path
             "loss_history": torch.tensor(fit_result.loss_history, dtype=torch.float64),
             "epochs": int(fit_result.epochs),
             "stopped_early": bool(fit_result.stopped_early),
+            "diverged": bool(fit_result.diverged),
             "optimizer": str(fit_result.optimizer),
             "seconds": float(fit_result.seconds),
         },
@@ -106,6 +107,7 @@ def load(path: str | os.PathLike, map_location: str | torch.device = "cpu") -> C
             loss_history=[float(x) for x in fit["loss_history"]],
             epochs=int(fit["epochs"]),
             stopped_early=bool(fit["stopped_early"]),
+            diverged=bool(fit.get("diverged", False)),
             optimizer=str(fit["optimizer"]),
             seconds=float(fit["seconds"]),
         )

@@ -60,7 +60,7 @@ class FitResult:
         labels: the training labels (or ``None``).
         loss_history: Eq. energy C over the training set, per epoch (before its update).
         epochs: epochs run.
-        stopped_early: whether ``early_stop`` or ``max_seconds`` ended training.
+        stopped_early: whether ``early_stop``, ``max_seconds`` or a divergence ended training.
         optimizer: ``"adam"`` or ``"paper"``.
         seconds: wall-clock training time.
     """
@@ -72,6 +72,9 @@ class FitResult:
     stopped_early: bool
     optimizer: str
     seconds: float
+    diverged: bool = False
+    """Whether the cost became non-finite (with ``stop_on_divergence``); the weights and PB
+    are then those of the last finite epoch."""
 
     @property
     def final_loss(self) -> float:
@@ -103,6 +106,7 @@ def fit(
     max_seconds: float | None = None,
     input_noise: float = 0.0,
     input_dropout: float = 0.0,
+    stop_on_divergence: bool = False,
     callback: Callable[[int, float], None] | None = None,
 ) -> FitResult:
     """Train ``model`` in place on sequences of varying length (learning mode).
@@ -134,6 +138,9 @@ def fit(
             seen", as under occlusion) afresh every epoch, targets unchanged. Not in the
             paper: the network must then carry position and colour through its context and
             PB. 0 disables it.
+        stop_on_divergence: when the cost becomes NaN or inf, end training and return the
+            last finite state (``FitResult.diverged``) instead of raising
+            ``FloatingPointError``. The weights are never updated with a non-finite cost.
         callback: called as ``callback(epoch, loss)`` after every epoch.
 
     Returns:
@@ -183,7 +190,7 @@ def fit(
         opt = AdaptiveRateGD(_stream_groups(model, paper.ETA_DORSAL, paper.ETA_VENTRAL))
     model.train()
     history: list[float] = []
-    best, since_best, stopped = float("inf"), 0, False
+    best, since_best, stopped, diverged = float("inf"), 0, False, False
     t0 = time.perf_counter()
     bar = tqdm(range(epochs), desc=f"fit[{optimizer}]", disable=not progress, leave=False)
     epoch = 0
@@ -205,7 +212,10 @@ def fit(
         loss = energy(outputs, batch.targets, batch.mask)
         value = float(loss.detach())
         if not np.isfinite(value):  # before any update: the model keeps its last weights
-            raise FloatingPointError(f"the cost became {value} at epoch {epoch}; lower lr")
+            if not stop_on_divergence:
+                raise FloatingPointError(f"the cost became {value} at epoch {epoch}; lower lr")
+            diverged = stopped = True
+            break
         loss.backward()
         opt.step()
         if optimizer == "paper":
@@ -235,8 +245,9 @@ def fit(
         pb=PB(rho_d, rho_v).detach(),
         labels=[str(x) for x in labels] if labels is not None else None,
         loss_history=history,
-        epochs=epoch + 1,
-        stopped_early=stopped and epoch + 1 < epochs,
+        epochs=epoch if diverged else epoch + 1,
+        stopped_early=stopped and (diverged or epoch + 1 < epochs),
         optimizer=optimizer,
         seconds=time.perf_counter() - t0,
+        diverged=diverged,
     )

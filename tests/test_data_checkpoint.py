@@ -156,6 +156,7 @@ def test_checkpoint_round_trip(tmp_path: Path, trained) -> None:
     model2, result2 = load(path)
     assert model2.config == model.config and result2.labels == result.labels
     assert result2.loss_history == pytest.approx(result.loss_history)
+    assert result2.diverged is result.diverged is False
     x = torch.as_tensor(seqs[0])[None]
     with torch.no_grad():
         torch.testing.assert_close(model2(x, result2.pb[0])[0], model(x, result.pb[0])[0])

@@ -289,6 +289,9 @@ def test_a_diverging_cost_stops_before_corrupting_the_weights(toy) -> None:
     with pytest.raises(FloatingPointError, match="the cost became"):
         fit(model, bad, epochs=5, progress=False)
     assert all(torch.equal(before[k], v) for k, v in model.state_dict().items())
+    r = fit(model, bad, epochs=5, progress=False, stop_on_divergence=True)
+    assert r.diverged and r.stopped_early and r.epochs == 0 and r.loss_history == []
+    assert all(torch.equal(before[k], v) for k, v in model.state_dict().items())
 
 
 @pytest.mark.parametrize(
