@@ -543,7 +543,7 @@ def _markdown(payload: dict[str, Any], report: Report) -> str:
             f"Training: {R['training']['epochs']} epochs, "
             f"final C = {R['training']['final_loss']:.4g}, {R['training']['seconds']:.1f} s"
             + (
-                " (the cost diverged; the last finite epoch is kept)."
+                " (the cost diverged; the lowest-cost epoch is kept)."
                 if R["training"]["diverged"]
                 else "."
             ),

@@ -74,7 +74,7 @@ class FitResult:
     seconds: float
     diverged: bool = False
     """Whether the cost became non-finite (with ``stop_on_divergence``); the weights and PB
-    are then those of the last finite epoch."""
+    are then those of the lowest-cost epoch."""
 
     @property
     def final_loss(self) -> float:
@@ -138,9 +138,10 @@ def fit(
             seen", as under occlusion) afresh every epoch, targets unchanged. Not in the
             paper: the network must then carry position and colour through its context and
             PB. 0 disables it.
-        stop_on_divergence: when the cost becomes NaN or inf, end training and return the
-            last finite state (``FitResult.diverged``) instead of raising
-            ``FloatingPointError``. The weights are never updated with a non-finite cost.
+        stop_on_divergence: when the cost becomes NaN or inf, end training, put back the
+            weights and PB of the lowest-cost epoch and return (``FitResult.diverged``)
+            instead of raising ``FloatingPointError``. Either way the weights are never
+            updated with a non-finite cost.
         callback: called as ``callback(epoch, loss)`` after every epoch.
 
     Returns:
@@ -191,6 +192,7 @@ def fit(
     model.train()
     history: list[float] = []
     best, since_best, stopped, diverged = float("inf"), 0, False, False
+    lowest, lowest_state = float("inf"), None
     t0 = time.perf_counter()
     bar = tqdm(range(epochs), desc=f"fit[{optimizer}]", disable=not progress, leave=False)
     epoch = 0
@@ -215,7 +217,19 @@ def fit(
             if not stop_on_divergence:
                 raise FloatingPointError(f"the cost became {value} at epoch {epoch}; lower lr")
             diverged = stopped = True
+            if lowest_state is not None:
+                weights, (rho_d_best, rho_v_best) = lowest_state
+                model.load_state_dict(weights)
+                with torch.no_grad():
+                    rho_d.copy_(rho_d_best)
+                    rho_v.copy_(rho_v_best)
             break
+        if stop_on_divergence and value < lowest:  # the state this cost was computed at
+            lowest = value
+            lowest_state = (
+                {k: v.detach().clone() for k, v in model.state_dict().items()},
+                (rho_d.detach().clone(), rho_v.detach().clone()),
+            )
         loss.backward()
         opt.step()
         if optimizer == "paper":

@@ -123,6 +123,10 @@ def recognize(
         opt.zero_grad(set_to_none=True)
         outputs, _ = model(batch.inputs, PB(rho_d, rho_v))
         cost = energy(outputs, batch.targets, mask)
+        if not bool(torch.isfinite(cost)):
+            raise FloatingPointError(
+                f"the recognition cost became {float(cost)}; lower lr or check the model"
+            )
         cost.backward()
         return cost
 

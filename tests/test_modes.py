@@ -294,6 +294,25 @@ def test_a_diverging_cost_stops_before_corrupting_the_weights(toy) -> None:
     assert all(torch.equal(before[k], v) for k, v in model.state_dict().items())
 
 
+def test_stop_on_divergence_puts_back_the_lowest_cost_epoch(toy) -> None:
+    """A weight turned to inf after epoch 5: training stops there, the best state returns."""
+    seqs, _ = toy
+    model = HPRNNPB(SMALL, seed=0)
+
+    def blow_up(epoch: int, cost: float) -> None:
+        if epoch == 5:
+            with torch.no_grad():
+                model.U_d[0, 0] = float("inf")
+
+    r = fit(model, seqs, epochs=50, progress=False, stop_on_divergence=True, callback=blow_up)
+    assert r.diverged and r.epochs == 6 and len(r.loss_history) == 6
+    assert bool(torch.isfinite(model.U_d).all())
+    batch = pad(seqs)
+    with torch.no_grad():
+        cost = float(energy(model(batch.inputs, r.pb)[0], batch.targets, batch.mask))
+    assert cost == pytest.approx(min(r.loss_history), rel=1e-5)
+
+
 @pytest.mark.parametrize(
     ("kwargs", "match"),
     [
