@@ -203,6 +203,7 @@ def learn_recognise_predict(
         "training": {
             "epochs": result.epochs,
             "final_loss": result.final_loss,
+            "lowest_loss": min(result.loss_history, default=float("nan")),
             "seconds": result.seconds,
             "stopped_early": result.stopped_early,
             "diverged": result.diverged,
@@ -541,7 +542,8 @@ def _markdown(payload: dict[str, Any], report: Report) -> str:
             f"## Optimizer: {opt}",
             "",
             f"Training: {R['training']['epochs']} epochs, "
-            f"final C = {R['training']['final_loss']:.4g}, {R['training']['seconds']:.1f} s"
+            f"final C = {R['training']['final_loss']:.4g} (lowest "
+            f"{R['training']['lowest_loss']:.4g}), {R['training']['seconds']:.1f} s"
             + (
                 " (the cost diverged; the lowest-cost epoch is kept)."
                 if R["training"]["diverged"]
