@@ -28,9 +28,8 @@ from hprnnpb.prediction import generate
 from hprnnpb.recognition import METHODS, recognize
 
 
-def _recognise_dataset(args: argparse.Namespace):
+def _recognise_dataset(args: argparse.Namespace, data: SequenceDataset):
     model, result = load(args.checkpoint)
-    data = SequenceDataset.load(args.data)
     if data.n_features != model.config.n_features:
         raise DatasetError(
             f"{args.data} has {data.n_features} features, the model {model.config.n_features}"
@@ -44,7 +43,7 @@ def _recognise_dataset(args: argparse.Namespace):
         method=args.method,
         progress=not args.quiet,
     )
-    return model, result, data, pb
+    return model, result, pb
 
 
 def cmd_train(args: argparse.Namespace) -> int:
@@ -81,7 +80,8 @@ def cmd_train(args: argparse.Namespace) -> int:
 
 
 def cmd_recognize(args: argparse.Namespace) -> int:
-    _, result, data, pb = _recognise_dataset(args)
+    data = SequenceDataset.load(args.data)
+    _, result, pb = _recognise_dataset(args, data)
     values = pb.numpy()
     guess = (
         nearest_centroid(result.pb.numpy(), result.labels, values)
@@ -101,7 +101,8 @@ def cmd_recognize(args: argparse.Namespace) -> int:
 
 
 def cmd_predict(args: argparse.Namespace) -> int:
-    shortest = int(SequenceDataset.load(args.data).lengths.min())
+    data = SequenceDataset.load(args.data)
+    shortest = int(data.lengths.min())
     longest_prefix = shortest - (2 if args.out else 1)  # a saved prediction needs 2 rows
     if not 1 <= args.prefix <= longest_prefix:
         raise ValueError(
@@ -109,7 +110,7 @@ def cmd_predict(args: argparse.Namespace) -> int:
             + (" when --out saves the predictions" if args.out else "")
             + f", got {args.prefix}"
         )
-    model, _, data, pb = _recognise_dataset(args)
+    model, _, pb = _recognise_dataset(args, data)
     predictions = []
     for i, x in enumerate(data.sequences):
         gen = generate(model, pb[i], x[: args.prefix], len(x) - args.prefix)

@@ -2,11 +2,11 @@
 
 from __future__ import annotations
 
-import numbers
 from dataclasses import asdict, dataclass, fields
 from typing import Any
 
 from hprnnpb import paper
+from hprnnpb.validation import is_int
 
 
 @dataclass(frozen=True)
@@ -38,7 +38,7 @@ class HPConfig:
                 if not isinstance(value, bool):
                     raise TypeError(f"HPConfig.bias must be a bool, got {value!r}")
                 continue
-            if isinstance(value, bool) or not isinstance(value, numbers.Integral):
+            if not is_int(value):
                 raise TypeError(f"HPConfig.{f.name} must be an int, got {value!r}")
             if value <= 0:
                 raise ValueError(f"HPConfig.{f.name} must be positive, got {value}")

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import math
-import numbers
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
@@ -18,6 +17,7 @@ from hprnnpb.data import pad
 from hprnnpb.model import HPRNNPB
 from hprnnpb.optim import AdaptiveRateGD, pb_learning_step
 from hprnnpb.pb import PB
+from hprnnpb.validation import is_int
 
 OPTIMIZERS = ("adam", "paper")
 
@@ -41,11 +41,7 @@ class EarlyStop:
             raise ValueError("EarlyStop needs target_loss or patience")
         if self.target_loss is not None and not math.isfinite(self.target_loss):
             raise ValueError(f"target_loss must be a finite number, got {self.target_loss}")
-        if self.patience is not None and (
-            isinstance(self.patience, bool)
-            or not isinstance(self.patience, numbers.Integral)
-            or self.patience <= 0
-        ):
+        if self.patience is not None and (not is_int(self.patience) or self.patience <= 0):
             raise ValueError(f"patience must be a positive int, got {self.patience!r}")
         if not (math.isfinite(self.min_delta) and self.min_delta >= 0):
             raise ValueError(f"min_delta must be a finite number >= 0, got {self.min_delta}")
@@ -149,7 +145,7 @@ def fit(
     """
     if optimizer not in OPTIMIZERS:
         raise ValueError(f"optimizer must be one of {OPTIMIZERS}, got {optimizer!r}")
-    if not isinstance(epochs, int) or epochs <= 0:
+    if not is_int(epochs) or epochs <= 0:
         raise ValueError(f"epochs must be a positive int, got {epochs!r}")
     if labels is not None and len(labels) != len(sequences):
         raise ValueError(f"{len(labels)} labels for {len(sequences)} sequences")

@@ -2,13 +2,12 @@
 
 from __future__ import annotations
 
-import numbers
-
 import numpy as np
 import torch
 
 from hprnnpb.model import HPRNNPB
 from hprnnpb.pb import PB
+from hprnnpb.validation import is_int
 
 
 @torch.no_grad()
@@ -27,7 +26,7 @@ def generate(model: HPRNNPB, pb: PB, prefix: np.ndarray | torch.Tensor, steps: i
     Returns:
         (steps, 2k), or (N, steps, 2k) for a batched prefix, as float64.
     """
-    if isinstance(steps, bool) or not isinstance(steps, numbers.Integral) or steps < 1:
+    if not is_int(steps) or steps < 1:
         raise ValueError(f"steps must be a positive int, got {steps!r}")
     steps = int(steps)
     x = torch.as_tensor(np.asarray(prefix) if not isinstance(prefix, torch.Tensor) else prefix)

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import numbers
 from collections.abc import Sequence
 
 import numpy as np
@@ -13,6 +12,7 @@ from hprnnpb.cost import energy
 from hprnnpb.data import pad
 from hprnnpb.model import HPRNNPB
 from hprnnpb.pb import PB
+from hprnnpb.validation import is_int
 
 METHODS = ("gd", "adam", "lbfgs")
 
@@ -72,17 +72,11 @@ def recognize(
     """
     if method not in METHODS:
         raise ValueError(f"method must be one of {METHODS}, got {method!r}")
-    if (
-        isinstance(iterations, bool)
-        or not isinstance(iterations, numbers.Integral)
-        or iterations < 0
-    ):
+    if not is_int(iterations) or iterations < 0:
         raise ValueError(f"iterations must be an int >= 0, got {iterations!r}")
     if not lr > 0:
         raise ValueError(f"lr must be positive, got {lr}")
-    if window is not None and (
-        isinstance(window, bool) or not isinstance(window, numbers.Integral) or window <= 0
-    ):
+    if window is not None and (not is_int(window) or window <= 0):
         raise ValueError(f"window must be a positive int or None, got {window!r}")
     if tol is not None and not tol >= 0:
         raise ValueError(f"tol must be >= 0 or None, got {tol}")
@@ -133,16 +127,21 @@ def recognize(
     frozen = [p.requires_grad for p in model.parameters()]
     for p in model.parameters():
         p.requires_grad_(False)
-    history = [torch.cat([rho_d, rho_v], dim=1).detach().cpu().clone()]
+
+    def snapshot() -> torch.Tensor:
+        return torch.cat([rho_d, rho_v], dim=1).detach().cpu().clone()
+
+    before = snapshot()
+    history = [before]
     try:
         for _ in tqdm(range(iterations), desc="recognize", disable=not progress, leave=False):
-            before = history[-1] if return_history else torch.cat([rho_d, rho_v], 1).detach().cpu()
             opt.step(closure)
-            now = torch.cat([rho_d, rho_v], dim=1).detach().cpu().clone()
+            now = snapshot()
             if return_history:
                 history.append(now)
             if tol is not None and float((now - before).abs().max()) <= tol:
                 break
+            before = now
     finally:
         for p, flag in zip(model.parameters(), frozen, strict=True):
             p.requires_grad_(flag)
