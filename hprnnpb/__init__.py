@@ -6,10 +6,10 @@ modes, the paper's optimizer, datasets and checkpoints. The library imports torc
 tqdm only; it never imports a simulator or an RL stack.
 """
 
-from hprnnpb.checkpoint import Checkpoint, CheckpointError, load, save
-from hprnnpb.config import HPConfig
+from hprnnpb.checkpoint import Checkpoint, CheckpointError, load, read_metadata, save
+from hprnnpb.config import EarlyStop, FitConfig, HPConfig
 from hprnnpb.data import DatasetError, SequenceDataset, encode, pad
-from hprnnpb.learning import EarlyStop, FitResult, fit
+from hprnnpb.learning import FitResult, fit
 from hprnnpb.model import HPRNNPB
 from hprnnpb.pb import PB
 from hprnnpb.prediction import generate
@@ -24,6 +24,7 @@ __all__ = [
     "CheckpointError",
     "DatasetError",
     "EarlyStop",
+    "FitConfig",
     "FitResult",
     "HPConfig",
     "SequenceDataset",
@@ -32,6 +33,7 @@ __all__ = [
     "generate",
     "load",
     "pad",
+    "read_metadata",
     "recognize",
     "save",
 ]

@@ -1,17 +1,129 @@
-"""Network configuration (sizes default to the paper's Table "Network parameters")."""
+"""Configurations: the network's sizes (:class:`HPConfig`) and a training run (:class:`FitConfig`).
+
+Both are frozen dataclasses validated in ``__post_init__`` (``TypeError`` for a wrong type,
+``ValueError`` for a wrong value) and convert to and from plain dicts, so they can be saved in
+checkpoints and JSON. Every field carries its help text in its metadata: the command lines
+(:mod:`hprnnpb.cli`) build their options from them, so defaults and help live in one place.
+"""
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass, fields
-from typing import Any
+import math
+import numbers
+import types
+import typing
+from dataclasses import MISSING, asdict, dataclass, field, fields
+from typing import Any, TypeVar
 
 from hprnnpb import paper
-from hprnnpb.validation import is_int
+from hprnnpb.validation import check_rate, is_int
+
+__all__ = ["CLOSED_LOOP_MODES", "OPTIMIZERS", "EarlyStop", "FitConfig", "HPConfig", "field_help"]
+
+#: Optimizers of :func:`hprnnpb.fit`.
+OPTIMIZERS: tuple[str, ...] = ("adam", "paper")
+#: How :class:`FitConfig.closed_loop` feeds outputs back during training.
+CLOSED_LOOP_MODES: tuple[str, ...] = ("windows", "steps")
+
+_C = TypeVar("_C")
+
+
+def _opt(default: Any, help: str) -> Any:
+    """A dataclass field with its help text (read by :func:`field_help` and the CLIs)."""
+    return field(default=default, metadata={"help": help})
+
+
+def field_help(cls: type, name: str) -> str:
+    """The help text of field ``name`` of a config class."""
+    for f in fields(cls):
+        if f.name == name:
+            return str(f.metadata.get("help", ""))
+    raise KeyError(name)
+
+
+def _type_name(hint: Any) -> str:
+    return getattr(hint, "__name__", str(hint))
+
+
+def _check_field(owner: str, name: str, hint: Any, value: Any) -> Any:
+    """Check ``value`` against the annotation ``hint``; returns it normalised (int / float).
+
+    Supports ``int``, ``float``, ``bool``, ``str``, ``tuple[int, int]`` and ``X | None``.
+    """
+    args = typing.get_args(hint)
+    if typing.get_origin(hint) in (typing.Union, types.UnionType) and type(None) in args:
+        if value is None:
+            return None
+        (hint,) = [a for a in args if a is not type(None)]
+    if hint is bool:
+        if not isinstance(value, bool):
+            raise TypeError(f"{owner}.{name} must be a bool, got {value!r}")
+        return value
+    if hint is int:
+        if not is_int(value):
+            raise TypeError(f"{owner}.{name} must be an int, got {value!r}")
+        return int(value)
+    if hint is float:
+        if isinstance(value, bool) or not isinstance(value, numbers.Real):
+            raise TypeError(f"{owner}.{name} must be a number, got {value!r}")
+        return float(value)
+    if hint is str:
+        if not isinstance(value, str):
+            raise TypeError(f"{owner}.{name} must be a str, got {value!r}")
+        return value
+    if typing.get_origin(hint) is tuple:
+        if isinstance(value, str) or not isinstance(value, tuple | list):
+            raise TypeError(f"{owner}.{name} must be a tuple, got {value!r}")
+        items = typing.get_args(hint)
+        if len(value) != len(items):
+            raise ValueError(f"{owner}.{name} must have {len(items)} items, got {value!r}")
+        return tuple(
+            _check_field(owner, f"{name}[{i}]", h, v)
+            for i, (h, v) in enumerate(zip(items, value, strict=True))
+        )
+    raise TypeError(f"{owner}.{name}: unsupported annotation {_type_name(hint)}")
+
+
+class _Config:
+    """Validation of annotated fields and plain-dict conversion, shared by the configs."""
+
+    def _check_types(self) -> None:
+        hints = typing.get_type_hints(type(self))
+        for f in fields(self):  # type: ignore[arg-type]
+            value = _check_field(type(self).__name__, f.name, hints[f.name], getattr(self, f.name))
+            object.__setattr__(self, f.name, value)
+
+    def to_dict(self) -> dict[str, Any]:
+        """A plain dict (for checkpoints and JSON)."""
+        return asdict(self)  # type: ignore[call-overload]
+
+    @classmethod
+    def from_dict(cls: type[_C], data: dict[str, Any]) -> _C:
+        """Inverse of :meth:`to_dict`; unknown keys are an error."""
+        if not isinstance(data, dict):
+            raise TypeError(f"{cls.__name__}.from_dict needs a dict, got {type(data).__name__}")
+        known = {f.name for f in fields(cls)}  # type: ignore[arg-type]
+        unknown = sorted(set(data) - known)
+        if unknown:
+            raise ValueError(
+                f"unknown {cls.__name__} keys {unknown}; expected a subset of {sorted(known)}"
+            )
+        value = {k: tuple(v) if isinstance(v, list) else v for k, v in data.items()}
+        return cls(**value)
+
+    @classmethod
+    def defaults(cls) -> dict[str, Any]:
+        """Every field's default value."""
+        return {
+            f.name: f.default
+            for f in fields(cls)  # type: ignore[arg-type]
+            if f.default is not MISSING
+        }
 
 
 @dataclass(frozen=True)
-class HPConfig:
-    """Sizes of an HP-RNNPB network.
+class HPConfig(_Config):
+    """Sizes of an HP-RNNPB network (defaults: the paper's Table "Network parameters").
 
     Args:
         n_features: k, the number of feature (colour filter) layers. Input and output both
@@ -22,44 +134,165 @@ class HPConfig:
         n_pb_ventral: n_2, size of PB^v, which feeds the *dorsal* layer through Wbar^d.
         bias: add hidden biases ``b_d, b_v`` and output biases ``c_d, c_v``. The paper has
             none (``False``).
+
+    Example:
+        >>> from hprnnpb import HPConfig
+        >>> HPConfig(n_features=2).n_io
+        4
     """
 
-    n_features: int = 2
-    n_dorsal: int = paper.N_DORSAL
-    n_ventral: int = paper.N_VENTRAL
-    n_pb_dorsal: int = paper.N_PB_1
-    n_pb_ventral: int = paper.N_PB_2
-    bias: bool = False
+    n_features: int = _opt(2, "k, feature (colour filter) layers; input = output = 2k units")
+    n_dorsal: int = _opt(paper.N_DORSAL, "dorsal ('where') hidden units, n_d")
+    n_ventral: int = _opt(paper.N_VENTRAL, "ventral ('what') hidden units, n_v")
+    n_pb_dorsal: int = _opt(paper.N_PB_1, "PB^d units (feed the ventral layer)")
+    n_pb_ventral: int = _opt(paper.N_PB_2, "PB^v units (feed the dorsal layer)")
+    bias: bool = _opt(False, "add hidden and output biases (the paper has none)")
 
     def __post_init__(self) -> None:
+        self._check_types()
         for f in fields(self):
             value = getattr(self, f.name)
-            if f.name == "bias":
-                if not isinstance(value, bool):
-                    raise TypeError(f"HPConfig.bias must be a bool, got {value!r}")
-                continue
-            if not is_int(value):
-                raise TypeError(f"HPConfig.{f.name} must be an int, got {value!r}")
-            if value <= 0:
+            if f.name != "bias" and value <= 0:
                 raise ValueError(f"HPConfig.{f.name} must be positive, got {value}")
-            object.__setattr__(self, f.name, int(value))
 
     @property
     def n_io(self) -> int:
         """Input size = output size = 2k."""
         return 2 * self.n_features
 
-    def to_dict(self) -> dict[str, Any]:
-        """A plain dict (for checkpoints and JSON)."""
-        return asdict(self)
 
-    @classmethod
-    def from_dict(cls, data: dict[str, Any]) -> HPConfig:
-        """Inverse of :meth:`to_dict`; unknown keys are an error."""
-        known = {f.name for f in fields(cls)}
-        unknown = sorted(set(data) - known)
-        if unknown:
+@dataclass(frozen=True)
+class EarlyStop:
+    """When to stop before ``epochs``.
+
+    Args:
+        target_loss: stop once the epoch's cost C (summed over sequences) is <= this.
+        patience: stop after this many epochs without an improvement of ``min_delta``.
+        min_delta: the improvement that resets the patience counter.
+    """
+
+    target_loss: float | None = None
+    patience: int | None = None
+    min_delta: float = 0.0
+
+    def __post_init__(self) -> None:
+        if self.target_loss is None and self.patience is None:
+            raise ValueError("EarlyStop needs target_loss or patience")
+        _check_early_stop("EarlyStop", self.target_loss, self.patience, self.min_delta)
+
+
+def _check_early_stop(
+    owner: str, target_loss: float | None, patience: int | None, min_delta: float
+) -> None:
+    if target_loss is not None:
+        _check_field(owner, "target_loss", float, target_loss)
+        if not math.isfinite(target_loss):
+            raise ValueError(f"target_loss must be a finite number, got {target_loss}")
+    if patience is not None:
+        if not is_int(patience):
+            raise TypeError(f"patience must be a positive int, got {patience!r}")
+        if patience <= 0:
+            raise ValueError(f"patience must be a positive int, got {patience!r}")
+    _check_field(owner, "min_delta", float, min_delta)
+    if not (math.isfinite(min_delta) and min_delta >= 0):
+        raise ValueError(f"min_delta must be a finite number >= 0, got {min_delta}")
+
+
+@dataclass(frozen=True)
+class FitConfig(_Config):
+    """Settings of one training run of :func:`hprnnpb.fit` (learning mode).
+
+    Everything that changes what training computes is here; :func:`~hprnnpb.fit` takes the
+    run-time extras (progress bar, callback, training checkpoints) as keywords.
+
+    Args:
+        optimizer: ``"adam"``, or ``"paper"``: the "Learning mode" section exactly
+            (per-weight adaptive rates starting at 1e-3 dorsal / 1e-5 ventral, PB by Eq.
+            PB-error; ``lr``, ``pb_lr`` and ``ventral_lr_scale`` are unused).
+        epochs: maximum number of epochs (full-batch updates).
+        seed: seeds the run's own random generator (noise, dropout, closed-loop windows), so
+            a run is reproducible; torch's global generator is left alone.
+        lr: Adam step size of the weights.
+        pb_lr: Adam step size of rho.
+        ventral_lr_scale: Adam's rate of the ventral-stream weights is ``lr`` times this.
+        input_noise: std of Gaussian noise added to the *present* input coordinates (the
+            non-zero layers) afresh every epoch; targets stay clean. Not in the paper.
+        input_dropout: probability that an input frame is blanked (all zeros: "no ball
+            seen") afresh every epoch, targets unchanged. Not in the paper.
+        closed_loop: share of the input steps (after the first) fed back from the network's
+            own previous output instead of the data, drawn afresh every epoch; 0 is plain
+            teacher forcing. Not in the paper (which evaluates closed loop).
+        closed_loop_mode: ``"windows"``: the fed-back steps come in runs whose lengths are
+            drawn uniformly from ``closed_loop_span`` (like an occlusion); ``"steps"``: each
+            step independently (scheduled sampling).
+        closed_loop_span: (shortest, longest) run of fed-back steps in ``"windows"`` mode.
+        target_loss: stop once the epoch's cost C is <= this (``None``: never).
+        patience: stop after this many epochs without an improvement of ``min_delta``.
+        min_delta: the improvement that resets the patience counter.
+        max_seconds: wall-clock cap; training stops (early) when reached.
+        stop_on_divergence: when the cost becomes NaN or inf, end training, put back the
+            weights and PB of the lowest-cost epoch (``FitResult.diverged``) instead of
+            raising ``FloatingPointError``. Either way no update uses a non-finite cost.
+
+    Example:
+        >>> from hprnnpb import FitConfig
+        >>> FitConfig(epochs=500).replace(lr=1e-3).lr
+        0.001
+    """
+
+    optimizer: str = _opt("adam", f"optimizer, one of {OPTIMIZERS}")
+    epochs: int = _opt(2000, "maximum number of epochs (full-batch updates)")
+    seed: int = _opt(0, "seed of the run's random generator (noise, dropout, windows)")
+    lr: float = _opt(3e-3, "Adam step size of the weights")
+    pb_lr: float = _opt(3e-2, "Adam step size of the PB internal values rho")
+    ventral_lr_scale: float = _opt(1.0, "ventral-stream Adam rate = lr x this")
+    input_noise: float = _opt(0.0, "std of noise on the present input coordinates")
+    input_dropout: float = _opt(0.0, "probability that an input frame is blanked")
+    closed_loop: float = _opt(0.0, "share of input steps fed back from the network's output")
+    closed_loop_mode: str = _opt("windows", f"how steps are fed back, one of {CLOSED_LOOP_MODES}")
+    closed_loop_span: tuple[int, int] = _opt((5, 40), "shortest and longest fed-back run")
+    target_loss: float | None = _opt(None, "stop once the cost C is <= this")
+    patience: int | None = _opt(None, "stop after this many epochs without improvement")
+    min_delta: float = _opt(0.0, "improvement that resets the patience counter")
+    max_seconds: float | None = _opt(None, "wall-clock cap in seconds")
+    stop_on_divergence: bool = _opt(
+        False, "on a non-finite cost, keep the lowest-cost epoch instead of raising"
+    )
+
+    def __post_init__(self) -> None:
+        self._check_types()
+        name = "FitConfig"
+        if self.optimizer not in OPTIMIZERS:
+            raise ValueError(f"optimizer must be one of {OPTIMIZERS}, got {self.optimizer!r}")
+        if self.epochs <= 0:
+            raise ValueError(f"epochs must be a positive int, got {self.epochs!r}")
+        for rate in ("lr", "pb_lr", "ventral_lr_scale"):
+            check_rate(rate, getattr(self, rate))
+        if not (math.isfinite(self.input_noise) and self.input_noise >= 0):
+            raise ValueError(f"input_noise must be a finite number >= 0, got {self.input_noise}")
+        if not 0.0 <= self.input_dropout < 1.0:
+            raise ValueError(f"input_dropout must be in [0, 1), got {self.input_dropout}")
+        if not 0.0 <= self.closed_loop <= 1.0:
+            raise ValueError(f"closed_loop must be in [0, 1], got {self.closed_loop}")
+        if self.closed_loop_mode not in CLOSED_LOOP_MODES:
             raise ValueError(
-                f"unknown HPConfig keys {unknown}; expected a subset of {sorted(known)}"
+                f"closed_loop_mode must be one of {CLOSED_LOOP_MODES}, "
+                f"got {self.closed_loop_mode!r}"
             )
-        return cls(**data)
+        lo, hi = self.closed_loop_span
+        if not 1 <= lo <= hi:
+            raise ValueError(f"closed_loop_span must be 1 <= shortest <= longest, got {(lo, hi)}")
+        _check_early_stop(name, self.target_loss, self.patience, self.min_delta)
+        if self.max_seconds is not None and not self.max_seconds > 0:
+            raise ValueError(f"max_seconds must be positive or None, got {self.max_seconds}")
+
+    def replace(self, **changes: Any) -> FitConfig:
+        """A copy with some fields changed (validated like a new config)."""
+        return self.from_dict({**self.to_dict(), **changes})
+
+    @property
+    def early_stop(self) -> EarlyStop | None:
+        """The early-stop rule, or ``None`` when neither target_loss nor patience is set."""
+        if self.target_loss is None and self.patience is None:
+            return None
+        return EarlyStop(self.target_loss, self.patience, self.min_delta)

@@ -29,15 +29,14 @@ from pathlib import Path
 import numpy as np
 import torch
 
+from hprnnpb.errors import DatasetError
 from hprnnpb.files import atomic_write
+
+__all__ = ["FORMAT", "VERSION", "Batch", "DatasetError", "SequenceDataset", "encode", "pad"]
 
 FORMAT = "hprnnpb-sequences"
 VERSION = 1
 _KEYS = ("sequences", "lengths", "labels", "features", "dt")
-
-
-class DatasetError(ValueError):
-    """A dataset file or object that does not follow the layout."""
 
 
 def encode(uv: np.ndarray, layer: int, n_features: int) -> np.ndarray:
@@ -232,8 +231,19 @@ def pad(
     sequences: Sequence[np.ndarray | torch.Tensor],
     dtype: torch.dtype = torch.float32,
     device: torch.device | str | None = None,
+    width: int | None = None,
 ) -> Batch:
-    """Zero-pad sequences of varying length into one :class:`Batch`."""
+    """Zero-pad sequences of varying length into one :class:`Batch`.
+
+    Args:
+        sequences: (T_i, 2k) arrays or tensors, T_i >= 2, all finite.
+        dtype, device: of the batch's tensors.
+        width: the number of features a model expects (2k), checked when given.
+
+    Raises:
+        ValueError: naming the sequence that is empty, ragged, too short or not finite, or
+            the width that does not fit the model.
+    """
     if len(sequences) == 0:
         raise ValueError("no sequences given")
     tensors = [
@@ -248,6 +258,8 @@ def pad(
             f"sequences must all be (T_i, 2k) with one width, got shapes "
             f"{[tuple(t.shape) for t in tensors]}"
         )
+    if width is not None and widths != {width}:
+        raise ValueError(f"sequences have {widths.pop()} features but the model expects {width}")
     for i, t in enumerate(tensors):
         if not bool(torch.isfinite(t).all()):
             raise ValueError(f"sequence {i} contains NaN or inf")

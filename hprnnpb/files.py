@@ -1,12 +1,25 @@
-"""Writing files so that nothing is lost: a temporary file in the same folder, then a rename."""
+"""Files that lose nothing and run nothing: atomic writes, and torch files read as plain data.
+
+Writes go to a temporary file in the same folder, then a rename. Reads of torch files use
+``torch.load(weights_only=True)``, which refuses pickled code; every failure becomes one line
+that names the file and the problem (never torch's advice to load unsafely).
+"""
 
 from __future__ import annotations
 
 import os
+import pickle
 import tempfile
+import zipfile
 from collections.abc import Callable
 from pathlib import Path
-from typing import IO
+from typing import IO, Any
+
+import torch
+
+from hprnnpb.errors import CheckpointError
+
+__all__ = ["atomic_write", "atomic_write_bytes", "load_torch_file"]
 
 
 def atomic_write(path: str | os.PathLike, write: Callable[[IO[bytes]], None]) -> Path:
@@ -21,6 +34,8 @@ def atomic_write(path: str | os.PathLike, write: Callable[[IO[bytes]], None]) ->
     try:
         with os.fdopen(fd, "wb") as f:
             write(f)
+            f.flush()
+            os.fsync(f.fileno())
         os.replace(tmp, path)
     except BaseException:
         Path(tmp).unlink(missing_ok=True)
@@ -31,3 +46,61 @@ def atomic_write(path: str | os.PathLike, write: Callable[[IO[bytes]], None]) ->
 def atomic_write_bytes(path: str | os.PathLike, data: bytes) -> Path:
     """:func:`atomic_write` of a bytes payload."""
     return atomic_write(path, lambda f: f.write(data))
+
+
+def _first_line(exc: BaseException) -> str:
+    text = str(exc).strip().splitlines()
+    return text[0].strip() if text else type(exc).__name__
+
+
+_ADVICE = (
+    "Weights only load failed",
+    "Please file an issue",
+    "Check the documentation",
+    "Re-running",
+    "In PyTorch",
+)
+
+
+def _unpickler_reason(exc: BaseException) -> str:
+    """The one informative line of torch's multi-line ``weights_only`` refusal."""
+    for line in str(exc).splitlines():
+        line = line.strip()
+        if line.startswith("WeightsUnpickler error:"):
+            line = line.removeprefix("WeightsUnpickler error:").strip()
+        if line and not line.startswith(_ADVICE):
+            return line.rstrip(".")
+    return "not a pickle of plain data"
+
+
+def load_torch_file(
+    path: str | os.PathLike, what: str, map_location: str | torch.device = "cpu"
+) -> Any:
+    """``torch.load(path, weights_only=True)`` with one-line errors.
+
+    :param what: the kind of file expected, for the messages (e.g. "hprnnpb checkpoint").
+    :raises FileNotFoundError: if there is no such file.
+    :raises CheckpointError: for anything that is not a readable torch file of plain data;
+        a pickle that would build Python objects is refused without running it.
+    """
+    path = Path(path)
+    if not path.is_file():
+        if not path.exists():
+            raise FileNotFoundError(f"{path}: no such file")
+        raise CheckpointError(f"{path} is not a file (a {what} was expected)")
+    try:
+        return torch.load(path, map_location=map_location, weights_only=True)
+    except pickle.UnpicklingError as exc:
+        reason = _unpickler_reason(exc)
+        if "GLOBAL" in reason.upper() and "unsupported" in reason.lower():
+            raise CheckpointError(
+                f"{path} is refused as a {what}: it holds pickled Python objects beyond "
+                f"plain data ({reason}); nothing in it was run"
+            ) from None
+        raise CheckpointError(f"{path} is not a readable {what}: {reason}") from None
+    except (RuntimeError, zipfile.BadZipFile, EOFError, OSError, ValueError, KeyError) as exc:
+        raise CheckpointError(f"{path} is not a readable {what}: {_first_line(exc)}") from None
+    except Exception as exc:  # anything else torch's reader raises on a damaged file
+        raise CheckpointError(
+            f"{path} is not a readable {what}: {type(exc).__name__}: {_first_line(exc)}"
+        ) from None

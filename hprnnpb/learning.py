@@ -1,50 +1,37 @@
-"""Learning mode: weights and one PB pair per training sequence, by BPTT on Eq. energy."""
+"""Learning mode: weights and one PB pair per training sequence, by BPTT on Eq. energy.
+
+:func:`fit` reads top to bottom: the settings (one :class:`~hprnnpb.FitConfig`), the set-up
+(batch, PB, optimizer, stop rules, a resumed state), the epoch loop, the result. Training
+checkpoints (:mod:`hprnnpb.training_state`) hold everything the loop carries between epochs,
+so a run killed at any point and resumed ends bitwise equal to an uninterrupted one.
+"""
 
 from __future__ import annotations
 
 import math
+import os
 import time
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields
+from pathlib import Path
+from typing import Any
 
 import numpy as np
 import torch
-from tqdm.auto import tqdm
 
 from hprnnpb import paper
+from hprnnpb.config import OPTIMIZERS, EarlyStop, FitConfig
 from hprnnpb.cost import energy
-from hprnnpb.data import pad
+from hprnnpb.data import Batch, pad
 from hprnnpb.model import HPRNNPB
 from hprnnpb.optim import AdaptiveRateGD, pb_learning_step
 from hprnnpb.pb import PB
+from hprnnpb.progress import progress_bar
+from hprnnpb.stopping import DivergenceGuard, EarlyStopping, StopRule, TimeLimit
+from hprnnpb.training_state import TrainingState, data_fingerprint, load_training_state
 from hprnnpb.validation import is_int
 
-OPTIMIZERS = ("adam", "paper")
-
-
-@dataclass(frozen=True)
-class EarlyStop:
-    """When to stop before ``epochs``.
-
-    Args:
-        target_loss: stop once the epoch's cost C (summed over sequences) is <= this.
-        patience: stop after this many epochs without an improvement of ``min_delta``.
-        min_delta: the improvement that resets the patience counter.
-    """
-
-    target_loss: float | None = None
-    patience: int | None = None
-    min_delta: float = 0.0
-
-    def __post_init__(self) -> None:
-        if self.target_loss is None and self.patience is None:
-            raise ValueError("EarlyStop needs target_loss or patience")
-        if self.target_loss is not None and not math.isfinite(self.target_loss):
-            raise ValueError(f"target_loss must be a finite number, got {self.target_loss}")
-        if self.patience is not None and (not is_int(self.patience) or self.patience <= 0):
-            raise ValueError(f"patience must be a positive int, got {self.patience!r}")
-        if not (math.isfinite(self.min_delta) and self.min_delta >= 0):
-            raise ValueError(f"min_delta must be a finite number >= 0, got {self.min_delta}")
+__all__ = ["OPTIMIZERS", "EarlyStop", "FitConfig", "FitResult", "closed_loop_mask", "fit"]
 
 
 @dataclass(frozen=True)
@@ -56,9 +43,13 @@ class FitResult:
         labels: the training labels (or ``None``).
         loss_history: Eq. energy C over the training set, per epoch (before its update).
         epochs: epochs run.
-        stopped_early: whether ``early_stop``, ``max_seconds`` or a divergence ended training.
+        stopped_early: whether early stopping, ``max_seconds`` or a divergence ended training.
         optimizer: ``"adam"`` or ``"paper"``.
-        seconds: wall-clock training time.
+        seconds: wall-clock training time (summed over resumed parts).
+        diverged: whether the cost became non-finite (with ``stop_on_divergence``); the
+            weights and PB are then those of the lowest-cost epoch.
+        config: the settings of the run (``None`` for results loaded from checkpoints
+            written before configs were saved).
     """
 
     pb: PB
@@ -69,13 +60,43 @@ class FitResult:
     optimizer: str
     seconds: float
     diverged: bool = False
-    """Whether the cost became non-finite (with ``stop_on_divergence``); the weights and PB
-    are then those of the lowest-cost epoch."""
+    config: FitConfig | None = None
 
     @property
     def final_loss(self) -> float:
         """The cost C of the last epoch (NaN when no epoch ran)."""
         return self.loss_history[-1] if self.loss_history else float("nan")
+
+
+_CONFIG_FIELDS = frozenset(f.name for f in fields(FitConfig))
+
+
+def _config_from(config: FitConfig | None, overrides: dict[str, Any]) -> FitConfig:
+    """The run's settings: ``config`` (or the defaults) with keyword overrides applied.
+
+    ``early_stop`` (an :class:`EarlyStop` or a float target cost) is accepted as the
+    keyword it always was and spread over ``target_loss``, ``patience`` and ``min_delta``.
+    """
+    if config is not None and not isinstance(config, FitConfig):
+        raise TypeError(f"config must be a FitConfig or None, got {type(config).__name__}")
+    changes = dict(overrides)
+    if "early_stop" in changes:
+        rule = changes.pop("early_stop")
+        if isinstance(rule, int | float) and not isinstance(rule, bool):
+            rule = EarlyStop(target_loss=float(rule))
+        if rule is not None and not isinstance(rule, EarlyStop):
+            raise TypeError(f"early_stop must be an EarlyStop, a float or None, got {rule!r}")
+        changes["target_loss"] = None if rule is None else rule.target_loss
+        changes["patience"] = None if rule is None else rule.patience
+        changes["min_delta"] = 0.0 if rule is None else rule.min_delta
+    unknown = sorted(set(changes) - _CONFIG_FIELDS)
+    if unknown:
+        raise TypeError(
+            f"fit() got unexpected keyword arguments {unknown}; FitConfig fields are "
+            f"{sorted(_CONFIG_FIELDS)}"
+        )
+    base = config or FitConfig()
+    return base.replace(**changes) if changes else base
 
 
 def _stream_groups(model: HPRNNPB, dorsal_lr: float, ventral_lr: float) -> list[dict]:
@@ -86,149 +107,224 @@ def _stream_groups(model: HPRNNPB, dorsal_lr: float, ventral_lr: float) -> list[
     return [{"params": dorsal, "lr": dorsal_lr}, {"params": ventral, "lr": ventral_lr}]
 
 
+def _optimizer(model: HPRNNPB, rho: list[torch.Tensor], config: FitConfig) -> torch.optim.Optimizer:
+    if config.optimizer == "adam":
+        return torch.optim.Adam(
+            [
+                *_stream_groups(model, config.lr, config.lr * config.ventral_lr_scale),
+                {"params": rho, "lr": config.pb_lr},
+            ],
+            fused=model.device.type in ("cpu", "cuda"),
+        )
+    return AdaptiveRateGD(_stream_groups(model, paper.ETA_DORSAL, paper.ETA_VENTRAL))
+
+
+def closed_loop_mask(
+    lengths: torch.Tensor,
+    steps: int,
+    share: float,
+    mode: str,
+    span: tuple[int, int],
+    generator: torch.Generator,
+) -> torch.Tensor:
+    """Which input steps are fed from the data (1) or from the network's output (0).
+
+    Step 0 always reads the data. ``"steps"``: each later step is fed back with probability
+    ``share``; ``"windows"``: runs of fed-back steps with lengths uniform in ``span`` and
+    data gaps between them drawn so that about ``share`` of each sequence is fed back.
+
+    Args:
+        lengths: T_i of each sequence (N,); the mask has ``steps`` = max T_i - 1 columns.
+        share: expected share of fed-back steps, in [0, 1].
+        mode: ``"windows"`` or ``"steps"``.
+        span: (shortest, longest) run in ``"windows"`` mode.
+        generator: the run's random generator (the only source of randomness).
+
+    Returns:
+        (N, steps) float mask.
+    """
+    n = lengths.shape[0]
+    keep = torch.ones(n, steps)
+    if share <= 0 or steps < 2:
+        return keep
+    device = generator.device
+    if mode == "steps":
+        keep = (torch.rand(n, steps, generator=generator, device=device) >= share).float()
+        keep[:, 0] = 1.0
+        return keep.cpu()
+    lo, hi = span
+    mean_run = (lo + hi) / 2
+    mean_gap = mean_run * (1.0 - share) / share if share < 1 else 0.0
+    for i in range(n):
+        t, end = 1, int(lengths[i]) - 1
+        # a first gap from [0, mean_gap] so runs are not locked to the sequence start
+        t += int(float(torch.rand((), generator=generator, device=device)) * mean_gap)
+        while t < end:
+            run = int(torch.randint(lo, hi + 1, (), generator=generator, device=device))
+            keep[i, t : min(t + run, end)] = 0.0
+            uniform = float(torch.rand((), generator=generator, device=device))
+            gap = -math.log1p(-uniform) * mean_gap
+            t += run + max(1, round(gap)) if share < 1 else run
+    return keep
+
+
+def _epoch_inputs(batch: Batch, config: FitConfig, generator: torch.Generator) -> torch.Tensor:
+    """The inputs of one epoch: noise on present coordinates, blanked frames."""
+    inputs = batch.inputs
+    if config.input_noise > 0:
+        noise = torch.randn(
+            inputs.shape, generator=generator, dtype=inputs.dtype, device=inputs.device
+        )
+        inputs = inputs + config.input_noise * noise * (inputs != 0)
+    if config.input_dropout > 0:
+        keep = torch.rand(
+            inputs.shape[:2], generator=generator, dtype=inputs.dtype, device=inputs.device
+        )
+        inputs = inputs * (keep >= config.input_dropout).unsqueeze(-1)
+    return inputs
+
+
+def _check_checkpoint_args(
+    checkpoint: str | os.PathLike | None, checkpoint_every: int | None
+) -> None:
+    if checkpoint_every is not None:
+        if not is_int(checkpoint_every):
+            raise TypeError(f"checkpoint_every must be an int, got {checkpoint_every!r}")
+        if checkpoint_every <= 0:
+            raise ValueError(f"checkpoint_every must be positive, got {checkpoint_every}")
+        if checkpoint is None:
+            raise ValueError("checkpoint_every needs checkpoint=PATH")
+
+
 def fit(
     model: HPRNNPB,
     sequences: Sequence[np.ndarray | torch.Tensor],
     labels: Sequence[str] | None = None,
+    config: FitConfig | None = None,
     *,
-    optimizer: str = "adam",
-    epochs: int = 2000,
-    seed: int = 0,
-    early_stop: EarlyStop | float | None = None,
     progress: bool = True,
-    lr: float = 3e-3,
-    pb_lr: float = 3e-2,
-    ventral_lr_scale: float = 1.0,
-    max_seconds: float | None = None,
-    input_noise: float = 0.0,
-    input_dropout: float = 0.0,
-    stop_on_divergence: bool = False,
     callback: Callable[[int, float], None] | None = None,
+    checkpoint: str | os.PathLike | None = None,
+    checkpoint_every: int | None = None,
+    resume: str | os.PathLike | None = None,
+    **overrides: Any,
 ) -> FitResult:
     """Train ``model`` in place on sequences of varying length (learning mode).
 
     Every sequence gets its own PB pair, initialised at rho = 0; one epoch is one full-batch
-    BPTT pass of Eq. energy over all sequences followed by one update.
+    BPTT pass of Eq. energy over all sequences followed by one update. The settings are one
+    :class:`~hprnnpb.FitConfig`; its fields may also be given as keywords (they override
+    ``config``), and ``early_stop=EarlyStop(...)`` or a float target cost still works.
 
     Args:
         model: the network; its weights are updated in place.
         sequences: list of (T_i, 2k) arrays.
         labels: optional label per sequence, kept in the result.
-        optimizer: ``"paper"``: the "Learning mode" section exactly (per-weight adaptive
-            rates starting at 1e-3 dorsal / 1e-5 ventral, PB by Eq. PB-error);
-            ``"adam"``: Adam on the weights (``lr``) and on rho (``pb_lr``).
-        epochs: maximum number of epochs.
-        seed: seeds the run's own random generator (the input noise), so a run is
-            reproducible; torch's global generator is left alone.
-        early_stop: an :class:`EarlyStop`, or a float read as ``EarlyStop(target_loss=...)``.
-        progress: show a tqdm progress bar.
-        lr, pb_lr: Adam step sizes of the weights and of rho (ignored by ``"paper"``).
-        ventral_lr_scale: Adam's rate of the ventral-stream weights is ``lr`` times this
-            (the paper starts the ventral stream 100 x slower than the dorsal one).
-        max_seconds: wall-clock cap; training stops (early) when reached.
-        input_noise: std of Gaussian noise added to the *present* input coordinates (the
-            non-zero layers) afresh every epoch; targets stay clean. Not in the paper: it
-            makes closed-loop generation robust to its own errors and pushes the
-            sequence-constant information into PB. 0 disables it.
-        input_dropout: probability that an input frame is blanked (all zeros: "no ball
-            seen", as under occlusion) afresh every epoch, targets unchanged. Not in the
-            paper: the network must then carry position and colour through its context and
-            PB. 0 disables it.
-        stop_on_divergence: when the cost becomes NaN or inf, end training, put back the
-            weights and PB of the lowest-cost epoch and return (``FitResult.diverged``)
-            instead of raising ``FloatingPointError``. Either way the weights are never
-            updated with a non-finite cost.
+        config: the run's settings (default ``FitConfig()``).
+        progress: show a progress bar (only on a terminal).
         callback: called as ``callback(epoch, loss)`` after every epoch.
+        checkpoint: where to write training checkpoints (atomically); see
+            :mod:`hprnnpb.training_state`.
+        checkpoint_every: write one every this many epochs (and at the end).
+        resume: a training checkpoint to continue from (the same model config, dataset and
+            settings, except that ``epochs`` may differ); its epochs count towards
+            ``epochs``.
+        overrides: :class:`~hprnnpb.FitConfig` fields.
 
     Returns:
         A :class:`FitResult`.
+
+    Example:
+        >>> import numpy as np
+        >>> from hprnnpb import HPRNNPB, HPConfig, fit
+        >>> t = np.linspace(0, 1, 10, dtype=np.float32)
+        >>> seqs = [np.stack([0.2 + 0.5 * t, 0.5 + 0 * t, 0 * t, 0 * t], axis=1)]
+        >>> result = fit(HPRNNPB(HPConfig(n_dorsal=4, n_ventral=4)), seqs, epochs=5,
+        ...              progress=False)
+        >>> result.epochs, len(result.loss_history)
+        (5, 5)
     """
-    if optimizer not in OPTIMIZERS:
-        raise ValueError(f"optimizer must be one of {OPTIMIZERS}, got {optimizer!r}")
-    if not is_int(epochs) or epochs <= 0:
-        raise ValueError(f"epochs must be a positive int, got {epochs!r}")
+    # -- settings ----------------------------------------------------------------------
+    config = _config_from(config, overrides)
     if labels is not None and len(labels) != len(sequences):
         raise ValueError(f"{len(labels)} labels for {len(sequences)} sequences")
-    if isinstance(early_stop, int | float) and not isinstance(early_stop, bool):
-        early_stop = EarlyStop(target_loss=float(early_stop))
-    if early_stop is not None and not isinstance(early_stop, EarlyStop):
-        raise TypeError(f"early_stop must be an EarlyStop, a float or None, got {early_stop!r}")
-    if not all(math.isfinite(x) and x > 0 for x in (lr, pb_lr, ventral_lr_scale)):
-        raise ValueError(
-            f"lr, pb_lr and ventral_lr_scale must be positive, got {lr}, {pb_lr}, "
-            f"{ventral_lr_scale}"
-        )
-    if not (math.isfinite(input_noise) and input_noise >= 0):
-        raise ValueError(f"input_noise must be a finite number >= 0, got {input_noise}")
-    if not 0.0 <= input_dropout < 1.0:
-        raise ValueError(f"input_dropout must be in [0, 1), got {input_dropout}")
-    if max_seconds is not None and not max_seconds > 0:
-        raise ValueError(f"max_seconds must be positive or None, got {max_seconds}")
-    generator = torch.Generator(device=model.device).manual_seed(seed)
-    batch = pad(sequences, dtype=model.dtype, device=model.device)
-    if batch.inputs.shape[-1] != model.config.n_io:
-        raise ValueError(
-            f"sequences have {batch.inputs.shape[-1]} features but the model expects "
-            f"{model.config.n_io}"
-        )
-    n = batch.inputs.shape[0]
-    start = PB.zeros(n, model.config, dtype=model.dtype).to(model.device)
+    _check_checkpoint_args(checkpoint, checkpoint_every)
+
+    # -- set-up ------------------------------------------------------------------------
+    batch = pad(sequences, dtype=model.dtype, device=model.device, width=model.config.n_io)
+    fingerprint = data_fingerprint(batch)
+    generator = torch.Generator(device=model.device).manual_seed(config.seed)
+    start = PB.zeros(len(batch.lengths), model.config, dtype=model.dtype).to(model.device)
     rho_d = start.rho_d.clone().requires_grad_(True)
     rho_v = start.rho_v.clone().requires_grad_(True)
-    if optimizer == "adam":
-        opt: torch.optim.Optimizer = torch.optim.Adam(
-            [
-                *_stream_groups(model, lr, lr * ventral_lr_scale),
-                {"params": [rho_d, rho_v], "lr": pb_lr},
-            ],
-            fused=model.device.type in ("cpu", "cuda"),
-        )
-    else:
-        opt = AdaptiveRateGD(_stream_groups(model, paper.ETA_DORSAL, paper.ETA_VENTRAL))
-    model.train()
+    opt = _optimizer(model, [rho_d, rho_v], config)
+    params = {**dict(model.named_parameters()), "rho_d": rho_d, "rho_v": rho_v}
+    guard = DivergenceGuard(params, keep_lowest=config.stop_on_divergence)
+    rules: dict[str, StopRule] = {}
+    if config.early_stop is not None:
+        rules["early_stop"] = EarlyStopping(config.early_stop)
+    if config.max_seconds is not None:
+        rules["time_limit"] = TimeLimit(config.max_seconds)
     history: list[float] = []
-    best, since_best, stopped, diverged = float("inf"), 0, False, False
-    lowest, lowest_state = float("inf"), None
+    first_epoch, seconds_before = 0, 0.0
+    if resume is not None:
+        state = load_training_state(resume, model.config, config, fingerprint)
+        state.restore(model, rho_d, rho_v, opt, generator, guard, rules)
+        history, first_epoch, seconds_before = state.history, state.epoch, state.seconds
+
+    def save_state(epoch: int) -> None:
+        TrainingState.capture(
+            model,
+            config,
+            fingerprint,
+            epoch,
+            history,
+            rho_d,
+            rho_v,
+            opt,
+            generator,
+            guard,
+            rules,
+            seconds_before + time.perf_counter() - t0,
+        ).save(checkpoint)  # type: ignore[arg-type]
+
+    # -- the epoch loop ----------------------------------------------------------------
+    model.train()
+    stopped = False
+    epoch = first_epoch
     t0 = time.perf_counter()
-    bar = tqdm(range(epochs), desc=f"fit[{optimizer}]", disable=not progress, leave=False)
-    epoch = 0
+    bar = progress_bar(
+        range(first_epoch, config.epochs),
+        enabled=progress,
+        desc=f"fit[{config.optimizer}]",
+        initial=first_epoch,
+        total=config.epochs,
+    )
     for epoch in bar:
         opt.zero_grad(set_to_none=True)
         rho_d.grad = rho_v.grad = None
-        inputs = batch.inputs
-        if input_noise > 0:
-            noise = torch.randn(
-                inputs.shape, generator=generator, dtype=inputs.dtype, device=inputs.device
-            )
-            inputs = inputs + input_noise * noise * (inputs != 0)
-        if input_dropout > 0:
-            keep = torch.rand(
-                inputs.shape[:2], generator=generator, dtype=inputs.dtype, device=inputs.device
-            )
-            inputs = inputs * (keep >= input_dropout).unsqueeze(-1)
-        outputs, _ = model(inputs, PB(rho_d, rho_v))
+        inputs = _epoch_inputs(batch, config, generator)
+        keep = closed_loop_mask(
+            batch.lengths.cpu(),
+            inputs.shape[1],
+            config.closed_loop,
+            config.closed_loop_mode,
+            config.closed_loop_span,
+            generator,
+        )
+        pb = PB(rho_d, rho_v)
+        if config.closed_loop > 0:
+            outputs, _ = model.rollout(inputs, pb, keep)
+        else:
+            outputs, _ = model(inputs, pb)
         loss = energy(outputs, batch.targets, batch.mask)
         value = float(loss.detach())
-        if not np.isfinite(value):  # before any update: the model keeps its last weights
-            if not stop_on_divergence:
-                raise FloatingPointError(f"the cost became {value} at epoch {epoch}; lower lr")
-            diverged = stopped = True
-            if lowest_state is not None:
-                weights, (rho_d_best, rho_v_best) = lowest_state
-                model.load_state_dict(weights)
-                with torch.no_grad():
-                    rho_d.copy_(rho_d_best)
-                    rho_v.copy_(rho_v_best)
+        if not guard.on_epoch(epoch, value):  # before any update: nothing non-finite lands
+            stopped = True
             break
-        if stop_on_divergence and value < lowest:  # the state this cost was computed at
-            lowest = value
-            lowest_state = (
-                {k: v.detach().clone() for k, v in model.state_dict().items()},
-                (rho_d.detach().clone(), rho_v.detach().clone()),
-            )
         loss.backward()
         opt.step()
-        if optimizer == "paper":
+        if config.optimizer == "paper":
             pb_learning_step(rho_d, rho_d.grad, batch.lengths)
             pb_learning_step(rho_v, rho_v.grad, batch.lengths)
         history.append(value)
@@ -236,28 +332,36 @@ def fit(
             callback(epoch, value)
         if progress and epoch % 20 == 0:
             bar.set_postfix(C=f"{value:.4g}")
-        if early_stop is not None:
-            if early_stop.target_loss is not None and value <= early_stop.target_loss:
-                stopped = True
-            if value < best - early_stop.min_delta:
-                best, since_best = value, 0
-            else:
-                since_best += 1
-                if early_stop.patience is not None and since_best >= early_stop.patience:
-                    stopped = True
-        if max_seconds is not None and time.perf_counter() - t0 >= max_seconds:
+        verdicts = [rule.on_epoch(epoch, value) for rule in rules.values()]
+        if checkpoint is not None and checkpoint_every and (epoch + 1) % checkpoint_every == 0:
+            save_state(epoch + 1)
+        if not all(verdicts):
             stopped = True
-        if stopped:
             break
     bar.close()
     model.eval()
+    epochs_run = epoch if guard.diverged else epoch + 1
+    if config.epochs <= first_epoch:  # resumed a run that had already done its epochs
+        epochs_run = first_epoch
+    if checkpoint is not None:
+        save_state(epochs_run)
+
+    # -- the result --------------------------------------------------------------------
     return FitResult(
         pb=PB(rho_d, rho_v).detach(),
         labels=[str(x) for x in labels] if labels is not None else None,
         loss_history=history,
-        epochs=epoch if diverged else epoch + 1,
-        stopped_early=stopped and (diverged or epoch + 1 < epochs),
-        optimizer=optimizer,
-        seconds=time.perf_counter() - t0,
-        diverged=diverged,
+        epochs=epochs_run,
+        stopped_early=stopped and (guard.diverged or epochs_run < config.epochs),
+        optimizer=config.optimizer,
+        seconds=seconds_before + time.perf_counter() - t0,
+        diverged=guard.diverged,
+        config=config,
     )
+
+
+def resume_path(out: str | os.PathLike) -> Path:
+    """Where the CLIs keep the training checkpoint of ``out``: ``model.pt`` ->
+    ``model.resume.pt``."""
+    out = Path(out)
+    return out.with_name(f"{out.stem}.resume{out.suffix or '.pt'}")

@@ -33,6 +33,7 @@ from hprnnpb import paper
 from hprnnpb.config import HPConfig
 from hprnnpb.pb import PB, lecun_tanh
 from hprnnpb.recurrence import tanh_recurrence
+from hprnnpb.rollout import mixed_rollout
 
 State = tuple[torch.Tensor, torch.Tensor]
 """Recurrent context (s^d(t), s^v(t)), shapes (N, n_d) and (N, n_v)."""
@@ -184,6 +185,47 @@ class HPRNNPB(nn.Module):
         s_v = lecun_tanh(y_v)
         return self.readout(s_d, s_v), (s_d, s_v)
 
+    def _folded(self, pb: PB, n: int) -> dict[str, torch.Tensor]:
+        """The weights with 2/3 and 1.7159 of Eq. hidden folded in (``h = s / 1.7159``).
+
+        ``W`` (H, 2k) = 2/3 [W^d; W^v]; ``c`` (n, H) = 2/3 (Wbar PB + b), the per-sequence
+        constant of Eq. input; ``A`` = 2/3 * 1.7159 diag(V^d, V^v); ``Ud``, ``Uv`` = 1.7159 U;
+        ``cd``, ``cv`` the output biases (or ``None``).
+        """
+        two_thirds, scale = paper.LECUN_B, paper.LECUN_A
+        pb_d, pb_v = self._pb_values(pb)
+        constant = torch.cat([pb_v @ self.Wbar_d.T, pb_d @ self.Wbar_v.T], dim=1)
+        if self.config.bias:
+            constant = constant + torch.cat([self.b_d, self.b_v])
+        return {
+            "W": two_thirds * torch.cat([self.W_d, self.W_v], dim=0),
+            "c": (two_thirds * constant).expand(n, -1),
+            "A": (two_thirds * scale) * torch.block_diag(self.V_d, self.V_v),
+            "Ud": scale * self.U_d,
+            "Uv": scale * self.U_v,
+            "cd": self._bias("c_d"),
+            "cv": self._bias("c_v"),
+        }
+
+    def _prepare(
+        self, inputs: torch.Tensor, pb: PB, state: State | None
+    ) -> tuple[torch.Tensor, State | None, bool]:
+        """Batch an unbatched (T, 2k) call, check shapes, move to the model's dtype."""
+        unbatched = inputs.ndim == 2
+        if unbatched:
+            inputs = inputs.unsqueeze(0)
+            if state is not None:
+                state = (state[0].reshape(1, -1), state[1].reshape(1, -1))
+        if inputs.ndim != 3:
+            raise ValueError(f"inputs must be (N, T, 2k) or (T, 2k), got {tuple(inputs.shape)}")
+        self._check(inputs, pb, state)
+        return inputs.to(dtype=self.dtype, device=self.device), state, unbatched
+
+    def _initial_h(self, n: int, hidden: int, state: State | None) -> torch.Tensor:
+        if state is None:
+            return torch.zeros(n, hidden, dtype=self.dtype, device=self.device)
+        return torch.cat(state, dim=1).to(dtype=self.dtype, device=self.device) / paper.LECUN_A
+
     def forward(
         self, inputs: torch.Tensor, pb: PB, state: State | None = None
     ) -> tuple[torch.Tensor, State]:
@@ -201,45 +243,90 @@ class HPRNNPB(nn.Module):
             outputs s^o(1..T) with the shape of ``inputs`` (row t predicts s^b(t+1)), and
             the context after the last step.
         """
-        unbatched = inputs.ndim == 2
-        if unbatched:
-            inputs = inputs.unsqueeze(0)
-            if state is not None:
-                state = (state[0].reshape(1, -1), state[1].reshape(1, -1))
-        if inputs.ndim != 3:
-            raise ValueError(f"inputs must be (N, T, 2k) or (T, 2k), got {tuple(inputs.shape)}")
-        self._check(inputs, pb, state)
-        inputs = inputs.to(dtype=self.dtype, device=self.device)
-        n = inputs.shape[0]
-        two_thirds, scale = paper.LECUN_B, paper.LECUN_A
+        inputs, state, unbatched = self._prepare(inputs, pb, state)
+        n, steps = inputs.shape[0], inputs.shape[1]
         nd = self.config.n_dorsal
-        pb_d, pb_v = self._pb_values(pb)
+        f = self._folded(pb, n)
         # Eq. input, time-major, with 2/3 folded in: z(t) = 2/3 (W s^b(t) + Wbar PB + b).
-        W = two_thirds * torch.cat([self.W_d, self.W_v], dim=0)
-        constant = torch.cat([pb_v @ self.Wbar_d.T, pb_d @ self.Wbar_v.T], dim=1)
-        if self.config.bias:
-            constant = constant + torch.cat([self.b_d, self.b_v])
         z = torch.addmm(
-            (two_thirds * constant).expand(n, -1).repeat(inputs.shape[1], 1),
+            f["c"].repeat(steps, 1),
             inputs.transpose(0, 1).reshape(-1, inputs.shape[2]),
-            W.T,
-        ).view(inputs.shape[1], n, -1)
-        A = (two_thirds * scale) * torch.block_diag(self.V_d, self.V_v)
-        if state is None:
-            h0 = torch.zeros(n, W.shape[0], dtype=self.dtype, device=self.device)
-        else:
-            h0 = torch.cat(state, dim=1).to(dtype=self.dtype, device=self.device) / scale
+            f["W"].T,
+        ).view(steps, n, -1)
+        h0 = self._initial_h(n, f["W"].shape[0], state)
         # Eq. hidden: s = 1.7159 h; the 1.7159 is folded into the readout.
-        h = tanh_recurrence(z, h0, A, (nd, self.config.n_ventral))
+        h = tanh_recurrence(z, h0, f["A"], (nd, self.config.n_ventral))
         h_d, h_v = h[..., :nd], h[..., nd:]
-        x_d = nn.functional.linear(h_d, scale * self.U_d, self._bias("c_d"))
-        x_v = nn.functional.linear(h_v, scale * self.U_v, self._bias("c_v"))
+        x_d = nn.functional.linear(h_d, f["Ud"], f["cd"])
+        x_v = nn.functional.linear(h_v, f["Uv"], f["cv"])
         outputs = (x_d * x_v).transpose(0, 1)
-        s_d, s_v = scale * h_d[-1], scale * h_v[-1]
-        new_state = (s_d, s_v)
+        return self._finish(outputs, h[-1], unbatched)
+
+    def _finish(
+        self, outputs: torch.Tensor, h_last: torch.Tensor, unbatched: bool
+    ) -> tuple[torch.Tensor, State]:
+        nd, scale = self.config.n_dorsal, paper.LECUN_A
+        s_d, s_v = scale * h_last[:, :nd], scale * h_last[:, nd:]
         if unbatched:
-            return outputs[0], (new_state[0][0], new_state[1][0])
-        return outputs, new_state
+            return outputs[0], (s_d[0], s_v[0])
+        return outputs, (s_d, s_v)
+
+    def rollout(
+        self,
+        inputs: torch.Tensor,
+        pb: PB,
+        keep: torch.Tensor | None = None,
+        state: State | None = None,
+        prev_output: torch.Tensor | None = None,
+    ) -> tuple[torch.Tensor, State]:
+        """Teacher-forced where ``keep`` is true, closed loop where it is false.
+
+        Where ``keep[i, t]`` is false the input of step t is the network's own output of step
+        t - 1 (the prediction mode's feedback), not ``inputs[i, t]``; the gradient flows
+        through both paths (:mod:`hprnnpb.rollout`). ``keep=None`` (or all true) is
+        :meth:`forward`.
+
+        Args:
+            inputs: s^b(1..T), (N, T, 2k) or (T, 2k); rows where ``keep`` is false are unused.
+            pb: parametric bias for the N sequences (or one, shared).
+            keep: (N, T) or (T,) booleans (or 0/1 floats).
+            state: context to start from; ``None`` is s(0) = 0.
+            prev_output: the output fed back at step 1 if ``keep`` is false there, (N, 2k) or
+                (2k,); ``None`` is zeros.
+
+        Returns:
+            outputs (the shape of ``inputs``) and the context after the last step.
+        """
+        if keep is None and prev_output is None:
+            return self.forward(inputs, pb, state)
+        inputs, state, unbatched = self._prepare(inputs, pb, state)
+        n, steps, width = inputs.shape
+        keep_t = torch.ones(n, steps) if keep is None else torch.as_tensor(keep)
+        keep_t = keep_t.reshape(n, steps).to(dtype=self.dtype, device=self.device)
+        if prev_output is None:
+            y0 = torch.zeros(n, width, dtype=self.dtype, device=self.device)
+        else:
+            y0 = torch.as_tensor(prev_output).to(dtype=self.dtype, device=self.device)
+            y0 = y0.reshape(-1, width).expand(n, width)
+        f = self._folded(pb, n)
+        zeros = torch.zeros(width, dtype=self.dtype, device=self.device)
+        cd = zeros if f["cd"] is None else f["cd"]
+        cv = zeros if f["cv"] is None else f["cv"]
+        h0 = self._initial_h(n, f["W"].shape[0], state)
+        y, h = mixed_rollout(
+            inputs.transpose(0, 1),
+            keep_t.transpose(0, 1),
+            f["W"],
+            f["c"],
+            f["A"],
+            f["Ud"],
+            f["Uv"],
+            cd,
+            cv,
+            h0,
+            y0,
+        )
+        return self._finish(y.transpose(0, 1), h[-1], unbatched)
 
     def extra_repr(self) -> str:
         c = self.config

@@ -51,6 +51,16 @@ class AdaptiveRateGD(torch.optim.Optimizer):
         }
         super().__init__(params, defaults)
 
+    def load_state_dict(self, state_dict: dict) -> None:
+        """As torch's, but the rates stay float64 (torch casts state to the weights' dtype,
+        which would round them and break an exact resume)."""
+        super().load_state_dict(state_dict)
+        params = [p for group in self.param_groups for p in group["params"]]
+        for index, saved in state_dict["state"].items():
+            if "eta" in saved:
+                p = params[int(index)]
+                self.state[p]["eta"] = saved["eta"].to(dtype=torch.float64, device=p.device)
+
     @torch.no_grad()
     def step(self, closure: Callable[[], torch.Tensor] | None = None) -> torch.Tensor | None:
         """One full-batch epoch update."""

@@ -15,7 +15,8 @@ def generate(model: HPRNNPB, pb: PB, prefix: np.ndarray | torch.Tensor, steps: i
     """Teacher-force ``prefix``, then feed each output back as the next input.
 
     Row 0 of the result predicts the element right after the prefix. The paper's prediction
-    experiment is ``generate(model, pb, x[:1], len(x) - 1)`` compared with ``x[1:]``.
+    experiment is ``generate(model, pb, x[:1], len(x) - 1)`` compared with ``x[1:]``. The
+    closed loop is one :meth:`HPRNNPB.rollout` (the fast NumPy kernel on the CPU).
 
     Args:
         model: the network.
@@ -25,6 +26,14 @@ def generate(model: HPRNNPB, pb: PB, prefix: np.ndarray | torch.Tensor, steps: i
 
     Returns:
         (steps, 2k), or (N, steps, 2k) for a batched prefix, as float64.
+
+    Example:
+        >>> import numpy as np
+        >>> from hprnnpb import HPRNNPB, PB, HPConfig, generate
+        >>> model = HPRNNPB(HPConfig(), seed=0)
+        >>> pb = PB.zeros(1, model.config)
+        >>> generate(model, pb, np.array([[0.4, 0.5, 0.0, 0.0]]), steps=3).shape
+        (3, 4)
     """
     if not is_int(steps) or steps < 1:
         raise ValueError(f"steps must be a positive int, got {steps!r}")
@@ -38,11 +47,12 @@ def generate(model: HPRNNPB, pb: PB, prefix: np.ndarray | torch.Tensor, steps: i
     if not bool(torch.isfinite(x).all()):
         raise ValueError("prefix contains NaN or inf")
     x = x.to(dtype=model.dtype, device=model.device)
-    outputs, state = model(x, pb)
-    current = outputs[:, -1]
-    rows = [current]
-    for _ in range(steps - 1):
-        current, state = model.step(current, pb, state)
-        rows.append(current)
-    out = torch.stack(rows, dim=1).double().cpu().numpy()
+    n, p, width = x.shape
+    # One rollout: the prefix teacher-forced, then every step fed its own previous output.
+    inputs = torch.cat([x, x.new_zeros(n, steps - 1, width)], dim=1)
+    keep = torch.zeros(n, p + steps - 1, dtype=torch.bool)
+    keep[:, :p] = True
+    outputs, _ = model.rollout(inputs, pb, keep)
+    rows = outputs[:, p - 1 :]
+    out = rows.double().cpu().numpy()
     return out[0] if unbatched else out

@@ -6,13 +6,13 @@ from collections.abc import Sequence
 
 import numpy as np
 import torch
-from tqdm.auto import tqdm
 
 from hprnnpb.cost import energy
 from hprnnpb.data import pad
 from hprnnpb.model import HPRNNPB
 from hprnnpb.pb import PB
-from hprnnpb.validation import is_int
+from hprnnpb.progress import progress_bar
+from hprnnpb.validation import check_rate, is_int
 
 METHODS = ("gd", "adam", "lbfgs")
 
@@ -74,20 +74,14 @@ def recognize(
         raise ValueError(f"method must be one of {METHODS}, got {method!r}")
     if not is_int(iterations) or iterations < 0:
         raise ValueError(f"iterations must be an int >= 0, got {iterations!r}")
-    if not lr > 0:
-        raise ValueError(f"lr must be positive, got {lr}")
+    lr = check_rate("lr", lr)
     if window is not None and (not is_int(window) or window <= 0):
         raise ValueError(f"window must be a positive int or None, got {window!r}")
     if tol is not None and not tol >= 0:
         raise ValueError(f"tol must be >= 0 or None, got {tol}")
     if isinstance(sequences, np.ndarray | torch.Tensor) and sequences.ndim == 2:
         sequences = [sequences]
-    batch = pad(list(sequences), dtype=model.dtype, device=model.device)
-    if batch.inputs.shape[-1] != model.config.n_io:
-        raise ValueError(
-            f"sequences have {batch.inputs.shape[-1]} features, the model expects "
-            f"{model.config.n_io}"
-        )
+    batch = pad(list(sequences), dtype=model.dtype, device=model.device, width=model.config.n_io)
     n = batch.inputs.shape[0]
     if init is None:
         init = PB.zeros(n, model.config, dtype=model.dtype)
@@ -134,7 +128,7 @@ def recognize(
     before = snapshot()
     history = [before]
     try:
-        for _ in tqdm(range(iterations), desc="recognize", disable=not progress, leave=False):
+        for _ in progress_bar(range(iterations), enabled=progress, desc="recognize"):
             opt.step(closure)
             now = snapshot()
             if return_history:

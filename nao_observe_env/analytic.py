@@ -54,8 +54,15 @@ def observe_trajectory(
     if noise_std > 0 and rng is None:
         rng = np.random.default_rng()
     positions = sample_path(
-        primitive, timing=timing, dt=dt, loops=loops, speed=speed, t0=t0, reach=reach,
-        noise_std=noise_std, rng=rng,
+        primitive,
+        timing=timing,
+        dt=dt,
+        loops=loops,
+        speed=speed,
+        t0=t0,
+        reach=reach,
+        noise_std=noise_std,
+        rng=rng,
     )
     px, depth = project(layout.presenter_to_world(positions), layout.observer_camera_pose(), intr)
     in_view = in_view_mask(px, depth, intr)

@@ -78,16 +78,24 @@ def record_dataset(
     if not primitives or not colours:
         raise ValueError("primitives and colours must not be empty")
     env = NaoObserveEnv(
-        vision=vision, resolution=resolution, dt=dt, timing=timing, loops=loops,
-        primitives=primitives, colours=colours,
+        vision=vision,
+        resolution=resolution,
+        dt=dt,
+        timing=timing,
+        loops=loops,
+        primitives=primitives,
+        colours=colours,
     )
-    seeds = np.random.default_rng(seed).integers(0, 2**31 - 1, size=len(primitives)
-                                                 * len(colours) * per_class)
+    seeds = np.random.default_rng(seed).integers(
+        0, 2**31 - 1, size=len(primitives) * len(colours) * per_class
+    )
     jobs = [(p, c) for p in primitives for c in colours for _ in range(per_class)]
     sequences, labels = [], []
     try:
         for (prim, colour), episode_seed in tqdm(
-            list(zip(jobs, seeds, strict=True)), desc="recording", unit="episode",
+            list(zip(jobs, seeds, strict=True)),
+            desc="recording",
+            unit="episode",
             disable=not progress,
         ):
             sequences.append(record_episode(env, prim, colour, int(episode_seed)))

@@ -63,8 +63,11 @@ class _Shape:
         """Diagonal inertia about the shape's centre, in the shape's own axes."""
         if self.kind == "box":
             x, y, z = self.size
-            return (mass * (y * y + z * z) / 12, mass * (x * x + z * z) / 12,
-                    mass * (x * x + y * y) / 12)
+            return (
+                mass * (y * y + z * z) / 12,
+                mass * (x * x + z * z) / 12,
+                mass * (x * x + y * y) / 12,
+            )
         if self.kind == "sphere":
             i = 0.4 * mass * self.size[0] ** 2
             return (i, i, i)
@@ -94,7 +97,7 @@ def _link(name: str, mass: float, shapes: Sequence[_Shape]) -> str:
     for s in shapes:
         origin = _origin(s.xyz, s.rpy)
         parts.append(
-            f'<visual>{origin}<geometry>{s.geometry()}</geometry>'
+            f"<visual>{origin}<geometry>{s.geometry()}</geometry>"
             f'<material name="{s.material}"/></visual>'
             f"<collision>{origin}<geometry>{s.geometry()}</geometry></collision>"
         )
@@ -120,8 +123,13 @@ def _joint(spec: JointSpec) -> str:
 
 def _along_x(radius: float, start: float, end: float, material: str = "shell") -> _Shape:
     """A cylinder along the link's x axis from ``start`` to ``end``."""
-    return _Shape("cylinder", (radius, end - start), ((start + end) / 2, 0.0, 0.0),
-                  (0.0, _HALF_PI, 0.0), material)
+    return _Shape(
+        "cylinder",
+        (radius, end - start),
+        ((start + end) / 2, 0.0, 0.0),
+        (0.0, _HALF_PI, 0.0),
+        material,
+    )
 
 
 def _arm_shapes() -> dict[str, list[_Shape]]:
@@ -141,14 +149,21 @@ def nao_urdf(name: str = "nao") -> str:
     legs_h = TORSO_HEIGHT - 0.09
     torso = [
         _Shape("box", (0.11, 0.15, 0.22), (0.0, 0.0, 0.02)),
-        _Shape("box", (0.10, 0.14, legs_h - 0.02), (0.0, 0.0, -0.09 - (legs_h - 0.02) / 2),
-               material="joint"),
+        _Shape(
+            "box",
+            (0.10, 0.14, legs_h - 0.02),
+            (0.0, 0.0, -0.09 - (legs_h - 0.02) / 2),
+            material="joint",
+        ),
         _Shape("box", (0.12, 0.16, 0.02), (0.01, 0.0, -TORSO_HEIGHT + 0.01)),
     ]
     links = [
         _link("torso", LINK_MASSES["torso"] + 2 * LINK_MASSES["Leg"], torso),
-        _link("Neck", LINK_MASSES["Neck"], [_Shape("cylinder", (0.015, 0.03), (0, 0, -0.01),
-                                                   material="joint")]),
+        _link(
+            "Neck",
+            LINK_MASSES["Neck"],
+            [_Shape("cylinder", (0.015, 0.03), (0, 0, -0.01), material="joint")],
+        ),
         _link("Head", LINK_MASSES["Head"], [_Shape("sphere", (0.055,), (0.0, 0.0, 0.055))]),
     ]
     shapes = _arm_shapes()
@@ -163,8 +178,10 @@ def nao_urdf(name: str = "nao") -> str:
         '<material name="{}"><color rgba="{:.3f} {:.3f} {:.3f} {:.3f}"/></material>'.format(k, *v)
         for k, v in NAO_COLOURS.items()
     )
-    return f'<?xml version="1.0"?><robot name="{name}">{materials}{"".join(links)}' \
-           f'{"".join(joints)}</robot>\n'
+    return (
+        f'<?xml version="1.0"?><robot name="{name}">{materials}{"".join(links)}'
+        f"{''.join(joints)}</robot>\n"
+    )
 
 
 _URDF_DIR: Path | None = None
@@ -183,19 +200,28 @@ def nao_urdf_path() -> str:
 def _quaternion_from_matrix(rot: np.ndarray) -> tuple[float, float, float, float]:
     """(x, y, z, w) quaternion of a rotation matrix."""
     w = math.sqrt(max(0.0, 1.0 + rot[0, 0] + rot[1, 1] + rot[2, 2])) / 2
-    x = math.copysign(math.sqrt(max(0.0, 1.0 + rot[0, 0] - rot[1, 1] - rot[2, 2])) / 2,
-                      rot[2, 1] - rot[1, 2])
-    y = math.copysign(math.sqrt(max(0.0, 1.0 - rot[0, 0] + rot[1, 1] - rot[2, 2])) / 2,
-                      rot[0, 2] - rot[2, 0])
-    z = math.copysign(math.sqrt(max(0.0, 1.0 - rot[0, 0] - rot[1, 1] + rot[2, 2])) / 2,
-                      rot[1, 0] - rot[0, 1])
+    x = math.copysign(
+        math.sqrt(max(0.0, 1.0 + rot[0, 0] - rot[1, 1] - rot[2, 2])) / 2, rot[2, 1] - rot[1, 2]
+    )
+    y = math.copysign(
+        math.sqrt(max(0.0, 1.0 - rot[0, 0] + rot[1, 1] - rot[2, 2])) / 2, rot[0, 2] - rot[2, 0]
+    )
+    z = math.copysign(
+        math.sqrt(max(0.0, 1.0 - rot[0, 0] - rot[1, 1] + rot[2, 2])) / 2, rot[1, 0] - rot[0, 1]
+    )
     return (x, y, z, w)
 
 
 #: Arms hanging down along the body (rad), for the joints not driven by a task.
 HANG_POSE: dict[str, float] = {
-    "RShoulderPitch": 1.45, "RShoulderRoll": -0.1, "RElbowYaw": 1.2, "RElbowRoll": 0.4,
-    "LShoulderPitch": 1.45, "LShoulderRoll": 0.1, "LElbowYaw": -1.2, "LElbowRoll": -0.4,
+    "RShoulderPitch": 1.45,
+    "RShoulderRoll": -0.1,
+    "RElbowYaw": 1.2,
+    "RElbowRoll": 0.4,
+    "LShoulderPitch": 1.45,
+    "LShoulderRoll": 0.1,
+    "LElbowYaw": -1.2,
+    "LElbowRoll": -0.4,
 }
 
 
@@ -212,7 +238,9 @@ class NaoRobot:
         self.name = name
         self.torso_pose = np.asarray(torso_pose, dtype=float)
         self.body_id = client.load_urdf(
-            name, nao_urdf_path(), self.torso_pose[:3, 3],
+            name,
+            nao_urdf_path(),
+            self.torso_pose[:3, 3],
             _quaternion_from_matrix(self.torso_pose[:3, :3]),
         )
         self.joints = client.joint_indices(name)
@@ -243,7 +271,10 @@ class NaoRobot:
         """Position-control the right arm towards ``q`` with NAO's effort and speed limits."""
         specs = [j for j in RIGHT_ARM_JOINTS if j.axis is not None]
         self.client.position_control(
-            self.body_id, self.arm_indices, q, [s.effort for s in specs],
+            self.body_id,
+            self.arm_indices,
+            q,
+            [s.effort for s in specs],
             [s.max_velocity for s in specs],
         )
 

@@ -314,16 +314,18 @@ def test_stop_on_divergence_puts_back_the_lowest_cost_epoch(toy) -> None:
 
 
 @pytest.mark.parametrize(
-    ("kwargs", "match"),
+    ("kwargs", "error", "match"),
     [
-        ({}, "needs target_loss or patience"),
-        ({"patience": 2.5}, "patience must be a positive int"),
-        ({"target_loss": float("nan")}, "target_loss must be a finite"),
-        ({"patience": 3, "min_delta": -1.0}, "min_delta must be"),
+        ({}, ValueError, "needs target_loss or patience"),
+        ({"patience": 2.5}, TypeError, "patience must be a positive int"),
+        ({"patience": 0}, ValueError, "patience must be a positive int"),
+        ({"target_loss": float("nan")}, ValueError, "target_loss must be a finite"),
+        ({"target_loss": "low"}, TypeError, "target_loss must be a number"),
+        ({"patience": 3, "min_delta": -1.0}, ValueError, "min_delta must be"),
     ],
 )
-def test_early_stop_rejects_bad_settings(kwargs: dict, match: str) -> None:
-    with pytest.raises(ValueError, match=match):
+def test_early_stop_rejects_bad_settings(kwargs: dict, error: type, match: str) -> None:
+    with pytest.raises(error, match=match):
         EarlyStop(**kwargs)
 
 
