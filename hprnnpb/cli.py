@@ -3,8 +3,13 @@
 Examples::
 
     hprnnpb train data.npz --out model.pt --epochs 2000
+    hprnnpb train data.npz --out model.pt --checkpoint-every 100   # killed? add --resume
     hprnnpb recognize model.pt test.npz --out pb.json
     hprnnpb predict model.pt test.npz --out prediction.npz
+
+``train``'s options are built from :class:`~hprnnpb.HPConfig` and :class:`~hprnnpb.FitConfig`
+(:mod:`hprnnpb.options`): every field is an option with the library's default and help.
+Errors (bad files, bad values) print one line and exit with status 2.
 """
 
 from __future__ import annotations
@@ -18,22 +23,35 @@ import numpy as np
 import torch
 
 from hprnnpb.checkpoint import CheckpointError, load, save
-from hprnnpb.config import HPConfig
+from hprnnpb.config import FitConfig, HPConfig
 from hprnnpb.data import DatasetError, SequenceDataset
 from hprnnpb.files import atomic_write_bytes
-from hprnnpb.learning import OPTIMIZERS, EarlyStop, fit
+from hprnnpb.learning import fit, resume_path
 from hprnnpb.metrics import nearest_centroid, per_unit_mse
 from hprnnpb.model import HPRNNPB
+from hprnnpb.options import add_config_options, config_from_args
 from hprnnpb.prediction import generate
 from hprnnpb.recognition import METHODS, recognize
 
 
+def check_features(data: SequenceDataset, data_path: object, metadata: dict, model_path: object):
+    """Refuse a dataset whose colour layers differ from the ones the model was trained on."""
+    trained = metadata.get("features")
+    if trained is not None and tuple(trained) != tuple(data.features):
+        raise DatasetError(
+            f"{data_path} has features {list(data.features)} but {model_path} was trained on "
+            f"{list(trained)} (names and order must agree)"
+        )
+
+
 def _recognise_dataset(args: argparse.Namespace, data: SequenceDataset):
-    model, result = load(args.checkpoint)
+    checkpoint = load(args.checkpoint)
+    model, result = checkpoint
     if data.n_features != model.config.n_features:
         raise DatasetError(
             f"{args.data} has {data.n_features} features, the model {model.config.n_features}"
         )
+    check_features(data, args.data, checkpoint.metadata, args.checkpoint)
     pb = recognize(
         model,
         list(data.sequences),
@@ -48,30 +66,31 @@ def _recognise_dataset(args: argparse.Namespace, data: SequenceDataset):
 
 def cmd_train(args: argparse.Namespace) -> int:
     data = SequenceDataset.load(args.data)
-    config = HPConfig(
-        n_features=data.n_features,
-        n_dorsal=args.n_dorsal,
-        n_ventral=args.n_ventral,
-        n_pb_dorsal=args.n_pb,
-        n_pb_ventral=args.n_pb,
-        bias=args.bias,
-    )
+    if args.n_pb is not None:
+        args.n_pb_dorsal = args.n_pb_ventral = args.n_pb
+    config = config_from_args(HPConfig, args, n_features=data.n_features)
+    fit_config = config_from_args(FitConfig, args)
     model = HPRNNPB(config, seed=args.seed)
+    keep = resume_path(args.out)
+    if args.resume and not keep.exists():
+        raise ValueError(f"--resume: no training checkpoint {keep} to continue from")
     result = fit(
         model,
         list(data.sequences),
         list(data.labels),
-        optimizer=args.optimizer,
-        epochs=args.epochs,
-        seed=args.seed,
-        early_stop=None if args.target_loss is None else EarlyStop(target_loss=args.target_loss),
-        lr=args.lr,
-        pb_lr=args.pb_lr,
-        input_noise=args.input_noise,
-        max_seconds=args.max_seconds,
+        fit_config,
         progress=not args.quiet,
+        checkpoint=keep if args.checkpoint_every else None,
+        checkpoint_every=args.checkpoint_every,
+        resume=keep if args.resume else None,
     )
-    save(args.out, model, result)
+    metadata = {
+        "features": list(data.features),
+        "dt": data.dt,
+        "data": str(args.data),
+        "command": "hprnnpb " + " ".join(sys.argv[1:] if args.argv is None else args.argv),
+    }
+    save(args.out, model, result, metadata=metadata)
     print(
         f"trained {result.epochs} epochs ({result.optimizer}) in {result.seconds:.1f} s, "
         f"final C = {result.final_loss:.5g}; wrote {args.out}"
@@ -129,22 +148,31 @@ def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="hprnnpb", description=__doc__.split("\n")[0])
     sub = parser.add_subparsers(dest="command", required=True)
 
-    train = sub.add_parser("train", help="learning mode: fit weights and PB to a dataset")
+    train = sub.add_parser(
+        "train",
+        help="learning mode: fit weights and PB to a dataset",
+        description="Learning mode. --seed also seeds the weight initialisation.",
+    )
     train.add_argument("data", help="training set (.npz)")
     train.add_argument("--out", required=True, help="checkpoint to write (.pt)")
-    train.add_argument("--optimizer", choices=OPTIMIZERS, default="adam")
-    train.add_argument("--epochs", type=int, default=2000)
-    train.add_argument("--seed", type=int, default=0)
-    train.add_argument("--lr", type=float, default=3e-3, help="Adam step size of the weights")
-    train.add_argument("--pb-lr", type=float, default=3e-2, help="Adam step size of rho")
-    train.add_argument("--input-noise", type=float, default=0.0)
-    train.add_argument("--target-loss", type=float, default=None)
-    train.add_argument("--max-seconds", type=float, default=None)
-    train.add_argument("--n-dorsal", type=int, default=50)
-    train.add_argument("--n-ventral", type=int, default=50)
-    train.add_argument("--n-pb", type=int, default=1, help="PB units per stream")
-    train.add_argument("--bias", action="store_true", help="add hidden/output biases")
-    train.add_argument("--quiet", action="store_true", help="no progress bar")
+    sizes = train.add_argument_group("network (HPConfig)")
+    add_config_options(sizes, HPConfig, skip=("n_features",))
+    sizes.add_argument(
+        "--n-pb", type=int, default=None, help="PB units per stream (sets both n-pb options)"
+    )
+    add_config_options(train.add_argument_group("training (FitConfig)"), FitConfig)
+    run = train.add_argument_group("run")
+    run.add_argument(
+        "--checkpoint-every",
+        type=int,
+        default=None,
+        metavar="N",
+        help="every N epochs write a training checkpoint beside --out (MODEL.resume.pt)",
+    )
+    run.add_argument(
+        "--resume", action="store_true", help="continue from MODEL.resume.pt beside --out"
+    )
+    run.add_argument("--quiet", action="store_true", help="no progress bar")
     train.set_defaults(func=cmd_train)
 
     for name, func, text in (
@@ -154,26 +182,27 @@ def build_parser() -> argparse.ArgumentParser:
         p = sub.add_parser(name, help=text)
         p.add_argument("checkpoint", help="checkpoint written by `hprnnpb train`")
         p.add_argument("data", help="sequences to recognise (.npz)")
-        p.add_argument("--window", type=int, default=None, help="last a targets in the cost")
-        p.add_argument("--iterations", type=int, default=300)
-        p.add_argument("--lr", type=float, default=0.05)
-        p.add_argument("--method", choices=METHODS, default="lbfgs")
+        p.add_argument("--window", type=int, default=None, help="last a targets in the cost (all)")
+        p.add_argument("--iterations", type=int, default=300, help="maximum updates (300)")
+        p.add_argument("--lr", type=float, default=0.05, help="step size of gd / adam (0.05)")
+        p.add_argument("--method", choices=METHODS, default="lbfgs", help="optimizer (lbfgs)")
         p.add_argument("--out", default=None, help="write results here (.json / .npz)")
         p.add_argument("--quiet", action="store_true", help="no progress bar")
         p.set_defaults(func=func)
         if name == "predict":
-            p.add_argument("--prefix", type=int, default=1, help="teacher-forced steps")
+            p.add_argument("--prefix", type=int, default=1, help="teacher-forced steps (1)")
     return parser
 
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``hprnnpb`` console script."""
     args = build_parser().parse_args(argv)
+    args.argv = None if argv is None else list(argv)
     threads = torch.get_num_threads()
     torch.set_num_threads(1)  # tiny matrices: one thread is fastest (see README)
     try:
         return args.func(args)
-    except (DatasetError, CheckpointError, OSError, ValueError) as exc:
+    except (DatasetError, CheckpointError, OSError, ValueError, TypeError) as exc:
         print(f"hprnnpb {args.command}: error: {exc}", file=sys.stderr)
         return 2
     finally:

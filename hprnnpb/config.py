@@ -28,9 +28,9 @@ CLOSED_LOOP_MODES: tuple[str, ...] = ("windows", "steps")
 _C = TypeVar("_C")
 
 
-def _opt(default: Any, help: str) -> Any:
-    """A dataclass field with its help text (read by :func:`field_help` and the CLIs)."""
-    return field(default=default, metadata={"help": help})
+def _opt(default: Any, help: str, choices: tuple[str, ...] | None = None) -> Any:
+    """A dataclass field with its help text (and allowed values), read by the CLIs."""
+    return field(default=default, metadata={"help": help, "choices": choices})
 
 
 def field_help(cls: type, name: str) -> str:
@@ -226,6 +226,12 @@ class FitConfig(_Config):
             drawn uniformly from ``closed_loop_span`` (like an occlusion); ``"steps"``: each
             step independently (scheduled sampling).
         closed_loop_span: (shortest, longest) run of fed-back steps in ``"windows"`` mode.
+        closed_loop_warmup: share of ``epochs`` over which the fed-back share grows linearly
+            from 0 to ``closed_loop``: a network that cannot yet predict learns little from
+            its own outputs, so it first learns teacher-forced.
+        grad_clip: scale the weights' gradient (all of it, one norm) down to this norm when
+            it is larger (``None``: no clipping); rho is not clipped. Closed-loop runs can
+            produce rare huge gradients that this keeps from derailing Adam.
         target_loss: stop once the epoch's cost C is <= this (``None``: never).
         patience: stop after this many epochs without an improvement of ``min_delta``.
         min_delta: the improvement that resets the patience counter.
@@ -240,7 +246,7 @@ class FitConfig(_Config):
         0.001
     """
 
-    optimizer: str = _opt("adam", f"optimizer, one of {OPTIMIZERS}")
+    optimizer: str = _opt("adam", "optimizer ('paper': the paper's rule exactly)", OPTIMIZERS)
     epochs: int = _opt(2000, "maximum number of epochs (full-batch updates)")
     seed: int = _opt(0, "seed of the run's random generator (noise, dropout, windows)")
     lr: float = _opt(3e-3, "Adam step size of the weights")
@@ -249,8 +255,14 @@ class FitConfig(_Config):
     input_noise: float = _opt(0.0, "std of noise on the present input coordinates")
     input_dropout: float = _opt(0.0, "probability that an input frame is blanked")
     closed_loop: float = _opt(0.0, "share of input steps fed back from the network's output")
-    closed_loop_mode: str = _opt("windows", f"how steps are fed back, one of {CLOSED_LOOP_MODES}")
+    closed_loop_mode: str = _opt(
+        "windows", "fed-back steps in runs ('windows') or one by one", CLOSED_LOOP_MODES
+    )
     closed_loop_span: tuple[int, int] = _opt((5, 40), "shortest and longest fed-back run")
+    closed_loop_warmup: float = _opt(
+        0.0, "share of the epochs over which closed_loop ramps up from 0 (teacher forcing)"
+    )
+    grad_clip: float | None = _opt(None, "clip the weights' gradient norm to this (None: off)")
     target_loss: float | None = _opt(None, "stop once the cost C is <= this")
     patience: int | None = _opt(None, "stop after this many epochs without improvement")
     min_delta: float = _opt(0.0, "improvement that resets the patience counter")
@@ -279,9 +291,13 @@ class FitConfig(_Config):
                 f"closed_loop_mode must be one of {CLOSED_LOOP_MODES}, "
                 f"got {self.closed_loop_mode!r}"
             )
+        if not 0.0 <= self.closed_loop_warmup <= 1.0:
+            raise ValueError(f"closed_loop_warmup must be in [0, 1], got {self.closed_loop_warmup}")
         lo, hi = self.closed_loop_span
         if not 1 <= lo <= hi:
             raise ValueError(f"closed_loop_span must be 1 <= shortest <= longest, got {(lo, hi)}")
+        if self.grad_clip is not None:
+            check_rate("grad_clip", self.grad_clip)
         _check_early_stop(name, self.target_loss, self.patience, self.min_delta)
         if self.max_seconds is not None and not self.max_seconds > 0:
             raise ValueError(f"max_seconds must be positive or None, got {self.max_seconds}")

@@ -149,9 +149,10 @@ def closed_loop_mask(
         return keep
     device = generator.device
     if mode == "steps":
-        keep = (torch.rand(n, steps, generator=generator, device=device) >= share).float()
+        keep = (torch.rand(n, steps, generator=generator, device=device) >= share).float().cpu()
         keep[:, 0] = 1.0
-        return keep.cpu()
+        beyond = torch.arange(steps).unsqueeze(0) >= (lengths.cpu() - 1).unsqueeze(1)
+        return torch.where(beyond, torch.ones_like(keep), keep)
     lo, hi = span
     mean_run = (lo + hi) / 2
     mean_gap = mean_run * (1.0 - share) / share if share < 1 else 0.0
@@ -166,6 +167,14 @@ def closed_loop_mask(
             gap = -math.log1p(-uniform) * mean_gap
             t += run + max(1, round(gap)) if share < 1 else run
     return keep
+
+
+def _closed_loop_share(config: FitConfig, epoch: int) -> float:
+    """The fed-back share of one epoch: ``closed_loop`` after a linear warm-up."""
+    ramp = config.closed_loop_warmup * config.epochs
+    if ramp <= 0:
+        return config.closed_loop
+    return config.closed_loop * min(1.0, epoch / ramp)
 
 
 def _epoch_inputs(batch: Batch, config: FitConfig, generator: torch.Generator) -> torch.Tensor:
@@ -304,16 +313,17 @@ def fit(
         opt.zero_grad(set_to_none=True)
         rho_d.grad = rho_v.grad = None
         inputs = _epoch_inputs(batch, config, generator)
+        share = _closed_loop_share(config, epoch)
         keep = closed_loop_mask(
             batch.lengths.cpu(),
             inputs.shape[1],
-            config.closed_loop,
+            share,
             config.closed_loop_mode,
             config.closed_loop_span,
             generator,
         )
         pb = PB(rho_d, rho_v)
-        if config.closed_loop > 0:
+        if share > 0:
             outputs, _ = model.rollout(inputs, pb, keep)
         else:
             outputs, _ = model(inputs, pb)
@@ -323,6 +333,8 @@ def fit(
             stopped = True
             break
         loss.backward()
+        if config.grad_clip is not None:
+            torch.nn.utils.clip_grad_norm_(list(model.parameters()), config.grad_clip)
         opt.step()
         if config.optimizer == "paper":
             pb_learning_step(rho_d, rho_d.grad, batch.lengths)

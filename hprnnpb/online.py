@@ -1,0 +1,462 @@
+"""Online recognition: the HP-RNNPB as a streaming forward model (no simulator imports).
+
+:class:`OnlineRecognizer` takes one encoded row per time step, or ``None`` when nothing is
+seen, and returns a :class:`Prediction`: the filled-in estimate, the next row, rows
+1..horizon ahead, the PB it currently believes, and how surprising the newest observation was.
+
+While the object is seen the network runs teacher-forced and its PB is refined; while it is
+hidden the network runs closed loop from its own predictions with the PB held (object
+permanence), and recognition resumes when the object returns.
+
+Design (what was chosen, and why)
+---------------------------------
+Recognising the PB is what makes or breaks the fill-in. Measured on the project's forward
+models (smooth timing, head still, 160x120): closed-loop fill-in from the PB learned for the
+sequence gave 1-9 px after 1-20 hidden steps, from a PB that L-BFGS recognised on the visible
+prefix starting at rho = 0 up to 30-100 px, because the recognition cost has several basins
+in PB space and the descent from rho = 0 often lands in the wrong one. Starting L-BFGS from
+the best of a 7 x 7 grid of PB values (whole visible history) gave 2.9 / 3.5 / 3.9 / 5.3 px
+after 5 / 10 / 20 / 40 hidden steps. Re-running that offline search costs 50-80 ms a step,
+so the recogniser keeps its two ingredients online, each O(1) per step:
+
+1. **A bank of PB hypotheses scored on the whole history.** ``candidates`` (a grid over PB
+   space by default, or e.g. the training PB table) each run the network alongside, batched
+   in one NumPy step; each keeps an exponentially forgetting sum of its squared prediction
+   errors (``memory`` steps). This holds the long-history information without re-running
+   long windows: the score of a hypothesis is its error over everything seen so far.
+2. **Local refinement of the working PB** (row 0 of the bank) by warm-started gradient steps
+   of Eq. PB_recognition on the last ``window`` rows (``method="gd"``: ``rho += lr sum
+   delta^PB``; ``"adam"``: the same gradient with Adam steps; ``"none"``: no refinement),
+   through the BPTT kernel of :mod:`hprnnpb.rollout` (NumPy, no autograd). When a fixed
+   hypothesis explains the history clearly better (its score below ``1 - switch_margin``
+   times the working one's), the working PB jumps to it.
+
+Every step runs in NumPy on float64 copies of the weights (torch's per-call overhead is
+several times NumPy's on these small arrays): latency is reported by ``benchmarks.speed``
+(``online_step_ms``); the goal is a median <= 1 ms with the shipped models.
+"""
+
+from __future__ import annotations
+
+from collections import deque
+from dataclasses import dataclass
+
+import numpy as np
+import torch
+
+from hprnnpb import paper
+from hprnnpb.model import HPRNNPB
+from hprnnpb.pb import PB
+from hprnnpb.rollout import _backward_loop, _forward_loop
+from hprnnpb.validation import check_rate, is_int
+
+__all__ = ["ONLINE_METHODS", "OnlineRecognizer", "Prediction", "default_candidates"]
+
+#: Refinement methods of :class:`OnlineRecognizer`.
+ONLINE_METHODS: tuple[str, ...] = ("ekf", "gd", "adam", "none")
+_ADAM_BETAS = (0.9, 0.999)
+
+
+@dataclass(frozen=True)
+class Prediction:
+    """What :meth:`OnlineRecognizer.step` returns for one time step.
+
+    Attributes:
+        estimate: (2k,) the observation when one was given, the filled-in value when not
+            (object permanence); zeros before anything was ever seen.
+        next: (2k,) the prediction of the next row.
+        ahead: (horizon, 2k) rows 1..horizon ahead (``ahead[0]`` is ``next``).
+        pb: the working PB (one row).
+        surprise: squared error, summed over all 2k features, between the newest observation
+            and the ``next`` predicted for it one step earlier (0 when hidden, and at the
+            first observation after a reset).
+        hidden: whether this step had no observation.
+    """
+
+    estimate: np.ndarray
+    next: np.ndarray
+    ahead: np.ndarray
+    pb: PB
+    surprise: float
+    hidden: bool
+
+
+def default_candidates(model: HPRNNPB, per_dim: int = 7, limit: float = 2.5) -> PB:
+    """A grid of ``per_dim`` values of rho in [-limit, limit] per PB unit (for up to 3 PB
+    units in all; above that a seeded uniform sample of ``per_dim ** 2`` points)."""
+    c = model.config
+    dims = c.n_pb_dorsal + c.n_pb_ventral
+    axis = np.linspace(-limit, limit, per_dim)
+    if dims <= 3:
+        grid = np.stack(np.meshgrid(*[axis] * dims, indexing="ij"), -1).reshape(-1, dims)
+    else:
+        grid = np.random.default_rng(0).uniform(-limit, limit, (per_dim**2, dims))
+    return PB(torch.tensor(grid[:, : c.n_pb_dorsal]), torch.tensor(grid[:, c.n_pb_dorsal :]))
+
+
+def _f(rho: np.ndarray) -> np.ndarray:
+    """Eq. PB-trans, f(rho) = 1.7159 tanh(2/3 rho)."""
+    return paper.LECUN_A * np.tanh(paper.LECUN_B * rho)
+
+
+def _f_prime(rho: np.ndarray) -> np.ndarray:
+    t = np.tanh(paper.LECUN_B * rho)
+    return paper.LECUN_A * paper.LECUN_B * (1.0 - t * t)
+
+
+class OnlineRecognizer:
+    """Streaming recognition and prediction with a trained HP-RNNPB (see the module doc).
+
+    Args:
+        model: a trained network (read once; later changes to it are not seen).
+        window: a, the number of recent rows the refinement's cost covers (Eq.
+            PB_recognition).
+        updates_per_step: refinement updates per observed step.
+        lr: gamma of ``"gd"``, the step size of ``"adam"``.
+        horizon: rows predicted ahead.
+        method: ``"gd"``, ``"adam"`` or ``"none"`` (bank only).
+        candidates: fixed PB hypotheses scored on the whole history (default:
+            :func:`default_candidates`); an empty bank is not allowed.
+        memory: time constant (steps) of the hypotheses' forgetting error sums; ``None``
+            never forgets.
+        switch_margin: the working PB jumps to a hypothesis whose score is below ``1 -
+            switch_margin`` times its own.
+        pb: the working PB after :meth:`reset` (default: the candidates' mean rho).
+
+    Example:
+        >>> import numpy as np
+        >>> from hprnnpb import HPRNNPB, HPConfig
+        >>> from hprnnpb.online import OnlineRecognizer
+        >>> rec = OnlineRecognizer(HPRNNPB(HPConfig(), seed=0), horizon=3)
+        >>> p = rec.step(np.array([0.4, 0.5, 0.0, 0.0]))
+        >>> p.next.shape, p.ahead.shape, p.hidden
+        ((4,), (3, 4), False)
+        >>> rec.step(None).hidden
+        True
+    """
+
+    def __init__(
+        self,
+        model: HPRNNPB,
+        *,
+        window: int = 20,
+        updates_per_step: int = 1,
+        lr: float = 0.05,
+        horizon: int = 5,
+        method: str = "gd",
+        candidates: PB | None = None,
+        memory: float | None = 400.0,
+        switch_margin: float = 0.1,
+        pb: PB | None = None,
+        ekf_prior: float = 0.5,
+        ekf_noise: float = 0.01,
+        ekf_drift: float = 0.002,
+    ) -> None:
+        if not isinstance(model, HPRNNPB):
+            raise TypeError(f"model must be an HPRNNPB, got {type(model).__name__}")
+        for name, value, low in (
+            ("window", window, 2),
+            ("updates_per_step", updates_per_step, 0),
+            ("horizon", horizon, 1),
+        ):
+            if not is_int(value):
+                raise TypeError(f"{name} must be an int, got {value!r}")
+            if value < low:
+                raise ValueError(f"{name} must be >= {low}, got {value}")
+        if not isinstance(method, str):
+            raise TypeError(f"method must be a str, got {method!r}")
+        if method not in ONLINE_METHODS:
+            raise ValueError(f"method must be one of {ONLINE_METHODS}, got {method!r}")
+        self.lr = check_rate("lr", lr)
+        if memory is not None:
+            check_rate("memory", memory)
+        if not (isinstance(switch_margin, int | float) and 0.0 <= switch_margin < 1.0):
+            raise ValueError(f"switch_margin must be in [0, 1), got {switch_margin!r}")
+        self.window, self.updates_per_step, self.horizon = (
+            int(window),
+            int(updates_per_step),
+            int(horizon),
+        )
+        self.method = method
+        self.memory = None if memory is None else float(memory)
+        self.switch_margin = float(switch_margin)
+        self.ekf_prior = check_rate("ekf_prior", ekf_prior)
+        self.ekf_noise = check_rate("ekf_noise", ekf_noise)
+        self.ekf_drift = float(ekf_drift)
+        self.config = model.config
+        self._load_weights(model)
+        bank = default_candidates(model) if candidates is None else candidates
+        if not isinstance(bank, PB):
+            raise TypeError(f"candidates must be a PB or None, got {type(bank).__name__}")
+        if len(bank) == 0:
+            raise ValueError("candidates must hold at least one PB row")
+        self._candidates = self._rho_of(bank, "candidates")
+        self._initial = None if pb is None else self._rho_of(pb, "pb")
+        if self._initial is not None and len(self._initial) != 1:
+            raise ValueError(f"pb must be one PB row, got {len(self._initial)}")
+        self.reset()
+
+    # -- set-up ----------------------------------------------------------------------------
+    def _rho_of(self, pb: PB, name: str) -> np.ndarray:
+        c = self.config
+        if pb.rho_d.shape[1] != c.n_pb_dorsal or pb.rho_v.shape[1] != c.n_pb_ventral:
+            raise ValueError(
+                f"{name} has PB widths ({pb.rho_d.shape[1]}, {pb.rho_v.shape[1]}); the model "
+                f"needs ({c.n_pb_dorsal}, {c.n_pb_ventral})"
+            )
+        rho = torch.cat([pb.rho_d, pb.rho_v], dim=1).detach().cpu().double().numpy()
+        return np.ascontiguousarray(rho)
+
+    def _load_weights(self, model: HPRNNPB) -> None:
+        """Float64 NumPy copies of the folded weights (see :mod:`hprnnpb.rollout`)."""
+        c = model.config
+        with torch.no_grad():
+            f = model._folded(PB.zeros(1, c, dtype=model.dtype).to(model.device), 1)
+            arr = {
+                k: None if v is None else v.detach().cpu().double().numpy() for k, v in f.items()
+            }
+            wbar_d = model.Wbar_d.detach().cpu().double().numpy()
+            wbar_v = model.Wbar_v.detach().cpu().double().numpy()
+        self._W, self._A = arr["W"], arr["A"]
+        self._Ud, self._Uv = arr["Ud"], arr["Uv"]
+        zeros = np.zeros(c.n_io)
+        self._cd = zeros if arr["cd"] is None else arr["cd"]
+        self._cv = zeros if arr["cv"] is None else arr["cv"]
+        self._c_bias = arr["c"][0]  # 2/3 b (zeros without biases)
+        nd, nv, n1, n2 = c.n_dorsal, c.n_ventral, c.n_pb_dorsal, c.n_pb_ventral
+        # c(rho) = 2/3 (B f(rho) + b): dorsal rows get PB^v through Wbar^d, ventral rows PB^d.
+        B = np.zeros((nd + nv, n1 + n2))
+        B[:nd, n1:] = wbar_d
+        B[nd:, :n1] = wbar_v
+        self._B = paper.LECUN_B * B
+        self._H = nd + nv
+
+    def _const(self, rho: np.ndarray) -> np.ndarray:
+        """Eq. input's per-sequence constant, folded: (K, H) for rho (K, n_pb)."""
+        return _f(rho) @ self._B.T + self._c_bias
+
+    def _step(self, u: np.ndarray, h: np.ndarray, c: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """One network step for a batch: inputs u (K, 2k), states h (K, H), constants c."""
+        h = np.tanh(u @ self._W.T + c + h @ self._A.T)
+        nd = self.config.n_dorsal
+        y = (h[:, :nd] @ self._Ud.T + self._cd) * (h[:, nd:] @ self._Uv.T + self._cv)
+        return h, y
+
+    # -- API -------------------------------------------------------------------------------
+    def reset(self, pb: PB | None = None) -> None:
+        """Forget the history; start from ``pb`` (one row) or the constructor's default."""
+        if pb is not None:
+            rho0 = self._rho_of(pb, "pb")
+            if len(rho0) != 1:
+                raise ValueError(f"pb must be one PB row, got {len(rho0)}")
+        elif self._initial is not None:
+            rho0 = self._initial
+        else:
+            rho0 = self._candidates.mean(axis=0, keepdims=True)
+        self._rho = np.concatenate([rho0, self._candidates]).copy()  # row 0: the working PB
+        k = len(self._rho)
+        self._c = self._const(self._rho)
+        self._h = np.zeros((k, self._H))
+        self._y = np.zeros((k, self.config.n_io))  # each row's prediction of the next input
+        self._score = np.zeros(k)
+        self._seen = False
+        self._buffer: deque[tuple[np.ndarray, bool]] = deque()
+        self._h_start = np.zeros((1, self._H))
+        self._y_start = np.zeros((1, self.config.n_io))
+        self._adam_m = np.zeros(self._rho.shape[1])
+        self._adam_v = np.zeros(self._rho.shape[1])
+        self._adam_t = 0
+        self._pb_cache: PB | None = None
+        n_pb = self._rho.shape[1]
+        self._S = np.zeros((self._H, n_pb))  # d h(t) / d rho of the working row (RTRL)
+        self._J = np.zeros((self.config.n_io, n_pb))  # d y(t) / d rho
+        self._P = np.eye(n_pb) * self.ekf_prior**2
+
+    @property
+    def pb(self) -> PB:
+        """The working PB (one row)."""
+        if self._pb_cache is None:
+            rho = torch.from_numpy(self._rho[:1].copy())
+            n1 = self.config.n_pb_dorsal
+            self._pb_cache = PB(rho[:, :n1], rho[:, n1:])
+        return self._pb_cache
+
+    def step(self, observation: np.ndarray | None) -> Prediction:
+        """Consume one time step: an encoded (2k,) row, or ``None`` for "nothing seen".
+
+        :raises ValueError: for a row of the wrong shape or with NaN / inf (the state is
+            then unchanged).
+        """
+        hidden = observation is None
+        width = self.config.n_io
+        if not hidden:
+            x = np.asarray(observation, dtype=np.float64).reshape(-1)
+            if x.shape != (width,):
+                raise ValueError(
+                    f"observation must be a ({width},) row or None, got shape "
+                    f"{np.shape(observation)}"
+                )
+            if not np.isfinite(x).all():
+                raise ValueError("observation contains NaN or inf")
+        if not self._seen and hidden:  # nothing known yet: nothing to fill in
+            zeros = np.zeros(width)
+            return Prediction(zeros, zeros, np.zeros((self.horizon, width)), self.pb, 0.0, True)
+        predicted = self._y[0].copy()
+        if hidden:
+            feed = self._y.copy()
+            surprise = 0.0
+            estimate = predicted
+        else:
+            surprise = float(((x - predicted) ** 2).sum()) if self._seen else 0.0
+            if self._seen:
+                errors = ((x - self._y) ** 2).sum(axis=1)
+                decay = 1.0 if self.memory is None else 1.0 - 1.0 / self.memory
+                self._score = decay * self._score + errors
+            feed = np.broadcast_to(x, self._y.shape)
+            estimate = x
+            if self.method == "ekf" and self._seen:
+                self._ekf_update(x - predicted)
+        h_prev, y_prev = self._h[:1].copy(), self._y[:1].copy()
+        self._h, self._y = self._step(feed, self._h, self._c)
+        if self.method == "ekf":
+            self._propagate(h_prev, y_prev, fed_back=hidden)
+        self._remember(estimate, observed=not hidden)
+        if not hidden:
+            if (
+                self.method in ("gd", "adam")
+                and self.updates_per_step > 0
+                and len(self._buffer) >= 2
+            ):
+                self._refine()
+            self._maybe_switch()
+        self._seen = True
+        return Prediction(
+            estimate=np.array(estimate, dtype=np.float64),
+            next=self._y[0].copy(),
+            ahead=self._ahead(),
+            pb=self.pb,
+            surprise=surprise,
+            hidden=hidden,
+        )
+
+    # -- internals -------------------------------------------------------------------------
+    def _remember(self, row: np.ndarray, observed: bool) -> None:
+        """Append a row to the refinement window; advance the window's start state."""
+        self._buffer.append((np.array(row, dtype=np.float64), observed))
+        if len(self._buffer) > self.window:
+            old, old_observed = self._buffer.popleft()
+            u = old[None] if old_observed else self._y_start
+            self._h_start, self._y_start = self._step(u, self._h_start, self._c[:1])
+
+    def _window_arrays(self) -> tuple[np.ndarray, np.ndarray]:
+        rows = np.stack([r for r, _ in self._buffer])[:, None, :]
+        keep = np.array([[float(o)] for _, o in self._buffer])
+        return rows, keep
+
+    def _window_forward(self, rows: np.ndarray, keep: np.ndarray, c: np.ndarray):
+        return _forward_loop(
+            rows,
+            keep,
+            self._W,
+            c,
+            self._A,
+            self._Ud,
+            self._Uv,
+            self._cd,
+            self._cv,
+            self._h_start,
+            self._y_start,
+        )
+
+    def _refine(self) -> None:
+        """``updates_per_step`` steps of Eq. PB_recognition on the window, then re-run it."""
+        rows, keep = self._window_arrays()
+        targets_ok = keep[1:, 0] > 0  # a target exists where the next row was observed
+        rho = self._rho[:1].copy()
+        for _ in range(self.updates_per_step):
+            c = self._const(rho)
+            _, h, xd, xv, y = self._window_forward(rows, keep, c)
+            g_y = np.zeros_like(y)
+            g_y[:-1, 0] = (y[:-1, 0] - rows[1:, 0]) * targets_ok[:, None]
+            ga = _backward_loop(g_y, None, keep, h, xd, xv, self._W, self._A, self._Ud, self._Uv)[0]
+            grad_c = ga.sum(axis=0)  # (1, H): dC/dc
+            grad = (grad_c @ self._B) * _f_prime(rho)  # dC/drho = -sum delta^PB
+            rho = rho - self._update(grad[0])
+        self._rho[0] = rho[0]
+        self._c[0] = self._const(rho)[0]
+        _, h, _, _, y = self._window_forward(rows, keep, self._c[:1])
+        self._h[0], self._y[0] = h[-1, 0], y[-1, 0]
+        self._pb_cache = None
+
+    def _propagate(self, h_prev: np.ndarray, y_prev: np.ndarray, fed_back: bool) -> None:
+        """RTRL: carry d h / d rho and d y / d rho of the working row through one step."""
+        del h_prev, y_prev
+        nd = self.config.n_dorsal
+        h = self._h[0]
+        drive = self._A @ self._S + self._B * _f_prime(self._rho[0])
+        if fed_back:  # the input was the previous output, which depends on rho too
+            drive = drive + self._W @ self._J
+        self._S = (1.0 - h * h)[:, None] * drive
+        xd = h[:nd] @ self._Ud.T + self._cd
+        xv = h[nd:] @ self._Uv.T + self._cv
+        self._J = xv[:, None] * (self._Ud @ self._S[:nd]) + xd[:, None] * (self._Uv @ self._S[nd:])
+
+    def _ekf_update(self, innovation: np.ndarray) -> None:
+        """Extended Kalman filter on rho (Gauss-Newton on the whole history, forgetting by
+        the drift ``ekf_drift``): the innovation of this step's observation against the
+        prediction made for it, through J = d y / d rho."""
+        J, P = self._J, self._P + np.eye(len(self._P)) * self.ekf_drift**2
+        S_inn = J @ P @ J.T + np.eye(len(J)) * self.ekf_noise**2
+        K = np.linalg.solve(S_inn, J @ P).T
+        delta = K @ innovation
+        self._P = (np.eye(len(P)) - K @ J) @ P
+        self._rho[0] += delta
+        self._c[0] = self._const(self._rho[:1])[0]
+        self._h[0] += self._S @ delta  # first-order correction of the state to the new rho
+        self._pb_cache = None
+
+    def _update(self, grad: np.ndarray) -> np.ndarray:
+        if self.method == "gd":  # Eq. PB_recognition: rho += gamma sum delta^PB
+            return self.lr * grad
+        b1, b2 = _ADAM_BETAS
+        self._adam_t += 1
+        self._adam_m = b1 * self._adam_m + (1 - b1) * grad
+        self._adam_v = b2 * self._adam_v + (1 - b2) * grad * grad
+        m_hat = self._adam_m / (1 - b1**self._adam_t)
+        v_hat = self._adam_v / (1 - b2**self._adam_t)
+        return self.lr * m_hat / (np.sqrt(v_hat) + 1e-8)
+
+    def _maybe_switch(self) -> None:
+        """Jump the working PB to a fixed hypothesis that explains the history clearly
+        better; the refinement window restarts from there."""
+        best = 1 + int(np.argmin(self._score[1:]))
+        if self._score[best] >= (1.0 - self.switch_margin) * self._score[0]:
+            return
+        self._rho[0], self._c[0] = self._rho[best], self._c[best]
+        self._h[0], self._y[0], self._score[0] = self._h[best], self._y[best], self._score[best]
+        self._buffer.clear()
+        self._h_start, self._y_start = self._h[:1].copy(), self._y[:1].copy()
+        self._adam_m[:] = 0.0
+        self._adam_v[:] = 0.0
+        self._adam_t = 0
+        self._S[:] = 0.0
+        self._J[:] = 0.0
+        self._P = np.eye(len(self._P)) * self.ekf_prior**2
+        self._pb_cache = None
+
+    def _ahead(self) -> np.ndarray:
+        """Rows 1..horizon ahead: the working row's closed loop from its current state."""
+        out = np.empty((self.horizon, self.config.n_io))
+        h, y = self._h[:1], self._y[:1]
+        out[0] = y[0]
+        for i in range(1, self.horizon):
+            h, y = self._step(y, h, self._c[:1])
+            out[i] = y[0]
+        return out
+
+    def __repr__(self) -> str:
+        return (
+            f"OnlineRecognizer(window={self.window}, updates_per_step={self.updates_per_step}, "
+            f"lr={self.lr}, horizon={self.horizon}, method={self.method!r}, "
+            f"candidates={len(self._candidates)}, memory={self.memory})"
+        )

@@ -1,0 +1,185 @@
+"""FitConfig, the stop rules, closed-loop masks and the CLI options built from the configs."""
+
+from __future__ import annotations
+
+import argparse
+from dataclasses import fields
+
+import pytest
+import torch
+
+from hprnnpb import HPRNNPB, EarlyStop, FitConfig, HPConfig, fit
+from hprnnpb.cli import build_parser
+from hprnnpb.learning import closed_loop_mask
+from hprnnpb.options import add_config_options, config_from_args, option_name
+from hprnnpb.stopping import DivergenceGuard, EarlyStopping
+
+SMALL = HPConfig(n_dorsal=6, n_ventral=6)
+
+
+def test_fit_config_round_trips_through_plain_dicts() -> None:
+    c = FitConfig(epochs=7, closed_loop=0.2, closed_loop_span=(3, 9), patience=4)
+    assert FitConfig.from_dict(c.to_dict()) == c
+    as_lists = {**c.to_dict(), "closed_loop_span": [3, 9]}  # JSON and checkpoints store lists
+    assert FitConfig.from_dict(as_lists) == c
+    assert c.early_stop == EarlyStop(patience=4)
+    assert FitConfig().early_stop is None
+    with pytest.raises(ValueError, match="unknown FitConfig keys"):
+        FitConfig.from_dict({"learning_rate": 1.0})
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "error", "match"),
+    [
+        ({"epochs": 1.5}, TypeError, "epochs must be an int"),
+        ({"epochs": 0}, ValueError, "epochs must be a positive int"),
+        ({"lr": "fast"}, TypeError, "lr must be a number"),
+        ({"lr": float("inf")}, ValueError, "lr must be positive and finite"),
+        ({"optimizer": 3}, TypeError, "optimizer must be a str"),
+        ({"closed_loop": 1.5}, ValueError, r"closed_loop must be in \[0, 1\]"),
+        ({"closed_loop_span": (4, 2)}, ValueError, "closed_loop_span must be"),
+        ({"closed_loop_span": 4}, TypeError, "closed_loop_span must be a tuple"),
+        ({"stop_on_divergence": 1}, TypeError, "stop_on_divergence must be a bool"),
+        ({"grad_clip": 0.0}, ValueError, "grad_clip must be positive"),
+    ],
+)
+def test_fit_config_validates_types_and_values(kwargs: dict, error: type, match: str) -> None:
+    with pytest.raises(error, match=match):
+        FitConfig(**kwargs)
+
+
+def test_fit_takes_a_config_or_keywords_alike(toy) -> None:
+    seqs, labels = toy
+    a = fit(HPRNNPB(SMALL, seed=0), seqs, labels, FitConfig(epochs=5, seed=2), progress=False)
+    b = fit(HPRNNPB(SMALL, seed=0), seqs, labels, epochs=5, seed=2, progress=False)
+    assert a.loss_history == b.loss_history and a.config == b.config == FitConfig(epochs=5, seed=2)
+    with pytest.raises(TypeError, match="unexpected keyword arguments"):
+        fit(HPRNNPB(SMALL), seqs, epoch=3, progress=False)
+    with pytest.raises(TypeError, match="config must be a FitConfig"):
+        fit(HPRNNPB(SMALL), seqs, None, {"epochs": 3}, progress=False)
+
+
+def test_recognize_and_fit_share_the_rate_check(trained) -> None:
+    from hprnnpb import recognize
+
+    model, _, seqs = trained
+    for bad in (float("inf"), 0.0, -1.0):
+        with pytest.raises(ValueError, match="lr must be positive and finite"):
+            recognize(model, seqs[0], lr=bad)
+        with pytest.raises(ValueError, match="lr must be positive and finite"):
+            FitConfig(lr=bad)
+
+
+def test_early_stopping_counts_and_restores() -> None:
+    rule = EarlyStopping(EarlyStop(patience=2, min_delta=0.5))
+    assert [rule.on_epoch(e, c) for e, c in enumerate([3.0, 2.9, 2.8])] == [True, True, False]
+    again = EarlyStopping(EarlyStop(patience=2, min_delta=0.5))
+    again.load_state_dict(rule.state_dict())
+    assert again.best == 3.0 and again.since_best == 2
+    assert EarlyStopping(EarlyStop(target_loss=1.0)).on_epoch(0, 1.0) is False
+
+
+def test_divergence_guard_keeps_the_lowest_state() -> None:
+    w = torch.zeros(2)
+    guard = DivergenceGuard({"w": w}, keep_lowest=True)
+    assert guard.on_epoch(0, 5.0)
+    w += 1.0
+    assert guard.on_epoch(1, 4.0)  # lowest: w = 1
+    w += 1.0
+    assert guard.on_epoch(2, 6.0)
+    assert not guard.on_epoch(3, float("nan")) and guard.diverged
+    assert torch.equal(w, torch.ones(2))
+    with pytest.raises(FloatingPointError, match="the cost became inf at epoch 0"):
+        DivergenceGuard({"w": w}, keep_lowest=False).on_epoch(0, float("inf"))
+
+
+@pytest.mark.parametrize("mode", ["windows", "steps"])
+def test_closed_loop_masks_hit_their_share_and_are_seeded(mode: str) -> None:
+    lengths = torch.tensor([401, 301, 401])
+
+    def draw(seed: int) -> torch.Tensor:
+        g = torch.Generator().manual_seed(seed)
+        return closed_loop_mask(lengths, 400, 0.3, mode, (5, 15), g)
+
+    keep = draw(0)
+    assert keep.shape == (3, 400) and bool((keep[:, 0] == 1).all())
+    fed = 1 - keep[0]
+    shares = [float(1 - draw(s)[[0, 2]].mean()) for s in range(20)]
+    assert abs(sum(shares) / len(shares) - 0.3) < 0.03
+    assert torch.equal(draw(0), keep) and not torch.equal(draw(1), keep)
+    if mode == "windows":  # runs of 5..15 steps (a run may be cut at the sequence end)
+        runs, count = [], 0
+        for v in fed.tolist()[:-15]:
+            if v:
+                count += 1
+            elif count:
+                runs.append(count)
+                count = 0
+        assert runs and min(runs) >= 5 and max(runs) <= 15
+    assert bool((keep[1, 300:] == 1).all())  # nothing fed back past a sequence's end
+    assert torch.equal(closed_loop_mask(lengths, 400, 0.0, mode, (5, 15), None), torch.ones(3, 400))
+
+
+def test_closed_loop_training_runs_and_differs_from_teacher_forcing(toy) -> None:
+    seqs, labels = toy
+    tf = fit(HPRNNPB(SMALL, seed=0), seqs, labels, epochs=5, progress=False)
+    cl = fit(
+        HPRNNPB(SMALL, seed=0),
+        seqs,
+        labels,
+        epochs=5,
+        progress=False,
+        closed_loop=0.5,
+        closed_loop_span=(2, 3),
+    )
+    assert tf.loss_history[0] == cl.loss_history[0] or cl.loss_history[0] > 0
+    assert cl.loss_history != tf.loss_history
+    warm = fit(
+        HPRNNPB(SMALL, seed=0),
+        seqs,
+        labels,
+        epochs=5,
+        progress=False,
+        closed_loop=0.5,
+        closed_loop_span=(2, 3),
+        closed_loop_warmup=1.0,
+    )
+    assert warm.loss_history[0] == tf.loss_history[0]  # epoch 0 of the warm-up: share 0
+
+
+def test_every_config_field_is_a_train_option_with_the_same_default() -> None:
+    parser = build_parser()
+    train = next(
+        a for a in parser._subparsers._group_actions[0].choices.values() if a.prog.endswith("train")
+    )
+    dests = {a.dest: a for a in train._actions}
+    for cls, skip in ((FitConfig, set()), (HPConfig, {"n_features"})):
+        for f in fields(cls):
+            if f.name in skip:
+                continue
+            assert f.name in dests, f"{cls.__name__}.{f.name} has no option"
+            action = dests[f.name]
+            assert option_name(f.name) in action.option_strings
+            assert action.default == f.default, f.name
+            assert str(f.default) in action.help
+
+
+def test_options_round_trip_to_the_config() -> None:
+    parser = argparse.ArgumentParser()
+    add_config_options(parser, FitConfig)
+    args = parser.parse_args(
+        [
+            "--epochs",
+            "9",
+            "--closed-loop-span",
+            "2",
+            "7",
+            "--no-stop-on-divergence",
+            "--max-seconds",
+            "none",
+            "--grad-clip",
+            "2",
+        ]
+    )
+    c = config_from_args(FitConfig, args)
+    assert c == FitConfig(epochs=9, closed_loop_span=(2, 7), grad_clip=2.0)
