@@ -38,6 +38,7 @@ several times NumPy's on these small arrays): latency is reported by ``benchmark
 
 from __future__ import annotations
 
+import functools
 from collections import deque
 from dataclasses import dataclass
 
@@ -66,19 +67,34 @@ class Prediction:
             (object permanence); zeros before anything was ever seen.
         next: (2k,) the prediction of the next row.
         ahead: (horizon, 2k) rows 1..horizon ahead (``ahead[0]`` is ``next``).
-        pb: the working PB (one row).
         surprise: squared error, summed over all 2k features, between the newest observation
             and the ``next`` predicted for it one step earlier (0 when hidden, and at the
             first observation after a reset).
         hidden: whether this step had no observation.
+        rho: the working PB's internal values, (n_pb_dorsal + n_pb_ventral,), rho^d first.
+        n_pb_dorsal: how many of them are rho^d.
+        pb: the working PB as a one-row :class:`~hprnnpb.PB` (made on first access).
+        pb_values: its activations f(rho), PB^d then PB^v (Eq. PB-trans).
     """
 
     estimate: np.ndarray
     next: np.ndarray
     ahead: np.ndarray
-    pb: PB
     surprise: float
     hidden: bool
+    rho: np.ndarray
+    n_pb_dorsal: int
+
+    @functools.cached_property
+    def pb(self) -> PB:
+        """The working PB, one row."""
+        rho = torch.from_numpy(self.rho[None].copy())
+        return PB(rho[:, : self.n_pb_dorsal], rho[:, self.n_pb_dorsal :])
+
+    @property
+    def pb_values(self) -> np.ndarray:
+        """PB activations f(rho), PB^d then PB^v."""
+        return _f(self.rho)
 
 
 def default_candidates(model: HPRNNPB, per_dim: int = 7, limit: float = 2.5) -> PB:
@@ -219,6 +235,10 @@ class OnlineRecognizer:
             wbar_v = model.Wbar_v.detach().cpu().double().numpy()
         self._W, self._A = arr["W"], arr["A"]
         self._Ud, self._Uv = arr["Ud"], arr["Uv"]
+        # Contiguous transposes for the per-step products (a transposed view is several times
+        # slower in BLAS here).
+        self._W_t, self._A_t = np.ascontiguousarray(self._W.T), np.ascontiguousarray(self._A.T)
+        self._Ud_t, self._Uv_t = np.ascontiguousarray(self._Ud.T), np.ascontiguousarray(self._Uv.T)
         zeros = np.zeros(c.n_io)
         self._cd = zeros if arr["cd"] is None else arr["cd"]
         self._cv = zeros if arr["cv"] is None else arr["cv"]
@@ -229,17 +249,18 @@ class OnlineRecognizer:
         B[:nd, n1:] = wbar_d
         B[nd:, :n1] = wbar_v
         self._B = paper.LECUN_B * B
+        self._B_t = np.ascontiguousarray(self._B.T)
         self._H = nd + nv
 
     def _const(self, rho: np.ndarray) -> np.ndarray:
         """Eq. input's per-sequence constant, folded: (K, H) for rho (K, n_pb)."""
-        return _f(rho) @ self._B.T + self._c_bias
+        return _f(rho) @ self._B_t + self._c_bias
 
     def _step(self, u: np.ndarray, h: np.ndarray, c: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """One network step for a batch: inputs u (K, 2k), states h (K, H), constants c."""
-        h = np.tanh(u @ self._W.T + c + h @ self._A.T)
+        h = np.tanh(u @ self._W_t + c + h @ self._A_t)
         nd = self.config.n_dorsal
-        y = (h[:, :nd] @ self._Ud.T + self._cd) * (h[:, nd:] @ self._Uv.T + self._cv)
+        y = (h[:, :nd] @ self._Ud_t + self._cd) * (h[:, nd:] @ self._Uv_t + self._cv)
         return h, y
 
     # -- API -------------------------------------------------------------------------------
@@ -300,7 +321,15 @@ class OnlineRecognizer:
                 raise ValueError("observation contains NaN or inf")
         if not self._seen and hidden:  # nothing known yet: nothing to fill in
             zeros = np.zeros(width)
-            return Prediction(zeros, zeros, np.zeros((self.horizon, width)), self.pb, 0.0, True)
+            return Prediction(
+                zeros,
+                zeros,
+                np.zeros((self.horizon, width)),
+                0.0,
+                True,
+                self._rho[0].copy(),
+                self.config.n_pb_dorsal,
+            )
         predicted = self._y[0].copy()
         if hidden:
             feed = self._y.copy()
@@ -334,9 +363,10 @@ class OnlineRecognizer:
             estimate=np.array(estimate, dtype=np.float64),
             next=self._y[0].copy(),
             ahead=self._ahead(),
-            pb=self.pb,
             surprise=surprise,
             hidden=hidden,
+            rho=self._rho[0].copy(),
+            n_pb_dorsal=self.config.n_pb_dorsal,
         )
 
     # -- internals -------------------------------------------------------------------------
@@ -397,8 +427,8 @@ class OnlineRecognizer:
         if fed_back:  # the input was the previous output, which depends on rho too
             drive = drive + self._W @ self._J
         self._S = (1.0 - h * h)[:, None] * drive
-        xd = h[:nd] @ self._Ud.T + self._cd
-        xv = h[nd:] @ self._Uv.T + self._cv
+        xd = h[:nd] @ self._Ud_t + self._cd
+        xv = h[nd:] @ self._Uv_t + self._cv
         self._J = xv[:, None] * (self._Ud @ self._S[:nd]) + xd[:, None] * (self._Uv @ self._S[nd:])
 
     def _ekf_update(self, innovation: np.ndarray) -> None:

@@ -57,7 +57,11 @@ def _forward_loop(
     nd = Ud.shape[1]
     u_all, h_all = _empty(x, x.shape), _empty(x, (T, N, H))
     xd_all, xv_all, y_all = _empty(x, (T, N, O)), _empty(x, (T, N, O)), _empty(x, (T, N, O))
-    W_t, A_t, Ud_t, Uv_t = W.T, A.T, Ud.T, Uv.T
+    # Contiguous transposes: BLAS runs a product with a transposed view several times slower.
+    if isinstance(x, np.ndarray):
+        W_t, A_t, Ud_t, Uv_t = (np.ascontiguousarray(m.T) for m in (W, A, Ud, Uv))
+    else:
+        W_t, A_t, Ud_t, Uv_t = (m.T.contiguous() for m in (W, A, Ud, Uv))
     h, y = h0, y0
     for t in range(T):
         k = keep[t][:, None]

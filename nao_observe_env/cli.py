@@ -1,15 +1,32 @@
 """``nao-observe``: command-line entry point of the simulated scene.
 
-``nao-observe record --out FILE.npz`` records the paper's data set from the simulator in the
-model's ``.npz`` layout (:mod:`hprnnpb.data`); ``nao-observe speed`` prints env steps/s.
+Commands:
+
+- ``nao-observe record --out FILE.npz``: the paper's data set from the simulator, in the
+  model's ``.npz`` layout (:mod:`hprnnpb.data`);
+- ``nao-observe pretrain --env-id ID --out MODEL.pt``: a forward model for an env
+  (:mod:`nao_observe_env.pretrain`), with resumable training checkpoints;
+- ``nao-observe speed``: env steps per second.
+
+Choices (timings, visions, primitives, colours) come from the package's registries, and the
+training options from :class:`hprnnpb.FitConfig`. Errors print one line and exit with 2.
 """
 
 from __future__ import annotations
 
 import argparse
+import json
+import shlex
 import sys
 from collections.abc import Sequence
 from pathlib import Path
+
+from hprnnpb import FitConfig
+from hprnnpb.errors import CheckpointError, DatasetError
+from hprnnpb.options import add_config_options, config_from_args
+from nao_observe_env.primitives import PRIMITIVES, TIMINGS
+from nao_observe_env.settings import VISIONS
+from nao_observe_env.vision import COLOURS
 
 __all__ = ["main"]
 
@@ -24,24 +41,138 @@ def _resolution(text: str) -> tuple[int, int]:
     return width, height
 
 
+def _json_object(text: str) -> dict:
+    try:
+        value = json.loads(text)
+    except json.JSONDecodeError as err:
+        raise argparse.ArgumentTypeError(f"not valid JSON ({err}): {text!r}") from None
+    if not isinstance(value, dict):
+        raise argparse.ArgumentTypeError(f"must be a JSON object, got {text!r}")
+    return value
+
+
 def _parser() -> argparse.ArgumentParser:
+    from nao_observe_env.pretrain import FORWARD_FIT, LOOPS, PER_CLASS
+
     parser = argparse.ArgumentParser(prog="nao-observe", description=__doc__.split("\n")[0])
     sub = parser.add_subparsers(dest="command", required=True)
     rec = sub.add_parser("record", help="record the paper's data set from the simulator")
     rec.add_argument("--out", required=True, help="output .npz file")
     rec.add_argument("--per-class", type=int, default=5, help="recordings per class (5)")
-    rec.add_argument("--primitives", nargs="+", default=["cosine", "square"])
-    rec.add_argument("--colours", nargs="+", default=["yellow", "green"])
-    rec.add_argument("--timing", choices=["paper", "smooth"], default="paper")
+    rec.add_argument(
+        "--primitives",
+        nargs="+",
+        default=["cosine", "square"],
+        choices=sorted(PRIMITIVES),
+        help="motion primitives (cosine square)",
+    )
+    rec.add_argument(
+        "--colours",
+        nargs="+",
+        default=["yellow", "green"],
+        choices=sorted(COLOURS),
+        help="colour filters in layer order (yellow green)",
+    )
+    rec.add_argument("--timing", choices=TIMINGS, default="paper", help="timing preset (paper)")
     rec.add_argument("--dt", type=float, default=0.2, help="sampling period in s (0.2)")
-    rec.add_argument("--loops", type=int, default=1)
-    rec.add_argument("--vision", choices=["render", "analytic"], default="render")
-    rec.add_argument("--resolution", type=_resolution, default=(160, 120), help="WxH, 4:3")
-    rec.add_argument("--seed", type=int, default=0)
+    rec.add_argument("--loops", type=int, default=1, help="loops per recording (1)")
+    rec.add_argument("--vision", choices=VISIONS, default="render", help="vision path (render)")
+    rec.add_argument(
+        "--resolution", type=_resolution, default=(160, 120), help="WxH, 4:3 (160x120)"
+    )
+    rec.add_argument("--seed", type=int, default=0, help="seed of the recordings (0)")
     rec.add_argument("--quiet", action="store_true", help="no progress bar")
+
+    pre = sub.add_parser(
+        "pretrain",
+        help="record an env's episodes and train a forward model for it",
+        description="Record head-still, occlusion-free episodes with the env's settings, "
+        "train an HP-RNNPB on them and save it with metadata (the wrapper checks it).",
+    )
+    pre.add_argument("--env-id", default="NaoObserve-v0", help="registered env id (NaoObserve-v0)")
+    pre.add_argument(
+        "--env-kwargs",
+        type=_json_object,
+        default={},
+        help='env keywords as JSON, e.g. \'{"vision": "analytic"}\'',
+    )
+    pre.add_argument(
+        "--per-class", type=int, default=PER_CLASS, help=f"episodes per class ({PER_CLASS})"
+    )
+    pre.add_argument("--loops", type=int, default=LOOPS, help=f"loops per episode ({LOOPS})")
+    pre.add_argument("--data-seed", type=int, default=0, help="seed of the recordings (0)")
+    pre.add_argument("--out", required=True, help="checkpoint to write (.pt)")
+    pre.add_argument(
+        "--baselines",
+        action="store_true",
+        help="also train the Elman and GRU baselines (same data and settings), beside --out",
+    )
+    pre.add_argument(
+        "--checkpoint-every",
+        type=int,
+        default=None,
+        metavar="N",
+        help="every N epochs write OUT.resume.pt (default: none)",
+    )
+    pre.add_argument("--resume", action="store_true", help="continue from OUT.resume.pt")
+    pre.add_argument("--quiet", action="store_true", help="no progress bars")
+    add_config_options(
+        pre.add_argument_group("training (FitConfig; defaults: the forward-model recipe)"),
+        FitConfig,
+        defaults=FORWARD_FIT.to_dict(),
+    )
+
     speed = sub.add_parser("speed", help="measure env steps per second")
-    speed.add_argument("--steps", type=int, default=500)
+    speed.add_argument("--steps", type=int, default=500, help="rendered steps; analytic x10 (500)")
     return parser
+
+
+def _record(args: argparse.Namespace) -> None:
+    if Path(args.out).suffix != ".npz":
+        raise ValueError(f"--out must end in .npz, got {args.out!r}")
+    from nao_observe_env.record import record_dataset
+
+    data = record_dataset(
+        primitives=tuple(args.primitives),
+        colours=tuple(args.colours),
+        per_class=args.per_class,
+        timing=args.timing,
+        dt=args.dt,
+        loops=args.loops,
+        vision=args.vision,
+        resolution=args.resolution,
+        seed=args.seed,
+        progress=not args.quiet,
+    )
+    path = data.save(args.out)
+    print(f"wrote {len(data)} sequences ({int(data.lengths.sum())} samples) to {path}")
+
+
+def _pretrain(args: argparse.Namespace, argv: Sequence[str] | None) -> None:
+    from nao_observe_env.pretrain import pretrain
+
+    words = sys.argv[1:] if argv is None else list(argv)
+    result = pretrain(
+        args.env_id,
+        args.env_kwargs,
+        out=args.out,
+        per_class=args.per_class,
+        loops=args.loops,
+        data_seed=args.data_seed,
+        config=config_from_args(FitConfig, args),
+        baselines=args.baselines,
+        checkpoint_every=args.checkpoint_every,
+        resume=args.resume,
+        progress=not args.quiet,
+        command="nao-observe " + " ".join(shlex.quote(w) for w in words),
+    )
+    r = result.fit_result
+    print(
+        f"trained on {len(result.data)} episodes ({int(result.data.lengths.sum())} steps): "
+        f"{r.epochs} epochs in {r.seconds:.0f} s, final C = {r.final_loss:.4g}; wrote {result.path}"
+    )
+    for kind, path in result.baselines.items():
+        print(f"baseline {kind}: wrote {path}")
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -49,31 +180,16 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = _parser().parse_args(argv)
     try:
         if args.command == "record":
-            if Path(args.out).suffix != ".npz":
-                raise ValueError(f"--out must end in .npz, got {args.out!r}")
-            from nao_observe_env.record import record_dataset
-
-            data = record_dataset(
-                primitives=tuple(args.primitives),
-                colours=tuple(args.colours),
-                per_class=args.per_class,
-                timing=args.timing,
-                dt=args.dt,
-                loops=args.loops,
-                vision=args.vision,
-                resolution=args.resolution,
-                seed=args.seed,
-                progress=not args.quiet,
-            )
-            path = data.save(args.out)
-            print(f"wrote {len(data)} sequences ({int(data.lengths.sum())} samples) to {path}")
+            _record(args)
+        elif args.command == "pretrain":
+            _pretrain(args, argv)
         else:
             from nao_observe_env.benchmark import env_steps_per_s
 
             for vision, n in (("render", args.steps), ("analytic", 10 * args.steps)):
                 print(f"{vision}: {env_steps_per_s(vision, n):.0f} steps/s")
-    except ValueError as err:
-        print(f"nao-observe: error: {err}", file=sys.stderr)
+    except (ValueError, TypeError, DatasetError, CheckpointError, OSError) as err:
+        print(f"nao-observe {args.command}: error: {err}", file=sys.stderr)
         return 2
     return 0
 

@@ -50,28 +50,17 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-from nao_observe_env.camera import check_resolution
-from nao_observe_env.checks import check_choice, check_int, check_non_negative, check_positive
-from nao_observe_env.episode import (
-    VIOLATIONS,
-    EpisodePlan,
-    OcclusionWindow,
-    episode_times,
-    parse_occlusion,
-    plan_episode,
-    violation_step,
-)
+from nao_observe_env.checks import check_choice
+from nao_observe_env.episode import VIOLATIONS, EpisodePlan, plan_episode
 from nao_observe_env.layout import DEFAULT_LAYOUT, SceneLayout
 from nao_observe_env.nao_facts import BOTTOM_CAMERA
-from nao_observe_env.primitives import PRIMITIVES, TIMINGS, get_primitive
+from nao_observe_env.primitives import PRIMITIVES
 from nao_observe_env.scene import BallView, NaoScene
+from nao_observe_env.settings import OBS_MODES, PRESENTERS, VISIONS, EnvSettings
 from nao_observe_env.vision import Detection, detect, draw_detections, encode, get_colour
 
-__all__ = ["OBS_MODES", "PRESENTERS", "VISIONS", "NaoObserveEnv"]
+__all__ = ["OBS_MODES", "PRESENTERS", "VISIONS", "EnvSettings", "NaoObserveEnv"]
 
-VISIONS: tuple[str, ...] = ("render", "analytic")
-OBS_MODES: tuple[str, ...] = ("vector", "image", "dict")
-PRESENTERS: tuple[str, ...] = ("kinematic", "dynamic")
 _RESET_OPTIONS = frozenset({"primitive", "colour", "occlusion", "violation"})
 _TAN_H = math.tan(BOTTOM_CAMERA.hfov / 2)
 _TAN_V = math.tan(BOTTOM_CAMERA.vfov / 2)
@@ -127,66 +116,34 @@ class NaoObserveEnv(gym.Env):
         speed: float = 1.0,
         max_head_speed: float = 1.0,
         layout: SceneLayout = DEFAULT_LAYOUT,
+        render_view: str = "observer",
     ) -> None:
         super().__init__()
         self._closed = False
-        self.vision = check_choice("vision", vision, VISIONS)
-        self.obs_mode = check_choice("obs_mode", obs_mode, OBS_MODES)
-        self.presenter = check_choice("presenter", presenter, PRESENTERS)
-        self.timing = check_choice("timing", timing, TIMINGS)
-        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
-            raise ValueError(
-                f"render_mode must be None or one of {self.metadata['render_modes']}, "
-                f"got {render_mode!r}"
-            )
-        self.render_mode = render_mode
-        self.resolution = check_resolution(resolution)
-        self.dt = check_positive("dt", dt)
-        self.metadata = {**type(self).metadata, "render_fps": 1.0 / self.dt}
-        if not primitives or isinstance(primitives, str):
-            raise ValueError(f"primitives must be a non-empty tuple of names, got {primitives!r}")
-        self.primitives = tuple(get_primitive(p).name for p in primitives)
-        if not colours or isinstance(colours, str) or len(set(colours)) != len(colours):
-            raise ValueError(f"colours must be a tuple of distinct names, got {colours!r}")
-        self.colours = tuple(get_colour(c).name for c in colours)
-        self._filters = [get_colour(c) for c in self.colours]
-        self.noise_std = check_non_negative("noise_std", noise_std)
-        self.loops = check_int("loops", loops)
-        self.speed = check_positive("speed", speed)
-        self.max_head_speed = check_positive("max_head_speed", max_head_speed)
-        if not isinstance(layout, SceneLayout):
-            raise ValueError(f"layout must be a SceneLayout, got {layout!r}")
-        self.layout = layout
-        try:
-            self._times = episode_times(timing, dt=self.dt, loops=self.loops, speed=self.speed)
-        except ValueError as err:
-            raise ValueError(f"dt / loops / speed give no episode: {err}") from None
-        if self._times.size < 2:
-            raise ValueError(
-                f"dt={dt!r} leaves no step in an episode of {self._times.size * self.dt:g} s "
-                f"(timing={timing!r}, loops={loops!r}, speed={speed!r}): use a smaller dt"
-            )
-        self.violation = check_choice(
-            "violation", "none" if violation is None else violation, VIOLATIONS
+        self.settings = EnvSettings(
+            vision=vision,
+            resolution=resolution,
+            dt=dt,
+            obs_mode=obs_mode,
+            presenter=presenter,
+            timing=timing,
+            render_mode=render_mode,
+            render_view=render_view,
+            primitives=tuple(primitives) if isinstance(primitives, list) else primitives,
+            colours=tuple(colours) if isinstance(colours, list) else colours,
+            occlusion=occlusion,
+            violation=violation,
+            noise_std=noise_std,
+            loops=loops,
+            speed=speed,
+            max_head_speed=max_head_speed,
+            layout=layout,
         )
-        self.occlusion = self._check_occlusion(occlusion, self.violation)
-        if isinstance(self.occlusion, tuple):
-            # Given windows: check now that the screen can hide every (noise-free) curve.
-            for prim in self.primitives:
-                plan_episode(
-                    prim,
-                    0,
-                    n_colours=len(self.colours),
-                    rng=np.random.default_rng(0),
-                    layout=layout,
-                    timing=self.timing,
-                    dt=self.dt,
-                    loops=self.loops,
-                    speed=self.speed,
-                    noise_std=0.0,
-                    occlusion=self.occlusion,
-                    violation=self.violation,
-                )
+        st = self.settings
+        self.render_mode = st.render_mode
+        self.metadata = {**type(self).metadata, "render_fps": 1.0 / st.dt}
+        self._filters = [get_colour(c) for c in st.colours]
+        self._times = st.schedule.times()
 
         k = len(self.colours)
         width, height = self.resolution
@@ -214,6 +171,23 @@ class NaoObserveEnv(gym.Env):
         self._dets: list[Detection] = []
         self._vector = np.zeros(3 * k + 2, dtype=np.float32)
         self._occluder_at: np.ndarray | None = None
+
+    # -- settings, as attributes ----------------------------------------------------------
+    vision = property(lambda self: self.settings.vision, doc="the vision path")
+    resolution = property(lambda self: self.settings.resolution, doc="(width, height)")
+    dt = property(lambda self: self.settings.dt, doc="seconds per step")
+    obs_mode = property(lambda self: self.settings.obs_mode, doc="the observation mode")
+    presenter = property(lambda self: self.settings.presenter, doc="presenter control")
+    timing = property(lambda self: self.settings.timing, doc="the presenter's timing preset")
+    primitives = property(lambda self: self.settings.primitives, doc="primitives drawn")
+    colours = property(lambda self: self.settings.colours, doc="colour filters, layer order")
+    occlusion = property(lambda self: self.settings.occlusion, doc="the default occlusion")
+    violation = property(lambda self: self.settings.violation, doc="the default violation")
+    noise_std = property(lambda self: self.settings.noise_std, doc="presenter noise (m)")
+    loops = property(lambda self: self.settings.loops, doc="loops per episode")
+    speed = property(lambda self: self.settings.speed, doc="presenter speed factor")
+    max_head_speed = property(lambda self: self.settings.max_head_speed, doc="rad/s at |a| = 1")
+    layout = property(lambda self: self.settings.layout, doc="the scene layout")
 
     # -- Gymnasium API ---------------------------------------------------------------------
     def reset(
@@ -254,17 +228,14 @@ class NaoObserveEnv(gym.Env):
         from_options = "occlusion" in options or "violation" in options
         try:
             if from_options:
-                occlusion = self._check_occlusion(occlusion, violation)
+                occlusion = self.settings.check_occlusion(occlusion, violation)
             self._plan = plan_episode(
                 primitive,
                 self.colours.index(colour),
                 n_colours=len(self.colours),
                 rng=rng,
                 layout=self.layout,
-                timing=self.timing,
-                dt=self.dt,
-                loops=self.loops,
-                speed=self.speed,
+                schedule=self.settings.schedule,
                 noise_std=self.noise_std,
                 occlusion=occlusion,
                 violation=violation,
@@ -341,34 +312,6 @@ class NaoObserveEnv(gym.Env):
     def _check_open(self) -> None:
         if self._closed:
             raise RuntimeError("this NaoObserveEnv is closed; make a new one")
-
-    def _check_occlusion(
-        self, occlusion: object, violation: str
-    ) -> str | tuple[OcclusionWindow, ...]:
-        """Validate an occlusion setting against this env's episodes; returns it normalised
-        (``"none"``, ``"random"`` or the windows).
-
-        Checks what does not depend on the random draw: windows fit the episode and each
-        hides the ball at some step, a violation has two hidden steps in the first window,
-        and the colour violation has a second colour.
-        """
-        windows = parse_occlusion(
-            occlusion, self._times.size * self.dt, np.random.default_rng(0), dt=self.dt
-        )
-        if violation != "none" and not windows:
-            raise ValueError(
-                f"violation={violation!r} happens while the ball is hidden: it needs occlusion "
-                f"('random' or windows), got occlusion={occlusion!r}"
-            )
-        violation_step(windows, self._times, violation)
-        if violation == "colour" and len(self.colours) < 2:
-            raise ValueError(
-                f"violation='colour' switches to another colour: it needs at least 2 colours,"
-                f" got colours={self.colours!r}"
-            )
-        if isinstance(occlusion, str) and occlusion == "random":
-            return "random"
-        return tuple(windows) if windows else "none"
 
     @property
     def _colour_index(self) -> int:

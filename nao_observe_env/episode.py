@@ -34,27 +34,32 @@ from nao_observe_env.layout import SceneLayout
 from nao_observe_env.primitives import (
     DEFAULT_REACH,
     ReachMapping,
-    loop_duration,
+    Schedule,
     minimum_jerk,
     sample_path,
-    sample_times,
 )
 
 __all__ = [
     "JUMP_OFF_M",
     "OCCLUDER_HALF_EXTENTS",
+    "OCCLUSION_MODES",
     "VIOLATIONS",
     "EpisodePlan",
     "OcclusionWindow",
     "episode_times",
+    "loop_windows",
     "parse_occlusion",
     "plan_episode",
     "random_windows",
+    "resolve_occlusion",
     "violation_step",
 ]
 
 #: Violation kinds understood by :func:`plan_episode`.
 VIOLATIONS: tuple[str, ...] = ("none", "colour", "jump_curve", "jump_off")
+#: Named occlusion settings (besides explicit windows): none, one 2-4 s window per started
+#: 40 s (:func:`random_windows`), or one window in every loop (:func:`loop_windows`).
+OCCLUSION_MODES: tuple[str, ...] = ("none", "random", "per_loop")
 #: Size of the off-curve jump (m).
 JUMP_OFF_M = 0.025
 #: Half extents of the occluding screen (m): 8 mm thick, 10 cm wide, 9 cm tall. Wide enough
@@ -111,8 +116,7 @@ def episode_times(
     timing: str = "paper", *, dt: float = 0.2, loops: int = 1, speed: float = 1.0
 ) -> np.ndarray:
     """The step times ``k * dt`` of an episode (k = 0..T-1), rounded to the step grid."""
-    n = sample_times(timing, dt=dt, loops=loops, speed=speed).size
-    return np.round(dt * np.arange(n), 9)
+    return Schedule(timing, dt, loops, speed).times()
 
 
 def random_windows(
@@ -135,29 +139,63 @@ def random_windows(
     return windows
 
 
+def loop_windows(
+    duration_s: float, loop_s: float, rng: np.random.Generator, *, dt: float = 0.2
+) -> list[OcclusionWindow]:
+    """One occlusion window in every loop (the ``"per_loop"`` setting).
+
+    Each lasts 20-35 % of a loop (at least 3 fully covered steps of ``dt``) and starts at a
+    uniform time between 10 % into its loop and the latest start that ends it 5 % before the
+    loop's end. :func:`plan_episode` may shorten a window further where the ball would sweep
+    out from behind the screen.
+    """
+    n = max(1, round(duration_s / loop_s))
+    windows = []
+    for i in range(n):
+        length = float(rng.uniform(0.2, 0.35)) * loop_s
+        slide = min(0.4, length / 3)
+        length = min(max(length, 2 * slide + 3 * dt), 0.8 * loop_s)
+        lo, hi = i * loop_s + 0.1 * loop_s, (i + 1) * loop_s - 0.05 * loop_s - length
+        start = float(rng.uniform(lo, max(lo, hi)))
+        end = min(start + length, duration_s)
+        windows.append(OcclusionWindow(start, end, min(slide, (end - start) / 3)))
+    return windows
+
+
 def parse_occlusion(
-    occlusion: object, duration_s: float, rng: np.random.Generator, *, dt: float = 0.2
+    occlusion: object,
+    duration_s: float,
+    rng: np.random.Generator,
+    *,
+    dt: float = 0.2,
+    loop_s: float | None = None,
 ) -> list[OcclusionWindow]:
     """Turn an ``occlusion`` option into windows that fit an episode of ``duration_s``.
 
     :param occlusion: ``None`` / ``"none"`` (no occlusion), ``"random"``
-        (:func:`random_windows`), or a sequence (or an (N, 2) array) of windows given as
-        :class:`OcclusionWindow` or ``(start_s, end_s)`` pairs.
+        (:func:`random_windows`), ``"per_loop"`` (:func:`loop_windows`, needs ``loop_s``), or
+        a sequence (or an (N, 2) array) of windows given as :class:`OcclusionWindow` or
+        ``(start_s, end_s)`` pairs.
     :param duration_s: the episode's length (number of steps x ``dt``); every window must end
         by then.
     :param dt: the step (for the random windows' minimum length).
+    :param loop_s: seconds per loop (for ``"per_loop"``).
     :raises ValueError: naming the bad value.
     """
     if occlusion is None or (isinstance(occlusion, str) and occlusion == "none"):
         return []
     if isinstance(occlusion, str) and occlusion == "random":
         return random_windows(duration_s, rng, dt=dt)
+    if isinstance(occlusion, str) and occlusion == "per_loop":
+        if loop_s is None:
+            raise ValueError("occlusion='per_loop' needs the loop duration (loop_s)")
+        return loop_windows(duration_s, loop_s, rng, dt=dt)
     if isinstance(occlusion, np.ndarray):
         occlusion = occlusion.tolist()
     if isinstance(occlusion, str) or not isinstance(occlusion, Sequence):
         raise ValueError(
-            f"occlusion must be None, 'none', 'random' or a list of (start_s, end_s) windows,"
-            f" got {occlusion!r}"
+            f"occlusion must be None, one of {OCCLUSION_MODES} or a list of (start_s, end_s) "
+            f"windows, got {occlusion!r}"
         )
     windows = []
     for w in occlusion:
@@ -213,6 +251,37 @@ def violation_step(windows: Sequence[OcclusionWindow], times: np.ndarray, violat
         )
     i = int(np.searchsorted(times[candidates], first.middle_s - _EPS))
     return int(candidates[min(i, candidates.size - 1)])
+
+
+def resolve_occlusion(
+    occlusion: object,
+    violation: str,
+    schedule: Schedule,
+    rng: np.random.Generator,
+    n_colours: int,
+) -> tuple[list[OcclusionWindow], int]:
+    """Every check of an occlusion + violation setting, in one place: the windows (drawn
+    from ``rng`` for the named modes) and the violation step.
+
+    :raises ValueError: for an unknown violation, a violation without an occlusion, a
+        colour violation with one colour, windows that do not fit the episode or hide the
+        ball at no step, or a first window too short for the violation.
+    """
+    check_choice("violation", violation, VIOLATIONS)
+    windows = parse_occlusion(
+        occlusion, schedule.duration_s, rng, dt=schedule.dt, loop_s=schedule.loop_s
+    )
+    if violation != "none" and not windows:
+        raise ValueError(
+            f"violation={violation!r} happens while the ball is hidden: it needs occlusion "
+            f"({OCCLUSION_MODES[1:]} or windows), got occlusion={occlusion!r}"
+        )
+    if violation == "colour" and n_colours < 2:
+        raise ValueError(
+            f"violation='colour' switches to another colour: it needs at least 2 colours, got "
+            f"{n_colours}"
+        )
+    return windows, violation_step(windows, schedule.times(), violation)
 
 
 @dataclass(frozen=True)
@@ -379,6 +448,7 @@ def plan_episode(
     n_colours: int,
     rng: np.random.Generator,
     layout: SceneLayout,
+    schedule: Schedule | None = None,
     timing: str = "paper",
     dt: float = 0.2,
     loops: int = 1,
@@ -392,40 +462,33 @@ def plan_episode(
 
     Guarantees (from the camera at its initial head pose): at every fully covered step of
     every window the whole ball is behind the screen, and a violation happens between two
-    such steps (:func:`violation_step`). Random windows are shortened where the ball would
-    sweep out from behind the screen; given windows that cannot hide it raise.
+    such steps (:func:`violation_step`). Drawn windows (``"random"``, ``"per_loop"``) are
+    shortened where the ball would sweep out from behind the screen; given windows that
+    cannot hide it raise.
 
     :param primitive: a registered primitive.
     :param colour_index: the ball's starting colour (index into the env's colours).
     :param n_colours: number of colours (the colour violation switches to the next one).
     :param rng: the only source of randomness (noise, random windows, jump direction).
+    :param schedule: the episode's timing as one value; when ``None`` it is made from
+        ``timing``, ``dt``, ``loops`` and ``speed``.
     :param occlusion: see :func:`parse_occlusion`.
     :param violation: one of :data:`VIOLATIONS`; all but ``"none"`` need an occlusion window.
     :raises ValueError: naming the bad argument or the window that cannot hide the ball.
     """
-    check_choice("violation", violation, VIOLATIONS)
-    if violation == "colour" and n_colours < 2:
-        raise ValueError(f"violation 'colour' needs at least 2 colours, got n_colours={n_colours}")
-    times = episode_times(timing, dt=dt, loops=loops, speed=speed)
+    if schedule is None:
+        schedule = Schedule(timing, dt, loops, speed)
+    times = schedule.times()
     n = times.size
-    windows = parse_occlusion(occlusion, n * dt, rng, dt=dt)
-    v_step = violation_step(windows, times, violation)
-    loop_steps = round(loop_duration(timing, speed=speed) / dt)
+    windows, v_step = resolve_occlusion(occlusion, violation, schedule, rng, n_colours)
+    loop_steps = schedule.loop_steps
     skip = loop_steps // 4 if violation == "jump_curve" else 0
     # One extra loop is always planned (and its noise drawn), so an episode with a violation
     # matches the same seed's episode without one up to the violation.
-    clean, q_clean = _clean_ik(primitive, timing, float(dt), loops, float(speed), reach)
+    s = schedule
+    clean, q_clean = _clean_ik(primitive, s.timing, float(s.dt), s.loops, float(s.speed), reach)
     noisy = (
-        sample_path(
-            primitive,
-            timing=timing,
-            dt=dt,
-            loops=loops + 1,
-            speed=speed,
-            reach=reach,
-            noise_std=noise_std,
-            rng=rng,
-        )
+        schedule.with_loops(s.loops + 1).path(primitive, reach=reach, noise_std=noise_std, rng=rng)
         if noise_std > 0
         else clean
     )
@@ -446,7 +509,7 @@ def plan_episode(
     if violation == "colour":
         colours[v_step:] = (colour_index + 1) % n_colours
     keep = (v_step - 1, v_step) if v_step >= 0 else ()
-    shrink = isinstance(occlusion, str) and occlusion == "random"
+    shrink = isinstance(occlusion, str) and occlusion in ("random", "per_loop")
     occ, out, windows = _occluder_track(times, ball, windows, layout, shrink=shrink, keep=keep)
     return EpisodePlan(
         primitive, times, q, ball, colours, occ, out, violation, v_step, tuple(windows)

@@ -35,6 +35,7 @@ __all__ = [
     "TIMINGS",
     "Primitive",
     "ReachMapping",
+    "Schedule",
     "circle",
     "cosine",
     "get_primitive",
@@ -372,3 +373,83 @@ def sample_path(
         pos = pos + offsets[k] + (offsets[k + 1] - offsets[k]) * blend
         pos = pos + rng.normal(0.0, 0.1 * noise_std, size=pos.shape)
     return pos
+
+
+@dataclass(frozen=True)
+class Schedule:
+    """When the presenter is where: the timing keywords of an episode as one value.
+
+    :param timing: the timing preset, one of :data:`TIMINGS`.
+    :param dt: the sampling period = env step (s).
+    :param loops: loops of the curve.
+    :param speed: divides every presenter duration.
+    :raises ValueError: naming a bad value, or a ``dt`` that leaves fewer than 2 steps.
+
+    >>> Schedule("smooth", dt=0.2, loops=2).n_steps
+    160
+    """
+
+    timing: str = "paper"
+    dt: float = 0.2
+    loops: int = 1
+    speed: float = 1.0
+
+    def __post_init__(self) -> None:
+        check_choice("timing", self.timing, TIMINGS)
+        object.__setattr__(self, "dt", check_positive("dt", self.dt))
+        object.__setattr__(self, "loops", check_int("loops", self.loops))
+        object.__setattr__(self, "speed", check_positive("speed", self.speed))
+        if self.n_steps < 2:
+            raise ValueError(
+                f"dt={self.dt!r} leaves no step after the first in an episode of "
+                f"{self.loops * self.loop_s:g} s (timing={self.timing!r}, loops={self.loops!r}, "
+                f"speed={self.speed!r}): use a smaller dt"
+            )
+
+    @property
+    def loop_s(self) -> float:
+        """Seconds per loop (:func:`loop_duration`)."""
+        return loop_duration(self.timing, speed=self.speed)
+
+    @property
+    def loop_steps(self) -> int:
+        """Steps per loop (rounded)."""
+        return round(self.loop_s / self.dt)
+
+    @property
+    def n_steps(self) -> int:
+        """Steps (observations) per episode: ``round(loops * loop_s / dt)``."""
+        return round(self.loops * self.loop_s / self.dt)
+
+    @property
+    def duration_s(self) -> float:
+        """The episode's length: ``n_steps * dt``."""
+        return self.n_steps * self.dt
+
+    def times(self) -> np.ndarray:
+        """The step times ``k * dt`` (k = 0..n_steps - 1), rounded to the step grid."""
+        return np.round(self.dt * np.arange(self.n_steps), 9)
+
+    def with_loops(self, loops: int) -> Schedule:
+        """The same schedule with another number of loops."""
+        return Schedule(self.timing, self.dt, loops, self.speed)
+
+    def path(
+        self,
+        name: str,
+        *,
+        reach: ReachMapping | None = DEFAULT_REACH,
+        noise_std: float = 0.0,
+        rng: np.random.Generator | None = None,
+    ) -> np.ndarray:
+        """:func:`sample_path` of primitive ``name`` on this schedule: (n_steps, 3) metres."""
+        return sample_path(
+            name,
+            timing=self.timing,
+            dt=self.dt,
+            loops=self.loops,
+            speed=self.speed,
+            reach=reach,
+            noise_std=noise_std,
+            rng=rng,
+        )

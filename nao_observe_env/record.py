@@ -13,9 +13,9 @@ from __future__ import annotations
 from collections.abc import Sequence
 
 import numpy as np
-from tqdm.auto import tqdm
 
 from hprnnpb.data import SequenceDataset
+from hprnnpb.progress import progress_bar
 from nao_observe_env.checks import check_int
 from nao_observe_env.env import NaoObserveEnv
 from nao_observe_env.primitives import get_primitive
@@ -57,6 +57,7 @@ def record_dataset(
     resolution: tuple[int, int] = (160, 120),
     seed: int = 0,
     progress: bool = True,
+    env_kwargs: dict | None = None,
 ) -> SequenceDataset:
     """Record ``per_class`` episodes of every primitive x colour (the paper: 5 x 2 x 2 = 20).
 
@@ -69,7 +70,9 @@ def record_dataset(
     :param vision: "render" (TinyRenderer + HSV + moments) or "analytic" (projection).
     :param resolution: 4:3 camera image size.
     :param seed: seeds every recording (presenter noise).
-    :param progress: show a tqdm progress bar.
+    :param progress: show a progress bar (on a terminal only).
+    :param env_kwargs: further :class:`~nao_observe_env.env.NaoObserveEnv` keywords (e.g.
+        ``speed``, ``noise_std``, ``layout``); the occlusion stays off.
     :return: a :class:`hprnnpb.data.SequenceDataset` with labels like "cosine,yellow".
     """
     per_class = check_int("per_class", per_class)
@@ -92,11 +95,11 @@ def record_dataset(
     jobs = [(p, c) for p in primitives for c in colours for _ in range(per_class)]
     sequences, labels = [], []
     try:
-        for (prim, colour), episode_seed in tqdm(
+        for (prim, colour), episode_seed in progress_bar(
             list(zip(jobs, seeds, strict=True)),
             desc="recording",
             unit="episode",
-            disable=not progress,
+            enabled=progress,
         ):
             sequences.append(record_episode(env, prim, colour, int(episode_seed)))
             labels.append(f"{prim},{colour}")

@@ -450,7 +450,7 @@ def test_none_means_the_default() -> None:
 @pytest.mark.parametrize(
     ("kwargs", "match"),
     [
-        ({"dt": 100.0}, "dt=100.0 leaves no step"),
+        ({"dt": 100.0}, "dt=100.0 leaves no step after the first"),
         ({"dt": 100.0, "timing": "smooth"}, "dt=100.0"),
         ({"colours": ("green",), "violation": "colour", "occlusion": "random"}, "2 colours"),
         ({"layout": "x"}, "layout must be a SceneLayout"),
