@@ -212,6 +212,22 @@ class OnlineRecognizer:
             raise ValueError(f"pb must be one PB row, got {len(self._initial)}")
         self.reset()
 
+    @classmethod
+    def with_table(cls, model: HPRNNPB, table: PB | None, **kwargs: object) -> OnlineRecognizer:
+        """A recogniser whose bank is the default grid plus a PB table (e.g. the PB learned
+        for each training sequence) and whose start is the table's mean rho.
+
+        This is how :class:`~nao_observe_env.wrappers.ForwardModelObservation` and the
+        benchmarks build it from a checkpoint's ``fit_result.pb``.
+        """
+        if table is not None:
+            table = table.to(dtype=torch.float64)
+            kwargs.setdefault("candidates", PB.cat([default_candidates(model), table]))
+            kwargs.setdefault(
+                "pb", PB(table.rho_d.mean(0, keepdim=True), table.rho_v.mean(0, keepdim=True))
+            )
+        return cls(model, **kwargs)  # type: ignore[arg-type]
+
     # -- set-up ----------------------------------------------------------------------------
     def _rho_of(self, pb: PB, name: str) -> np.ndarray:
         c = self.config

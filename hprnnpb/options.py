@@ -39,11 +39,15 @@ def add_config_options(
     *,
     skip: Iterable[str] = (),
     defaults: dict[str, Any] | None = None,
+    unset_note: str | None = None,
 ) -> list[str]:
     """Add an option for every field of ``cls`` not in ``skip``; returns the field names.
 
     :param defaults: defaults that differ from the dataclass's (for a command whose own
         recipe differs); the help text says which default applies.
+    :param unset_note: leave options that are not given out of the parsed namespace (so a
+        recipe chosen later fills them, see :func:`config_from_args`'s ``base``); the help
+        text then reads "(default: <unset_note>)".
     """
     hints = typing.get_type_hints(cls)
     skip = set(skip)
@@ -58,8 +62,10 @@ def add_config_options(
         optional = typing.get_origin(hint) in (typing.Union, types.UnionType)
         if optional:
             (hint,) = [a for a in typing.get_args(hint) if a is not type(None)]
-        text = f"{f.metadata.get('help', '')} (default: {default})"
+        text = f"{f.metadata.get('help', '')} (default: {unset_note or default})"
         name = option_name(f.name)
+        if unset_note is not None:
+            default = argparse.SUPPRESS
         if hint is bool:
             parser.add_argument(
                 name,
@@ -96,10 +102,11 @@ def add_config_options(
     return added
 
 
-def config_from_args(cls: type[_C], args: argparse.Namespace, **fixed: Any) -> _C:
+def config_from_args(cls: type[_C], args: argparse.Namespace, base: Any = None, **fixed: Any) -> _C:
     """Build ``cls`` from the parsed options of :func:`add_config_options` plus ``fixed``
-    fields (e.g. ``n_features`` taken from the data)."""
-    values = {}
+    fields (e.g. ``n_features`` taken from the data); fields left out of ``args`` come from
+    ``base`` (a config instance) when given."""
+    values = {} if base is None else base.to_dict()
     for f in fields(cls):  # type: ignore[arg-type]
         if f.name in fixed:
             values[f.name] = fixed[f.name]

@@ -52,7 +52,7 @@ def _json_object(text: str) -> dict:
 
 
 def _parser() -> argparse.ArgumentParser:
-    from nao_observe_env.pretrain import FORWARD_FIT, LOOPS, PER_CLASS
+    from nao_observe_env.pretrain import LOOPS, PER_CLASS
 
     parser = argparse.ArgumentParser(prog="nao-observe", description=__doc__.split("\n")[0])
     sub = parser.add_subparsers(dest="command", required=True)
@@ -117,9 +117,9 @@ def _parser() -> argparse.ArgumentParser:
     pre.add_argument("--resume", action="store_true", help="continue from OUT.resume.pt")
     pre.add_argument("--quiet", action="store_true", help="no progress bars")
     add_config_options(
-        pre.add_argument_group("training (FitConfig; defaults: the forward-model recipe)"),
+        pre.add_argument_group("training (FitConfig)"),
         FitConfig,
-        defaults=FORWARD_FIT.to_dict(),
+        unset_note="the recipe for the env's timing, nao_observe_env.pretrain.RECIPES",
     )
 
     speed = sub.add_parser("speed", help="measure env steps per second")
@@ -149,9 +149,10 @@ def _record(args: argparse.Namespace) -> None:
 
 
 def _pretrain(args: argparse.Namespace, argv: Sequence[str] | None) -> None:
-    from nao_observe_env.pretrain import pretrain
+    from nao_observe_env.pretrain import RECIPES, env_settings, pretrain
 
     words = sys.argv[1:] if argv is None else list(argv)
+    recipe = RECIPES[env_settings(args.env_id, args.env_kwargs).timing][0]
     result = pretrain(
         args.env_id,
         args.env_kwargs,
@@ -159,7 +160,7 @@ def _pretrain(args: argparse.Namespace, argv: Sequence[str] | None) -> None:
         per_class=args.per_class,
         loops=args.loops,
         data_seed=args.data_seed,
-        config=config_from_args(FitConfig, args),
+        config=config_from_args(FitConfig, args, base=recipe),
         baselines=args.baselines,
         checkpoint_every=args.checkpoint_every,
         resume=args.resume,

@@ -29,7 +29,14 @@ from nao_observe_env.layout import DEFAULT_LAYOUT, SceneLayout
 from nao_observe_env.nao_facts import BOTTOM_CAMERA, HEAD_JOINTS
 from nao_observe_env.primitives import DEFAULT_REACH, ReachMapping
 
-__all__ = ["camera_poses", "from_reference", "project_uv", "ray_plane_uv", "to_reference"]
+__all__ = [
+    "ReferenceFrame",
+    "camera_poses",
+    "from_reference",
+    "project_uv",
+    "ray_plane_uv",
+    "to_reference",
+]
 
 _TAN_H = math.tan(BOTTOM_CAMERA.hfov / 2)
 _TAN_V = math.tan(BOTTOM_CAMERA.vfov / 2)
@@ -121,6 +128,8 @@ def _transfer(
     reach: ReachMapping,
 ) -> np.ndarray:
     uv = np.asarray(uv, dtype=float)
+    if uv.shape[-1:] != (2,):
+        raise ValueError(f"uv must have shape (..., 2), got {uv.shape}")
     r_from, p_from = camera_poses(head_from, layout)
     r_to, p_to = camera_poses(head_to, layout)
     shape = np.broadcast_shapes(uv.shape[:-1], r_from.shape[:-2], r_to.shape[:-2])
@@ -169,3 +178,33 @@ def from_reference(
 ) -> np.ndarray:
     """The inverse of :func:`to_reference`: reference image -> the image seen at ``head``."""
     return _transfer(uv_ref, _reference_head(layout), head, layout, reach)
+
+
+class ReferenceFrame:
+    """The two mappings with the reference camera computed once (for per-step use).
+
+    :param layout: the scene layout (its initial head pose is the reference).
+    :param reach: the curves' plane.
+    """
+
+    def __init__(
+        self, layout: SceneLayout = DEFAULT_LAYOUT, reach: ReachMapping = DEFAULT_REACH
+    ) -> None:
+        self.layout, self.reach = layout, reach
+        self.head = _reference_head(layout)
+        self.pose = camera_poses(self.head, layout)
+
+    def to_reference(self, uv: np.ndarray, head: np.ndarray) -> np.ndarray:
+        """As :func:`to_reference`, for one head (2,) and points (..., 2)."""
+        rot, pos = camera_poses(head, self.layout)
+        return project_uv(ray_plane_uv(uv, rot, pos, self.layout, self.reach), *self.pose)
+
+    def from_reference(self, uv_ref: np.ndarray, head: np.ndarray) -> np.ndarray:
+        """As :func:`from_reference`, for one head (2,) and points (..., 2)."""
+        rot, pos = camera_poses(head, self.layout)
+        world = ray_plane_uv(uv_ref, *self.pose, self.layout, self.reach)
+        return project_uv(world, rot, pos)
+
+    def project(self, points: np.ndarray) -> np.ndarray:
+        """World points (..., 3) in the reference image (the true projection)."""
+        return project_uv(points, *self.pose)

@@ -5,9 +5,9 @@ speed, colours, layout, vision), several loops each so that the wrap from one lo
 next is learned, recorded at the env's step. With the head still at the reference pose the
 image IS the reference frame the wrapper works in (:mod:`nao_observe_env.gaze`).
 
-:data:`FORWARD_FIT` is the training recipe (measured on the project's development seeds,
-see ``docs/results/occlusion.md``); the same settings train the learned baselines (an Elman
-network without PB, a GRU) when asked, so the benchmarks compare equal budgets.
+:data:`RECIPES` holds the training recipe of each timing preset (measured on development
+seeds); the same settings train the learned baselines (an Elman network without PB, a GRU)
+when asked, so the benchmarks compare equal budgets.
 """
 
 from __future__ import annotations
@@ -36,19 +36,35 @@ from nao_observe_env.settings import EnvSettings
 
 __all__ = [
     "BASELINE_SIZES",
-    "FORWARD_FIT",
-    "FORWARD_NETWORK",
+    "RECIPES",
     "PretrainResult",
     "env_settings",
     "pretrain",
     "record_forward_data",
 ]
 
-#: The forward models' training recipe: Adam, 3000 full-batch epochs, noise on the present
-#: inputs (it makes the closed loop robust to its own errors), teacher forcing.
-FORWARD_FIT = FitConfig(epochs=3000, lr=3e-3, pb_lr=0.1, input_noise=0.02, seed=1)
-#: The forward models' size: the paper's network (50 + 50 hidden units, 1 + 1 PB units).
-FORWARD_NETWORK: dict[str, Any] = {}
+#: The forward models' training recipes, per timing preset: Adam, 3000 full-batch epochs,
+#: teacher forcing, noise on the present inputs (it makes the closed loop robust to its own
+#: errors), the paper's 50 + 50 hidden and 1 + 1 PB units. Measured on development seeds
+#: (fill-in RMSE after 5 / 10 / 20 / 40 hidden steps, online EKF recognition):
+#:
+#: - smooth: input noise 0.05 gave 3.4 / 3.3 / 3.5 / 3.9 px; 0.02 (with biases) 4.0 / 5.5 /
+#:   9.0 / 13 px;
+#: - paper: the ball holds still 3 s of every 4 s, and its moves start slowly (minimum
+#:   jerk), so strong noise hides when they start: 0.05 gave 3.9 / 4.8 / 7.9 / 17 px, 0.02
+#:   3.0 / 3.8 / 5.9 / 15 px, 0.02 with hidden and output biases 3.0 / 3.6 / 5.8 / 13 px,
+#:   0.01 with biases 3.1 / 3.7 / 5.8 / 14 px (hold-last: 2.6 / 3.1 / 5.9 / 13 px).
+#:
+#: Closed-loop training (``FitConfig.closed_loop``, 10-30 % of the steps fed back in runs of
+#: 5-40, with a warm-up, with or without gradient clipping, from scratch or as fine-tuning)
+#: made every fill-in worse here (paper: 3.6 / 4.3 / 8.5 / 16 px), so it is not used.
+RECIPES: dict[str, tuple[FitConfig, dict[str, Any]]] = {
+    "paper": (
+        FitConfig(epochs=3000, lr=3e-3, pb_lr=0.1, input_noise=0.02, seed=1),
+        {"bias": True},
+    ),
+    "smooth": (FitConfig(epochs=3000, lr=3e-3, pb_lr=0.1, input_noise=0.05, seed=1), {}),
+}
 #: The learned baselines: an Elman network of the same hidden size as the HP-RNNPB (100
 #: units) and a GRU of about its parameter count (40 units: 5,644 against 5,900).
 BASELINE_SIZES: dict[str, int] = {"elman": 100, "gru": 40}
@@ -116,7 +132,7 @@ def pretrain(
     per_class: int = PER_CLASS,
     loops: int = LOOPS,
     data_seed: int = 0,
-    config: FitConfig = FORWARD_FIT,
+    config: FitConfig | None = None,
     network: dict[str, Any] | None = None,
     baselines: bool = False,
     checkpoint_every: int | None = None,
@@ -128,8 +144,10 @@ def pretrain(
 
     :param out: the checkpoint (``.pt``); baselines go beside it as ``elman_<timing>.pt``
         and ``gru_<timing>.pt``; a training checkpoint as ``<out>.resume.pt``.
-    :param config: the :class:`~hprnnpb.FitConfig` (default :data:`FORWARD_FIT`).
-    :param network: :class:`~hprnnpb.HPConfig` fields other than ``n_features``.
+    :param config: the :class:`~hprnnpb.FitConfig` (default: the env timing's recipe in
+        :data:`RECIPES`).
+    :param network: :class:`~hprnnpb.HPConfig` fields other than ``n_features`` (default:
+        the recipe's).
     :param checkpoint_every: write a resumable training checkpoint every N epochs.
     :param resume: continue an interrupted run from ``<out>.resume.pt``.
     :param command: the command line recorded in the metadata (default: ``sys.argv``).
@@ -138,13 +156,16 @@ def pretrain(
     if out.suffix != ".pt":
         raise ValueError(f"--out must end in .pt, got {str(out)!r}")
     settings = env_settings(env_id, env_kwargs)
+    recipe_config, recipe_network = RECIPES[settings.timing]
+    config = recipe_config if config is None else config
+    network = recipe_network if network is None else network
     data = record_forward_data(
         settings, per_class=per_class, loops=loops, seed=data_seed, progress=progress
     )
     torch_threads = torch.get_num_threads()
     torch.set_num_threads(1)
     try:
-        hp = HPConfig(n_features=data.n_features, **dict(network or FORWARD_NETWORK))
+        hp = HPConfig(n_features=data.n_features, **dict(network))
         model = HPRNNPB(hp, seed=config.seed)
         keep = resume_path(out)
         if resume and not keep.exists():

@@ -15,13 +15,12 @@ from typing import Any, SupportsFloat
 import cv2
 import gymnasium as gym
 import numpy as np
-import torch
 from gymnasium import spaces
 
-from hprnnpb import HPRNNPB, PB, paper
-from hprnnpb.online import OnlineRecognizer, Prediction, default_candidates
+from hprnnpb import HPRNNPB, paper
+from hprnnpb.online import OnlineRecognizer, Prediction
 from nao_observe_env.env import NaoObserveEnv
-from nao_observe_env.gaze import camera_poses, project_uv, ray_plane_uv
+from nao_observe_env.gaze import ReferenceFrame
 from nao_observe_env.pretrained import load_forward_model
 
 __all__ = ["PREDICTION_BOUNDS", "SURPRISE_SCALE", "ForwardModelObservation"]
@@ -124,30 +123,21 @@ class ForwardModelObservation(
         self._base = base
         settings = base.settings
         self.model, fit_result, self.model_metadata = load_forward_model(model, settings)
-        pb_table = fit_result.pb if fit_result is not None else None
-        if pb_table is not None and "candidates" not in recognizer_kwargs:
-            # the bank: a grid over PB space plus the PB learned for every training sequence
-            recognizer_kwargs["candidates"] = PB.cat(
-                [default_candidates(self.model), pb_table.to(dtype=torch.float64)]
-            )
-        self.recognizer = OnlineRecognizer(
+        # the bank: a grid over PB space plus the PB learned for every training sequence
+        self.recognizer = OnlineRecognizer.with_table(
             self.model,
+            fit_result.pb if fit_result is not None else None,
             window=window,
             updates_per_step=updates_per_step,
             lr=lr,
             horizon=horizon,
             method=method,
-            pb=_mean_pb(pb_table),
             **recognizer_kwargs,
         )
         self.horizon = int(horizon)
         self._k = len(settings.colours)
         self._n_pb = self.model.config.n_pb_dorsal + self.model.config.n_pb_ventral
-        self._ref_pose = camera_poses(
-            np.array([settings.layout.initial_head_yaw, settings.layout.initial_head_pitch]),
-            settings.layout,
-        )
-        self._layout = settings.layout
+        self.frame = ReferenceFrame(settings.layout)
         self._layer = 0
         self._last: Prediction | None = None
         self._fm_info: dict[str, Any] = {}
@@ -213,14 +203,12 @@ class ForwardModelObservation(
         vector = obs["vector"] if isinstance(obs, dict) else obs
         k, k2 = self._k, 2 * self._k
         head = np.asarray(info["head"], dtype=float)
-        rot, pos = camera_poses(head, self._layout)
         seen = vector[k2 : 3 * k] > 0.5
         row = None
         if seen.any():
             layer = int(np.argmax(seen))
             uv = np.asarray(vector[2 * layer : 2 * layer + 2], dtype=float)
-            world = ray_plane_uv(uv, rot, pos, self._layout)
-            uv_ref = project_uv(world, *self._ref_pose)
+            uv_ref = self.frame.to_reference(uv, head)
             if np.all(np.isfinite(uv_ref)):
                 self._layer = layer
                 row = np.zeros(k2)
@@ -234,7 +222,7 @@ class ForwardModelObservation(
             self._layer = int(np.argmax(pairs)) if not seen.any() else self._layer
         l2 = slice(2 * self._layer, 2 * self._layer + 2)
         ref = np.stack([p.estimate[l2], p.next[l2], p.ahead[-1, l2]])
-        current = project_uv(ray_plane_uv(ref, *self._ref_pose, self._layout), rot, pos)
+        current = self.frame.from_reference(ref, head)
         lo, hi = PREDICTION_BOUNDS
         current_obs = np.clip(np.nan_to_num(current, nan=lo), lo, hi)
         extra = np.zeros(3 * k2 + self._n_pb + 2, dtype=np.float32)
@@ -258,10 +246,3 @@ class ForwardModelObservation(
         if isinstance(obs, dict):
             return {**obs, "forward_model": extra}, info
         return np.concatenate([np.asarray(obs, dtype=np.float32), extra]), info
-
-
-def _mean_pb(table: PB | None) -> PB | None:
-    """The mean rho of a training PB table (the recogniser's start), or ``None``."""
-    if table is None:
-        return None
-    return PB(table.rho_d.mean(0, keepdim=True), table.rho_v.mean(0, keepdim=True))

@@ -1,0 +1,162 @@
+"""ForwardModelObservation: spaces, checkers, determinism, metadata checks, pretraining."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import gymnasium as gym
+import numpy as np
+import pytest
+import torch
+from gymnasium.utils.env_checker import check_env
+
+import nao_observe_env  # noqa: F401  (registers the ids)
+from hprnnpb import load, save
+from nao_observe_env.pretrain import pretrain
+from nao_observe_env.wrappers import SURPRISE_SCALE, ForwardModelObservation
+
+FAST = {"vision": "analytic", "timing": "smooth"}
+
+
+@pytest.fixture(scope="module")
+def small_model(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """A small forward model for the smooth timing, made by the project's own pretraining
+    (1 episode per class, 1 loop, 60 epochs; 10 + 10 hidden units)."""
+    torch.set_num_threads(1)
+    out = tmp_path_factory.mktemp("fm") / "forward_smooth.pt"
+    result = pretrain(
+        "NaoObserve-v0",
+        FAST,
+        out=out,
+        per_class=1,
+        loops=1,
+        config=pretrain_config(),
+        network={"n_dorsal": 10, "n_ventral": 10},
+        progress=False,
+        command="test",
+    )
+    assert result.path == out and len(result.data) == 4
+    return out
+
+
+def pretrain_config():
+    from nao_observe_env.pretrain import RECIPES
+
+    return RECIPES["smooth"][0].replace(epochs=60)
+
+
+def test_pretraining_records_its_settings(small_model: Path) -> None:
+    ckpt = load(small_model)
+    meta = ckpt.metadata
+    assert meta["kind"] == "forward_model" and meta["command"] == "test"
+    assert meta["env"]["timing"] == "smooth" and meta["env"]["dt"] == 0.2
+    assert meta["env"]["colours"] == ["yellow", "green"] and meta["data"]["loops"] == 1
+    assert meta["fit"]["epochs"] == 60 and ckpt.fit_result.config.epochs == 60
+    assert ckpt.fit_result.labels.count("cosine,yellow") == 1
+
+
+def _wrapped(model: Path, env_id: str = "NaoObserveOccluded-v0", **kwargs):
+    return ForwardModelObservation(gym.make(env_id, **{**FAST, **kwargs}), model=model)
+
+
+def test_observation_layout_and_info(small_model: Path) -> None:
+    env = _wrapped(small_model)
+    try:
+        obs, info = env.reset(seed=1)
+        assert obs.shape == (8 + 3 * 4 + 2 + 2,) and obs.dtype == np.float32
+        assert env.observation_space.contains(obs)
+        fm = info["forward_model"]
+        assert set(fm) == {
+            "estimate_uv",
+            "next_uv",
+            "ahead_uv",
+            "estimate_uv_ref",
+            "pb",
+            "surprise",
+            "hidden",
+        }
+        np.testing.assert_allclose(fm["estimate_uv"], info["ball_uv"], atol=1e-6)  # seen
+        hidden_steps = 0
+        for _ in range(78):
+            obs, _, _, truncated, info = env.step(np.zeros(2, np.float32))
+            assert env.observation_space.contains(obs)
+            fm = info["forward_model"]
+            assert obs[-1] == float(fm["hidden"])
+            assert obs[-2] == pytest.approx(fm["surprise"] / (fm["surprise"] + SURPRISE_SCALE))
+            np.testing.assert_allclose(obs[20:22], fm["pb"], atol=1e-6)
+            hidden_steps += fm["hidden"]
+            if fm["hidden"]:  # the fill-in sits in the layer of the last detection
+                layer = 0 if info["colour"] == "yellow" else 1
+                np.testing.assert_allclose(
+                    obs[8 + 2 * layer : 10 + 2 * layer], fm["estimate_uv"], atol=1e-6
+                )
+            if truncated:
+                break
+        assert hidden_steps > 0
+    finally:
+        env.close()
+
+
+def test_checkers_and_seeded_episodes(small_model: Path) -> None:
+    from stable_baselines3.common.env_checker import check_env as sb3_check_env
+
+    env = _wrapped(small_model)
+    check_env(env, skip_render_check=True)
+    sb3_check_env(_wrapped(small_model))
+    runs = []
+    for _ in range(2):
+        e = _wrapped(small_model)
+        e.action_space.seed(4)
+        obs, _ = e.reset(seed=7)
+        trace = [obs]
+        for _ in range(40):
+            trace.append(e.step(e.action_space.sample())[0])
+        runs.append(np.array(trace))
+        e.close()
+    np.testing.assert_array_equal(runs[0], runs[1])
+
+
+def test_dict_observations_get_a_forward_model_key(small_model: Path) -> None:
+    env = _wrapped(small_model, obs_mode="dict")
+    obs, _ = env.reset(seed=0)
+    assert set(obs) == {"vector", "image", "forward_model"}
+    assert env.observation_space.contains(obs)
+    env.close()
+
+
+def test_a_model_for_other_settings_is_refused(small_model: Path, tmp_path: Path) -> None:
+    with pytest.raises(ValueError, match=r"timing: checkpoint 'smooth', env 'paper'"):
+        ForwardModelObservation(gym.make("NaoObserve-v0", vision="analytic"), model=small_model)
+    with pytest.raises(ValueError, match="speed: checkpoint 1.0, env 2.0"):
+        _wrapped(small_model, speed=2.0)
+    with pytest.raises(ValueError, match="primitives: the env draws"):
+        _wrapped(small_model, primitives=("circle",))
+    model, result = load(small_model)
+    bare = save(tmp_path / "bare.pt", model, result)
+    with pytest.raises(ValueError, match="records no env settings"):
+        _wrapped(bare)
+    with pytest.raises(TypeError, match="wraps a NaoObserveEnv"):
+        ForwardModelObservation(gym.make("CartPole-v1"), model=small_model)
+    with pytest.raises(ValueError, match="obs_mode"):
+        _wrapped(small_model, obs_mode="image")
+
+
+def test_render_overlays_the_estimate(small_model: Path) -> None:
+    env = _wrapped(small_model, render_mode="rgb_array")
+    env.reset(seed=1)
+    plain = env.env.render()
+    drawn = env.render()
+    assert drawn.shape == plain.shape and (drawn != plain).any()
+    env.close()
+
+
+def test_gym_make_wrappers_spec_round_trip(small_model: Path) -> None:
+    env = _wrapped(small_model)
+    spec = env.spec
+    assert spec is not None
+    names = [w.name for w in spec.additional_wrappers]
+    assert "ForwardModelObservation" in names
+    again = gym.make(spec)
+    assert isinstance(again, ForwardModelObservation)
+    again.close()
+    env.close()
