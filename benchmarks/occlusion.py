@@ -224,7 +224,7 @@ def run_timing(timing: str, seeds: Sequence[int], quick: bool) -> dict[str, Any]
     finally:
         env.close()
     still, moving = results["still"], results["moving"]
-    longest = int(round(max(WINDOWS_S) / settings.dt))
+    longest = round(max(WINDOWS_S) / settings.dt)
     out = {
         "rmse_hidden_px": {m: _rmse(still[m].hidden) for m in METHODS},
         "rmse_visible_px": {m: _rmse(still[m].visible) for m in METHODS},
@@ -307,7 +307,8 @@ def markdown(payload: dict[str, Any], figs: dict[str, str]) -> str:
     lines = [
         "# Object permanence: filling in the hidden ball",
         "",
-        f"{payload['episodes']} episodes ({payload['meta']['mode']} run, {payload['meta']['date']}):"
+        f"{payload['episodes']} episodes ({payload['meta']['mode']} run, "
+        f"{payload['meta']['date']}):"
         " every primitive x colour, seeds from 10000, analytic vision, windows of 1, 2, 4 and 8 s"
         " per episode. Errors in pixels at 160x120 in the reference image (the head's start"
         " pose). *hidden*: the estimate while the env reports the ball not visible; *visible*:"

@@ -105,7 +105,7 @@ def record_stream(
             action = action.astype(np.float32)
         if info["step"] >= env._plan.n_steps - 1:  # the last observation is recorded
             break
-        obs, _, terminated, truncated, info = env.step(action)
+        obs, _, terminated, _, info = env.step(action)
         done = terminated
     meta = {
         "seed": seed,

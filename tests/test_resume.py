@@ -74,7 +74,7 @@ def test_a_foreign_training_checkpoint_is_refused_naming_what_differs(tmp_path: 
         epochs=4,
     )
     with pytest.raises(
-        CheckpointError, match="another model config.*n_dorsal: checkpoint 8, now 9"
+        CheckpointError, match=r"another model config.*n_dorsal: checkpoint 8, now 9"
     ):
         fit(
             HPRNNPB(HPConfig(n_dorsal=9, n_ventral=8)),
@@ -84,7 +84,9 @@ def test_a_foreign_training_checkpoint_is_refused_naming_what_differs(tmp_path: 
             resume=ck,
             epochs=6,
         )
-    with pytest.raises(CheckpointError, match="other fit settings.*lr: checkpoint 0.003, now 0.01"):
+    with pytest.raises(
+        CheckpointError, match=r"other fit settings.*lr: checkpoint 0\.003, now 0\.01"
+    ):
         fit(HPRNNPB(SMALL), seqs, labels, progress=False, resume=ck, epochs=6, lr=0.01)
     other = [s + 0.01 for s in seqs]
     with pytest.raises(CheckpointError, match="another dataset"):
@@ -163,7 +165,8 @@ def test_cli_train_checkpoints_and_resumes(tmp_path: Path, toy_dataset) -> None:
 
     (a, ra), (b, rb) = load(tmp_path / "full.pt"), load(out)
     assert ra.loss_history == rb.loss_history
-    assert all(torch.equal(x, y) for x, y in zip(a.state_dict().values(), b.state_dict().values()))
+    pairs = zip(a.state_dict().values(), b.state_dict().values(), strict=True)
+    assert all(torch.equal(x, y) for x, y in pairs)
     assert cli_main([*base, "--out", str(tmp_path / "none.pt"), "--resume"]) == 2
 
 

@@ -127,7 +127,7 @@ def test_dict_observations_get_a_forward_model_key(small_model: Path) -> None:
 def test_a_model_for_other_settings_is_refused(small_model: Path, tmp_path: Path) -> None:
     with pytest.raises(ValueError, match=r"timing: checkpoint 'smooth', env 'paper'"):
         ForwardModelObservation(gym.make("NaoObserve-v0", vision="analytic"), model=small_model)
-    with pytest.raises(ValueError, match="speed: checkpoint 1.0, env 2.0"):
+    with pytest.raises(ValueError, match=r"speed: checkpoint 1\.0, env 2\.0"):
         _wrapped(small_model, speed=2.0)
     with pytest.raises(ValueError, match="primitives: the env draws"):
         _wrapped(small_model, primitives=("circle",))
