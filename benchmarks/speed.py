@@ -10,7 +10,11 @@
   by :func:`recognize` (L-BFGS; Adam on the fast path is timed too), against a naive loop of
   300 Adam iterations over the reference implementation.
 * ``env_steps_per_s``: single-process steps per second of ``NaoObserve-v0`` with rendered
-  (160 x 120) and analytic vision, where the simulator package is present.
+  (160 x 120) and analytic vision, where the simulator package is present;
+  ``wrapped_env_steps_per_s``: ``NaoObserveOccluded-v0`` through ``gym.make`` (its checker
+  wrappers included), without and with ``ForwardModelObservation``, in the same run.
+* ``online_step_ms``: median and 95th percentile of one
+  :meth:`hprnnpb.online.OnlineRecognizer.step` with the shipped paper-timing forward model.
 
 Writes ``OUT/speed.json``, ``OUT/speed.md`` and ``OUT/speed_times.png``.
 """
@@ -31,6 +35,8 @@ from hprnnpb import HPRNNPB, PB, HPConfig, fit, recognize
 from hprnnpb.cost import energy
 from hprnnpb.data import pad
 from hprnnpb.reference import reference_forward
+
+__all__ = ["main", "median_seconds"]
 
 N_SEQ, T_STEPS = 20, 80
 
@@ -102,6 +108,23 @@ def env_speed(n_steps: int) -> dict[str, float] | None:
     }
 
 
+def loop_speed(n_steps: int) -> dict[str, Any] | None:
+    """The forward model in the loop: recogniser latency, and the registered occluded env
+    through gym.make without and with the wrapper (analytic and rendered)."""
+    try:
+        from nao_observe_env.benchmark import env_steps_per_s, online_step_ms
+    except ImportError:
+        return None
+    env_id = "NaoObserveOccluded-v0"
+    wrapped = {}
+    for vision, n in (("analytic", 10 * n_steps), ("render", n_steps)):
+        for label, wrap in (("unwrapped", False), ("wrapped", True)):
+            wrapped[f"{vision}_{label}"] = env_steps_per_s(
+                vision, n_steps=n, env_id=env_id, wrapped=wrap
+            )
+    return {"online_step_ms": online_step_ms(), "wrapped_env_steps_per_s": wrapped}
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     parser = argparse.ArgumentParser(
         prog="python -m benchmarks.speed", description=__doc__.split("\n")[0]
@@ -166,6 +189,14 @@ def main(argv: Sequence[str] | None = None) -> int:
     envs = None if args.no_env else env_speed(args.env_steps)
     if envs is not None:
         print("env_steps_per_s: " + ", ".join(f"{k} {v:.0f}" for k, v in envs.items()))
+    loop = None if args.no_env else loop_speed(args.env_steps)
+    if loop is not None:
+        online = loop["online_step_ms"]
+        print(f"online_step_ms: median {online['median']:.3f}, p95 {online['p95']:.3f}")
+        print(
+            "wrapped_env_steps_per_s: "
+            + ", ".join(f"{k} {v:.0f}" for k, v in loop["wrapped_env_steps_per_s"].items())
+        )
 
     payload: dict[str, Any] = {
         "meta": {**machine_meta(), "sequences": N_SEQ, "steps": T_STEPS, "hidden": "50 + 50"},
@@ -182,6 +213,12 @@ def main(argv: Sequence[str] | None = None) -> int:
         payload["env_steps_per_s"] = envs
         payload["goals"]["env_render_ge_100"] = envs["render_160x120"] >= 100
         payload["goals"]["env_analytic_ge_2000"] = envs["analytic"] >= 2000
+    if loop is not None:
+        payload.update(loop)
+        payload["goals"]["online_step_median_le_1ms"] = loop["online_step_ms"]["median"] <= 1.0
+        payload["goals"]["wrapped_analytic_ge_700"] = (
+            loop["wrapped_env_steps_per_s"]["analytic_wrapped"] >= 700
+        )
 
     report = Report("speed", args.out)
     fig, axes = plt.subplots(1, 2, figsize=(9, 3.2))
@@ -217,6 +254,19 @@ def main(argv: Sequence[str] | None = None) -> int:
     ]
     if envs is not None:
         lines += [md_table(["env", "steps/s"], [[k, f"{v:.0f}"] for k, v in envs.items()]), ""]
+    if loop is not None:
+        online = loop["online_step_ms"]
+        lines += [
+            f"Online recognition step (shipped paper-timing model, {online['steps']} steps, "
+            f"{100 * online['hidden_share']:.0f} % hidden): median {online['median']:.3f} ms, "
+            f"95th percentile {online['p95']:.3f} ms.",
+            "",
+            md_table(
+                ["NaoObserveOccluded-v0 via gym.make", "steps/s"],
+                [[k, f"{v:.0f}"] for k, v in loop["wrapped_env_steps_per_s"].items()],
+            ),
+            "",
+        ]
     lines += [md_table(["goal", "met"], [[k, v] for k, v in payload["goals"].items()]), ""]
     md = report.write_markdown("\n".join(lines))
     print(f"Report: {md}")

@@ -38,6 +38,8 @@ from nao_observe_env import ENV_KWARGS
 from nao_observe_env.env import NaoObserveEnv
 from nao_observe_env.pretrained import find_forward_model
 
+__all__ = ["KINDS", "auc", "episode_score", "main", "run"]
+
 KINDS: tuple[str, ...] = ("colour", "jump_curve", "jump_off")
 FIRST_SEED = 20_000
 AFTER_STEPS = 5

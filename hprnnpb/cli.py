@@ -33,6 +33,8 @@ from hprnnpb.options import add_config_options, config_from_args
 from hprnnpb.prediction import generate
 from hprnnpb.recognition import METHODS, recognize
 
+__all__ = ["build_parser", "check_features", "main"]
+
 
 def check_features(data: SequenceDataset, data_path: object, metadata: dict, model_path: object):
     """Refuse a dataset whose colour layers differ from the ones the model was trained on."""

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import torch
 
+__all__ = ["energy"]
+
 
 def energy(outputs: torch.Tensor, targets: torch.Tensor, mask: torch.Tensor) -> torch.Tensor:
     """``C = 1/2 sum_t sum_k (s^b_k(t+1) - s^o_k(t))^2`` summed over sequences (Eq. energy).

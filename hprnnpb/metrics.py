@@ -6,6 +6,14 @@ from collections.abc import Sequence
 
 import numpy as np
 
+__all__ = [
+    "conditional_separation",
+    "nearest_centroid",
+    "pb_separation",
+    "per_unit_mse",
+    "separation_score",
+]
+
 
 def per_unit_mse(prediction: np.ndarray, truth: np.ndarray) -> np.ndarray:
     """Mean squared error per output unit over time: (T, 2k), (T, 2k) -> (2k,)."""

@@ -35,6 +35,8 @@ from hprnnpb.pb import PB, lecun_tanh
 from hprnnpb.recurrence import tanh_recurrence
 from hprnnpb.rollout import mixed_rollout
 
+__all__ = ["HPRNNPB", "State"]
+
 State = tuple[torch.Tensor, torch.Tensor]
 """Recurrent context (s^d(t), s^v(t)), shapes (N, n_d) and (N, n_v)."""
 

@@ -18,6 +18,8 @@ import torch
 
 from hprnnpb import paper
 
+__all__ = ["AdaptiveRateGD", "pb_learning_step"]
+
 
 class AdaptiveRateGD(torch.optim.Optimizer):
     """Per-weight adaptive learning rates of the paper (equations of "Learning mode").

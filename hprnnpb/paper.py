@@ -8,6 +8,26 @@ representing sensorimotor primitives" (HP-RNNPB), Table "Network parameters"
 
 from __future__ import annotations
 
+__all__ = [
+    "ETA_DORSAL",
+    "ETA_MAX",
+    "ETA_MIN",
+    "ETA_VENTRAL",
+    "FEATURES",
+    "LECUN_A",
+    "LECUN_B",
+    "M_GAMMA",
+    "N_DORSAL",
+    "N_PB_1",
+    "N_PB_2",
+    "N_VENTRAL",
+    "PREDICTION_ERROR",
+    "PREDICTION_ERROR_MAX",
+    "TRAINING_SAMPLING_S",
+    "XI_MINUS",
+    "XI_PLUS",
+]
+
 #: Scaled hyperbolic tangent of LeCun et al. (1998), Eqs. hidden and PB-trans:
 #: ``f(y) = LECUN_A * tanh(LECUN_B * y)``.
 LECUN_A: float = 1.7159

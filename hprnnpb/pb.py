@@ -10,6 +10,8 @@ import torch
 from hprnnpb import paper
 from hprnnpb.config import HPConfig
 
+__all__ = ["PB", "lecun_tanh", "lecun_tanh_inverse"]
+
 ArrayLike = torch.Tensor | np.ndarray | list | tuple
 
 
@@ -38,7 +40,7 @@ def _as_matrix(name: str, value: ArrayLike) -> torch.Tensor:
     return t
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, repr=False)
 class PB:
     """Parametric bias of N sequences.
 
@@ -89,6 +91,21 @@ class PB:
 
     def __len__(self) -> int:
         return int(self.rho_d.shape[0])
+
+    def __repr__(self) -> str:
+        """Both the internal values rho and the activations PB = f(rho) (Eq. PB-trans):
+        the CLI and the reports show f(rho)."""
+        pb_d, pb_v = (v.detach().cpu().double().numpy() for v in self.values)
+        rho_d = self.rho_d.detach().cpu().double().numpy()
+        rho_v = self.rho_v.detach().cpu().double().numpy()
+        head = f"PB(N={len(self)}; rows: rho_d, rho_v -> PB^d = f(rho_d), PB^v = f(rho_v)"
+        rows = [
+            f"  [{', '.join(f'{x:.4g}' for x in a)}], [{', '.join(f'{x:.4g}' for x in b)}]"
+            f" -> [{', '.join(f'{x:.4g}' for x in c)}], [{', '.join(f'{x:.4g}' for x in d)}]"
+            for a, b, c, d in list(zip(rho_d, rho_v, pb_d, pb_v, strict=True))[:6]
+        ]
+        more = [f"  ... {len(self) - 6} more"] if len(self) > 6 else []
+        return "\n".join([head, *rows, *more]) + ")"
 
     def __getitem__(self, index: int | slice | list[int] | np.ndarray) -> PB:
         """Select sequences; an int keeps the N axis (N = 1)."""

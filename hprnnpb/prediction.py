@@ -9,6 +9,8 @@ from hprnnpb.model import HPRNNPB
 from hprnnpb.pb import PB
 from hprnnpb.validation import is_int
 
+__all__ = ["generate"]
+
 
 @torch.no_grad()
 def generate(model: HPRNNPB, pb: PB, prefix: np.ndarray | torch.Tensor, steps: int) -> np.ndarray:

@@ -14,6 +14,8 @@ from hprnnpb.pb import PB
 from hprnnpb.progress import progress_bar
 from hprnnpb.validation import check_rate, is_int
 
+__all__ = ["METHODS", "recognize"]
+
 METHODS = ("gd", "adam", "lbfgs")
 
 

@@ -21,6 +21,8 @@ import numpy as np
 import torch
 from torch.autograd.function import once_differentiable
 
+__all__ = ["TanhRecurrence", "tanh_recurrence"]
+
 
 def _forward_numpy(z: np.ndarray, h0: np.ndarray, a_t: np.ndarray) -> np.ndarray:
     """Time-major loop: z (T, N, H), h0 (N, H), a_t = A^T (H, H) -> h (T, N, H)."""

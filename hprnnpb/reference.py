@@ -12,6 +12,8 @@ import torch
 from hprnnpb.model import HPRNNPB, State
 from hprnnpb.pb import PB
 
+__all__ = ["reference_forward"]
+
 
 def reference_forward(
     model: HPRNNPB, inputs: torch.Tensor, pb: PB, state: State | None = None

@@ -11,6 +11,7 @@ from __future__ import annotations
 from typing import Any
 
 import gymnasium
+from gymnasium.envs.registration import WrapperSpec
 
 __all__ = ["ENV_IDS", "ENV_KWARGS", "MAX_EPISODE_STEPS"]
 
@@ -29,6 +30,10 @@ ENV_IDS: tuple[str, ...] = tuple(ENV_KWARGS)
 #: unwrapped env a spec without one.)
 MAX_EPISODE_STEPS = 100_000
 
+#: The registered ids' env checker (Gymnasium's, robust to a failed first call; see
+#: :mod:`nao_observe_env.env_checker`).
+_CHECKER = WrapperSpec("PassiveChecker", "nao_observe_env.env_checker:PassiveChecker", {})
+
 for _env_id, _kwargs in ENV_KWARGS.items():
     if _env_id not in gymnasium.registry:
         gymnasium.register(
@@ -36,4 +41,6 @@ for _env_id, _kwargs in ENV_KWARGS.items():
             entry_point="nao_observe_env.env:NaoObserveEnv",
             max_episode_steps=MAX_EPISODE_STEPS,
             kwargs=_kwargs,
+            disable_env_checker=True,
+            additional_wrappers=(_CHECKER,),
         )

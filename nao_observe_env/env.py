@@ -50,6 +50,7 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
+from hprnnpb.data import encode as encode_rows
 from nao_observe_env.checks import check_choice
 from nao_observe_env.episode import VIOLATIONS, EpisodePlan, plan_episode
 from nao_observe_env.layout import DEFAULT_LAYOUT, SceneLayout
@@ -59,7 +60,12 @@ from nao_observe_env.scene import BallView, NaoScene
 from nao_observe_env.settings import OBS_MODES, PRESENTERS, VISIONS, EnvSettings
 from nao_observe_env.vision import Detection, detect, draw_detections, encode, get_colour
 
-__all__ = ["OBS_MODES", "PRESENTERS", "VISIONS", "EnvSettings", "NaoObserveEnv"]
+__all__ = ["OBS_MODES", "PRESENTERS", "VISIONS", "EnvSettings", "NaoObserveEnv", "ResetNeeded"]
+
+
+class ResetNeeded(gym.error.ResetNeeded, RuntimeError):
+    """``step`` or ``render`` before ``reset``, or ``step`` after the episode ended."""
+
 
 _RESET_OPTIONS = frozenset({"primitive", "colour", "occlusion", "violation"})
 _TAN_H = math.tan(BOTTOM_CAMERA.hfov / 2)
@@ -256,7 +262,7 @@ class NaoObserveEnv(gym.Env):
         """Turn the head by ``action`` (velocity fraction), advance the presenter by ``dt``."""
         self._check_open()
         if self._plan is None:
-            raise RuntimeError("call reset() before step()")
+            raise ResetNeeded("call reset() before step()")
         act = np.asarray(action, dtype=np.float64).reshape(-1)
         if act.shape != (2,):
             raise ValueError(f"action must have shape (2,), got {np.shape(action)}")
@@ -264,7 +270,7 @@ class NaoObserveEnv(gym.Env):
             raise ValueError(f"action must be finite, got {action!r}")
         act = np.clip(act, -1.0, 1.0)
         if self._k >= self._plan.n_steps - 1:
-            raise RuntimeError("episode is over (truncated); call reset()")
+            raise ResetNeeded("episode is over (truncated); call reset()")
         head = np.clip(
             np.array(self._scene.head) + act * self.max_head_speed * self.dt,
             self._head_low,
@@ -282,12 +288,17 @@ class NaoObserveEnv(gym.Env):
         return self._get_obs(), self._reward(), False, truncated, self._get_info()
 
     def render(self) -> np.ndarray | None:
-        """The observer's image with the detections (or the true projection) drawn."""
+        """``render_view="observer"``: the observer's image with the detections (or the true
+        projection) drawn; ``"scene"``: a third-person view of both robots, the ball and the
+        screen (for figures), at 4 x the camera's resolution."""
         if self.render_mode is None:
             return None
         self._check_open()
         if self._plan is None:
-            raise RuntimeError("call reset() before render()")
+            raise ResetNeeded("call reset() before render()")
+        if self.settings.render_view == "scene":
+            width, height = self.resolution
+            return self._scene.render_scene(4 * width, 4 * height)
         image = self._image if self._image is not None else self._scene.render()
         if self.vision == "render":
             dets = self._dets
@@ -352,7 +363,7 @@ class NaoObserveEnv(gym.Env):
             vec[2 * n : 3 * n] = [d.found for d in self._dets]
         elif self._view.visible:
             c = self._colour_index
-            vec[2 * c : 2 * c + 2] = self._view.uv
+            vec[: 2 * n] = encode_rows(self._view.uv[None], c, n)[0]
             vec[2 * n + c] = 1.0
         yaw, pitch = scene.head
         vec[3 * n :] = (

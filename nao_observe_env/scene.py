@@ -190,6 +190,33 @@ class NaoScene:
             self._light,
         )
 
+    def render_scene(
+        self,
+        width: int = 640,
+        height: int = 480,
+        eye: Sequence[float] = (0.7, -0.75, 0.75),
+        target: Sequence[float] = (-0.08, -0.04, 0.32),
+    ) -> np.ndarray:
+        """A third-person view of the whole scene (uint8 RGB), from ``eye`` towards
+        ``target`` (world, m); the default looks at both robots from their side and above."""
+        eye_v, target_v = np.asarray(eye, float), np.asarray(target, float)
+        forward = target_v - eye_v
+        forward /= np.linalg.norm(forward)
+        left = np.cross([0.0, 0.0, 1.0], forward)
+        left /= np.linalg.norm(left)
+        pose = np.eye(4)
+        pose[:3, :3] = np.stack([forward, left, np.cross(forward, left)], axis=1)
+        pose[:3, 3] = eye_v
+        self.observer.set_head(*self.head)
+        intr = Intrinsics.for_resolution((width, height))
+        return self.client.render(
+            width,
+            height,
+            view_matrix(pose),
+            projection_matrix(intr, near=0.05, far=4.0),
+            self._light,
+        )
+
     def view_ball(self, ball: np.ndarray) -> BallView:
         """Project the ball centre and ray-test its line of sight (analytic vision path).
 

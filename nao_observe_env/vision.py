@@ -22,6 +22,8 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
+from hprnnpb.data import encode as encode_rows
+
 __all__ = [
     "COLOURS",
     "ColourFilter",
@@ -107,12 +109,13 @@ def detect(
 
 
 def encode(detections: Sequence[Detection], width: int, height: int) -> np.ndarray:
-    """The paper's input vector: ``[u_0, v_0, u_1, v_1, ...]`` float32, zeros where absent."""
-    vec = np.zeros(2 * len(detections), dtype=np.float32)
+    """The paper's input vector ``[u_0, v_0, u_1, v_1, ...]`` (float32, zeros where a filter
+    found nothing), through the one definition of the encoding, :func:`hprnnpb.data.encode`."""
+    n = len(detections)
+    vec = np.zeros(2 * n, dtype=np.float32)
     for k, d in enumerate(detections):
         if d.found:
-            vec[2 * k] = d.x / width
-            vec[2 * k + 1] = d.y / height
+            vec += encode_rows(np.array([[d.x / width, d.y / height]]), k, n)[0]
     return vec
 
 
