@@ -6,6 +6,7 @@ import json
 import os
 import platform
 import time
+from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
@@ -17,6 +18,17 @@ import numpy as np
 import torch
 
 from hprnnpb.files import atomic_write, atomic_write_bytes
+
+__all__ = [
+    "Report",
+    "figure_link",
+    "fmt_px",
+    "goals_table",
+    "machine_meta",
+    "md_table",
+    "plt",
+    "unit_score",
+]
 
 
 def _jsonable(obj: Any) -> Any:
@@ -84,3 +96,63 @@ def md_table(header: list[str], rows: list[list[Any]]) -> str:
     lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
     lines += ["| " + " | ".join(str(c) for c in row) + " |" for row in rows]
     return "\n".join(lines)
+
+
+def figure_link(name: str, file: str) -> str:
+    """A markdown image link to a figure saved next to the report.
+
+    Args:
+        name: the alternative text.
+        file: the file name, as :meth:`Report.figure` returns it.
+
+    Returns:
+        ``"![name](file)"``.
+    """
+    return f"![{name}]({file})"
+
+
+def fmt_px(value: float, digits: int = 2) -> str:
+    """A length in pixels for a report table.
+
+    Args:
+        value: the length (px); non-finite values read "n/a".
+        digits: decimals.
+
+    Returns:
+        e.g. ``"1.25 px"``.
+    """
+    return f"{value:.{digits}f} px" if np.isfinite(value) else "n/a"
+
+
+def unit_score(sep: Mapping[str, Mapping[str, Any]], prop: str) -> str:
+    """The best unit and its score for one property of a separation record.
+
+    Args:
+        sep: a record shaped like :func:`hprnnpb.metrics.pb_separation`'s result,
+            ``{prop: {"unit": name, "score": s, ...}}``.
+        prop: the property, e.g. ``"colour"`` or ``"movement"``.
+
+    Returns:
+        e.g. ``"pb_d / 14.71"``.
+    """
+    return f"{sep[prop]['unit']} / {sep[prop]['score']:.2f}"
+
+
+def goals_table(goals: Mapping[str, bool], descriptions: Mapping[str, str] | None = None) -> str:
+    """A markdown table of a benchmark's goals and whether each was met.
+
+    Args:
+        goals: goal name -> met.
+        descriptions: optional goal name -> what the goal asks, in words (adds a column).
+
+    Returns:
+        The table.
+    """
+    if descriptions is None:
+        return md_table(["goal", "met"], [[g, _yes_no(met)] for g, met in goals.items()])
+    rows = [[g, descriptions.get(g, ""), _yes_no(met)] for g, met in goals.items()]
+    return md_table(["goal", "what it asks", "met"], rows)
+
+
+def _yes_no(flag: bool) -> str:
+    return "yes" if flag else "no"

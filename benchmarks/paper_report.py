@@ -1,0 +1,369 @@
+"""The markdown report of the paper reproduction (``reproduce_paper.md``)."""
+
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Callable, Mapping
+
+import numpy as np
+
+from benchmarks.paper_experiment import Reproduction
+from benchmarks.paper_figures import RunFigures
+from benchmarks.paper_results import (
+    CLASSES,
+    IO_UNITS,
+    Circle,
+    Generalisation,
+    RunResult,
+    SeedSweep,
+)
+from benchmarks.report import figure_link, goals_table, md_table
+from hprnnpb import paper as P
+
+__all__ = ["GOALS", "markdown"]
+
+GOALS = {
+    "colour_and_movement_on_different_units": (
+        "colour and movement are each separated best by a different PB unit"
+    ),
+    "separation_scores_above_1": "both separation scores exceed 1",
+    "recognition_accuracy_1": "every test sequence is assigned to its own class",
+    "prediction_cells_within_paper_max": (
+        f"the worst prediction cell is at most {P.PREDICTION_ERROR_MAX:.2e}, the largest MSE "
+        "of the paper's table"
+    ),
+}
+SCORE = (
+    "Score: |mean_A - mean_B| / largest within-class std of one PB unit, for the two values "
+    "of a property (cosine vs square, yellow vs green); the best unit is the one with the "
+    "higher score."
+)
+WITHIN = (
+    "Within score: the property scored separately inside each value of the other one (colour "
+    "among the cosines only, then among the squares only; movement among the yellow ones, "
+    "then among the green ones), the smaller of the two; 0 unless the unit orders the two "
+    "classes the same way in both."
+)
+UNITS = (
+    "Units 1-4 are the network's inputs and outputs, u and v (image coordinates over the "
+    "width and the height, 0-1) of each colour layer: "
+    + ", ".join(
+        f"unit {k + 1} = {axis} of the {colour} layer" for k, (axis, colour) in enumerate(IO_UNITS)
+    )
+    + "; the layer of the other colour stays 0."
+)
+WORST_CELL = "Worst prediction cell: the largest per-unit MSE over the four test classes."
+SIM_VISION = {"render": "rendered camera + OpenCV", "analytic": "ray-tested projection"}
+
+
+def _sci(value: float) -> str:
+    return f"{value:.2e}"
+
+
+def _header(result: Reproduction) -> list[str]:
+    """The title and the data in one line."""
+    train = result.data.train
+    return [
+        "# Reproducing the HP-RNNPB paper",
+        "",
+        f"Source: **{result.source}**; {len(train)} training sequences of "
+        f"{int(train.lengths[0])} steps (sampling {train.dt:.1f} s, resampled from the "
+        f"paper's {result.data.recorded_dt:.1f} s timing); {result.mode} run; "
+        f"{result.machine['date']}.",
+        "",
+    ]
+
+
+def _training_line(run: RunResult) -> str:
+    """How the training went, in one line."""
+    t = run.learning.training
+    end = " (the cost diverged; the lowest-cost epoch is kept)." if t.diverged else "."
+    return (
+        f"Training: {t.epochs} epochs, final C = {t.final_loss:.4g} (lowest "
+        f"{t.lowest_loss:.4g}), {t.seconds:.1f} s{end}"
+    )
+
+
+def _learning(run: RunResult, figs: RunFigures) -> list[str]:
+    """Section 1: the PB map and the separation scores."""
+    sep, within = run.learning.separation, run.learning.within
+    rows = [
+        [
+            p,
+            sep.of(p).unit,
+            f"{sep.of(p).score:.2f}",
+            *(f"{s:.2f}" for s in sep.of(p).scores.values()),
+            within.unit_score(p),
+        ]
+        for p in ("colour", "movement")
+    ]
+    header = ["property", "best unit", "score", *(f"score {u}" for u in sep.colour.scores)]
+    return [
+        "### 1. Learning: PB self-organisation",
+        "",
+        f"{figure_link('PB', figs.pb)} {figure_link('loss', figs.loss)}",
+        "",
+        "The PB map shows the PB learned in training (no recognition).",
+        "",
+        md_table([*header, "within score: unit / score"], rows),
+        "",
+        SCORE,
+        "",
+        WITHIN,
+        "",
+    ]
+
+
+def _recognition(run: RunResult, figs: RunFigures) -> list[str]:
+    """Section 2: recognition accuracy and traces."""
+    recognition = run.learning.recognition
+    return [
+        "### 2. Recognition",
+        "",
+        f"Each test sequence (one per class) is recognised ({recognition.recipe.describe()}) "
+        "and assigned to the trained class whose PB centroid is nearest. "
+        f"Accuracy: **{recognition.accuracy:.2f}**",
+        "",
+        figure_link("recognition", figs.recognition),
+        "",
+    ]
+
+
+def _prediction(run: RunResult, figs: RunFigures) -> list[str]:
+    """Section 3: the prediction errors next to the paper's."""
+    error = run.learning.prediction_error
+    rows = [
+        [c, *(_sci(v) for v in error[c]), ", ".join(_sci(v) for v in P.PREDICTION_ERROR[c])]
+        for c in CLASSES
+    ]
+    header = ["MSE", *(f"unit {k + 1}" for k in range(len(IO_UNITS))), "paper (units 1-4)"]
+    return [
+        "### 3. Prediction (closed loop from the recognised PB and the first step)",
+        "",
+        figure_link("prediction", figs.prediction),
+        "",
+        UNITS,
+        "",
+        md_table(header, rows),
+        "",
+        f"{WORST_CELL} Here: {_sci(run.worst_cell)} (the paper's largest: "
+        f"{_sci(P.PREDICTION_ERROR_MAX)}).",
+        "",
+    ]
+
+
+def _counted(circles: list[Circle], which: Callable[[Circle], bool]) -> str:
+    return f"{sum(which(c) for c in circles)} of {len(circles)}"
+
+
+def _circle_counts(g: Generalisation, which: Callable[[Circle], bool]) -> str:
+    """How many circles satisfy ``which``, e.g. "2 of 4 (yellow 2 of 2, green 0 of 2)"."""
+    by_colour = g.by_colour()
+    per_colour = ", ".join(f"{colour} {_counted(cs, which)}" for colour, cs in by_colour.items())
+    return f"{_counted(list(g.circles), which)} ({per_colour})"
+
+
+def _circle_verdict(g: Generalisation) -> str:
+    """Where the circles fall along the movement unit, in words."""
+    sides = {
+        colour: {"square" if c.closer_to_square else "cosine" for c in cs}
+        for colour, cs in g.by_colour().items()
+    }
+    mixed = [colour for colour, s in sides.items() if len(s) > 1]
+    if mixed:
+        return (
+            f"The {' and '.join(mixed)} circles fall on both sides (some nearer cosine, some "
+            "nearer square): no clear resemblance."
+        )
+    unanimous = {colour: next(iter(s)) for colour, s in sides.items()}
+    if set(unanimous.values()) == {"square"}:
+        return "All circles lie nearer square, as in the paper (circle PB signs resemble square's)."
+    if set(unanimous.values()) == {"cosine"}:
+        return "All circles lie nearer cosine, unlike the paper (there they resemble square)."
+    places = ", ".join(f"the {colour} ones near {side}" for colour, side in unanimous.items())
+    return (
+        f"The circles split by colour: {places}. So the share nearer square, "
+        f"{g.closer_to_square:.2f}, means one colour on each side, not circles halfway between "
+        "the classes; in the paper, circle PB signs resemble square's for both colours."
+    )
+
+
+def _generalisation(run: RunResult, figs: RunFigures) -> list[str]:
+    """Section 4: where the circles fall, in numbers and words."""
+    g = run.generalisation
+    rows = [
+        [
+            c.label,
+            np.round(c.pb, 3).tolist(),
+            c.signs_as_square,
+            c.signs_as_cosine,
+            f"{c.movement_coordinate:.2f}",
+            c.nearest_class,
+        ]
+        for c in g.circles
+    ]
+    header = ["circle", "PB", "signs as square", "signs as cosine", "movement coord.", "nearest"]
+    movement = run.learning.separation.movement
+    lines = [
+        "### 4. Generalisation: circles",
+        "",
+        figure_link("generalisation", figs.generalisation_speed),
+        "",
+        f"Circles (a movement not trained) recognised with {g.recipe.describe()}; the left "
+        "panel shows them among the trained PB.",
+        "",
+        md_table(header, rows),
+        "",
+        "Signs relative to the centre of the trained PB; movement coordinate: the position "
+        f"along the movement unit ({movement.unit}), 0 at the cosine centroid of the same "
+        "colour, 1 at the square one.",
+        "",
+        f"Circles nearer square: {_circle_counts(g, lambda c: c.closer_to_square)}; PB signs "
+        f"as square's: {_circle_counts(g, lambda c: c.signs_as_square)}; as cosine's: "
+        f"{_circle_counts(g, lambda c: c.signs_as_cosine)}. {_circle_verdict(g)}",
+        "",
+    ]
+    if movement.score <= 1:
+        lines += [
+            f"The movement unit hardly separates cosine from square in this run (score "
+            f"{movement.score:.2f}), so the movement coordinates, and which movement a circle "
+            "lies nearer, say little.",
+            "",
+        ]
+    return lines
+
+
+def _coarse(run: RunResult) -> list[str]:
+    """Section 5: the PB of the coarse training next to the main ones."""
+    c = run.coarse
+    rows = [
+        ["main", *(f"{v:.3f}" for v in c.mean_abs_pb_main)]
+        + [run.unit_score(p) for p in ("colour", "movement")],
+        ["coarse", *(f"{v:.3f}" for v in c.mean_abs_pb)]
+        + [c.separation.unit_score(p) for p in ("colour", "movement")],
+    ]
+    header = ["", "mean abs PB^d", "mean abs PB^v", "colour unit / score", "movement unit / score"]
+    return [
+        f"### 5. Coarse sampling ({c.dt:.1f} s, {c.steps} steps)",
+        "",
+        f"A fresh network trained on the recordings sampled every {c.dt:.1f} s (the ball "
+        "appears to move faster); its trained PB are the right panel of the generalisation "
+        "figure.",
+        "",
+        md_table(header, rows),
+        "",
+    ]
+
+
+def _run(run: RunResult, figs: RunFigures) -> list[str]:
+    """Sections 1-5 and the goals of one optimizer."""
+    return [
+        f"## Optimizer: {run.optimizer}",
+        "",
+        _training_line(run),
+        "",
+        *_learning(run, figs),
+        *_recognition(run, figs),
+        *_prediction(run, figs),
+        *_generalisation(run, figs),
+        *_coarse(run),
+        "### Goals",
+        "",
+        goals_table(run.goals, GOALS),
+        "",
+    ]
+
+
+def _sweep(sweep: SeedSweep) -> list[str]:
+    """The seed sweep: one row per model seed."""
+    rows = [
+        [
+            seed,
+            r.separation.unit_score("colour"),
+            r.separation.unit_score("movement"),
+            r.within.unit_score("colour"),
+            r.within.unit_score("movement"),
+            f"{r.recognition.accuracy:.2f}",
+            _sci(r.worst_cell),
+            "yes" if r.all_goals else "no",
+        ]
+        for seed, r in sweep.runs.items()
+    ]
+    header = [
+        "model seed",
+        "colour unit / score",
+        "movement unit / score",
+        "colour within movement",
+        "movement within colour",
+        "recognition",
+        "worst prediction cell",
+        "all goals",
+    ]
+    n = len(sweep.runs)
+    per_goal = ", ".join(f"{g} {met} of {n}" for g, met in sweep.per_goal_met.items())
+    return [
+        "## Robustness over model seeds (Adam; learning, recognition, prediction)",
+        "",
+        md_table(header, rows),
+        "",
+        f"{SCORE} {WITHIN} {WORST_CELL}",
+        "",
+        f"All goals met for {sweep.all_goals_met} of {n} seeds. Per goal: {per_goal}.",
+        "",
+    ]
+
+
+def _comparison(result: Reproduction, analytic: RunResult) -> list[str]:
+    """Simulated-robot numbers next to the analytic ones (same settings)."""
+
+    def row(name: str, run: RunResult) -> list[str]:
+        return [
+            name,
+            run.optimizer,
+            *(run.unit_score(p) for p in ("colour", "movement")),
+            f"{run.learning.recognition.accuracy:.2f}",
+            _sci(run.worst_cell),
+            f"{run.learning.training.final_loss:.3g}",
+        ]
+
+    vision = SIM_VISION.get(result.sim_vision, result.sim_vision)
+    rows = [row(f"sim ({vision})", run) for run in result.runs.values()]
+    rows.append(row("analytic camera model", analytic))
+    header = [
+        "data",
+        "optimizer",
+        "colour unit / score",
+        "movement unit / score",
+        "recognition",
+        "worst prediction cell",
+        "final C",
+    ]
+    return [
+        "## Simulated robot vs analytic camera model",
+        "",
+        md_table(header, rows),
+        "",
+        f"{SCORE} {WORST_CELL}",
+        "",
+    ]
+
+
+def markdown(result: Reproduction, figures: Mapping[str, RunFigures]) -> str:
+    """The report.
+
+    Args:
+        result: the reproduction.
+        figures: optimizer -> the file names of its figures.
+
+    Returns:
+        The markdown text.
+    """
+    lines = _header(result)
+    for opt, run in result.runs.items():
+        lines += _run(run, figures[opt])
+    if result.sweep is not None:
+        lines += _sweep(result.sweep)
+    if result.analytic is not None:
+        lines += _comparison(result, result.analytic)
+    lines += ["## Settings", "", "```", str(dataclasses.asdict(result.settings)), "```", ""]
+    return "\n".join(lines)
