@@ -185,8 +185,14 @@ def load(path: str | os.PathLike, map_location: str | torch.device = "cpu") -> C
         if not isinstance(state, dict) or not state:
             raise ValueError("state_dict is not a dict of tensors")
         first = next(iter(state.values()))
-        if not isinstance(first, torch.Tensor) or not first.is_floating_point():
-            raise ValueError("state_dict holds no floating-point tensors")
+        for key, value in state.items():
+            if not isinstance(value, torch.Tensor) or value.dtype != getattr(first, "dtype", None):
+                raise ValueError(
+                    f"state_dict[{key!r}] must be a tensor of one floating dtype with the rest,"
+                    f" got {getattr(value, 'dtype', type(value).__name__)}"
+                )
+        if not first.is_floating_point():
+            raise ValueError(f"state_dict holds {first.dtype} tensors, not floating point")
         model.to(dtype=first.dtype)
         model.load_state_dict(state)
         if not all(bool(torch.isfinite(p).all()) for p in model.parameters()):
@@ -210,9 +216,7 @@ def load(path: str | os.PathLike, map_location: str | torch.device = "cpu") -> C
             config=None if fit_config is None else FitConfig.from_dict(fit_config),
         )
     except (KeyError, TypeError, ValueError, RuntimeError, StopIteration, AttributeError) as exc:
-        msg = str(exc).strip().splitlines()
-        raise CheckpointError(
-            f"{path} is a damaged {_WHAT}: {type(exc).__name__}: {msg[0] if msg else ''}"
-        ) from None
+        msg = " ".join(str(exc).split())[:300]
+        raise CheckpointError(f"{path} is a damaged {_WHAT}: {type(exc).__name__}: {msg}") from None
     model.eval()
     return Checkpoint(model.to(map_location), result, meta)

@@ -60,6 +60,11 @@ def encode(uv: np.ndarray, layer: int, n_features: int) -> np.ndarray:
     return out
 
 
+def _line(exc: BaseException) -> str:
+    """An exception's message on one line."""
+    return " ".join(str(exc).split())
+
+
 @dataclass(frozen=True)
 class SequenceDataset:
     """Variable-length sequences with labels.
@@ -170,7 +175,7 @@ class SequenceDataset:
         except FileNotFoundError:
             raise
         except Exception as exc:  # zip / format errors from numpy
-            raise DatasetError(f"{path} is not a readable .npz dataset: {exc}") from exc
+            raise DatasetError(f"{path} is not a readable .npz dataset: {_line(exc)}") from None
         if not isinstance(npz, np.lib.npyio.NpzFile):
             raise DatasetError(f"{path} is a single array (.npy), not an .npz dataset")
         with npz:
@@ -187,30 +192,50 @@ class SequenceDataset:
                     )
                 flat = npz["sequences"]
                 lengths = npz["lengths"]
-                labels = [str(x) for x in npz["labels"]]
-                features = tuple(str(x) for x in npz["features"])
+                label_array = npz["labels"]
+                feature_array = npz["features"]
                 dt_array = npz["dt"]
-                if dt_array.shape != ():
-                    raise DatasetError(f"{path}: dt must be a scalar, got shape {dt_array.shape}")
-                dt = float(dt_array)
             except DatasetError:
                 raise
             except ValueError as exc:  # object arrays refused by allow_pickle=False
-                raise DatasetError(f"{path} holds arrays of an unsupported type: {exc}") from exc
+                raise DatasetError(
+                    f"{path} holds arrays of an unsupported type: {_line(exc)}"
+                ) from None
             except Exception as exc:  # damaged members: bad CRC, truncated data, ...
-                raise DatasetError(f"{path} is a damaged .npz dataset: {exc}") from exc
-        if flat.ndim != 2 or lengths.ndim != 1 or not np.issubdtype(lengths.dtype, np.integer):
+                raise DatasetError(f"{path} is a damaged .npz dataset: {_line(exc)}") from None
+        if flat.ndim != 2 or flat.dtype.kind not in "fiu":
             raise DatasetError(
-                f"{path}: sequences must be 2-D and lengths 1-D integers, got shapes "
-                f"{flat.shape} and {lengths.shape} ({lengths.dtype})"
+                f"{path}: sequences must be a 2-D array of numbers, got shape {flat.shape} "
+                f"({flat.dtype})"
+            )
+        if lengths.ndim != 1 or lengths.dtype.kind not in "iu":
+            raise DatasetError(
+                f"{path}: lengths must be 1-D integers, got shape {lengths.shape} ({lengths.dtype})"
             )
         if (lengths < 0).any() or int(lengths.sum()) != flat.shape[0]:
             raise DatasetError(
                 f"{path}: lengths sum to {int(lengths.sum())} but sequences has "
-                f"{flat.shape[0]} rows"
+                f"{flat.shape[0]} rows (lengths must be >= 0 and sum to the rows)"
             )
+        for name, array in (("labels", label_array), ("features", feature_array)):
+            if array.ndim != 1 or array.dtype.kind != "U":
+                raise DatasetError(
+                    f"{path}: {name} must be a 1-D array of str, got shape {array.shape} "
+                    f"({array.dtype})"
+                )
+        if dt_array.shape != () or dt_array.dtype.kind not in "fiu":
+            raise DatasetError(
+                f"{path}: dt must be a scalar number (s), got {dt_array.dtype} of shape "
+                f"{dt_array.shape}"
+            )
+        labels = [str(x) for x in label_array]
+        features = tuple(str(x) for x in feature_array)
+        dt = float(dt_array)
         bounds = np.cumsum(lengths)[:-1]
-        return cls(tuple(np.split(flat, bounds)), tuple(labels), features, dt)
+        try:
+            return cls(tuple(np.split(flat, bounds)), tuple(labels), features, dt)
+        except DatasetError as exc:
+            raise DatasetError(f"{path}: {exc}") from None
 
 
 @dataclass(frozen=True)

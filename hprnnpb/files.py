@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import os
 import pickle
+import re
 import tempfile
 import zipfile
 from collections.abc import Callable
@@ -56,27 +57,22 @@ def atomic_write_bytes(path: str | os.PathLike, data: bytes) -> Path:
 
 
 def _first_line(exc: BaseException) -> str:
-    text = str(exc).strip().splitlines()
-    return text[0].strip() if text else type(exc).__name__
-
-
-_ADVICE = (
-    "Weights only load failed",
-    "Please file an issue",
-    "Check the documentation",
-    "Re-running",
-    "In PyTorch",
-)
+    text = " ".join(str(exc).split())
+    return text[:300] if text else type(exc).__name__
 
 
 def _unpickler_reason(exc: BaseException) -> str:
-    """The one informative line of torch's multi-line ``weights_only`` refusal."""
-    for line in str(exc).splitlines():
-        line = line.strip()
-        if line.startswith("WeightsUnpickler error:"):
-            line = line.removeprefix("WeightsUnpickler error:").strip()
-        if line and not line.startswith(_ADVICE):
-            return line.rstrip(".")
+    """The one informative sentence of torch's multi-line ``weights_only`` refusal (what it
+    refused), without its advice to load the file unsafely."""
+    text = str(exc)
+    tail = text.split("WeightsUnpickler error:", 1)[1] if "WeightsUnpickler error:" in text else ""
+    candidates = [tail, *(line for line in text.splitlines() if "GLOBAL" in line)]
+    for chunk in candidates:
+        for line in chunk.splitlines():
+            line = re.sub(r"^\(\d+\)\s*", "", line.strip())
+            sentence = line.split(". ")[0].strip().rstrip(".")
+            if sentence:
+                return sentence
     return "not a pickle of plain data"
 
 

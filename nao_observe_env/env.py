@@ -51,7 +51,7 @@ import numpy as np
 from gymnasium import spaces
 
 from hprnnpb.data import encode as encode_rows
-from nao_observe_env.checks import check_choice
+from nao_observe_env.checks import ArgumentTypeError, check_choice
 from nao_observe_env.episode import VIOLATIONS, EpisodePlan, plan_episode
 from nao_observe_env.layout import DEFAULT_LAYOUT, SceneLayout
 from nao_observe_env.nao_facts import BOTTOM_CAMERA
@@ -70,6 +70,22 @@ class ResetNeeded(gym.error.ResetNeeded, RuntimeError):
 _RESET_OPTIONS = frozenset({"primitive", "colour", "occlusion", "violation"})
 _TAN_H = math.tan(BOTTOM_CAMERA.hfov / 2)
 _TAN_V = math.tan(BOTTOM_CAMERA.vfov / 2)
+
+
+def _action_array(action: object) -> np.ndarray:
+    """``action`` as a (2,) float64 array of finite reals, or ``ValueError`` saying why."""
+    try:
+        raw = np.asarray(action)
+    except Exception:  # ragged sequences and other objects numpy cannot hold
+        raise ValueError(f"action must be 2 finite numbers, got {action!r}") from None
+    if raw.dtype.kind not in "biuf":
+        raise ValueError(
+            f"action must be 2 finite real numbers, got dtype {raw.dtype} ({action!r})"
+        )
+    act = raw.astype(np.float64).reshape(-1)
+    if act.shape != (2,):
+        raise ValueError(f"action must have shape (2,), got {raw.shape}")
+    return act
 
 
 class NaoObserveEnv(gym.Env):
@@ -210,9 +226,28 @@ class NaoObserveEnv(gym.Env):
             the ball.
         """
         self._check_open()
-        super().reset(seed=seed)
+        saved_rng = (self._np_random, self._np_random_seed)
+        try:
+            return self._reset(seed, options)
+        except BaseException:
+            # a failed reset changes nothing: not even the generator's state
+            self._np_random, self._np_random_seed = saved_rng
+            raise
+
+    def _reset(
+        self, seed: int | None, options: dict[str, Any] | None
+    ) -> tuple[Any, dict[str, Any]]:
+        if options is not None and not isinstance(options, dict):
+            raise ArgumentTypeError(
+                f"options must be a dict or None, got {type(options).__name__}: {options!r}"
+            )
+        if seed is not None and (isinstance(seed, bool) or not isinstance(seed, int | np.integer)):
+            raise ArgumentTypeError(f"seed must be an int or None, got {seed!r}")
+        if seed is not None and seed < 0:
+            raise ValueError(f"seed must be >= 0, got {seed}")
+        super().reset(seed=None if seed is None else int(seed))
         given = dict(options or {})
-        unknown = sorted(set(given) - _RESET_OPTIONS)
+        unknown = sorted(str(k) for k in set(given) - _RESET_OPTIONS)
         if unknown:
             raise ValueError(f"unknown reset options {unknown}; known: {sorted(_RESET_OPTIONS)}")
         options = {k: v for k, v in given.items() if v is not None}
@@ -263,9 +298,7 @@ class NaoObserveEnv(gym.Env):
         self._check_open()
         if self._plan is None:
             raise ResetNeeded("call reset() before step()")
-        act = np.asarray(action, dtype=np.float64).reshape(-1)
-        if act.shape != (2,):
-            raise ValueError(f"action must have shape (2,), got {np.shape(action)}")
+        act = _action_array(action)
         if not np.isfinite(act).all():
             raise ValueError(f"action must be finite, got {action!r}")
         act = np.clip(act, -1.0, 1.0)

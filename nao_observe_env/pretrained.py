@@ -32,7 +32,7 @@ MODELS_DIR = Path(__file__).resolve().parent / "models"
 
 def shipped_models() -> list[Path]:
     """The shipped HP-RNNPB forward-model checkpoints."""
-    return sorted(MODELS_DIR.glob("forward_*.pt"))
+    return sorted(p for p in MODELS_DIR.glob("forward_*.pt") if not p.name.endswith(".resume.pt"))
 
 
 def _close(a: Any, b: Any) -> bool:
