@@ -15,7 +15,7 @@ from hprnnpb.pb import PB
 from hprnnpb.prediction import generate
 from hprnnpb.recognition import recognize
 
-__version__ = "0.1.0"
+__version__ = "0.2.0"
 
 __all__ = [
     "HPRNNPB",

@@ -13,13 +13,30 @@ from typing import Any
 import gymnasium
 from gymnasium.envs.registration import WrapperSpec
 
-__all__ = ["ENV_IDS", "ENV_KWARGS", "MAX_EPISODE_STEPS"]
+from hprnnpb import __version__
+
+__all__ = ["ENV_IDS", "ENV_KWARGS", "MAX_EPISODE_STEPS", "TRACKING_KWARGS", "__version__"]
 
 #: Registered ids, each with its default constructor keywords.
 ENV_KWARGS: dict[str, dict[str, Any]] = {
     "NaoObserve-v0": {},
     "NaoObserveOccluded-v0": {"occlusion": "random"},
+    # Predictive tracking (see TRACKING_KWARGS): fast enough that a reactive head lags, and
+    # the screen hides the ball once in every loop.
+    "NaoObserveTracking-v0": {
+        "timing": "smooth",
+        "speed": 3.0,
+        "loops": 4,
+        "occlusion": "per_loop",
+    },
 }
+#: Why ``NaoObserveTracking-v0`` is set as it is (measured, noise-free, head still): at speed
+#: 3 the smooth timing moves the ball by up to 3.4 deg a step (cosine) and 2.1 deg (square)
+#: as seen from the camera, against 1.15 and 0.69 at speed 1, so a head that only reacts to
+#: the last frame lags by at least 2 deg at the fastest point of every curve; a loop lasts
+#: 5.3 s (27 steps), an episode 4 loops (21 s, 107 steps), and ``"per_loop"`` hides the ball
+#: for 20-35 % of every loop (shortened where the ball would leave the screen's cover).
+TRACKING_KWARGS = ENV_KWARGS["NaoObserveTracking-v0"]
 #: Every registered id (tests are parametrised over this).
 ENV_IDS: tuple[str, ...] = tuple(ENV_KWARGS)
 #: Step cap at registration (Gymnasium's ``TimeLimit``), only a backstop: the env truncates

@@ -122,6 +122,27 @@ def _parser() -> argparse.ArgumentParser:
         unset_note="the recipe for the env's timing, nao_observe_env.pretrain.RECIPES",
     )
 
+    tt = sub.add_parser(
+        "train-tracker",
+        help="train a tracking-head policy (SB3) on NaoObserveTracking-v0",
+        description="Stable-Baselines3 with the rl-zoo3 hyperparameters in "
+        "nao_observe_env/hyperparams/ (SubprocVecEnv for several envs, EvalCallback, "
+        "CheckpointCallback). SB3 zips are pickles: load them only from trusted sources.",
+    )
+    tt.add_argument("--algo", choices=("ppo", "sac"), default="ppo", help="algorithm (ppo)")
+    tt.add_argument(
+        "--forward-model",
+        action=argparse.BooleanOptionalAction,
+        default=True,
+        help="observe through ForwardModelObservation (default: with)",
+    )
+    tt.add_argument("--timesteps", type=int, default=None, help="env steps (default: the YAML's)")
+    tt.add_argument("--seed", type=int, default=0, help="seed (0)")
+    tt.add_argument("--n-envs", type=int, default=None, help="parallel envs (default: the YAML's)")
+    tt.add_argument("--out", default=None, help="run folder (default: runs/ALGO[_forward])")
+    tt.add_argument("--resume", action="store_true", help="continue from the last checkpoint")
+    tt.add_argument("--quiet", action="store_true", help="no progress bar")
+
     speed = sub.add_parser("speed", help="measure env steps per second")
     speed.add_argument("--steps", type=int, default=500, help="rendered steps; analytic x10 (500)")
     return parser
@@ -176,6 +197,25 @@ def _pretrain(args: argparse.Namespace, argv: Sequence[str] | None) -> None:
         print(f"baseline {kind}: wrote {path}")
 
 
+def _train_tracker(args: argparse.Namespace, argv: Sequence[str] | None) -> None:
+    from nao_observe_env.train_tracker import TrainConfig, train_tracker
+
+    name = args.algo + ("_forward" if args.forward_model else "")
+    config = TrainConfig(
+        algo=args.algo,
+        forward_model=args.forward_model,
+        timesteps=args.timesteps,
+        seed=args.seed,
+        n_envs=args.n_envs,
+        out=args.out or f"runs/{name}",
+        resume=args.resume,
+        progress=not args.quiet,
+    )
+    words = sys.argv[1:] if argv is None else list(argv)
+    path = train_tracker(config, command="nao-observe " + " ".join(shlex.quote(w) for w in words))
+    print(f"wrote {path}")
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Run the CLI; returns the exit status (2 for a usage error, as argparse's own)."""
     try:
@@ -187,6 +227,8 @@ def main(argv: Sequence[str] | None = None) -> int:
             _record(args)
         elif args.command == "pretrain":
             _pretrain(args, argv)
+        elif args.command == "train-tracker":
+            _train_tracker(args, argv)
         else:
             from nao_observe_env.benchmark import env_steps_per_s
 

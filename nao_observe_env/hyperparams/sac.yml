@@ -1,0 +1,19 @@
+# rl-zoo3 hyperparameters (one entry per env id): SAC on the plain observation.
+#   python -m rl_zoo3.train --algo sac --env NaoObserveTracking-v0 --gym-packages nao_observe_env \
+#       --conf-file nao_observe_env/hyperparams/sac.yml
+# `nao-observe train-tracker --algo sac --no-forward-model` reads this same file.
+NaoObserveTracking-v0:
+  env_kwargs:
+    vision: analytic
+  n_envs: 1
+  n_timesteps: !!float 1e5
+  policy: MlpPolicy
+  policy_kwargs: "dict(net_arch=[64, 64])"
+  learning_starts: 1000
+  buffer_size: 100000
+  batch_size: 256
+  gamma: 0.95
+  tau: 0.02
+  train_freq: 1
+  gradient_steps: 1
+  learning_rate: !!float 3e-4
