@@ -127,7 +127,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     choice = args.optimizer or ("adam" if args.quick else "both")
     optimizers = ["adam", "paper"] if choice == "both" else [choice]
     # Set-up.
-    torch.set_num_threads(1)  # tiny matrices: one thread is fastest here (see DESIGN.md)
+    torch.set_num_threads(1)  # tiny matrices: one thread is fastest here (see docs/design.md)
     # Run.
     result = reproduce(
         args.source,

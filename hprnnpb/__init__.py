@@ -1,9 +1,11 @@
 """HP-RNNPB: the horizontal-product recurrent network with parametric bias units.
 
-A PyTorch implementation of Zhong, Cangelosi and Wermter's HP-RNNPB (see ``shared/paper``):
-learning (:func:`fit`), recognition (:func:`recognize`) and prediction (:func:`generate`)
-modes, the paper's optimizer, datasets and checkpoints. The library imports torch, numpy and
-tqdm only; it never imports a simulator or an RL stack.
+A PyTorch implementation of the HP-RNNPB of Zhong, Cangelosi and Wermter, "Toward a
+self-organizing pre-symbolic neural model representing sensorimotor primitives", Frontiers
+in Behavioral Neuroscience 8:22 (2014): learning (:func:`fit`), recognition
+(:func:`recognize`) and prediction (:func:`generate`) modes, the paper's optimizer, online
+recognition (:mod:`hprnnpb.online`), datasets, checkpoints and learned baselines. The library
+imports torch, numpy and tqdm only; it never imports a simulator or an RL stack.
 """
 
 from hprnnpb.checkpoint import Checkpoint, CheckpointError, load, read_metadata, save

@@ -1,4 +1,4 @@
-"""Metrics used across the project (defined once, see DESIGN.md "Metrics")."""
+"""Metrics used across the project (defined once, see docs/design.md "Metrics")."""
 
 from __future__ import annotations
 

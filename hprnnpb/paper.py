@@ -3,7 +3,7 @@
 Source: Zhong, Cangelosi, Wermter, "Toward a self-organizing pre-symbolic neural model
 representing sensorimotor primitives" (HP-RNNPB), Table "Network parameters"
 (``tab:parameter``) and Table "Prediction error" (``tab:predict``) of
-``shared/paper/000_1f01622ab5cee1be.txt``.
+Frontiers in Behavioral Neuroscience 8:22 (2014).
 """
 
 from __future__ import annotations

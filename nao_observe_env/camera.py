@@ -147,7 +147,7 @@ def translation(x: float, y: float, z: float) -> np.ndarray:
 def head_camera_pose(head_yaw: float, head_pitch: float) -> np.ndarray:
     """Pose of the bottom camera in the observer's TORSO frame for the given head joints.
 
-    Chain (NAO_FACTS.md): torso -> HeadYaw (z axis, at z = 0.1265) -> HeadPitch (y axis, same
+    Chain (docs/nao_facts.md): torso -> HeadYaw (z axis, at z = 0.1265) -> HeadPitch (y axis, same
     origin) -> camera at (0.05071, 0, 0.01774) in Head, pitched 0.6929 rad down. Angles are
     used as given (clip to the joint limits before calling if needed).
 

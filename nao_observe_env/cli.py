@@ -141,6 +141,10 @@ def _parser() -> argparse.ArgumentParser:
     tt.add_argument("--n-envs", type=int, default=None, help="parallel envs (default: the YAML's)")
     tt.add_argument("--out", default=None, help="run folder (default: runs/ALGO[_forward])")
     tt.add_argument("--resume", action="store_true", help="continue from the last checkpoint")
+    tt.add_argument(
+        "--ship", action="store_true",
+        help="also copy the policy (and its record) into the package's models folder",
+    )
     tt.add_argument("--quiet", action="store_true", help="no progress bar")
 
     speed = sub.add_parser("speed", help="measure env steps per second")
@@ -210,6 +214,7 @@ def _train_tracker(args: argparse.Namespace, argv: Sequence[str] | None) -> None
         out=args.out or f"runs/{name}",
         resume=args.resume,
         progress=not args.quiet,
+        ship=args.ship,
     )
     words = sys.argv[1:] if argv is None else list(argv)
     path = train_tracker(config, command="nao-observe " + " ".join(shlex.quote(w) for w in words))

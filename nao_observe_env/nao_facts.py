@@ -2,7 +2,8 @@
 
 Sources: the robot's published kinematics (Aldebaran / SoftBank "NAO H25 V5" documentation:
 joints, links, masses, video cameras), which agree with the NAO URDF distributed with
-qibullet 1.4.6 (``nao.urdf``). They are collected in the project's ``NAO_FACTS.md``.
+qibullet 1.4.6 (``nao.urdf``). They are collected, with their source, in the repository's
+``docs/nao_facts.md``.
 Torso frame: x forward, y to the robot's left, z up; metres and radians.
 This module imports numpy only (no simulator).
 """
@@ -30,7 +31,7 @@ __all__ = [
 
 @dataclass(frozen=True)
 class JointSpec:
-    """One NAO joint (source: NAO V5 joint table, NAO_FACTS.md "Joints").
+    """One NAO joint (source: NAO V5 joint table, docs/nao_facts.md "Joints").
 
     :param name: NAO joint name, e.g. ``"HeadYaw"``.
     :param parent: parent link name.

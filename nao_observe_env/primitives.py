@@ -4,7 +4,7 @@ Pure numpy (no simulator import). A primitive is a curve of the loop parameter
 ``t in (-pi, pi]`` giving the BALL position in the presenter's torso frame (x forward, y left,
 z up), in METRES (the paper writes centimetres; paper "Results", Eqs. cos, square, circle).
 
-Errata (see the project's DESIGN.md):
+Errata (see docs/design.md):
 
 1. As printed, the square's first z segment ``16/pi t + 20`` is discontinuous; the code uses
    ``16/pi t + 26``, which closes the square with corners (y, z) = (0, 14) (8, 14) (8, 6)
@@ -14,7 +14,7 @@ Errata (see the project's DESIGN.md):
    (y, z) = (4, 10) cm) then sits inside the square and the cosine shares the square's z band
    6..14 cm.
 
-The paper's coordinates are not all reachable by NAO's right arm (NAO_FACTS.md, "Right-hand
+The paper's coordinates are not all reachable by NAO's right arm (docs/nao_facts.md, "Right-hand
 reach"), so the presenter and the analytic path map them with :class:`ReachMapping`.
 """
 
@@ -177,7 +177,7 @@ def waypoints(name: str, n: int = 20) -> np.ndarray:
 
 @dataclass(frozen=True)
 class ReachMapping:
-    """Map the paper's curves into the right arm's reach (NAO_FACTS.md, "Right-hand reach").
+    """Map the paper's curves into the right arm's reach (docs/nao_facts.md, "Right-hand reach").
 
     ``x -> x_reach``; ``(y, z) -> centre_reach + scale * ((y, z) - centre_paper)``.
 

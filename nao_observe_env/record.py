@@ -81,13 +81,18 @@ def record_dataset(
     if not primitives or not colours:
         raise ValueError("primitives and colours must not be empty")
     env = NaoObserveEnv(
-        vision=vision,
-        resolution=resolution,
-        dt=dt,
-        timing=timing,
-        loops=loops,
-        primitives=primitives,
-        colours=colours,
+        **{
+            **(env_kwargs or {}),
+            "vision": vision,
+            "resolution": resolution,
+            "dt": dt,
+            "timing": timing,
+            "loops": loops,
+            "primitives": primitives,
+            "colours": colours,
+            "occlusion": None,
+            "violation": "none",
+        }
     )
     seeds = np.random.default_rng(seed).integers(
         0, 2**31 - 1, size=len(primitives) * len(colours) * per_class

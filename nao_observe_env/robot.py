@@ -133,7 +133,7 @@ def _along_x(radius: float, start: float, end: float, material: str = "shell") -
 
 
 def _arm_shapes() -> dict[str, list[_Shape]]:
-    """Shapes of one arm's links by NAO_FACTS.md's link names (same for both arms)."""
+    """Shapes of one arm's links by docs/nao_facts.md's link names (same for both arms)."""
     return {
         "Shoulder": [_Shape("sphere", (0.025,), material="joint")],
         "Bicep": [_along_x(0.024, -0.01, 0.105)],

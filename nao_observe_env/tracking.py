@@ -84,12 +84,14 @@ class PController:
     """A proportional head controller with SB3's ``predict`` interface.
 
     The target is the ball's (u, v) in the current image: the detected centroid
-    (``source="centroid"``) or the forward model's next-step prediction
-    (``source="forward"``). The gain turns the head by the whole angle to the target in one
-    step (``gain`` = 1), clipped at full speed; with no target it holds still.
+    (``source="centroid"``), the forward model's next-step prediction (``source="forward"``)
+    or its estimate of the present position, the fill-in while hidden (``"estimate"``). The
+    gain turns the head by the whole angle to the target in one step (``gain`` = 1), clipped
+    at full speed; with no target it holds still.
 
     Args:
-        source: ``"centroid"`` or ``"forward"``.
+        source: ``"centroid"``, ``"forward"`` or ``"estimate"`` (the last two need the
+            observation of :class:`~nao_observe_env.wrappers.ForwardModelObservation`).
         n_colours: k, the colour layers of the observation.
         dt, max_head_speed: the env's step and head speed (rad/s at action 1).
         gain: fraction of the angle corrected per step.
@@ -104,8 +106,8 @@ class PController:
         max_head_speed: float = 1.0,
         gain: float = 1.0,
     ) -> None:
-        if source not in ("centroid", "forward"):
-            raise ValueError(f"source must be 'centroid' or 'forward', got {source!r}")
+        if source not in ("centroid", "forward", "estimate"):
+            raise ValueError(f"source must be 'centroid', 'forward' or 'estimate', got {source!r}")
         self.source, self.k = source, int(n_colours)
         self.scale = 1.0 / (dt * max_head_speed)
         self.gain = float(gain)
@@ -118,7 +120,8 @@ class PController:
                 return None
             layer = int(np.argmax(seen))
             return obs[2 * layer : 2 * layer + 2]
-        start = 3 * k + 2 + 2 * k  # the wrapper's next-step prediction (see its table)
+        # the wrapper's estimate, then its next-step prediction (see its table)
+        start = 3 * k + 2 + (2 * k if self.source == "forward" else 0)
         pairs = obs[start : start + 2 * k].reshape(k, 2)
         if not np.abs(pairs).sum() > 0:
             return None

@@ -24,8 +24,11 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import yaml
 
+from hprnnpb.files import atomic_write_bytes
+from nao_observe_env.pretrained import MODELS_DIR
 from nao_observe_env.tracking import ENV_ID
 
 __all__ = ["HYPERPARAMS_DIR", "TrainConfig", "hyperparams", "train_tracker"]
@@ -60,6 +63,7 @@ class TrainConfig:
     eval_freq: int = 10_000
     checkpoint_freq: int = 25_000
     progress: bool = True
+    ship: bool = False
 
     @property
     def name(self) -> str:
@@ -191,7 +195,19 @@ def train_tracker(config: TrainConfig, command: str | None = None) -> Path:
         "resumed_from_steps": done,
         "command": command or " ".join(shlex.quote(a) for a in sys.argv),
     }
-    (out / "run.json").write_text(json.dumps(record, indent=2, default=str))
+    evaluations = out / "evaluations.npz"
+    if evaluations.exists():
+        with np.load(evaluations, allow_pickle=False) as ev:
+            record["learning_curve"] = {
+                "timesteps": ev["timesteps"].tolist(),
+                "mean_reward": ev["results"].mean(axis=1).tolist(),
+            }
+    text = json.dumps(record, indent=2, default=str)
+    atomic_write_bytes(out / "run.json", text.encode())
+    if config.ship:  # the package's copy: what load_policy() and the benchmarks use
+        shipped = MODELS_DIR / f"{config.name}.zip"
+        atomic_write_bytes(shipped, final.read_bytes())
+        atomic_write_bytes(shipped.with_suffix(".json"), text.encode())
     return final
 
 

@@ -3,7 +3,7 @@
 Paper "Results": "The original image ... was pre-processed with thresholding in HSV
 color-space and the coordinates of its centroid in the image moment were calculated." Each
 colour filter k gives one input layer: the centroid ``(u, v) = (x / W, y / H)`` of the pixels
-passing filter k goes into layer k, every other layer stays ``(0, 0)`` (DESIGN.md, "Input
+passing filter k goes into layer k, every other layer stays ``(0, 0)`` (docs/design.md, "Input
 s^b(t)"). Pixel coordinates are continuous (pixel ``i`` covers ``[i, i + 1)``), matching
 :mod:`nao_observe_env.camera`.
 

@@ -145,3 +145,13 @@ def test_cli_checks_the_output_name_before_recording(
     monkeypatch.setattr(nao_observe_env.record, "record_dataset", no_recording)
     status = main(["record", "--out", str(tmp_path / "data.csv"), "--quiet"])
     assert status == 2 and "--out must end in .npz" in capsys.readouterr().err
+
+
+def test_record_dataset_applies_further_env_keywords() -> None:
+    """Speed (and any other env keyword) reaches the recording env: twice the speed, half
+    the steps of a loop."""
+    slow = record_dataset(per_class=1, timing="smooth", vision="analytic", progress=False)
+    fast = record_dataset(
+        per_class=1, timing="smooth", vision="analytic", progress=False, env_kwargs={"speed": 2.0}
+    )
+    assert slow.lengths.tolist() == [80] * 4 and fast.lengths.tolist() == [40] * 4
