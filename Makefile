@@ -19,19 +19,21 @@ $(TORCH): $(BIN)/python
 	touch $(TORCH)
 
 $(STAMP): $(TORCH) pyproject.toml
-	$(BIN)/python -m pip install -q -e ".[dev]"
+	$(BIN)/python -m pip install -q -e ".[dev,sweep]"
 	touch $(STAMP)
 
 venv: $(STAMP)
 
 demo: $(STAMP)
-	$(BIN)/python -m benchmarks.reproduce_paper --quick --out $(OUT)
+	$(BIN)/python -m benchmarks.demo --out $(OUT)
 
 lint: $(STAMP)
 	$(BIN)/ruff check .
+	$(BIN)/ruff format --check .
 
 test: $(STAMP)
 	$(BIN)/ruff check .
+	$(BIN)/ruff format --check .
 	$(BIN)/python -m pytest -q
 
 clean:

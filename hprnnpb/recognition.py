@@ -71,6 +71,15 @@ def recognize(
 
     Returns:
         The recognised PB (N rows), and the history when asked.
+
+    Example:
+        >>> import numpy as np
+        >>> from hprnnpb import HPRNNPB, HPConfig, recognize
+        >>> model = HPRNNPB(HPConfig(n_dorsal=4, n_ventral=4), seed=0)
+        >>> seq = np.tile([0.3, 0.5, 0.0, 0.0], (8, 1))
+        >>> pb = recognize(model, seq, iterations=20)
+        >>> len(pb), tuple(pb.rho_d.shape)
+        (1, (1, 1))
     """
     if method not in METHODS:
         raise ValueError(f"method must be one of {METHODS}, got {method!r}")

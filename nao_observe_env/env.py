@@ -1,45 +1,5 @@
-"""``NaoObserve-v0``: the observer tracks the presenter's ball with its head (Gymnasium env).
-
-One env step is one sampling period of the paper's observer (``dt`` = 0.2 s by default): the
-presenter's arm moves on along its motion primitive, the observer's head turns by the action,
-and the observer's bottom camera sees (or does not see) the ball.
-
-Action: ``Box(-1, 1, (2,), float32)`` = (HeadYaw, HeadPitch) velocity as a fraction of
-``max_head_speed`` (rad/s, default 1.0 for both, i.e. at most 0.2 rad a step at dt 0.2); the
-head angles are clipped at NAO's joint limits. NaN / inf actions raise ``ValueError``.
-
-Observation (``obs_mode``):
-
-- ``"vector"`` (default), float32 of size 3k + 2 for k colours (8 for yellow, green):
-  ``[u_0, v_0, ..., u_{k-1}, v_{k-1}, seen_0, ..., seen_{k-1}, yaw, pitch]``: the paper's
-  encoding (the ball's centroid ``u = x / W``, ``v = y / H`` in the layer of the colour filter
-  that saw it, zeros elsewhere), one 0/1 flag per layer, and the head angles mapped linearly
-  from their joint limits onto [-1, 1];
-- ``"image"``: the uint8 (H, W, 3) camera image;
-- ``"dict"``: ``{"vector": ..., "image": ...}``.
-
-Vision (``vision``): ``"render"`` renders the camera with TinyRenderer and runs the HSV
-pipeline of :mod:`nao_observe_env.vision`; ``"analytic"`` projects the true ball centre with
-:mod:`nao_observe_env.camera` and ray-tests its line of sight (fast, no rendering unless an
-image is requested).
-
-Reward: with ``e`` the TRUE projected ball centre in normalised image coordinates
-(``e = (2u - 1, 2v - 1)``, the image border at |e| = 1; computed from the camera-frame
-direction, so it is defined while the ball is hidden), ``r = -min(|e|, 2)``, minus 1 more while
-the centre is outside the image (or behind the camera).
-
-Episodes end (``truncated``) when the presenter has finished its ``loops`` loops: 399 steps
-after reset for one "paper" loop (400 observations, 80 s), 79 for one "smooth" loop; ``dt``,
-``loops`` and ``speed`` change that. The env truncates itself, so the ``max_episode_steps``
-of the registered ids (:data:`nao_observe_env.MAX_EPISODE_STEPS` = 100000) is only a backstop
-far above that (``gym.make(..., max_episode_steps=N)`` still cuts episodes at N steps).
-
-``None`` means "the default" everywhere: in the constructor ``occlusion=None`` and
-``violation=None`` are ``"none"``; in ``reset`` options a key set to ``None`` is the same as
-a missing key (``primitive`` / ``colour`` drawn from the constructor's ``primitives`` /
-``colours``, ``occlusion`` / ``violation`` the constructor's). Ask for no occlusion in an
-episode with ``options={"occlusion": "none"}``.
-"""
+"""The observer NAO tracking the presenter's ball with its head: ``NaoObserve-v0`` and its
+siblings (a Gymnasium env). The manual is :class:`NaoObserveEnv`'s docstring."""
 
 from __future__ import annotations
 
@@ -88,21 +48,109 @@ def _action_array(action: object) -> np.ndarray:
     return act
 
 
-class NaoObserveEnv(gym.Env):
-    """The simulated NAO observer watching the presenter move a coloured ball.
+class NaoObserveEnv(gym.Env[Any, np.ndarray]):
+    """The simulated NAO observer watching the presenter NAO move a coloured ball.
 
-    :param vision: ``"render"`` or ``"analytic"`` (see the module docstring).
+    ## Description
+
+    Two NAO-like robots face each other in the paper's 61.5 cm box. The presenter moves a
+    3.8 cm yellow or green ball along a motion primitive (the paper's cosine, square or
+    circle); the observer sees it through its bottom camera and turns its head. One step is
+    one sampling period of the paper's observer (``dt`` = 0.2 s): the presenter's arm moves
+    on, the head turns by the action, the camera sees (or does not see) the ball. A sliding
+    screen can hide the ball (``occlusion``), and the ball can change colour or jump while it
+    is hidden (``violation``).
+
+    ## Action space
+
+    ``Box(-1, 1, (2,), float32)``: (HeadYaw, HeadPitch) velocity as a fraction of
+    ``max_head_speed`` (1 rad/s: at most 0.2 rad a step); positive yaw looks left, positive
+    pitch looks down; the angles are clipped at NAO's joint limits. Actions outside [-1, 1]
+    are clipped; NaN, inf, wrong shapes or non-numbers raise ``ValueError``.
+
+    ## Observation space
+
+    ``obs_mode="vector"`` (default): float32, size 3k + 2 for k colours (8 for yellow, green):
+
+    ==========  ============  =========================================================
+    index       range         meaning
+    ==========  ============  =========================================================
+    0, 1        [0, 1]        u = x / W, v = y / H of the ball seen in colour layer 0
+    ...         [0, 1]        the same for layers 1 .. k-1 (zeros where not seen)
+    2k .. 3k-1  {0, 1}        seen flag of each colour layer
+    3k          [-1, 1]       head yaw, its joint range mapped onto [-1, 1]
+    3k + 1      [-1, 1]       head pitch, likewise
+    ==========  ============  =========================================================
+
+    This is the paper's input encoding (one (u, v) layer per colour filter, zeros elsewhere:
+    0 only ever means "absent"). ``"image"``: the uint8 (H, W, 3) camera image; ``"dict"``:
+    ``{"vector": ..., "image": ...}``. ``vision="render"`` renders with PyBullet's
+    TinyRenderer and runs the paper's HSV threshold + image moments (OpenCV);
+    ``"analytic"`` projects the true ball centre and ray-tests its line of sight (the two
+    agree within 0.6 px at 160x120; analytic is 15-20 times faster).
+
+    ## Rewards
+
+    With ``e = (2u - 1, 2v - 1)`` of the TRUE projected ball centre (the image border at
+    |e| = 1; computed from the camera-frame direction, so it is defined while the ball is
+    hidden): ``r = -min(|e|, 2)``, minus 1 more while the centre is outside the image or
+    behind the camera.
+
+    ## Starting state
+
+    The head at the layout's initial pose (yaw 0, pitch -0.45 rad: the curves in view); the
+    primitive and colour drawn from ``primitives`` and ``colours`` with the env's generator
+    unless ``options`` name them; presenter noise, random windows and jump directions drawn
+    from the same generator, so a seeded episode is reproducible.
+
+    ## Episode end
+
+    ``truncated`` when the presenter has finished its ``loops`` loops: 399 steps after reset
+    for one "paper" loop (400 observations, 80 s), 79 for one "smooth" loop; ``dt``,
+    ``loops`` and ``speed`` change that. ``terminated`` is never set. The registered ids'
+    ``max_episode_steps`` (100000) is only a backstop.
+
+    ## Info
+
+    The same keys from ``reset`` and ``step``:
+
+    ====================  ==================================================================
+    key                   value
+    ====================  ==================================================================
+    ``ball_uv``           (2,) TRUE projection of the ball centre, image units; outside
+                          [0, 1] when the ball is outside the image, NaN behind the camera
+    ``ball_px``           (2,) the same in pixels
+    ``visible``           the centre is in the image and not occluded
+    ``occluded``          the line of sight to the centre is blocked (e.g. by the screen)
+    ``fully_visible``     the whole ball is in the image and unblocked
+    ``primitive``         the episode's motion primitive
+    ``colour``            the ball's colour now (changes with ``violation="colour"``)
+    ``violation``         the episode's violation kind
+    ``violation_active``  the violation has happened
+    ``occluder_in``       the screen is out of its parking place
+    ``t``                 time since reset (s)
+    ``step``              steps since reset
+    ``head``              (2,) head (yaw, pitch) in radians
+    ``ball_world``        (3,) ball centre in the world (m)
+    ====================  ==================================================================
+
+    ## Arguments
+
+    :param vision: ``"render"`` or ``"analytic"``.
     :param resolution: 4:3 camera image size (width, height).
     :param dt: step = sampling period (s).
     :param obs_mode: ``"vector"``, ``"image"`` or ``"dict"``.
     :param presenter: ``"kinematic"`` (joint states set each step) or ``"dynamic"`` (position
-        control at 240 Hz; the ball is where the simulated hand really is).
+        control at 240 Hz: ``ceil(dt * 240)`` substeps of ``dt / substeps`` s each; the ball
+        is where the simulated hand really is).
     :param timing: the presenter's timing preset, ``"paper"`` or ``"smooth"``.
-    :param render_mode: ``None`` or ``"rgb_array"`` (the camera image with the detection).
+    :param render_mode: ``None`` or ``"rgb_array"``.
     :param primitives: motion primitives drawn at reset when not given in ``options``.
     :param colours: colour filters in layer order (also the colours drawn at reset).
-    :param occlusion: default occlusion (``None`` / ``"none"``, ``"random"`` or
-        ``(start_s, end_s)`` windows inside the episode), overridable per episode.
+    :param occlusion: default occlusion: ``None`` / ``"none"``, ``"random"`` (one 2-4 s
+        window per started 40 s), ``"per_loop"`` (one window in every loop) or
+        ``(start_s, end_s)`` windows inside the episode; the screen must be able to hide the
+        ball in each (checked).
     :param violation: default violation, one of :data:`~nao_observe_env.episode.VIOLATIONS`
         (``None`` = ``"none"``); all but ``"none"`` need an occlusion.
     :param noise_std: presenter noise (m) in 3-D.
@@ -110,11 +158,30 @@ class NaoObserveEnv(gym.Env):
     :param speed: presenter speed factor (divides its durations).
     :param max_head_speed: head speed (rad/s) at action magnitude 1.
     :param layout: the scene layout.
+    :param render_view: ``"observer"`` (the camera image with the detection drawn) or
+        ``"scene"`` (a third-person view of both robots, the ball and the screen).
 
-    ``metadata["render_fps"]`` is ``1 / dt`` on each instance (a copy of the class dict).
-    With ``presenter="dynamic"`` the physics runs ``ceil(dt * 240)`` substeps of exactly
-    ``dt / substeps`` seconds per env step (1/240 s at the default ``dt``), so simulated time
-    matches ``dt``.
+    ``reset(seed=..., options=...)`` takes ``primitive``, ``colour``, ``occlusion`` and
+    ``violation``; a missing key or ``None`` is the default, ``occlusion="none"`` turns the
+    screen off for one episode. A failed ``reset`` or ``step`` (bad options or action)
+    leaves the env as it was. ``env.settings`` holds every setting as one
+    :class:`~nao_observe_env.settings.EnvSettings`.
+
+    ## Example
+
+    >>> import gymnasium as gym
+    >>> import nao_observe_env
+    >>> env = gym.make("NaoObserveOccluded-v0", vision="analytic")
+    >>> obs, info = env.reset(seed=0, options={"primitive": "square", "colour": "green"})
+    >>> obs.shape, info["colour"], info["visible"]
+    ((8,), 'green', True)
+    >>> obs, reward, terminated, truncated, info = env.step(env.action_space.sample())
+    >>> env.close()
+
+    ## Version history
+
+    - v0: the first version (ids ``NaoObserve-v0``, ``NaoObserveOccluded-v0``,
+      ``NaoObserveTracking-v0``).
     """
 
     metadata: ClassVar[dict[str, Any]] = {"render_modes": ["rgb_array"], "render_fps": 5}
