@@ -100,14 +100,12 @@ def analytic_dataset(
 ) -> SequenceDataset:
     """Recordings with the paper's timing at 0.2 s, through the camera model.
 
-    Args:
-        primitives: movement names, e.g. ("cosine", "square").
-        per_class: recordings per movement and colour.
-        seed: seed of the presenter noise.
-        progress: unused (the camera model is fast); the signature of :func:`sim_dataset`.
+    :param primitives: movement names, e.g. ("cosine", "square").
+    :param per_class: recordings per movement and colour.
+    :param seed: seed of the presenter noise.
+    :param progress: unused (the camera model is fast); the signature of :func:`sim_dataset`.
 
-    Returns:
-        The recordings, labelled "movement,colour".
+    :return: The recordings, labelled "movement,colour".
     """
     from nao_observe_env.analytic import observe_trajectory
 
@@ -135,16 +133,14 @@ def sim_dataset(
 ) -> SequenceDataset:
     """The same recordings made in the PyBullet scene.
 
-    Args:
-        primitives: movement names.
-        per_class: recordings per movement and colour.
-        seed: seed of the recorder.
-        progress: show the recorder's progress bar.
-        vision: "render" (the rendered camera and the OpenCV colour-threshold pipeline) or
-            "analytic" (ray-tests the projection).
+    :param primitives: movement names.
+    :param per_class: recordings per movement and colour.
+    :param seed: seed of the recorder.
+    :param progress: show the recorder's progress bar.
+    :param vision: "render" (the rendered camera and the OpenCV colour-threshold pipeline) or
+        "analytic" (ray-tests the projection).
 
-    Returns:
-        The recordings, labelled "movement,colour".
+    :return: The recordings, labelled "movement,colour".
     """
     from nao_observe_env.record import record_dataset
 
@@ -163,13 +159,11 @@ def sim_dataset(
 def resample(data: SequenceDataset, every: int, offset: int = SAMPLE_OFFSET) -> SequenceDataset:
     """Keep every ``every``-th sample starting at ``offset`` (a longer sampling period).
 
-    Args:
-        data: the recordings.
-        every: keep one sample in ``every``.
-        offset: index of the first kept sample.
+    :param data: the recordings.
+    :param every: keep one sample in ``every``.
+    :param offset: index of the first kept sample.
 
-    Returns:
-        The resampled recordings (``dt`` multiplied by ``every``).
+    :return: The resampled recordings (``dt`` multiplied by ``every``).
     """
     return SequenceDataset(
         tuple(s[offset::every] for s in data.sequences), data.labels, data.features, data.dt * every
@@ -198,14 +192,12 @@ def experiment_data(
     """Training (``s.per_class`` per class), test (1 per class), circle (2 per colour) and
     coarse sets.
 
-    Args:
-        source: "analytic" or "sim".
-        s: the settings (``per_class``, ``data_seed``).
-        quiet: no progress bars.
-        sim_vision: the simulator's vision, with ``source="sim"``.
+    :param source: "analytic" or "sim".
+    :param s: the settings (``per_class``, ``data_seed``).
+    :param quiet: no progress bars.
+    :param sim_vision: the simulator's vision, with ``source="sim"``.
 
-    Returns:
-        The data sets.
+    :return: The data sets.
     """
     if source == "analytic":
         make = analytic_dataset
@@ -254,15 +246,13 @@ def learn_recognise_predict(
 ) -> LearningResult:
     """Items 1-3: learning (PB self-organisation), recognition, prediction.
 
-    Args:
-        optimizer: "adam" or "paper".
-        train: the training set.
-        test: the test set (one sequence per class).
-        s: the settings.
-        quiet: no progress bars.
+    :param optimizer: "adam" or "paper".
+    :param train: the training set.
+    :param test: the test set (one sequence per class).
+    :param s: the settings.
+    :param quiet: no progress bars.
 
-    Returns:
-        The trained model and what it learned, recognised and predicted.
+    :return: The trained model and what it learned, recognised and predicted.
     """
     model, training, trained = _train(train, optimizer, s, quiet)
     # 2. Recognition of new trajectories.
@@ -307,13 +297,11 @@ def generalisation(
     0); the movement coordinate is the position along the movement unit with cosine's
     centroid (same colour) at 0 and square's at 1.
 
-    Args:
-        learning: items 1-3 of the run (its model, trained PB and movement unit).
-        circle: the circle set.
-        recipe: how to recognise the circles.
+    :param learning: items 1-3 of the run (its model, trained PB and movement unit).
+    :param circle: the circle set.
+    :param recipe: how to recognise the circles.
 
-    Returns:
-        The circles' PB and where they fall.
+    :return: The circles' PB and where they fall.
     """
     circle_pb = recognize(learning.model, list(circle.sequences), **recipe.kwargs()).numpy()
     trained, labels = learning.trained_pb, learning.train_labels
@@ -344,15 +332,13 @@ def coarse_sampling(
 ) -> CoarseSampling:
     """Item 5: a fresh network trained on the coarser sampling.
 
-    Args:
-        optimizer: "adam" or "paper".
-        coarse: the coarse training set.
-        main_pb: the PB of the main training, for comparison.
-        s: the settings.
-        quiet: no progress bars.
+    :param optimizer: "adam" or "paper".
+    :param coarse: the coarse training set.
+    :param main_pb: the PB of the main training, for comparison.
+    :param s: the settings.
+    :param quiet: no progress bars.
 
-    Returns:
-        The coarse training and its PB.
+    :return: The coarse training and its PB.
     """
     _, training, pb = _train(coarse, optimizer, s, quiet)
     return CoarseSampling(
@@ -369,14 +355,12 @@ def coarse_sampling(
 def run_one(optimizer: str, data: ExperimentData, s: Settings, quiet: bool) -> RunResult:
     """Items 1-5 for one optimizer.
 
-    Args:
-        optimizer: "adam" or "paper".
-        data: the data sets.
-        s: the settings.
-        quiet: no progress bars.
+    :param optimizer: "adam" or "paper".
+    :param data: the data sets.
+    :param s: the settings.
+    :param quiet: no progress bars.
 
-    Returns:
-        The run's results (``seconds``: items 1-5 together).
+    :return: The run's results (``seconds``: items 1-5 together).
     """
     t0 = time.perf_counter()
     learning = learn_recognise_predict(optimizer, data.train, data.test, s, quiet)
@@ -394,15 +378,13 @@ def seed_sweep(
 ) -> SeedSweep:
     """Items 1-3 with Adam for several model seeds: how robust the headline result is.
 
-    Args:
-        seeds: the model seeds.
-        data: the data sets.
-        s: the settings (``model_seed`` is replaced).
-        quiet: no progress bars.
-        main_run: the Adam result made with ``s.model_seed``, reused rather than recomputed.
+    :param seeds: the model seeds.
+    :param data: the data sets.
+    :param s: the settings (``model_seed`` is replaced).
+    :param quiet: no progress bars.
+    :param main_run: the Adam result made with ``s.model_seed``, reused rather than recomputed.
 
-    Returns:
-        One result per seed.
+    :return: One result per seed.
     """
     runs = {}
     for seed in progress_bar(seeds, enabled=not quiet, desc="seeds"):
@@ -479,18 +461,16 @@ def reproduce(
 ) -> Reproduction:
     """Run the whole reproduction.
 
-    Args:
-        source: "analytic" or "sim".
-        s: the settings.
-        optimizers: the optimizers to run items 1-5 with.
-        quick: a quick run (recorded in the results).
-        seeds: model seeds of the seed sweep (none: no sweep).
-        compare: also run Adam on the analytic data (for ``source="sim"``).
-        sim_vision: the simulator's vision, with ``source="sim"``.
-        quiet: no progress bars.
+    :param source: "analytic" or "sim".
+    :param s: the settings.
+    :param optimizers: the optimizers to run items 1-5 with.
+    :param quick: a quick run (recorded in the results).
+    :param seeds: model seeds of the seed sweep (none: no sweep).
+    :param compare: also run Adam on the analytic data (for ``source="sim"``).
+    :param sim_vision: the simulator's vision, with ``source="sim"``.
+    :param quiet: no progress bars.
 
-    Returns:
-        Everything the report needs.
+    :return: Everything the report needs.
     """
     t0 = time.perf_counter()
     data = experiment_data(source, s, quiet=quiet, sim_vision=sim_vision)

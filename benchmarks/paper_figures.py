@@ -47,11 +47,10 @@ def scatter_pb(
 ) -> None:
     """PB activations as points: marker = movement, colour = ball colour.
 
-    Args:
-        ax: the axes.
-        values: (N, 2) PB activations.
-        labels: "movement,colour" per row.
-        hollow: draw outlines only (a background of trained PB).
+    :param ax: the axes.
+    :param values: (N, 2) PB activations.
+    :param labels: "movement,colour" per row.
+    :param hollow: draw outlines only (a background of trained PB).
     """
     for v, label in zip(values, labels, strict=True):
         m, c = label.split(",")
@@ -156,13 +155,11 @@ def _generalisation_speed(run: RunResult, data: ExperimentData) -> plt.Figure:
 def run_figures(report: Report, run: RunResult, data: ExperimentData) -> RunFigures:
     """Save one run's figures as ``NAME_OPTIMIZER_*.png``.
 
-    Args:
-        report: where to save them.
-        run: the run's results.
-        data: the data sets it used.
+    :param report: where to save them.
+    :param run: the run's results.
+    :param data: the data sets it used.
 
-    Returns:
-        The file names, for the markdown links.
+    :return: The file names, for the markdown links.
     """
     opt = run.optimizer
     pb = report.figure(_pb_map(run, data), f"{opt}_pb")

@@ -351,12 +351,10 @@ def _comparison(result: Reproduction, analytic: RunResult) -> list[str]:
 def markdown(result: Reproduction, figures: Mapping[str, RunFigures]) -> str:
     """The report.
 
-    Args:
-        result: the reproduction.
-        figures: optimizer -> the file names of its figures.
+    :param result: the reproduction.
+    :param figures: optimizer -> the file names of its figures.
 
-    Returns:
-        The markdown text.
+    :return: The markdown text.
     """
     lines = _header(result)
     for opt, run in result.runs.items():

@@ -48,12 +48,10 @@ IO_UNITS = tuple((axis, colour) for colour in P.FEATURES for axis in ("u", "v"))
 def pb_by_class(pb: np.ndarray, labels: Sequence[str]) -> dict[str, list[list[float]]]:
     """The PB rows of each class.
 
-    Args:
-        pb: (N, 2) PB activations.
-        labels: one "movement,colour" label per row.
+    :param pb: (N, 2) PB activations.
+    :param labels: one "movement,colour" label per row.
 
-    Returns:
-        Class -> its rows, for the four trained classes.
+    :return: Class -> its rows, for the four trained classes.
     """
     lab = np.array(labels)
     return {c: pb[lab == c].tolist() for c in CLASSES}
@@ -111,11 +109,9 @@ class Training:
     def from_fit(cls, result: FitResult) -> Training:
         """Summarise a training run.
 
-        Args:
-            result: what :func:`hprnnpb.fit` returned.
+        :param result: what :func:`hprnnpb.fit` returned.
 
-        Returns:
-            Its summary.
+        :return: Its summary.
         """
         return cls(
             epochs=result.epochs,
@@ -167,11 +163,9 @@ class Separation:
     def from_metric(cls, record: Mapping[str, Mapping[str, Any]]) -> Separation:
         """Read the dict of :func:`~hprnnpb.metrics.pb_separation` or its conditional variant.
 
-        Args:
-            record: the metric's dict.
+        :param record: the metric's dict.
 
-        Returns:
-            The same as a value.
+        :return: The same as a value.
         """
         parts = {
             p: UnitScore(record[p]["unit"], record[p]["score"], dict(record[p]["scores"]))
@@ -182,11 +176,9 @@ class Separation:
     def of(self, prop: str) -> UnitScore:
         """One property's best unit.
 
-        Args:
-            prop: "movement" or "colour".
+        :param prop: "movement" or "colour".
 
-        Returns:
-            That property's best unit and scores.
+        :return: That property's best unit and scores.
         """
         if prop not in PROPERTIES:
             raise ValueError(f"prop must be one of {PROPERTIES}, got {prop!r}")
@@ -195,11 +187,9 @@ class Separation:
     def unit_score(self, prop: str) -> str:
         """One property's best unit and score for a table.
 
-        Args:
-            prop: "movement" or "colour".
+        :param prop: "movement" or "colour".
 
-        Returns:
-            "unit / score", e.g. "pb_d / 14.71".
+        :return: "unit / score", e.g. "pb_d / 14.71".
         """
         return unit_score(self.to_json(), prop)
 
@@ -271,11 +261,9 @@ class LearningResult:
     def unit_score(self, prop: str) -> str:
         """One property's best unit and score after training, for a table.
 
-        Args:
-            prop: "movement" or "colour".
+        :param prop: "movement" or "colour".
 
-        Returns:
-            "unit / score", e.g. "pb_d / 14.71".
+        :return: "unit / score", e.g. "pb_d / 14.71".
         """
         return self.separation.unit_score(prop)
 
@@ -437,11 +425,9 @@ class RunResult:
     def unit_score(self, prop: str) -> str:
         """One property's best unit and score after training, for a table.
 
-        Args:
-            prop: "movement" or "colour".
+        :param prop: "movement" or "colour".
 
-        Returns:
-            "unit / score", e.g. "pb_d / 14.71".
+        :return: "unit / score", e.g. "pb_d / 14.71".
         """
         return self.learning.unit_score(prop)
 

@@ -48,9 +48,8 @@ def _jsonable(obj: Any) -> Any:
 class Report:
     """Collects a benchmark's outputs in one folder.
 
-    Args:
-        name: the benchmark name (file stem).
-        out: the output folder.
+    :param name: the benchmark name (file stem).
+    :param out: the output folder.
     """
 
     def __init__(self, name: str, out: str | os.PathLike) -> None:
@@ -101,12 +100,10 @@ def md_table(header: list[str], rows: list[list[Any]]) -> str:
 def figure_link(name: str, file: str) -> str:
     """A markdown image link to a figure saved next to the report.
 
-    Args:
-        name: the alternative text.
-        file: the file name, as :meth:`Report.figure` returns it.
+    :param name: the alternative text.
+    :param file: the file name, as :meth:`Report.figure` returns it.
 
-    Returns:
-        ``"![name](file)"``.
+    :return: ``"![name](file)"``.
     """
     return f"![{name}]({file})"
 
@@ -114,12 +111,10 @@ def figure_link(name: str, file: str) -> str:
 def fmt_px(value: float, digits: int = 2) -> str:
     """A length in pixels for a report table.
 
-    Args:
-        value: the length (px); non-finite values read "n/a".
-        digits: decimals.
+    :param value: the length (px); non-finite values read "n/a".
+    :param digits: decimals.
 
-    Returns:
-        e.g. ``"1.25 px"``.
+    :return: e.g. ``"1.25 px"``.
     """
     return f"{value:.{digits}f} px" if np.isfinite(value) else "n/a"
 
@@ -127,13 +122,11 @@ def fmt_px(value: float, digits: int = 2) -> str:
 def unit_score(sep: Mapping[str, Mapping[str, Any]], prop: str) -> str:
     """The best unit and its score for one property of a separation record.
 
-    Args:
-        sep: a record shaped like :func:`hprnnpb.metrics.pb_separation`'s result,
-            ``{prop: {"unit": name, "score": s, ...}}``.
-        prop: the property, e.g. ``"colour"`` or ``"movement"``.
+    :param sep: a record shaped like :func:`hprnnpb.metrics.pb_separation`'s result,
+        ``{prop: {"unit": name, "score": s, ...}}``.
+    :param prop: the property, e.g. ``"colour"`` or ``"movement"``.
 
-    Returns:
-        e.g. ``"pb_d / 14.71"``.
+    :return: e.g. ``"pb_d / 14.71"``.
     """
     return f"{sep[prop]['unit']} / {sep[prop]['score']:.2f}"
 
@@ -141,12 +134,10 @@ def unit_score(sep: Mapping[str, Mapping[str, Any]], prop: str) -> str:
 def goals_table(goals: Mapping[str, bool], descriptions: Mapping[str, str] | None = None) -> str:
     """A markdown table of a benchmark's goals and whether each was met.
 
-    Args:
-        goals: goal name -> met.
-        descriptions: optional goal name -> what the goal asks, in words (adds a column).
+    :param goals: goal name -> met.
+    :param descriptions: optional goal name -> what the goal asks, in words (adds a column).
 
-    Returns:
-        The table.
+    :return: The table.
     """
     if descriptions is None:
         return md_table(["goal", "met"], [[g, _yes_no(met)] for g, met in goals.items()])

@@ -115,11 +115,9 @@ def _print_summary(result: Reproduction, md: Path) -> None:
 def main(argv: Sequence[str] | None = None) -> int:
     """Run the reproduction and write its report.
 
-    Args:
-        argv: the command-line options (default: ``sys.argv[1:]``).
+    :param argv: the command-line options (default: ``sys.argv[1:]``).
 
-    Returns:
-        The exit status, 0.
+    :return: The exit status, 0.
     """
     # Configuration.
     args = _parser().parse_args(argv)

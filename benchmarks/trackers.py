@@ -108,11 +108,10 @@ class HoldLast(Tracker):
 class KalmanTracker(Tracker):
     """``cv2.KalmanFilter`` on the (u, v) of the layer last seen, one step = one frame.
 
-    Args:
-        order: 2 (constant velocity) or 3 (constant acceleration).
-        q: process-noise std of the highest derivative (image units per step^order).
-        r: measurement-noise std (image units).
-        width: 2k, the row width.
+    :param order: 2 (constant velocity) or 3 (constant acceleration).
+    :param q: process-noise std of the highest derivative (image units per step^order).
+    :param r: measurement-noise std (image units).
+    :param width: 2k, the row width.
     """
 
     def __init__(self, order: int, q: float, r: float, width: int = 4) -> None:

@@ -53,10 +53,9 @@ VERSION = 1
 class PredictorConfig:
     """Sizes of a :class:`RecurrentPredictor`.
 
-    Args:
-        kind: ``"elman"`` (tanh ``nn.RNN``) or ``"gru"``.
-        n_io: input = output width (2k).
-        hidden: recurrent units.
+    :param kind: ``"elman"`` (tanh ``nn.RNN``) or ``"gru"``.
+    :param n_io: input = output width (2k).
+    :param hidden: recurrent units.
     """
 
     kind: str = "gru"

@@ -125,15 +125,14 @@ class _Config:
 class HPConfig(_Config):
     """Sizes of an HP-RNNPB network (defaults: the paper's Table "Network parameters").
 
-    Args:
-        n_features: k, the number of feature (colour filter) layers. Input and output both
-            have ``2 * k`` units: one (u, v) image-coordinate pair per layer.
-        n_dorsal: size of the dorsal ("where") hidden layer, n_d.
-        n_ventral: size of the ventral ("what") hidden layer, n_v.
-        n_pb_dorsal: n_1, size of PB^d, which feeds the *ventral* layer through Wbar^v.
-        n_pb_ventral: n_2, size of PB^v, which feeds the *dorsal* layer through Wbar^d.
-        bias: add hidden biases ``b_d, b_v`` and output biases ``c_d, c_v``. The paper has
-            none (``False``).
+    :param n_features: k, the number of feature (colour filter) layers. Input and output both
+        have ``2 * k`` units: one (u, v) image-coordinate pair per layer.
+    :param n_dorsal: size of the dorsal ("where") hidden layer, n_d.
+    :param n_ventral: size of the ventral ("what") hidden layer, n_v.
+    :param n_pb_dorsal: n_1, size of PB^d, which feeds the *ventral* layer through Wbar^v.
+    :param n_pb_ventral: n_2, size of PB^v, which feeds the *dorsal* layer through Wbar^d.
+    :param bias: add hidden biases ``b_d, b_v`` and output biases ``c_d, c_v``. The paper has
+        none (``False``).
 
     Example:
         >>> from hprnnpb import HPConfig
@@ -165,10 +164,9 @@ class HPConfig(_Config):
 class EarlyStop:
     """When to stop before ``epochs``.
 
-    Args:
-        target_loss: stop once the epoch's cost C (summed over sequences) is <= this.
-        patience: stop after this many epochs without an improvement of ``min_delta``.
-        min_delta: the improvement that resets the patience counter.
+    :param target_loss: stop once the epoch's cost C (summed over sequences) is <= this.
+    :param patience: stop after this many epochs without an improvement of ``min_delta``.
+    :param min_delta: the improvement that resets the patience counter.
     """
 
     target_loss: float | None = None
@@ -205,40 +203,39 @@ class FitConfig(_Config):
     Everything that changes what training computes is here; :func:`~hprnnpb.fit` takes the
     run-time extras (progress bar, callback, training checkpoints) as keywords.
 
-    Args:
-        optimizer: ``"adam"``, or ``"paper"``: the "Learning mode" section exactly
-            (per-weight adaptive rates starting at 1e-3 dorsal / 1e-5 ventral, PB by Eq.
-            PB-error; ``lr``, ``pb_lr`` and ``ventral_lr_scale`` are unused).
-        epochs: maximum number of epochs (full-batch updates).
-        seed: seeds the run's own random generator (noise, dropout, closed-loop windows), so
-            a run is reproducible; torch's global generator is left alone.
-        lr: Adam step size of the weights.
-        pb_lr: Adam step size of rho.
-        ventral_lr_scale: Adam's rate of the ventral-stream weights is ``lr`` times this.
-        input_noise: std of Gaussian noise added to the *present* input coordinates (the
-            non-zero layers) afresh every epoch; targets stay clean. Not in the paper.
-        input_dropout: probability that an input frame is blanked (all zeros: "no ball
-            seen") afresh every epoch, targets unchanged. Not in the paper.
-        closed_loop: share of the input steps (after the first) fed back from the network's
-            own previous output instead of the data, drawn afresh every epoch; 0 is plain
-            teacher forcing. Not in the paper (which evaluates closed loop).
-        closed_loop_mode: ``"windows"``: the fed-back steps come in runs whose lengths are
-            drawn uniformly from ``closed_loop_span`` (like an occlusion); ``"steps"``: each
-            step independently (scheduled sampling).
-        closed_loop_span: (shortest, longest) run of fed-back steps in ``"windows"`` mode.
-        closed_loop_warmup: share of ``epochs`` over which the fed-back share grows linearly
-            from 0 to ``closed_loop``: a network that cannot yet predict learns little from
-            its own outputs, so it first learns teacher-forced.
-        grad_clip: scale the weights' gradient (all of it, one norm) down to this norm when
-            it is larger (``None``: no clipping); rho is not clipped. Closed-loop runs can
-            produce rare huge gradients that this keeps from derailing Adam.
-        target_loss: stop once the epoch's cost C is <= this (``None``: never).
-        patience: stop after this many epochs without an improvement of ``min_delta``.
-        min_delta: the improvement that resets the patience counter.
-        max_seconds: wall-clock cap; training stops (early) when reached.
-        stop_on_divergence: when the cost becomes NaN or inf, end training, put back the
-            weights and PB of the lowest-cost epoch (``FitResult.diverged``) instead of
-            raising ``FloatingPointError``. Either way no update uses a non-finite cost.
+    :param optimizer: ``"adam"``, or ``"paper"``: the "Learning mode" section exactly
+        (per-weight adaptive rates starting at 1e-3 dorsal / 1e-5 ventral, PB by Eq.
+        PB-error; ``lr``, ``pb_lr`` and ``ventral_lr_scale`` are unused).
+    :param epochs: maximum number of epochs (full-batch updates).
+    :param seed: seeds the run's own random generator (noise, dropout, closed-loop windows), so
+        a run is reproducible; torch's global generator is left alone.
+    :param lr: Adam step size of the weights.
+    :param pb_lr: Adam step size of rho.
+    :param ventral_lr_scale: Adam's rate of the ventral-stream weights is ``lr`` times this.
+    :param input_noise: std of Gaussian noise added to the *present* input coordinates (the
+        non-zero layers) afresh every epoch; targets stay clean. Not in the paper.
+    :param input_dropout: probability that an input frame is blanked (all zeros: "no ball
+        seen") afresh every epoch, targets unchanged. Not in the paper.
+    :param closed_loop: share of the input steps (after the first) fed back from the network's
+        own previous output instead of the data, drawn afresh every epoch; 0 is plain
+        teacher forcing. Not in the paper (which evaluates closed loop).
+    :param closed_loop_mode: ``"windows"``: the fed-back steps come in runs whose lengths are
+        drawn uniformly from ``closed_loop_span`` (like an occlusion); ``"steps"``: each
+        step independently (scheduled sampling).
+    :param closed_loop_span: (shortest, longest) run of fed-back steps in ``"windows"`` mode.
+    :param closed_loop_warmup: share of ``epochs`` over which the fed-back share grows linearly
+        from 0 to ``closed_loop``: a network that cannot yet predict learns little from
+        its own outputs, so it first learns teacher-forced.
+    :param grad_clip: scale the weights' gradient (all of it, one norm) down to this norm when
+        it is larger (``None``: no clipping); rho is not clipped. Closed-loop runs can
+        produce rare huge gradients that this keeps from derailing Adam.
+    :param target_loss: stop once the epoch's cost C is <= this (``None``: never).
+    :param patience: stop after this many epochs without an improvement of ``min_delta``.
+    :param min_delta: the improvement that resets the patience counter.
+    :param max_seconds: wall-clock cap; training stops (early) when reached.
+    :param stop_on_divergence: when the cost becomes NaN or inf, end training, put back the
+        weights and PB of the lowest-cost epoch (``FitResult.diverged``) instead of
+        raising ``FloatingPointError``. Either way no update uses a non-finite cost.
 
     Example:
         >>> from hprnnpb import FitConfig

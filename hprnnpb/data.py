@@ -42,13 +42,11 @@ _KEYS = ("sequences", "lengths", "labels", "features", "dt")
 def encode(uv: np.ndarray, layer: int, n_features: int) -> np.ndarray:
     """Put (u, v) coordinates into input layer ``layer`` of ``n_features``; others stay 0.
 
-    Args:
-        uv: (T, 2) coordinates in [0, 1].
-        layer: index of the colour filter that saw the object.
-        n_features: k.
+    :param uv: (T, 2) coordinates in [0, 1].
+    :param layer: index of the colour filter that saw the object.
+    :param n_features: k.
 
-    Returns:
-        (T, 2k) float32.
+    :return: (T, 2k) float32.
     """
     uv = np.asarray(uv, dtype=np.float32)
     if uv.ndim != 2 or uv.shape[1] != 2:
@@ -69,11 +67,10 @@ def _line(exc: BaseException) -> str:
 class SequenceDataset:
     """Variable-length sequences with labels.
 
-    Args:
-        sequences: each (T_i, 2k), T_i >= 2; stored as float32.
-        labels: one string per sequence, e.g. ``"square,green"``.
-        features: the k colour-filter names, in input-layer order.
-        dt: sampling period (s).
+    :param sequences: each (T_i, 2k), T_i >= 2; stored as float32.
+    :param labels: one string per sequence, e.g. ``"square,green"``.
+    :param features: the k colour-filter names, in input-layer order.
+    :param dt: sampling period (s).
     """
 
     sequences: tuple[np.ndarray, ...]
@@ -260,14 +257,12 @@ def pad(
 ) -> Batch:
     """Zero-pad sequences of varying length into one :class:`Batch`.
 
-    Args:
-        sequences: (T_i, 2k) arrays or tensors, T_i >= 2, all finite.
-        dtype, device: of the batch's tensors.
-        width: the number of features a model expects (2k), checked when given.
+    :param sequences: (T_i, 2k) arrays or tensors, T_i >= 2, all finite.
+    :param dtype, device: of the batch's tensors.
+    :param width: the number of features a model expects (2k), checked when given.
 
-    Raises:
-        ValueError: naming the sequence that is empty, ragged, too short or not finite, or
-            the width that does not fit the model.
+    :raises ValueError: naming the sequence that is empty, ragged, too short or not finite, or
+        the width that does not fit the model.
     """
     if len(sequences) == 0:
         raise ValueError("no sequences given")

@@ -38,18 +38,17 @@ __all__ = ["OPTIMIZERS", "EarlyStop", "FitConfig", "FitResult", "closed_loop_mas
 class FitResult:
     """What :func:`fit` learned besides the weights.
 
-    Attributes:
-        pb: the learned PB, one row per training sequence.
-        labels: the training labels (or ``None``).
-        loss_history: Eq. energy C over the training set, per epoch (before its update).
-        epochs: epochs run.
-        stopped_early: whether early stopping, ``max_seconds`` or a divergence ended training.
-        optimizer: ``"adam"`` or ``"paper"``.
-        seconds: wall-clock training time (summed over resumed parts).
-        diverged: whether the cost became non-finite (with ``stop_on_divergence``); the
-            weights and PB are then those of the lowest-cost epoch.
-        config: the settings of the run (``None`` for results loaded from checkpoints
-            written before configs were saved).
+    :ivar pb: the learned PB, one row per training sequence.
+    :ivar labels: the training labels (or ``None``).
+    :ivar loss_history: Eq. energy C over the training set, per epoch (before its update).
+    :ivar epochs: epochs run.
+    :ivar stopped_early: whether early stopping, ``max_seconds`` or a divergence ended training.
+    :ivar optimizer: ``"adam"`` or ``"paper"``.
+    :ivar seconds: wall-clock training time (summed over resumed parts).
+    :ivar diverged: whether the cost became non-finite (with ``stop_on_divergence``); the
+        weights and PB are then those of the lowest-cost epoch.
+    :ivar config: the settings of the run (``None`` for results loaded from checkpoints
+        written before configs were saved).
     """
 
     pb: PB
@@ -133,15 +132,13 @@ def closed_loop_mask(
     ``share``; ``"windows"``: runs of fed-back steps with lengths uniform in ``span`` and
     data gaps between them drawn so that about ``share`` of each sequence is fed back.
 
-    Args:
-        lengths: T_i of each sequence (N,); the mask has ``steps`` = max T_i - 1 columns.
-        share: expected share of fed-back steps, in [0, 1].
-        mode: ``"windows"`` or ``"steps"``.
-        span: (shortest, longest) run in ``"windows"`` mode.
-        generator: the run's random generator (the only source of randomness).
+    :param lengths: T_i of each sequence (N,); the mask has ``steps`` = max T_i - 1 columns.
+    :param share: expected share of fed-back steps, in [0, 1].
+    :param mode: ``"windows"`` or ``"steps"``.
+    :param span: (shortest, longest) run in ``"windows"`` mode.
+    :param generator: the run's random generator (the only source of randomness).
 
-    Returns:
-        (N, steps) float mask.
+    :return: (N, steps) float mask.
     """
     n = lengths.shape[0]
     keep = torch.ones(n, steps)
@@ -225,23 +222,21 @@ def fit(
     :class:`~hprnnpb.FitConfig`; its fields may also be given as keywords (they override
     ``config``), and ``early_stop=EarlyStop(...)`` or a float target cost still works.
 
-    Args:
-        model: the network; its weights are updated in place.
-        sequences: list of (T_i, 2k) arrays.
-        labels: optional label per sequence, kept in the result.
-        config: the run's settings (default ``FitConfig()``).
-        progress: show a progress bar (only on a terminal).
-        callback: called as ``callback(epoch, loss)`` after every epoch.
-        checkpoint: where to write training checkpoints (atomically); see
-            :mod:`hprnnpb.training_state`.
-        checkpoint_every: write one every this many epochs (and at the end).
-        resume: a training checkpoint to continue from (the same model config, dataset and
-            settings, except that ``epochs`` may differ); its epochs count towards
-            ``epochs``.
-        overrides: :class:`~hprnnpb.FitConfig` fields.
+    :param model: the network; its weights are updated in place.
+    :param sequences: list of (T_i, 2k) arrays.
+    :param labels: optional label per sequence, kept in the result.
+    :param config: the run's settings (default ``FitConfig()``).
+    :param progress: show a progress bar (only on a terminal).
+    :param callback: called as ``callback(epoch, loss)`` after every epoch.
+    :param checkpoint: where to write training checkpoints (atomically); see
+        :mod:`hprnnpb.training_state`.
+    :param checkpoint_every: write one every this many epochs (and at the end).
+    :param resume: a training checkpoint to continue from (the same model config, dataset and
+        settings, except that ``epochs`` may differ); its epochs count towards
+        ``epochs``.
+    :param overrides: :class:`~hprnnpb.FitConfig` fields.
 
-    Returns:
-        A :class:`FitResult`.
+    :return: A :class:`FitResult`.
 
     Example:
         >>> import numpy as np

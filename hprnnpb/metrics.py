@@ -40,13 +40,11 @@ def pb_separation(
 ) -> dict[str, dict[str, float | str]]:
     """Which PB unit separates each property best, and how well.
 
-    Args:
-        pb_values: (N, units) PB activations.
-        labels: "movement,colour" per row.
-        unit_names: one name per column.
+    :param pb_values: (N, units) PB activations.
+    :param labels: "movement,colour" per row.
+    :param unit_names: one name per column.
 
-    Returns:
-        ``{"movement": {"unit": name, "score": s, "scores": {...}}, "colour": {...}}``.
+    :return: ``{"movement": {"unit": name, "score": s, "scores": {...}}, "colour": {...}}``.
     """
     pb_values = np.asarray(pb_values, float)
     if pb_values.ndim != 2 or pb_values.shape[1] != len(unit_names):
@@ -75,8 +73,7 @@ def conditional_separation(
     A unit can order the movements alike for both colours while colour shifts the whole
     cluster along it; the pooled score of :func:`pb_separation` is then low and this one high.
 
-    Returns:
-        ``{"movement": {"unit": name, "score": s, "scores": {...}}, "colour": {...}}``.
+    :return: ``{"movement": {"unit": name, "score": s, "scores": {...}}, "colour": {...}}``.
     """
     pb_values = np.asarray(pb_values, float)
     parts = np.array([label.split(",") for label in labels])

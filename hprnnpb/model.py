@@ -44,10 +44,9 @@ State = tuple[torch.Tensor, torch.Tensor]
 class HPRNNPB(nn.Module):
     """Horizontal-product Elman network with parametric bias units.
 
-    Args:
-        config: the network sizes.
-        seed: seed of the weight initialisation (``None``: torch's global generator).
-            Weights are drawn from U(-1/sqrt(fan_in), 1/sqrt(fan_in)) like ``nn.Linear``.
+    :param config: the network sizes.
+    :param seed: seed of the weight initialisation (``None``: torch's global generator).
+        Weights are drawn from U(-1/sqrt(fan_in), 1/sqrt(fan_in)) like ``nn.Linear``.
     """
 
     def __init__(self, config: HPConfig | None = None, *, seed: int | None = None) -> None:
@@ -165,13 +164,11 @@ class HPRNNPB(nn.Module):
         Eq. hidden: s^{d/v}(t) = 1.7159 tanh(2/3 y^{d/v}(t));
         Eqs. hiddenoutputbetween, horizontal: s^o(t) = (U^d s^d(t)) * (U^v s^v(t)).
 
-        Args:
-            s_b: input s^b(t), (N, 2k).
-            pb: parametric bias (N or 1 sequences).
-            state: context (s^d(t-1), s^v(t-1)).
+        :param s_b: input s^b(t), (N, 2k).
+        :param pb: parametric bias (N or 1 sequences).
+        :param state: context (s^d(t-1), s^v(t-1)).
 
-        Returns:
-            (s^o(t), (s^d(t), s^v(t))).
+        :return: (s^o(t), (s^d(t), s^v(t))).
         """
         if s_b.ndim != 2:
             raise ValueError(f"s_b must be (N, 2k), got {tuple(s_b.shape)}")
@@ -236,13 +233,11 @@ class HPRNNPB(nn.Module):
         The same equations as :meth:`step`, with 2/3 and 1.7159 folded into the weights so
         that both streams run as one block-diagonal :func:`tanh_recurrence`.
 
-        Args:
-            inputs: s^b(1..T), (N, T, 2k) or (T, 2k) for one sequence.
-            pb: parametric bias for the N sequences (or one, shared).
-            state: context to start from; ``None`` is s(0) = 0.
+        :param inputs: s^b(1..T), (N, T, 2k) or (T, 2k) for one sequence.
+        :param pb: parametric bias for the N sequences (or one, shared).
+        :param state: context to start from; ``None`` is s(0) = 0.
 
-        Returns:
-            outputs s^o(1..T) with the shape of ``inputs`` (row t predicts s^b(t+1)), and
+        :return: outputs s^o(1..T) with the shape of ``inputs`` (row t predicts s^b(t+1)), and
             the context after the last step.
         """
         inputs, state, unbatched = self._prepare(inputs, pb, state)
@@ -288,16 +283,14 @@ class HPRNNPB(nn.Module):
         through both paths (:mod:`hprnnpb.rollout`). ``keep=None`` (or all true) is
         :meth:`forward`.
 
-        Args:
-            inputs: s^b(1..T), (N, T, 2k) or (T, 2k); rows where ``keep`` is false are unused.
-            pb: parametric bias for the N sequences (or one, shared).
-            keep: (N, T) or (T,) booleans (or 0/1 floats).
-            state: context to start from; ``None`` is s(0) = 0.
-            prev_output: the output fed back at step 1 if ``keep`` is false there, (N, 2k) or
-                (2k,); ``None`` is zeros.
+        :param inputs: s^b(1..T), (N, T, 2k) or (T, 2k); rows where ``keep`` is false are unused.
+        :param pb: parametric bias for the N sequences (or one, shared).
+        :param keep: (N, T) or (T,) booleans (or 0/1 floats).
+        :param state: context to start from; ``None`` is s(0) = 0.
+        :param prev_output: the output fed back at step 1 if ``keep`` is false there, (N, 2k) or
+            (2k,); ``None`` is zeros.
 
-        Returns:
-            outputs (the shape of ``inputs``) and the context after the last step.
+        :return: outputs (the shape of ``inputs``) and the context after the last step.
         """
         if keep is None and prev_output is None:
             return self.forward(inputs, pb, state)

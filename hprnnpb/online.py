@@ -62,19 +62,18 @@ _ADAM_BETAS = (0.9, 0.999)
 class Prediction:
     """What :meth:`OnlineRecognizer.step` returns for one time step.
 
-    Attributes:
-        estimate: (2k,) the observation when one was given, the filled-in value when not
-            (object permanence); zeros before anything was ever seen.
-        next: (2k,) the prediction of the next row.
-        ahead: (horizon, 2k) rows 1..horizon ahead (``ahead[0]`` is ``next``).
-        surprise: squared error, summed over all 2k features, between the newest observation
-            and the ``next`` predicted for it one step earlier (0 when hidden, and at the
-            first observation after a reset).
-        hidden: whether this step had no observation.
-        rho: the working PB's internal values, (n_pb_dorsal + n_pb_ventral,), rho^d first.
-        n_pb_dorsal: how many of them are rho^d.
-        pb: the working PB as a one-row :class:`~hprnnpb.PB` (made on first access).
-        pb_values: its activations f(rho), PB^d then PB^v (Eq. PB-trans).
+    :ivar estimate: (2k,) the observation when one was given, the filled-in value when not
+        (object permanence); zeros before anything was ever seen.
+    :ivar next: (2k,) the prediction of the next row.
+    :ivar ahead: (horizon, 2k) rows 1..horizon ahead (``ahead[0]`` is ``next``).
+    :ivar surprise: squared error, summed over all 2k features, between the newest observation
+        and the ``next`` predicted for it one step earlier (0 when hidden, and at the
+        first observation after a reset).
+    :ivar hidden: whether this step had no observation.
+    :ivar rho: the working PB's internal values, (n_pb_dorsal + n_pb_ventral,), rho^d first.
+    :ivar n_pb_dorsal: how many of them are rho^d.
+    :ivar pb: the working PB as a one-row :class:`~hprnnpb.PB` (made on first access).
+    :ivar pb_values: its activations f(rho), PB^d then PB^v (Eq. PB-trans).
     """
 
     estimate: np.ndarray
@@ -123,21 +122,20 @@ def _f_prime(rho: np.ndarray) -> np.ndarray:
 class OnlineRecognizer:
     """Streaming recognition and prediction with a trained HP-RNNPB (see the module doc).
 
-    Args:
-        model: a trained network (read once; later changes to it are not seen).
-        window: a, the number of recent rows the refinement's cost covers (Eq.
-            PB_recognition).
-        updates_per_step: refinement updates per observed step.
-        lr: gamma of ``"gd"``, the step size of ``"adam"``.
-        horizon: rows predicted ahead.
-        method: ``"gd"``, ``"adam"`` or ``"none"`` (bank only).
-        candidates: fixed PB hypotheses scored on the whole history (default:
-            :func:`default_candidates`); an empty bank is not allowed.
-        memory: time constant (steps) of the hypotheses' forgetting error sums; ``None``
-            never forgets.
-        switch_margin: the working PB jumps to a hypothesis whose score is below ``1 -
-            switch_margin`` times its own.
-        pb: the working PB after :meth:`reset` (default: the candidates' mean rho).
+    :param model: a trained network (read once; later changes to it are not seen).
+    :param window: a, the number of recent rows the refinement's cost covers (Eq.
+        PB_recognition).
+    :param updates_per_step: refinement updates per observed step.
+    :param lr: gamma of ``"gd"``, the step size of ``"adam"``.
+    :param horizon: rows predicted ahead.
+    :param method: ``"gd"``, ``"adam"`` or ``"none"`` (bank only).
+    :param candidates: fixed PB hypotheses scored on the whole history (default:
+        :func:`default_candidates`); an empty bank is not allowed.
+    :param memory: time constant (steps) of the hypotheses' forgetting error sums; ``None``
+        never forgets.
+    :param switch_margin: the working PB jumps to a hypothesis whose score is below ``1 -
+        switch_margin`` times its own.
+    :param pb: the working PB after :meth:`reset` (default: the candidates' mean rho).
 
     Example:
         >>> import numpy as np

@@ -24,11 +24,10 @@ __all__ = ["AdaptiveRateGD", "pb_learning_step"]
 class AdaptiveRateGD(torch.optim.Optimizer):
     """Per-weight adaptive learning rates of the paper (equations of "Learning mode").
 
-    Args:
-        params: parameters or parameter groups; a group's ``lr`` is the initial eta of its
-            weights (the paper: 1e-3 dorsal, 1e-5 ventral).
-        xi_plus, xi_minus: rate multipliers (> 1 and < 1).
-        eta_min, eta_max: bounds of every rate.
+    :param params: parameters or parameter groups; a group's ``lr`` is the initial eta of its
+        weights (the paper: 1e-3 dorsal, 1e-5 ventral).
+    :param xi_plus, xi_minus: rate multipliers (> 1 and < 1).
+    :param eta_min, eta_max: bounds of every rate.
     """
 
     def __init__(
@@ -96,13 +95,12 @@ def pb_learning_step(
 ) -> None:
     """Eq. PB-error, in place, for the PB rows of N sequences.
 
-    Args:
-        rho: internal values (N, n_pb).
-        grad: dC/drho (N, n_pb); since rho is constant over a sequence this is
-            ``-sum_t delta^PB(t)``.
-        lengths: T of each sequence (N,); the sum over time has T - 1 targets, and gamma's
-            mean over time divides by that count.
-        m_gamma: the proportionality constant M_gamma.
+    :param rho: internal values (N, n_pb).
+    :param grad: dC/drho (N, n_pb); since rho is constant over a sequence this is
+        ``-sum_t delta^PB(t)``.
+    :param lengths: T of each sequence (N,); the sum over time has T - 1 targets, and gamma's
+        mean over time divides by that count.
+    :param m_gamma: the proportionality constant M_gamma.
     """
     delta_sum = -grad
     gamma = m_gamma * delta_sum.abs() / (lengths - 1).clamp(min=1).to(rho.dtype).unsqueeze(1)

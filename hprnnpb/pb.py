@@ -44,11 +44,10 @@ def _as_matrix(name: str, value: ArrayLike) -> torch.Tensor:
 class PB:
     """Parametric bias of N sequences.
 
-    Attributes:
-        rho_d: internal values rho^d, shape (N, n_pb_dorsal). PB^d = f(rho^d) feeds the
-            ventral hidden layer through Wbar^v (Eq. input).
-        rho_v: internal values rho^v, shape (N, n_pb_ventral). PB^v = f(rho^v) feeds the
-            dorsal hidden layer through Wbar^d.
+    :ivar rho_d: internal values rho^d, shape (N, n_pb_dorsal). PB^d = f(rho^d) feeds the
+        ventral hidden layer through Wbar^v (Eq. input).
+    :ivar rho_v: internal values rho^v, shape (N, n_pb_ventral). PB^v = f(rho^v) feeds the
+        dorsal hidden layer through Wbar^d.
 
     One-dimensional inputs are read as N = 1. Tensors are kept as given (so autograd can
     flow through them); arrays and lists are converted.

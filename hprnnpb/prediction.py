@@ -20,14 +20,12 @@ def generate(model: HPRNNPB, pb: PB, prefix: np.ndarray | torch.Tensor, steps: i
     experiment is ``generate(model, pb, x[:1], len(x) - 1)`` compared with ``x[1:]``. The
     closed loop is one :meth:`HPRNNPB.rollout` (the fast NumPy kernel on the CPU).
 
-    Args:
-        model: the network.
-        pb: N PB rows (N = 1 for one sequence).
-        prefix: (P, 2k), or (N, P, 2k) for a batch; P >= 1.
-        steps: number of new rows to generate (>= 1).
+    :param model: the network.
+    :param pb: N PB rows (N = 1 for one sequence).
+    :param prefix: (P, 2k), or (N, P, 2k) for a batch; P >= 1.
+    :param steps: number of new rows to generate (>= 1).
 
-    Returns:
-        (steps, 2k), or (N, steps, 2k) for a batched prefix, as float64.
+    :return: (steps, 2k), or (N, steps, 2k) for a batched prefix, as float64.
 
     Example:
         >>> import numpy as np

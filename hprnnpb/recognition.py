@@ -50,27 +50,25 @@ def recognize(
     L-BFGS with a strong-Wolfe line search (``lr`` unused), which needs only a dozen or so
     cost evaluations for the few PB dimensions.
 
-    Args:
-        model: a trained network (its weights are not changed).
-        sequences: one (T, 2k) array or a list of them, recognised together in one batch:
-            the cost is the sum over sequences, so their PBs do not interact, except that
-            ``"lbfgs"`` shares one line search and curvature memory over the batch (its
-            results match one-at-a-time recognition to about 1e-3) and ``tol`` is checked
-            on the whole batch.
-        window: a, the number of final targets in the cost; ``None`` uses them all (T = a,
-            as in the paper's experiment).
-        init: starting PB (warm start), N rows; default rho = 0.
-        iterations: maximum number of updates.
-        lr: gamma for ``"gd"``, the step size for ``"adam"``.
-        method: ``"gd"``, ``"adam"`` or ``"lbfgs"``.
-        tol: stop once no rho moved by more than ``tol`` in an update (``None``: never).
-        progress: show a tqdm progress bar over the iterations.
-        return_history: also return rho after every update, shape (updates + 1, N,
-            n_pb_d + n_pb_v) starting with ``init``, where updates <= ``iterations`` (fewer
-            when ``tol`` stops early).
+    :param model: a trained network (its weights are not changed).
+    :param sequences: one (T, 2k) array or a list of them, recognised together in one batch:
+        the cost is the sum over sequences, so their PBs do not interact, except that
+        ``"lbfgs"`` shares one line search and curvature memory over the batch (its
+        results match one-at-a-time recognition to about 1e-3) and ``tol`` is checked
+        on the whole batch.
+    :param window: a, the number of final targets in the cost; ``None`` uses them all (T = a,
+        as in the paper's experiment).
+    :param init: starting PB (warm start), N rows; default rho = 0.
+    :param iterations: maximum number of updates.
+    :param lr: gamma for ``"gd"``, the step size for ``"adam"``.
+    :param method: ``"gd"``, ``"adam"`` or ``"lbfgs"``.
+    :param tol: stop once no rho moved by more than ``tol`` in an update (``None``: never).
+    :param progress: show a tqdm progress bar over the iterations.
+    :param return_history: also return rho after every update, shape (updates + 1, N,
+        n_pb_d + n_pb_v) starting with ``init``, where updates <= ``iterations`` (fewer
+        when ``tol`` stops early).
 
-    Returns:
-        The recognised PB (N rows), and the history when asked.
+    :return: The recognised PB (N rows), and the history when asked.
 
     Example:
         >>> import numpy as np

@@ -38,8 +38,7 @@ class StopRule:
 class EarlyStopping(StopRule):
     """Stop at a target cost, or after ``patience`` epochs without an improvement.
 
-    Args:
-        rule: the settings (:class:`~hprnnpb.EarlyStop`).
+    :param rule: the settings (:class:`~hprnnpb.EarlyStop`).
     """
 
     def __init__(self, rule: EarlyStop) -> None:
@@ -84,9 +83,8 @@ class DivergenceGuard(StopRule):
     non-finite cost, puts them back and stops; without it a non-finite cost raises
     ``FloatingPointError`` (the parameters then hold their last finite values).
 
-    Args:
-        params: the tensors to snapshot (the model's and rho), by name.
-        keep_lowest: see above.
+    :param params: the tensors to snapshot (the model's and rho), by name.
+    :param keep_lowest: see above.
     """
 
     def __init__(self, params: dict[str, torch.Tensor], keep_lowest: bool) -> None:

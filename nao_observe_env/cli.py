@@ -142,7 +142,8 @@ def _parser() -> argparse.ArgumentParser:
     tt.add_argument("--out", default=None, help="run folder (default: runs/ALGO[_forward])")
     tt.add_argument("--resume", action="store_true", help="continue from the last checkpoint")
     tt.add_argument(
-        "--ship", action="store_true",
+        "--ship",
+        action="store_true",
         help="also copy the policy (and its record) into the package's models folder",
     )
     tt.add_argument("--quiet", action="store_true", help="no progress bar")

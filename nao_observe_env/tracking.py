@@ -89,12 +89,11 @@ class PController:
     gain turns the head by the whole angle to the target in one step (``gain`` = 1), clipped
     at full speed; with no target it holds still.
 
-    Args:
-        source: ``"centroid"``, ``"forward"`` or ``"estimate"`` (the last two need the
-            observation of :class:`~nao_observe_env.wrappers.ForwardModelObservation`).
-        n_colours: k, the colour layers of the observation.
-        dt, max_head_speed: the env's step and head speed (rad/s at action 1).
-        gain: fraction of the angle corrected per step.
+    :param source: ``"centroid"``, ``"forward"`` or ``"estimate"`` (the last two need the
+        observation of :class:`~nao_observe_env.wrappers.ForwardModelObservation`).
+    :param n_colours: k, the colour layers of the observation.
+    :param dt, max_head_speed: the env's step and head speed (rad/s at action 1).
+    :param gain: fraction of the angle corrected per step.
     """
 
     def __init__(

@@ -65,15 +65,14 @@ class ForwardModelObservation(
     ``estimate_uv_ref`` (the same in the reference image), ``pb`` (activations, PB^d then
     PB^v), ``surprise`` (as :class:`hprnnpb.online.Prediction`, unscaled) and ``hidden``.
 
-    Args:
-        env: a :class:`~nao_observe_env.env.NaoObserveEnv` with ``obs_mode`` "vector" or
-            "dict", possibly inside ``gym.make``'s wrappers.
-        model: an :class:`hprnnpb.HPRNNPB`, a checkpoint path, or ``None`` for the shipped
-            checkpoint that fits the env's settings (checked: timing, dt, speed, colours,
-            layout, primitives).
-        horizon: steps of the ahead prediction.
-        window, updates_per_step, lr, method: of the :class:`~hprnnpb.online.OnlineRecognizer`.
-        recognizer_kwargs: further recogniser keywords (``memory``, ``ekf_noise``, ...).
+    :param env: a :class:`~nao_observe_env.env.NaoObserveEnv` with ``obs_mode`` "vector" or
+        "dict", possibly inside ``gym.make``'s wrappers.
+    :param model: an :class:`hprnnpb.HPRNNPB`, a checkpoint path, or ``None`` for the shipped
+        checkpoint that fits the env's settings (checked: timing, dt, speed, colours,
+        layout, primitives).
+    :param horizon: steps of the ahead prediction.
+    :param window, updates_per_step, lr, method: of the :class:`~hprnnpb.online.OnlineRecognizer`.
+    :param recognizer_kwargs: further recogniser keywords (``memory``, ``ekf_noise``, ...).
 
     Example:
         >>> import gymnasium as gym
