@@ -8,12 +8,17 @@ The pure-numpy modules (:mod:`~nao_observe_env.primitives`, :mod:`~nao_observe_e
 
 from __future__ import annotations
 
+from importlib.metadata import PackageNotFoundError, version
 from typing import Any
 
 import gymnasium
 from gymnasium.envs.registration import WrapperSpec
 
-from hprnnpb import __version__
+
+try:  # one version for the whole distribution: pyproject reads hprnnpb.__version__
+    __version__ = version("hprnnpb")
+except PackageNotFoundError:  # pragma: no cover - running from a source tree, uninstalled
+    __version__ = "0+unknown"
 
 __all__ = ["ENV_IDS", "ENV_KWARGS", "MAX_EPISODE_STEPS", "TRACKING_KWARGS", "__version__"]
 

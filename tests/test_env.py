@@ -121,7 +121,8 @@ def test_seeded_episodes_identical(
         _assert_same_episode(a, _rollout(env, 7, options))
         _assert_same_episode(a, _rollout(other, 7, options))
         infos = a[1]
-        assert len(infos) == round(80 / speed) and any(i["occluded"] for i in infos)
+        assert len(infos) == env.unwrapped.settings.schedule.n_steps
+        assert any(i["occluded"] for i in infos)
         assert infos[-1]["violation"] == violation
         assert any(i["violation_active"] for i in infos) == (violation != "none")
     env.close()
