@@ -14,7 +14,6 @@ from typing import Any
 import gymnasium
 from gymnasium.envs.registration import WrapperSpec
 
-
 try:  # one version for the whole distribution: pyproject reads hprnnpb.__version__
     __version__ = version("hprnnpb")
 except PackageNotFoundError:  # pragma: no cover - running from a source tree, uninstalled
