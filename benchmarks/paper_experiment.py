@@ -36,7 +36,16 @@ from benchmarks.paper_results import (
     Training,
 )
 from benchmarks.report import machine_meta
-from hprnnpb import HPRNNPB, HPConfig, SequenceDataset, encode, fit, generate, recognize
+from hprnnpb import (
+    HPRNNPB,
+    FitConfig,
+    HPConfig,
+    SequenceDataset,
+    encode,
+    fit,
+    generate,
+    recognize,
+)
 from hprnnpb import paper as P
 from hprnnpb.metrics import conditional_separation, nearest_centroid, pb_separation, per_unit_mse
 from hprnnpb.pb import lecun_tanh
@@ -59,6 +68,7 @@ __all__ = [
     "run_one",
     "seed_sweep",
     "sim_dataset",
+    "trial",
 ]
 
 RESAMPLE = 5  # 0.2 s -> 1.0 s
@@ -81,6 +91,21 @@ class Settings:
     paper_max_seconds: float = 150.0
     recognition_iterations: int = 300
     recognition_lr: float = 0.05
+
+    def fit_config(self, optimizer: str) -> FitConfig:
+        """The training settings of one run: Adam for ``epochs``, or the paper's optimizer
+        capped at ``paper_max_seconds``; both keep the lowest-cost state on divergence."""
+        adam = optimizer == "adam"
+        return FitConfig(
+            optimizer=optimizer,
+            epochs=self.epochs if adam else 10**9,
+            lr=self.lr,
+            pb_lr=self.pb_lr,
+            input_noise=self.input_noise,
+            seed=self.model_seed,
+            max_seconds=None if adam else self.paper_max_seconds,
+            stop_on_divergence=True,
+        )
 
     @property
     def trace_recipe(self) -> Recipe:
@@ -220,29 +245,29 @@ def experiment_data(
 
 # ---------------------------------------------------------------------------- one run
 def _train(
-    data: SequenceDataset, optimizer: str, s: Settings, quiet: bool
+    data: SequenceDataset,
+    optimizer: str,
+    s: Settings,
+    quiet: bool,
+    fit_config: FitConfig | None = None,
 ) -> tuple[HPRNNPB, Training, np.ndarray]:
-    """Train a fresh network; returns it, the training summary and the trained PB."""
-    model = HPRNNPB(HPConfig(n_features=data.n_features), seed=s.model_seed)
-    result = fit(
-        model,
-        list(data.sequences),
-        list(data.labels),
-        optimizer=optimizer,
-        epochs=s.epochs if optimizer == "adam" else 10**9,
-        lr=s.lr,
-        pb_lr=s.pb_lr,
-        input_noise=s.input_noise,
-        seed=s.model_seed,
-        max_seconds=None if optimizer == "adam" else s.paper_max_seconds,
-        stop_on_divergence=True,
-        progress=not quiet,
-    )
+    """Train a fresh network; returns it, the training summary and the trained PB.
+
+    :param fit_config: the training settings (default: :meth:`Settings.fit_config`).
+    """
+    config = fit_config or s.fit_config(optimizer)
+    model = HPRNNPB(HPConfig(n_features=data.n_features), seed=config.seed)
+    result = fit(model, list(data.sequences), list(data.labels), config, progress=not quiet)
     return model, Training.from_fit(result), result.pb.numpy()
 
 
 def learn_recognise_predict(
-    optimizer: str, train: SequenceDataset, test: SequenceDataset, s: Settings, quiet: bool
+    optimizer: str,
+    train: SequenceDataset,
+    test: SequenceDataset,
+    s: Settings,
+    quiet: bool,
+    fit_config: FitConfig | None = None,
 ) -> LearningResult:
     """Items 1-3: learning (PB self-organisation), recognition, prediction.
 
@@ -254,7 +279,7 @@ def learn_recognise_predict(
 
     :return: The trained model and what it learned, recognised and predicted.
     """
-    model, training, trained = _train(train, optimizer, s, quiet)
+    model, training, trained = _train(train, optimizer, s, quiet, fit_config)
     # 2. Recognition of new trajectories.
     recipe = s.trace_recipe
     pb, history = recognize(model, list(test.sequences), return_history=True, **recipe.kwargs())
@@ -394,6 +419,47 @@ def seed_sweep(
             run_settings = dataclasses.replace(s, model_seed=seed)
             runs[seed] = learn_recognise_predict("adam", data.train, data.test, run_settings, True)
     return SeedSweep(runs)
+
+
+# ---------------------------------------------------------------------------- sweep trials
+@functools.lru_cache(maxsize=2)
+def _trial_data(per_class: int, data_seed: int) -> ExperimentData:
+    return experiment_data("analytic", Settings(per_class=per_class, data_seed=data_seed), True)
+
+
+def trial(config: dict[str, Any]) -> dict[str, Any]:
+    """One sweep trial: train on the reproduction's analytic data and score items 1-3.
+
+    :param config: ``seed`` (the model seed: weights and the run's generator) and any
+        :class:`~hprnnpb.FitConfig` fields (the rest keep ``fit``'s defaults); optionally
+        ``per_class`` and ``data_seed`` of the data.
+    :return: ``{"config", "goals", "colour_unit", "movement_unit", "colour_score",
+        "movement_score", "colour_on_pb_d", "recognition_accuracy", "worst_cell",
+        "final_loss", "seconds"}`` (plain data).
+    """
+    t0 = time.perf_counter()
+    config = dict(config)
+    data = _trial_data(int(config.get("per_class", 5)), int(config.get("data_seed", 0)))
+    fields = {k: v for k, v in config.items() if k in FitConfig.defaults()}
+    fit_config = FitConfig().replace(**fields)
+    s = Settings(model_seed=fit_config.seed, epochs=fit_config.epochs)
+    learning = learn_recognise_predict(
+        "adam", data.train, data.test, s, quiet=True, fit_config=fit_config
+    )
+    sep = learning.separation
+    return {
+        "config": config,
+        "goals": learning.goals,
+        "colour_unit": sep.colour.unit,
+        "movement_unit": sep.movement.unit,
+        "colour_score": sep.colour.score,
+        "movement_score": sep.movement.score,
+        "colour_on_pb_d": sep.colour.unit == "pb_d" and sep.movement.unit == "pb_v",
+        "recognition_accuracy": learning.recognition.accuracy,
+        "worst_cell": learning.worst_cell,
+        "final_loss": learning.training.final_loss,
+        "seconds": time.perf_counter() - t0,
+    }
 
 
 # ---------------------------------------------------------------------------- everything

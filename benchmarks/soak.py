@@ -171,13 +171,14 @@ def main(argv: Sequence[str] | None = None) -> int:
         prog="python -m benchmarks.soak", description=__doc__.split("\n")[0]
     )
     parser.add_argument("--quick", action="store_true", help="a tenth of every phase")
+    parser.add_argument("--scale", type=float, default=None, help="share of every phase (1)")
     parser.add_argument("--out", default="reports", help="output folder (reports)")
     parser.add_argument(
         "--phases", nargs="+", choices=list(PHASES), default=list(PHASES), help="phases to run"
     )
     args = parser.parse_args(argv)
     torch.set_num_threads(1)
-    scale = 0.1 if args.quick else 1.0
+    scale = args.scale if args.scale is not None else 0.1 if args.quick else 1.0
     errors: list[str] = []
     meters: dict[str, Meter] = {}
     seconds: dict[str, float] = {}

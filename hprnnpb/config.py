@@ -229,6 +229,9 @@ class FitConfig(_Config):
     :param grad_clip: scale the weights' gradient (all of it, one norm) down to this norm when
         it is larger (``None``: no clipping); rho is not clipped. Closed-loop runs can
         produce rare huge gradients that this keeps from derailing Adam.
+    :param pb_decay: lambda of a zero-mean Gaussian prior on the PB internal values: the
+        training cost gains ``0.5 * lambda * sum rho^2`` (the loss history still records Eq.
+        energy C alone). Not in the paper (PV-RNN's KL term plays this role).
     :param target_loss: stop once the epoch's cost C is <= this (``None``: never).
     :param patience: stop after this many epochs without an improvement of ``min_delta``.
     :param min_delta: the improvement that resets the patience counter.
@@ -260,6 +263,7 @@ class FitConfig(_Config):
         0.0, "share of the epochs over which closed_loop ramps up from 0 (teacher forcing)"
     )
     grad_clip: float | None = _opt(None, "clip the weights' gradient norm to this (None: off)")
+    pb_decay: float = _opt(0.0, "weight of a Gaussian prior on rho: 0.5 x this x sum rho^2")
     target_loss: float | None = _opt(None, "stop once the cost C is <= this")
     patience: int | None = _opt(None, "stop after this many epochs without improvement")
     min_delta: float = _opt(0.0, "improvement that resets the patience counter")
@@ -295,6 +299,8 @@ class FitConfig(_Config):
             raise ValueError(f"closed_loop_span must be 1 <= shortest <= longest, got {(lo, hi)}")
         if self.grad_clip is not None:
             check_rate("grad_clip", self.grad_clip)
+        if not (math.isfinite(self.pb_decay) and self.pb_decay >= 0):
+            raise ValueError(f"pb_decay must be a finite number >= 0, got {self.pb_decay}")
         _check_early_stop(name, self.target_loss, self.patience, self.min_delta)
         if self.max_seconds is not None and not self.max_seconds > 0:
             raise ValueError(f"max_seconds must be positive or None, got {self.max_seconds}")

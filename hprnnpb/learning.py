@@ -327,6 +327,8 @@ def fit(
         if not guard.on_epoch(epoch, value):  # before any update: nothing non-finite lands
             stopped = True
             break
+        if config.pb_decay > 0:  # the prior on rho: gradient only, the history keeps C
+            loss = loss + 0.5 * config.pb_decay * ((rho_d**2).sum() + (rho_v**2).sum())
         loss.backward()
         if config.grad_clip is not None:
             torch.nn.utils.clip_grad_norm_(list(model.parameters()), config.grad_clip)

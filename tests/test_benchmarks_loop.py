@@ -1,0 +1,114 @@
+"""The forward-model benchmarks, the sweep, the soak run and the demo run end to end (small
+variants) and write their reports with the JSON keys other tools read."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+
+from benchmarks import demo, occlusion, soak, sweep, tracking, voe
+from benchmarks.trackers import METHODS, HoldLast, KalmanTracker
+
+
+def test_occlusion_quick(tmp_path: Path) -> None:
+    assert occlusion.main(["--quick", "--timings", "smooth", "--out", str(tmp_path)]) == 0
+    data = json.loads((tmp_path / "occlusion.json").read_text())
+    T = data["timings"]["smooth"]
+    assert data["episodes"] == T["episodes"] == 8  # 4 classes x 2 head conditions
+    for key in ("rmse_hidden_px", "rmse_visible_px", "by_window_s", "error_vs_steps"):
+        assert set(T[key]) == set(METHODS)
+    assert set(T["by_window_s"]["hprnnpb"]) == {"1", "2", "4", "8"}
+    assert len(T["error_vs_steps"]["gru"]) == 40
+    assert set(T["head_moving"]["rmse_hidden_px"]) == set(METHODS)
+    assert T["rmse_hidden_px"]["hprnnpb"] < T["rmse_hidden_px"]["hold_last"]
+    assert (tmp_path / "occlusion_error_vs_steps.png").exists()
+
+
+def test_voe_quick(tmp_path: Path) -> None:
+    assert voe.main(["--pairs", "3", "--out", str(tmp_path)]) == 0
+    data = json.loads((tmp_path / "voe.json").read_text())
+    assert data["pairs"] == 3 and set(data["auc"]) == set(data["kalman_auc"]) == set(voe.KINDS)
+    assert all(0.0 <= v <= 1.0 for v in data["auc"].values())
+    assert (tmp_path / "voe_surprise.png").exists()
+
+
+def test_auc_is_the_mann_whitney_statistic() -> None:
+    assert voe.auc([3, 4], [1, 2]) == 1.0 and voe.auc([1], [2]) == 0.0
+    assert voe.auc([1, 2], [1, 2]) == 0.5
+
+
+def test_kalman_filters_predict_constant_motion() -> None:
+    import numpy as np
+
+    for order in (2, 3):
+        kf = KalmanTracker(order, q=1e-6, r=1e-4)
+        for t in range(30):
+            kf.step(np.array([0.2 + 0.01 * t, 0.5, 0, 0]))
+        hidden = [kf.step(None).estimate[0] for _ in range(5)]
+        np.testing.assert_allclose(hidden, 0.2 + 0.01 * np.arange(30, 35), atol=2e-3)
+    hold = HoldLast()
+    hold.reset()
+    hold.step(np.array([0.3, 0.4, 0, 0]))
+    assert hold.step(None).estimate[0] == 0.3
+
+
+def test_tracking_quick(tmp_path: Path) -> None:
+    args = ["--episodes", "1", "--vision", "analytic", "--out", str(tmp_path)]
+    assert tracking.main(args) == 0
+    data = json.loads((tmp_path / "tracking.json").read_text())
+    assert data["episodes"] == 1 and {"p_centroid", "p_forward"} <= set(data["policies"])
+    for metrics in data["policies"].values():
+        assert set(metrics) == {"visible_px", "hidden_deg", "reacquire_steps", "on_target"}
+    assert (tmp_path / "tracking_gaze.png").exists()
+
+
+def test_soak_tiny(tmp_path: Path) -> None:
+    args = ["--scale", "0.01", "--phases", "analytic_wrapped", "make_close", "--out", str(tmp_path)]
+    assert soak.main(args) == 0
+    data = json.loads((tmp_path / "soak.json").read_text())
+    assert (
+        set(data["rss_growth_mb"]) == set(data["fd_growth"]) == {"analytic_wrapped", "make_close"}
+    )
+    assert data["errors"] == 0 and data["steps"]["analytic_wrapped"] == 1000
+
+
+def test_sweep_in_process_and_grid_parsing(tmp_path: Path) -> None:
+    assert sweep.parse_seeds("0-2,5") == [0, 1, 2, 5]
+    assert sweep.parse_grid(["pb_lr=0.03,0.1", "stop_on_divergence=true"]) == {
+        "pb_lr": [0.03, 0.1],
+        "stop_on_divergence": [True],
+    }
+    with pytest.raises(Exception, match="not a FitConfig field"):
+        sweep.parse_grid(["learning_rate=1"])
+    args = ["--seeds", "0-1", "--epochs", "20", "--in-process", "--out", str(tmp_path)]
+    assert sweep.main(args) == 0
+    data = json.loads((tmp_path / "sweep.json").read_text())
+    assert data["engine"] == "in-process" and len(data["trials"]) == 2
+    for t in data["trials"]:
+        assert set(t) >= {
+            "config",
+            "goals",
+            "colour_unit",
+            "movement_unit",
+            "worst_cell",
+            "seconds",
+        }
+        assert t["colour_unit"] in ("pb_d", "pb_v")
+
+
+def test_sweep_on_a_local_ray_instance(tmp_path: Path) -> None:
+    pytest.importorskip("ray")
+    args = ["--seeds", "3-4", "--epochs", "10", "--concurrency", "2", "--out", str(tmp_path)]
+    assert sweep.main(args) == 0
+    data = json.loads((tmp_path / "sweep.json").read_text())
+    assert data["engine"] == "ray" and [t["config"]["seed"] for t in data["trials"]] == [3, 4]
+    in_process = sweep.run_in_process([data["trials"][0]["config"]])[0]
+    assert in_process["worst_cell"] == pytest.approx(data["trials"][0]["worst_cell"], rel=1e-9)
+
+
+def test_demo_without_the_occlusion_numbers(tmp_path: Path) -> None:
+    assert demo.main(["--no-occlusion-benchmark", "--out", str(tmp_path)]) == 0
+    assert (tmp_path / "demo_occluded.gif").stat().st_size > 10_000
+    assert "demo_occluded.gif" in (tmp_path / "demo.md").read_text()
