@@ -18,10 +18,20 @@ from typing import Any, TypeVar
 from hprnnpb import paper
 from hprnnpb.validation import check_rate, is_int
 
-__all__ = ["CLOSED_LOOP_MODES", "OPTIMIZERS", "EarlyStop", "FitConfig", "HPConfig", "field_help"]
+__all__ = [
+    "CLOSED_LOOP_MODES",
+    "OPTIMIZERS",
+    "RESTART_CRITERIA",
+    "EarlyStop",
+    "FitConfig",
+    "HPConfig",
+    "field_help",
+]
 
 #: Optimizers of :func:`hprnnpb.fit`.
 OPTIMIZERS: tuple[str, ...] = ("adam", "paper")
+#: How :func:`hprnnpb.fit` picks among restarts (:attr:`FitConfig.restarts`).
+RESTART_CRITERIA: tuple[str, ...] = ("cost", "assignment")
 #: How :class:`FitConfig.closed_loop` feeds outputs back during training.
 CLOSED_LOOP_MODES: tuple[str, ...] = ("windows", "steps")
 
@@ -232,6 +242,17 @@ class FitConfig(_Config):
     :param pb_decay: lambda of a zero-mean Gaussian prior on the PB internal values: the
         training cost gains ``0.5 * lambda * sum rho^2`` (the loss history still records Eq.
         energy C alone). Not in the paper (PV-RNN's KL term plays this role).
+    :param pb_gamma_max: with ``optimizer="paper"``, an upper bound of Eq. PB-error's rate
+        gamma = M_gamma |mean delta^PB|; ``None`` is the rule as printed, whose step is
+        quadratic in the error and diverges (see :func:`hprnnpb.optim.pb_learning_step`).
+    :param restarts: how many initialisations to train for ``restart_epochs`` each (the
+        model as given, then weights re-drawn with seeds derived from ``seed``); the best by
+        ``restart_criterion`` on the TRAINING data goes on to ``epochs`` (which count its
+        screening epochs). 1: no restarts. Not in the paper.
+    :param restart_epochs: screening epochs per restart.
+    :param restart_criterion: ``"cost"`` (the lowest Eq. energy C) or ``"assignment"``
+        (labels ``"where,what"``: the PB table that best puts "what" on PB^d, which feeds
+        the ventral layer, and "where" on PB^v; :func:`hprnnpb.learning.assignment_score`).
     :param target_loss: stop once the epoch's cost C is <= this (``None``: never).
     :param patience: stop after this many epochs without an improvement of ``min_delta``.
     :param min_delta: the improvement that resets the patience counter.
@@ -264,6 +285,14 @@ class FitConfig(_Config):
     )
     grad_clip: float | None = _opt(None, "clip the weights' gradient norm to this (None: off)")
     pb_decay: float = _opt(0.0, "weight of a Gaussian prior on rho: 0.5 x this x sum rho^2")
+    pb_gamma_max: float | None = _opt(
+        None, "'paper' optimizer: upper bound of the PB rate gamma (None: as printed)"
+    )
+    restarts: int = _opt(1, "initialisations tried; the best on the training data goes on")
+    restart_epochs: int = _opt(300, "epochs each restart trains before the choice")
+    restart_criterion: str = _opt(
+        "cost", "how restarts are chosen: lowest cost, or PB assignment", RESTART_CRITERIA
+    )
     target_loss: float | None = _opt(None, "stop once the cost C is <= this")
     patience: int | None = _opt(None, "stop after this many epochs without improvement")
     min_delta: float = _opt(0.0, "improvement that resets the patience counter")
@@ -299,8 +328,20 @@ class FitConfig(_Config):
             raise ValueError(f"closed_loop_span must be 1 <= shortest <= longest, got {(lo, hi)}")
         if self.grad_clip is not None:
             check_rate("grad_clip", self.grad_clip)
+        if self.pb_gamma_max is not None:
+            check_rate("pb_gamma_max", self.pb_gamma_max)
         if not (math.isfinite(self.pb_decay) and self.pb_decay >= 0):
             raise ValueError(f"pb_decay must be a finite number >= 0, got {self.pb_decay}")
+        if self.restarts < 1 or self.restart_epochs < 1:
+            raise ValueError(
+                f"restarts and restart_epochs must be >= 1, got {self.restarts}, "
+                f"{self.restart_epochs}"
+            )
+        if self.restart_criterion not in RESTART_CRITERIA:
+            raise ValueError(
+                f"restart_criterion must be one of {RESTART_CRITERIA}, "
+                f"got {self.restart_criterion!r}"
+            )
         _check_early_stop(name, self.target_loss, self.patience, self.min_delta)
         if self.max_seconds is not None and not self.max_seconds > 0:
             raise ValueError(f"max_seconds must be positive or None, got {self.max_seconds}")

@@ -8,6 +8,7 @@ so a run killed at any point and resumed ends bitwise equal to an uninterrupted 
 
 from __future__ import annotations
 
+import copy
 import math
 import os
 import time
@@ -20,7 +21,7 @@ import numpy as np
 import torch
 
 from hprnnpb import paper
-from hprnnpb.config import OPTIMIZERS, EarlyStop, FitConfig
+from hprnnpb.config import OPTIMIZERS, RESTART_CRITERIA, EarlyStop, FitConfig
 from hprnnpb.cost import energy
 from hprnnpb.data import Batch, pad
 from hprnnpb.model import HPRNNPB
@@ -31,7 +32,16 @@ from hprnnpb.stopping import DivergenceGuard, EarlyStopping, StopRule, TimeLimit
 from hprnnpb.training_state import TrainingState, data_fingerprint, load_training_state
 from hprnnpb.validation import is_int
 
-__all__ = ["OPTIMIZERS", "EarlyStop", "FitConfig", "FitResult", "closed_loop_mask", "fit"]
+__all__ = [
+    "OPTIMIZERS",
+    "RESTART_CRITERIA",
+    "EarlyStop",
+    "FitConfig",
+    "FitResult",
+    "assignment_score",
+    "closed_loop_mask",
+    "fit",
+]
 
 
 @dataclass(frozen=True)
@@ -49,6 +59,8 @@ class FitResult:
         weights and PB are then those of the lowest-cost epoch.
     :ivar config: the settings of the run (``None`` for results loaded from checkpoints
         written before configs were saved).
+    :ivar restart_scores: with ``restarts`` > 1, the training-data score of each restart
+        after its screening epochs; ``restart_chosen`` the one that went on.
     """
 
     pb: PB
@@ -60,6 +72,8 @@ class FitResult:
     seconds: float
     diverged: bool = False
     config: FitConfig | None = None
+    restart_scores: tuple[float, ...] = ()
+    restart_chosen: int | None = None
 
     @property
     def final_loss(self) -> float:
@@ -253,61 +267,92 @@ def fit(
     if labels is not None and len(labels) != len(sequences):
         raise ValueError(f"{len(labels)} labels for {len(sequences)} sequences")
     _check_checkpoint_args(checkpoint, checkpoint_every)
+    if config.restarts > 1 and config.restart_criterion == "assignment":
+        assignment_score(np.zeros((len(sequences), 2)), labels)  # checks the labels early
 
-    # -- set-up ------------------------------------------------------------------------
+    # -- set-up: a resumed state, or the restarts' screening, or a fresh run ------------
     batch = pad(sequences, dtype=model.dtype, device=model.device, width=model.config.n_io)
     fingerprint = data_fingerprint(batch)
-    generator = torch.Generator(device=model.device).manual_seed(config.seed)
-    start = PB.zeros(len(batch.lengths), model.config, dtype=model.dtype).to(model.device)
-    rho_d = start.rho_d.clone().requires_grad_(True)
-    rho_v = start.rho_v.clone().requires_grad_(True)
-    opt = _optimizer(model, [rho_d, rho_v], config)
-    params = {**dict(model.named_parameters()), "rho_d": rho_d, "rho_v": rho_v}
-    guard = DivergenceGuard(params, keep_lowest=config.stop_on_divergence)
-    rules: dict[str, StopRule] = {}
-    if config.early_stop is not None:
-        rules["early_stop"] = EarlyStopping(config.early_stop)
-    if config.max_seconds is not None:
-        rules["time_limit"] = TimeLimit(config.max_seconds)
-    history: list[float] = []
-    first_epoch, seconds_before = 0, 0.0
+    scores: tuple[float, ...] = ()
+    chosen: int | None = None
     if resume is not None:
         state = load_training_state(resume, model.config, config, fingerprint)
-        state.restore(model, rho_d, rho_v, opt, generator, guard, rules)
-        history, first_epoch, seconds_before = state.history, state.epoch, state.seconds
-
-    def save_state(epoch: int) -> None:
-        TrainingState.capture(
-            model,
-            config,
-            fingerprint,
-            epoch,
-            history,
-            rho_d,
-            rho_v,
-            opt,
-            generator,
-            guard,
-            rules,
-            seconds_before + time.perf_counter() - t0,
-        ).save(checkpoint)  # type: ignore[arg-type]
+        run = _Run(model, batch, config, fingerprint, seed=config.seed)
+        state.restore(model, run.rho_d, run.rho_v, run.opt, run.generator, run.guard, run.rules)
+        run.history, run.done, run.seconds_before = state.history, state.epoch, state.seconds
+        scores = tuple(state.restarts.get("scores", ()))
+        chosen = state.restarts.get("chosen")
+    elif config.restarts > 1:
+        run, scores, chosen = _screen(model, batch, config, fingerprint, labels, progress)
+    else:
+        run = _Run(model, batch, config, fingerprint, seed=config.seed)
+    run.restarts = {"scores": list(scores), "chosen": chosen}
 
     # -- the epoch loop ----------------------------------------------------------------
-    model.train()
-    stopped = False
-    epoch = first_epoch
-    t0 = time.perf_counter()
-    bar = progress_bar(
-        range(first_epoch, config.epochs),
-        enabled=progress,
-        desc=f"fit[{config.optimizer}]",
-        initial=first_epoch,
-        total=config.epochs,
+    run.train(
+        config.epochs,
+        progress=progress,
+        callback=callback,
+        checkpoint=checkpoint,
+        checkpoint_every=checkpoint_every,
     )
-    for epoch in bar:
-        opt.zero_grad(set_to_none=True)
+    if run.model is not model:  # the winner of the restarts trained on a copy
+        model.load_state_dict(run.model.state_dict())
+    model.eval()
+
+    # -- the result --------------------------------------------------------------------
+    return FitResult(
+        pb=PB(run.rho_d, run.rho_v).detach(),
+        labels=[str(x) for x in labels] if labels is not None else None,
+        loss_history=run.history,
+        epochs=run.done,
+        stopped_early=run.stopped and (run.guard.diverged or run.done < config.epochs),
+        optimizer=config.optimizer,
+        seconds=run.seconds_before + run.seconds,
+        diverged=run.guard.diverged,
+        config=config,
+        restart_scores=scores,
+        restart_chosen=chosen,
+    )
+
+
+class _Run:
+    """One training run: everything the epoch loop carries from one epoch to the next."""
+
+    def __init__(
+        self,
+        model: HPRNNPB,
+        batch: Batch,
+        config: FitConfig,
+        fingerprint: str,
+        seed: int,
+    ) -> None:
+        self.model, self.batch, self.config, self.fingerprint = model, batch, config, fingerprint
+        self.generator = torch.Generator(device=model.device).manual_seed(seed)
+        start = PB.zeros(len(batch.lengths), model.config, dtype=model.dtype).to(model.device)
+        self.rho_d = start.rho_d.clone().requires_grad_(True)
+        self.rho_v = start.rho_v.clone().requires_grad_(True)
+        self.opt = _optimizer(model, [self.rho_d, self.rho_v], config)
+        params = {**dict(model.named_parameters()), "rho_d": self.rho_d, "rho_v": self.rho_v}
+        self.guard = DivergenceGuard(params, keep_lowest=config.stop_on_divergence)
+        self.rules: dict[str, StopRule] = {}
+        if config.early_stop is not None:
+            self.rules["early_stop"] = EarlyStopping(config.early_stop)
+        if config.max_seconds is not None:
+            self.rules["time_limit"] = TimeLimit(config.max_seconds)
+        self.history: list[float] = []
+        self.done = 0  # epochs run
+        self.stopped = False
+        self.seconds_before, self.seconds = 0.0, 0.0
+        self.restarts: dict[str, Any] = {}
+
+    def epoch(self, epoch: int) -> float | None:
+        """One full-batch epoch; returns its cost C, or ``None`` when it diverged (no update)."""
+        config, batch, model = self.config, self.batch, self.model
+        rho_d, rho_v = self.rho_d, self.rho_v
+        self.opt.zero_grad(set_to_none=True)
         rho_d.grad = rho_v.grad = None
-        inputs = _epoch_inputs(batch, config, generator)
+        inputs = _epoch_inputs(batch, config, self.generator)
         share = _closed_loop_share(config, epoch)
         keep = closed_loop_mask(
             batch.lengths.cpu(),
@@ -315,58 +360,151 @@ def fit(
             share,
             config.closed_loop_mode,
             config.closed_loop_span,
-            generator,
+            self.generator,
         )
         pb = PB(rho_d, rho_v)
-        if share > 0:
-            outputs, _ = model.rollout(inputs, pb, keep)
-        else:
-            outputs, _ = model(inputs, pb)
+        outputs = model.rollout(inputs, pb, keep)[0] if share > 0 else model(inputs, pb)[0]
         loss = energy(outputs, batch.targets, batch.mask)
         value = float(loss.detach())
-        if not guard.on_epoch(epoch, value):  # before any update: nothing non-finite lands
-            stopped = True
-            break
+        if not self.guard.on_epoch(epoch, value):  # before any update: nothing non-finite lands
+            return None
         if config.pb_decay > 0:  # the prior on rho: gradient only, the history keeps C
             loss = loss + 0.5 * config.pb_decay * ((rho_d**2).sum() + (rho_v**2).sum())
         loss.backward()
         if config.grad_clip is not None:
             torch.nn.utils.clip_grad_norm_(list(model.parameters()), config.grad_clip)
-        opt.step()
+        self.opt.step()
         if config.optimizer == "paper":
-            pb_learning_step(rho_d, rho_d.grad, batch.lengths)
-            pb_learning_step(rho_v, rho_v.grad, batch.lengths)
-        history.append(value)
-        if callback is not None:
-            callback(epoch, value)
-        if progress and epoch % 20 == 0:
-            bar.set_postfix(C=f"{value:.4g}")
-        verdicts = [rule.on_epoch(epoch, value) for rule in rules.values()]
-        if checkpoint is not None and checkpoint_every and (epoch + 1) % checkpoint_every == 0:
-            save_state(epoch + 1)
-        if not all(verdicts):
-            stopped = True
-            break
-    bar.close()
-    model.eval()
-    epochs_run = epoch if guard.diverged else epoch + 1
-    if config.epochs <= first_epoch:  # resumed a run that had already done its epochs
-        epochs_run = first_epoch
-    if checkpoint is not None:
-        save_state(epochs_run)
+            pb_learning_step(rho_d, rho_d.grad, batch.lengths, gamma_max=config.pb_gamma_max)
+            pb_learning_step(rho_v, rho_v.grad, batch.lengths, gamma_max=config.pb_gamma_max)
+        self.history.append(value)
+        return value
 
-    # -- the result --------------------------------------------------------------------
-    return FitResult(
-        pb=PB(rho_d, rho_v).detach(),
-        labels=[str(x) for x in labels] if labels is not None else None,
-        loss_history=history,
-        epochs=epochs_run,
-        stopped_early=stopped and (guard.diverged or epochs_run < config.epochs),
-        optimizer=config.optimizer,
-        seconds=seconds_before + time.perf_counter() - t0,
-        diverged=guard.diverged,
-        config=config,
-    )
+    def capture(self) -> TrainingState:
+        return TrainingState.capture(
+            self.model,
+            self.config,
+            self.fingerprint,
+            self.done,
+            self.history,
+            self.rho_d,
+            self.rho_v,
+            self.opt,
+            self.generator,
+            self.guard,
+            self.rules,
+            self.seconds_before + self.seconds,
+            self.restarts,
+        )
+
+    def train(
+        self,
+        until: int,
+        *,
+        progress: bool = False,
+        callback: Callable[[int, float], None] | None = None,
+        checkpoint: str | os.PathLike | None = None,
+        checkpoint_every: int | None = None,
+        desc: str | None = None,
+    ) -> None:
+        """Run epochs ``done .. until - 1`` (or until a stop rule ends the run)."""
+        self.model.train()
+        t0 = time.perf_counter()
+        bar = progress_bar(
+            range(self.done, until),
+            enabled=progress,
+            desc=desc or f"fit[{self.config.optimizer}]",
+            initial=self.done,
+            total=until,
+        )
+        for epoch in bar:
+            value = self.epoch(epoch)
+            if value is None:
+                self.stopped = True
+                break
+            self.done = epoch + 1
+            if callback is not None:
+                callback(epoch, value)
+            if progress and epoch % 20 == 0:
+                bar.set_postfix(C=f"{value:.4g}")
+            verdicts = [rule.on_epoch(epoch, value) for rule in self.rules.values()]
+            self.seconds += time.perf_counter() - t0
+            t0 = time.perf_counter()
+            if checkpoint is not None and checkpoint_every and self.done % checkpoint_every == 0:
+                self.capture().save(checkpoint)
+            if not all(verdicts):
+                self.stopped = True
+                break
+        bar.close()
+        self.seconds += time.perf_counter() - t0
+        self.model.eval()
+        if checkpoint is not None:
+            self.capture().save(checkpoint)
+
+
+def _restart_seed(seed: int, restart: int) -> int:
+    """Seed of restart ``restart`` (restart 0 keeps the run's own seed)."""
+    return seed if restart == 0 else seed + 1_000_003 * restart
+
+
+def _screen(
+    model: HPRNNPB,
+    batch: Batch,
+    config: FitConfig,
+    fingerprint: str,
+    labels: Sequence[str] | None,
+    progress: bool,
+) -> tuple[_Run, tuple[float, ...], int]:
+    """Train ``config.restarts`` initialisations for ``restart_epochs`` each; the one that
+    scores best on the training data goes on (restart 0 is ``model`` as given)."""
+    runs, scores = [], []
+    for r in range(config.restarts):
+        candidate = copy.deepcopy(model)
+        if r > 0:
+            candidate.reset_parameters(_restart_seed(config.seed, r))
+        run = _Run(candidate, batch, config, fingerprint, seed=_restart_seed(config.seed, r))
+        run.train(min(config.restart_epochs, config.epochs), progress=progress, desc=f"restart {r}")
+        if config.restart_criterion == "cost":
+            score = -run.history[-1] if run.history else -math.inf
+        else:
+            score = assignment_score(PB(run.rho_d, run.rho_v).numpy(), labels)
+        runs.append(run)
+        scores.append(float(score) if math.isfinite(score) else -math.inf)
+    best = int(np.argmax(scores))
+    return runs[best], tuple(scores), best
+
+
+def assignment_score(pb_values: np.ndarray, labels: Sequence[str] | None) -> float:
+    """How well a PB table puts each property on the unit the architecture meant for it.
+
+    Labels read ``"where,what"`` (e.g. ``"cosine,yellow"``: movement, colour). PB^d feeds
+    the ventral ("what") layer and PB^v the dorsal ("where") layer, so the score is
+    ``s(what | PB^d) - s(what | PB^v) + s(where | PB^v) - s(where | PB^d)``, each ``s`` the
+    pooled separation score (:func:`hprnnpb.metrics.separation_score`) of the best unit of
+    that PB block, capped at 10 so one huge score cannot hide a missing one.
+
+    :raises ValueError: without labels, or with labels that do not have two parts each with
+        two values.
+    """
+    from hprnnpb.metrics import separation_score
+
+    if labels is None:
+        raise ValueError("restart_criterion='assignment' needs labels ('where,what')")
+    parts = [str(label).split(",") for label in labels]
+    if any(len(p) != 2 for p in parts) or any(len({p[i] for p in parts}) != 2 for i in (0, 1)):
+        raise ValueError(
+            "restart_criterion='assignment' needs labels 'where,what' with two values of "
+            f"each, got {sorted(set(labels))[:6]}"
+        )
+    pb_values = np.asarray(pb_values, dtype=float)
+    n_d = pb_values.shape[1] // 2 if pb_values.shape[1] % 2 == 0 else 1
+    blocks = {"d": pb_values[:, :n_d], "v": pb_values[:, n_d:]}
+
+    def s(prop: int, block: str) -> float:
+        groups = [p[prop] for p in parts]
+        return min(10.0, max(separation_score(blocks[block][:, j], groups) for j in range(n_d)))
+
+    return s(1, "d") - s(1, "v") + s(0, "v") - s(0, "d")
 
 
 def resume_path(out: str | os.PathLike) -> Path:

@@ -91,9 +91,19 @@ class AdaptiveRateGD(torch.optim.Optimizer):
 
 @torch.no_grad()
 def pb_learning_step(
-    rho: torch.Tensor, grad: torch.Tensor, lengths: torch.Tensor, m_gamma: float = paper.M_GAMMA
+    rho: torch.Tensor,
+    grad: torch.Tensor,
+    lengths: torch.Tensor,
+    m_gamma: float = paper.M_GAMMA,
+    gamma_max: float | None = None,
 ) -> None:
     """Eq. PB-error, in place, for the PB rows of N sequences.
+
+    As printed, the step ``gamma * sum delta = M_gamma |mean delta| sum delta`` is QUADRATIC
+    in the back-propagated error: once a sequence's error grows, its PB step grows with the
+    square and can throw rho far out, which makes the error larger still (measured: the
+    paper-optimizer run diverges after ~13.6k epochs). ``gamma_max`` bounds gamma (not in
+    the paper), which makes the step at most linear in the error.
 
     :param rho: internal values (N, n_pb).
     :param grad: dC/drho (N, n_pb); since rho is constant over a sequence this is
@@ -101,7 +111,10 @@ def pb_learning_step(
     :param lengths: T of each sequence (N,); the sum over time has T - 1 targets, and gamma's
         mean over time divides by that count.
     :param m_gamma: the proportionality constant M_gamma.
+    :param gamma_max: upper bound of gamma (``None``: the rule as printed).
     """
     delta_sum = -grad
     gamma = m_gamma * delta_sum.abs() / (lengths - 1).clamp(min=1).to(rho.dtype).unsqueeze(1)
+    if gamma_max is not None:
+        gamma = gamma.clamp(max=gamma_max)
     rho.add_(gamma * delta_sum)

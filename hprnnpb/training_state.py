@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import hashlib
 import os
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -60,6 +60,7 @@ class TrainingState:
     guard: dict[str, Any]
     rules: dict[str, dict[str, Any]]
     seconds: float
+    restarts: dict[str, Any] = field(default_factory=dict)
 
     @classmethod
     def capture(
@@ -76,6 +77,7 @@ class TrainingState:
         guard: DivergenceGuard,
         rules: dict[str, StopRule],
         seconds: float,
+        restarts: dict[str, Any] | None = None,
     ) -> TrainingState:
         """The state after ``epoch`` epochs (copies, so training may go on)."""
         return cls(
@@ -92,6 +94,7 @@ class TrainingState:
             guard=guard.state_dict(),
             rules={name: rule.state_dict() for name, rule in rules.items()},
             seconds=float(seconds),
+            restarts=dict(restarts or {}),
         )
 
     def save(self, path: str | os.PathLike) -> Path:
@@ -114,6 +117,7 @@ class TrainingState:
             "guard": self.guard,
             "rules": self.rules,
             "seconds": self.seconds,
+            "restarts": self.restarts,
         }
         return atomic_write(path, lambda f: torch.save(payload, f))
 
@@ -194,6 +198,7 @@ def load_training_state(
             guard=payload["guard"],
             rules=payload["rules"],
             seconds=float(payload["seconds"]),
+            restarts=dict(payload.get("restarts") or {}),
         )
     except CheckpointError:
         raise

@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 from dataclasses import fields
 
+import numpy as np
 import pytest
 import torch
 
@@ -183,3 +184,53 @@ def test_options_round_trip_to_the_config() -> None:
     )
     c = config_from_args(FitConfig, args)
     assert c == FitConfig(epochs=9, closed_loop_span=(2, 7), grad_clip=2.0)
+
+
+def test_restarts_pick_the_best_screened_run_and_resume_exactly(toy, tmp_path) -> None:
+    seqs, labels = toy
+    kw = dict(epochs=12, restarts=3, restart_epochs=4, seed=2, input_noise=0.02)
+    a = fit(HPRNNPB(SMALL, seed=0), seqs, labels, progress=False, **kw)
+    assert len(a.restart_scores) == 3 and a.restart_chosen == int(np.argmax(a.restart_scores))
+    assert a.epochs == 12 and len(a.loss_history) == 12
+    b = fit(HPRNNPB(SMALL, seed=0), seqs, labels, progress=False, **kw)
+    assert a.loss_history == b.loss_history and a.restart_scores == b.restart_scores
+    # the chosen restart's cost after screening is the best of the three
+    assert -a.loss_history[3] == pytest.approx(max(a.restart_scores))
+    ck = tmp_path / "r.resume.pt"
+    fit(
+        HPRNNPB(SMALL, seed=0),
+        seqs,
+        labels,
+        progress=False,
+        checkpoint=ck,
+        checkpoint_every=2,
+        **{**kw, "epochs": 8},
+    )
+    c = fit(HPRNNPB(SMALL, seed=9), seqs, labels, progress=False, resume=ck, **kw)
+    assert c.loss_history == a.loss_history and c.restart_chosen == a.restart_chosen
+    one = fit(
+        HPRNNPB(SMALL, seed=0), seqs, labels, progress=False, epochs=4, seed=2, input_noise=0.02
+    )
+    assert -one.loss_history[-1] == pytest.approx(a.restart_scores[0])  # restart 0: as given
+
+
+def test_the_assignment_criterion_rewards_what_on_pb_d(toy) -> None:
+    from hprnnpb.learning import assignment_score
+
+    labels = ["a,x", "a,y", "b,x", "b,y"] * 3
+    what_on_d = np.array(
+        [[0.0 if lab.endswith("x") else 1.0, 0.0 if lab[0] == "a" else 1.0] for lab in labels]
+    )
+    assert assignment_score(what_on_d, labels) > 0 > assignment_score(what_on_d[:, ::-1], labels)
+    with pytest.raises(ValueError, match="needs labels"):
+        assignment_score(what_on_d, None)
+    seqs, _ = toy
+    with pytest.raises(ValueError, match="where,what"):
+        fit(
+            HPRNNPB(SMALL),
+            seqs,
+            ["x"] * len(seqs),
+            progress=False,
+            restarts=2,
+            restart_criterion="assignment",
+        )

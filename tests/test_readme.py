@@ -1,0 +1,48 @@
+"""Every recipe the README shows gives the quality it implies (slow: run them small)."""
+
+from __future__ import annotations
+
+import re
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+README = Path(__file__).parents[1] / "README.md"
+
+
+def _python_block(after: str) -> str:
+    text = README.read_text()
+    start = text.index(after)
+    return re.search(r"```python\n(.*?)```", text[start:], re.S).group(1)
+
+
+@pytest.mark.slow
+def test_the_model_example_runs_as_written_and_predicts(tmp_path: Path, monkeypatch) -> None:
+    """The README's model example, as written but with 1000 epochs instead of 3000."""
+    code = _python_block("## The model in a few lines").replace("epochs=3000", "epochs=1000")
+    monkeypatch.chdir(tmp_path)
+    scope: dict = {}
+    exec(compile(code, "README.md", "exec"), scope)
+    x, prediction = scope["sequences"][0], scope["prediction"]
+    assert np.mean((prediction - x[1:]) ** 2) < 5e-3
+    assert (tmp_path / "model.pt").exists()
+
+
+@pytest.mark.slow
+def test_the_simulator_recipe_gives_a_bounded_closed_loop(tmp_path: Path, capsys) -> None:
+    """`nao-observe record --dt 1.0` then `hprnnpb train ... --input-noise 0.05 --pb-lr 0.1`
+    (small: 2 recordings per class, analytic vision, 1500 epochs), then `hprnnpb predict`."""
+    from hprnnpb.cli import main as hprnnpb_main
+    from nao_observe_env.cli import main as nao_main
+
+    data, model = tmp_path / "sim.npz", tmp_path / "sim_model.pt"
+    args = ["record", "--out", str(data), "--dt", "1.0", "--per-class", "2", "--quiet"]
+    assert nao_main([*args, "--vision", "analytic"]) == 0
+    train = ["train", str(data), "--out", str(model), "--epochs", "1500", "--input-noise", "0.05"]
+    assert hprnnpb_main([*train, "--pb-lr", "0.1", "--quiet"]) == 0
+    capsys.readouterr()
+    assert hprnnpb_main(["predict", str(model), str(data), "--quiet"]) == 0
+    lines = [line for line in capsys.readouterr().out.splitlines() if "per-unit MSE" in line]
+    worst = max(float(v) for line in lines for v in re.findall(r"[\d.]+e[-+]\d+|\d+\.\d+", line))
+    assert len(lines) == 8 and worst < 1e-2
