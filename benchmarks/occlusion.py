@@ -190,8 +190,8 @@ def run_timing(timing: str, seeds: Sequence[int], quick: bool) -> dict[str, Any]
         _tuning_streams(timing, fm.metadata, quick),
         PX.repeat(1),
         2 * len(settings.colours),
-        qs=(1e-4, 1e-3, 1e-2) if quick else (1e-5, 3e-5, 1e-4, 3e-4, 1e-3, 3e-3, 1e-2),
-        rs=(3e-3, 1e-2) if quick else (1e-3, 3e-3, 1e-2, 3e-2),
+        qs=(1e-5, 1e-4, 1e-3) if quick else (1e-6, 3e-6, 1e-5, 3e-5, 1e-4, 3e-4, 1e-3, 3e-3),
+        rs=(1e-2, 3e-2) if quick else (1e-3, 3e-3, 1e-2, 3e-2, 1e-1),
     )
     env = NaoObserveEnv(vision="analytic", timing=timing, loops=EPISODE_LOOPS[timing])
     duration = env.settings.schedule.duration_s

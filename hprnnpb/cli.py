@@ -26,7 +26,7 @@ from hprnnpb.checkpoint import CheckpointError, load, save
 from hprnnpb.config import FitConfig, HPConfig
 from hprnnpb.data import DatasetError, SequenceDataset
 from hprnnpb.files import atomic_write_bytes
-from hprnnpb.learning import fit, resume_path
+from hprnnpb.learning import checkpoint_keywords, fit
 from hprnnpb.metrics import nearest_centroid, per_unit_mse
 from hprnnpb.model import HPRNNPB
 from hprnnpb.options import add_config_options, config_from_args
@@ -73,18 +73,13 @@ def cmd_train(args: argparse.Namespace) -> int:
     config = config_from_args(HPConfig, args, n_features=data.n_features)
     fit_config = config_from_args(FitConfig, args)
     model = HPRNNPB(config, seed=args.seed)
-    keep = resume_path(args.out)
-    if args.resume and not keep.exists():
-        raise ValueError(f"--resume: no training checkpoint {keep} to continue from")
     result = fit(
         model,
         list(data.sequences),
         list(data.labels),
         fit_config,
         progress=not args.quiet,
-        checkpoint=keep if args.checkpoint_every else None,
-        checkpoint_every=args.checkpoint_every,
-        resume=keep if args.resume else None,
+        **checkpoint_keywords(args.out, args.checkpoint_every, args.resume),
     )
     metadata = {
         "features": list(data.features),

@@ -39,8 +39,10 @@ __all__ = [
     "FitConfig",
     "FitResult",
     "assignment_score",
+    "checkpoint_keywords",
     "closed_loop_mask",
     "fit",
+    "resume_path",
 ]
 
 
@@ -512,3 +514,22 @@ def resume_path(out: str | os.PathLike) -> Path:
     ``model.resume.pt``."""
     out = Path(out)
     return out.with_name(f"{out.stem}.resume{out.suffix or '.pt'}")
+
+
+def checkpoint_keywords(
+    out: str | os.PathLike, checkpoint_every: int | None, resume: bool
+) -> dict[str, Any]:
+    """:func:`fit`'s ``checkpoint`` / ``checkpoint_every`` / ``resume`` keywords for a model
+    written to ``out``, the training checkpoint kept beside it (:func:`resume_path`), as the
+    CLIs' ``--checkpoint-every N`` and ``--resume`` mean them.
+
+    :raises ValueError: for ``resume`` without a training checkpoint beside ``out``.
+    """
+    keep = resume_path(out)
+    if resume and not keep.exists():
+        raise ValueError(f"--resume: no training checkpoint {keep} to continue from")
+    return {
+        "checkpoint": keep if checkpoint_every else None,
+        "checkpoint_every": checkpoint_every,
+        "resume": keep if resume else None,
+    }

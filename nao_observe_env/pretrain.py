@@ -29,7 +29,7 @@ from hprnnpb.baselines import (
     fit_predictor,
     save_predictor,
 )
-from hprnnpb.learning import resume_path
+from hprnnpb.learning import checkpoint_keywords
 from nao_observe_env.env import NaoObserveEnv
 from nao_observe_env.record import record_dataset
 from nao_observe_env.settings import EnvSettings
@@ -167,18 +167,13 @@ def pretrain(
     try:
         hp = HPConfig(n_features=data.n_features, **dict(network))
         model = HPRNNPB(hp, seed=config.seed)
-        keep = resume_path(out)
-        if resume and not keep.exists():
-            raise ValueError(f"--resume: no training checkpoint {keep} to continue from")
         result = fit(
             model,
             list(data.sequences),
             list(data.labels),
             config,
             progress=progress,
-            checkpoint=keep if checkpoint_every else None,
-            checkpoint_every=checkpoint_every,
-            resume=keep if resume else None,
+            **checkpoint_keywords(out, checkpoint_every, resume),
         )
         recorded = settings.replace(loops=loops, occlusion=None, violation="none")
         metadata = {
