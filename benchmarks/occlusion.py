@@ -19,8 +19,9 @@ and is scored against the true projection there, in pixels at 160 x 120:
   disappeared.
 
 Methods (:mod:`benchmarks.trackers`): the shipped HP-RNNPB forward model (online
-recognition), ``cv2.KalmanFilter`` constant velocity / acceleration with (q, r) tuned for
-fill-in on the pretraining episodes (gaps of 5-40 steps cut into them; never on these
+recognition), ``cv2.KalmanFilter`` constant velocity / acceleration with (q, r) set for
+the lowest fill-in error on gaps cut into the pretraining episodes (and, as
+``kalman_cv_ml`` / ``kalman_ca_ml``, by the likelihood of their innovations; never on these
 episodes), hold-last-seen, and the shipped Elman and GRU baselines (same data and budget as
 the HP-RNNPB). Writes ``occlusion.json``, ``occlusion.md`` and ``occlusion_*.png``.
 """
@@ -39,6 +40,7 @@ import torch
 from benchmarks.report import Report, machine_meta, md_table, plt
 from benchmarks.streams import PX, Stream, head_sinusoid, record_stream
 from benchmarks.trackers import (
+    EXTRA_METHODS,
     METHODS,
     HoldLast,
     KalmanTracker,
@@ -142,6 +144,10 @@ def methods_for(timing: str, models: dict[str, Any], kalman: dict[str, dict]) ->
         "hprnnpb": OnlineHPRNNPB(OnlineRecognizer.with_table(fm.model, fm.fit_result.pb)),
         "kalman_cv": KalmanTracker(2, kalman["kalman_cv"]["q"], kalman["kalman_cv"]["r"]),
         "kalman_ca": KalmanTracker(3, kalman["kalman_ca"]["q"], kalman["kalman_ca"]["r"]),
+        **{
+            name: KalmanTracker(2 if "cv" in name else 3, kalman[name]["q"], kalman[name]["r"])
+            for name in EXTRA_METHODS
+        },
         "hold_last": HoldLast(),
         "elman": RNNTracker(models["elman"], "elman"),
         "gru": RNNTracker(models["gru"], "gru"),
@@ -190,8 +196,8 @@ def run_timing(timing: str, seeds: Sequence[int], quick: bool) -> dict[str, Any]
         _tuning_streams(timing, fm.metadata, quick),
         PX.repeat(1),
         2 * len(settings.colours),
-        qs=(1e-5, 1e-4, 1e-3) if quick else (1e-6, 3e-6, 1e-5, 3e-5, 1e-4, 3e-4, 1e-3, 3e-3),
-        rs=(1e-2, 3e-2) if quick else (1e-3, 3e-3, 1e-2, 3e-2, 1e-1),
+        qs=(1e-5, 1e-3, 1e-2) if quick else (1e-6, 1e-5, 1e-4, 3e-4, 1e-3, 3e-3, 1e-2, 3e-2),
+        rs=(3e-3, 3e-2) if quick else (1e-3, 3e-3, 1e-2, 3e-2, 1e-1),
     )
     env = NaoObserveEnv(vision="analytic", timing=timing, loops=EPISODE_LOOPS[timing])
     duration = env.settings.schedule.duration_s
@@ -319,7 +325,7 @@ def markdown(payload: dict[str, Any], figs: dict[str, str]) -> str:
     ]
     for timing, T in payload["timings"].items():
         rows = []
-        for m in METHODS:
+        for m in (*METHODS, *EXTRA_METHODS):
             w = T["by_window_s"][m]
             rows.append(
                 [
@@ -349,9 +355,13 @@ def markdown(payload: dict[str, Any], figs: dict[str, str]) -> str:
                 rows,
             ),
             "",
-            f"Kalman noise (tuned for fill-in on the pretraining episodes): CV q = "
-            f"{k['kalman_cv']['q']:g}, r = {k['kalman_cv']['r']:g}; CA q = "
-            f"{k['kalman_ca']['q']:g}, r = {k['kalman_ca']['r']:g} (image units).",
+            "Kalman noise, set on the pretraining episodes: for the lowest fill-in error "
+            f"(kalman_cv: q = {k['kalman_cv']['q']:g}, r = {k['kalman_cv']['r']:g}; kalman_ca: "
+            f"q = {k['kalman_ca']['q']:g}, r = {k['kalman_ca']['r']:g}) and by maximum "
+            f"likelihood of the innovations (kalman_cv_ml: q = {k['kalman_cv_ml']['q']:g}, "
+            f"r = {k['kalman_cv_ml']['r']:g}; kalman_ca_ml: q = {k['kalman_ca_ml']['q']:g}, "
+            f"r = {k['kalman_ca_ml']['r']:g}), image units. The goals compare with the "
+            "fill-in-tuned filter, the stronger one here.",
             "",
             md_table(["goal", "met"], [[g, v] for g, v in T["goals"].items()]),
             "",

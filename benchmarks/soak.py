@@ -231,7 +231,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     np.atleast_1d(axes)[0].legend(fontsize=8)
     fig_name = report.figure(fig, "memory")
     report.write_json(payload)
-    rows = [[k, steps[k], f"{rss[k]:+.1f}", f"{fds[k]:+d}", f"{seconds[k]:.0f}"] for k in meters]
+    rows = [[k, steps[k], f"{rss[k]:+.2f}", f"{fds[k]:+d}", f"{seconds[k]:.0f}"] for k in meters]
     md = report.write_markdown(
         "\n".join(
             [

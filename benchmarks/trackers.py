@@ -16,7 +16,9 @@ gru        a GRU of about the HP-RNNPB's parameter count (40 units), same data a
 
 The Kalman filters track the position of the colour layer last seen (a colour change alone
 does not move the position, so it does not surprise them: their AUC on the colour violation
-is measured, not assumed). Their noise is tuned on pretraining episodes (:func:`tune_kalman`).
+is measured, not assumed). Their noise is set on pretraining episodes, for the lowest fill-in
+error (``kalman_cv``, ``kalman_ca``) and by maximum likelihood (``kalman_cv_ml``,
+``kalman_ca_ml``); see :func:`tune_kalman`.
 """
 
 from __future__ import annotations
@@ -32,6 +34,7 @@ from hprnnpb.baselines import RecurrentPredictor, StreamingPredictor
 from hprnnpb.online import OnlineRecognizer
 
 __all__ = [
+    "EXTRA_METHODS",
     "METHODS",
     "HoldLast",
     "KalmanTracker",
@@ -44,6 +47,8 @@ __all__ = [
 
 #: Method names, in report order (JSON keys).
 METHODS: tuple[str, ...] = ("hprnnpb", "kalman_cv", "kalman_ca", "hold_last", "elman", "gru")
+#: The Kalman filters again with their noise set by maximum likelihood (see tune_kalman).
+EXTRA_METHODS: tuple[str, ...] = ("kalman_cv_ml", "kalman_ca_ml")
 
 
 @dataclass(frozen=True)
@@ -179,6 +184,7 @@ class KalmanTracker(Tracker):
             + self._kf.measurementNoiseCov
         )
         surprise = float(innovation @ np.linalg.solve(S, innovation))  # Mahalanobis^2
+        self.last_log_det = float(np.linalg.slogdet(S)[1])
         self._kf.correct(uv.reshape(2, 1))
         ahead = (self._kf.transitionMatrix @ self._kf.statePost)[:2, 0]
         return Step(np.array(row, float), self._row(ahead), surprise)
@@ -222,20 +228,55 @@ def fill_in_rmse(
     return float(np.sqrt(np.mean(errors))) if errors else float("nan")
 
 
+def innovation_nll(tracker: KalmanTracker, streams: Sequence[np.ndarray]) -> float:
+    """Mean negative log-likelihood of a Kalman filter's innovations over fully seen streams
+    (per step, up to constants): ``0.5 (e^T S^-1 e + log det S)``."""
+    total, count = 0.0, 0
+    for rows in streams:
+        tracker.reset()
+        for t, row in enumerate(rows):
+            s = tracker.step(row)
+            if t > 0:
+                total += 0.5 * (s.surprise + tracker.last_log_det)
+                count += 1
+    return total / max(count, 1)
+
+
 def tune_kalman(
     streams: Sequence[tuple[np.ndarray, np.ndarray]],
     scale: np.ndarray,
     width: int,
-    qs: Sequence[float] = (1e-5, 3e-5, 1e-4, 3e-4, 1e-3, 3e-3, 1e-2),
-    rs: Sequence[float] = (1e-3, 3e-3, 1e-2, 3e-2),
+    qs: Sequence[float] = (1e-6, 1e-5, 1e-4, 1e-3, 1e-2, 3e-2),
+    rs: Sequence[float] = (1e-3, 3e-3, 1e-2, 3e-2, 1e-1),
 ) -> dict[str, dict[str, float]]:
-    """Grid-search each Kalman filter's (q, r) for the lowest fill-in RMSE on ``streams``
-    (pretraining episodes with simulated gaps: never the evaluation episodes)."""
+    """Set each Kalman filter's noise (q, r) on the pretraining episodes (never on the
+    evaluation ones), two ways, over one grid:
+
+    - ``kalman_cv`` / ``kalman_ca``: the lowest fill-in RMSE on the gaps cut into the
+      pretraining episodes (the benchmark's own objective: the most care for the baseline);
+    - ``kalman_cv_ml`` / ``kalman_ca_ml``: the textbook way, the highest likelihood of the
+      innovations while the ball is seen.
+
+    On the smooth timing the fill-in objective picks a filter so sluggish (tiny q) that it
+    hardly follows the ball even while it is seen; the likelihood one follows it and
+    extrapolates its velocity through the gaps. Both are reported.
+    """
     best: dict[str, dict[str, float]] = {}
+    full = [rows for rows, _ in streams]
     for order, name in ((2, "kalman_cv"), (3, "kalman_ca")):
-        scored = []
+        fill, lik = [], []
         for q, r in itertools.product(qs, rs):
-            scored.append((fill_in_rmse(KalmanTracker(order, q, r, width), streams, scale), q, r))
-        rmse, q, r = min(scored)
-        best[name] = {"q": q, "r": r, "tuning_rmse_px": rmse}
+            tracker = KalmanTracker(order, q, r, width)
+            fill.append((fill_in_rmse(tracker, streams, scale), q, r))
+            lik.append((innovation_nll(tracker, full), q, r))
+        rmse, q, r = min(fill)
+        best[name] = {"q": q, "r": r, "tuning": "fill-in", "fill_in_rmse_px": rmse}
+        nll, q, r = min(lik)
+        best[f"{name}_ml"] = {
+            "q": q,
+            "r": r,
+            "tuning": "likelihood",
+            "nll": nll,
+            "fill_in_rmse_px": fill_in_rmse(KalmanTracker(order, q, r, width), streams, scale),
+        }
     return best

@@ -58,17 +58,16 @@ def available_policies() -> list[str]:
 
 
 def _angles(info: dict[str, Any], layout) -> tuple[float, float, float]:
-    """(gaze azimuth, ball azimuth, angle between them) in degrees, world frame."""
+    """(gaze azimuth, ball azimuth, angle between them) in degrees; azimuths in the
+    observer's torso frame (0: straight ahead, positive: to its left)."""
     rot, pos = camera_poses(np.asarray(info["head"], dtype=float), layout)
     axis = rot[:, 0]
     to_ball = np.asarray(info["ball_world"], dtype=float) - pos
     to_ball /= np.linalg.norm(to_ball)
     angle = math.degrees(math.acos(float(np.clip(axis @ to_ball, -1.0, 1.0))))
-    return (
-        math.degrees(math.atan2(axis[1], axis[0])),
-        math.degrees(math.atan2(to_ball[1], to_ball[0])),
-        angle,
-    )
+    torso = layout.observer_torso_pose[:3, :3]
+    a, b = torso.T @ axis, torso.T @ to_ball
+    return math.degrees(math.atan2(a[1], a[0])), math.degrees(math.atan2(b[1], b[0])), angle
 
 
 def run_episode(policy: Any, env: Any, seed: int, frames: list | None = None) -> dict[str, Any]:
@@ -125,7 +124,7 @@ def figures(report: Report, examples: dict[str, dict[str, np.ndarray]]) -> dict[
         for start in np.flatnonzero(h & ~np.r_[False, h[:-1]]):
             end = start + int(np.argmax(~h[start:])) if (~h[start:]).any() else len(h)
             ax.axvspan(start * 0.2, end * 0.2, color="0.9", zorder=0)
-        ax.set_ylabel(f"{name}\nazimuth (deg)")
+        ax.set_ylabel(f"{name}\nazimuth (deg, left +)")
     np.atleast_1d(axes)[0].legend(fontsize=8, loc="upper right")
     np.atleast_1d(axes)[-1].set_xlabel("time (s); grey: ball hidden")
     fig.suptitle("Gaze and ball direction over one episode (same seed for every policy)")

@@ -373,12 +373,15 @@ class _Run:
         if config.pb_decay > 0:  # the prior on rho: gradient only, the history keeps C
             loss = loss + 0.5 * config.pb_decay * ((rho_d**2).sum() + (rho_v**2).sum())
         loss.backward()
+        if epoch < config.pb_v_delay:  # the PB schedule: PB^v waits, PB^d learns
+            rho_v.grad = None
         if config.grad_clip is not None:
             torch.nn.utils.clip_grad_norm_(list(model.parameters()), config.grad_clip)
         self.opt.step()
         if config.optimizer == "paper":
-            pb_learning_step(rho_d, rho_d.grad, batch.lengths, gamma_max=config.pb_gamma_max)
-            pb_learning_step(rho_v, rho_v.grad, batch.lengths, gamma_max=config.pb_gamma_max)
+            for rho in (rho_d, rho_v):
+                if rho.grad is not None:
+                    pb_learning_step(rho, rho.grad, batch.lengths, gamma_max=config.pb_gamma_max)
         self.history.append(value)
         return value
 

@@ -18,10 +18,10 @@ def test_occlusion_quick(tmp_path: Path) -> None:
     T = data["timings"]["smooth"]
     assert data["episodes"] == T["episodes"] == 8  # 4 classes x 2 head conditions
     for key in ("rmse_hidden_px", "rmse_visible_px", "by_window_s", "error_vs_steps"):
-        assert set(T[key]) == set(METHODS)
+        assert set(T[key]) >= set(METHODS)
     assert set(T["by_window_s"]["hprnnpb"]) == {"1", "2", "4", "8"}
     assert len(T["error_vs_steps"]["gru"]) == 40
-    assert set(T["head_moving"]["rmse_hidden_px"]) == set(METHODS)
+    assert set(T["head_moving"]["rmse_hidden_px"]) >= set(METHODS)
     assert T["rmse_hidden_px"]["hprnnpb"] < T["rmse_hidden_px"]["hold_last"]
     assert (tmp_path / "occlusion_error_vs_steps.png").exists()
 

@@ -1,0 +1,55 @@
+"""A short re-run of the forward-model pretraining predicts comparably to the shipped model
+(slow: the shipped artefacts are reproducible with the project's own command)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+
+from benchmarks.occlusion import Scores, score
+from benchmarks.streams import record_stream
+from benchmarks.trackers import OnlineHPRNNPB
+from hprnnpb import load
+from hprnnpb.online import OnlineRecognizer
+from nao_observe_env.env import NaoObserveEnv
+from nao_observe_env.pretrain import RECIPES, pretrain
+from nao_observe_env.pretrained import find_forward_model
+
+
+def _hidden_rmse(checkpoint, streams) -> float:
+    tracker = OnlineHPRNNPB(OnlineRecognizer.with_table(checkpoint.model, checkpoint.fit_result.pb))
+    scores = Scores.empty()
+    for stream, windows in streams:
+        stream.meta["occlusion"] = windows
+        score(tracker, stream, 0.2, scores)
+    return float(np.sqrt(np.mean(scores.hidden)))
+
+
+@pytest.mark.slow
+def test_a_short_pretraining_predicts_like_the_shipped_model(tmp_path: Path) -> None:
+    torch.set_num_threads(1)
+    config = RECIPES["smooth"][0].replace(epochs=1500)
+    out = tmp_path / "forward_smooth.pt"
+    pretrain(
+        "NaoObserve-v0",
+        {"timing": "smooth", "vision": "analytic"},
+        out=out,
+        per_class=2,
+        loops=3,
+        config=config,
+        progress=False,
+        command="test",
+    )
+    env = NaoObserveEnv(vision="analytic", timing="smooth", loops=3)
+    windows = [(12.0, 14.0), (26.0, 30.0), (38.0, 42.0)]
+    streams = []
+    for seed in range(40_000, 40_004):
+        options = {"primitive": ("cosine", "square")[seed % 2], "occlusion": windows}
+        streams.append((record_stream(env, seed, options), windows))
+    env.close()
+    fresh = _hidden_rmse(load(out), streams)
+    shipped = _hidden_rmse(load(find_forward_model(env.settings)), streams)
+    assert fresh <= 1.5 * shipped + 1.0, (fresh, shipped)
