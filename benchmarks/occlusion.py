@@ -233,16 +233,17 @@ def run_timing(timing: str, seeds: Sequence[int], quick: bool) -> dict[str, Any]
         env.close()
     still, moving = results["still"], results["moving"]
     longest = round(max(WINDOWS_S) / settings.dt)
+    every = (*METHODS, *EXTRA_METHODS)
     out = {
-        "rmse_hidden_px": {m: _rmse(still[m].hidden) for m in METHODS},
-        "rmse_visible_px": {m: _rmse(still[m].visible) for m in METHODS},
-        "by_window_s": {m: {w: _rmse(v) for w, v in still[m].by_window.items()} for m in METHODS},
+        "rmse_hidden_px": {m: _rmse(still[m].hidden) for m in every},
+        "rmse_visible_px": {m: _rmse(still[m].visible) for m in every},
+        "by_window_s": {m: {w: _rmse(v) for w, v in still[m].by_window.items()} for m in every},
         "error_vs_steps": {
-            m: [_rmse(still[m].by_step.get(k, [])) for k in range(1, longest + 1)] for m in METHODS
+            m: [_rmse(still[m].by_step.get(k, [])) for k in range(1, longest + 1)] for m in every
         },
         "head_moving": {
-            "rmse_hidden_px": {m: _rmse(moving[m].hidden) for m in METHODS},
-            "rmse_visible_px": {m: _rmse(moving[m].visible) for m in METHODS},
+            "rmse_hidden_px": {m: _rmse(moving[m].hidden) for m in every},
+            "rmse_visible_px": {m: _rmse(moving[m].visible) for m in every},
         },
         "episodes": episodes,
         "hidden_steps": len(still["hprnnpb"].hidden),

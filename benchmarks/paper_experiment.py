@@ -79,32 +79,37 @@ PB_UNITS = ("pb_d", "pb_v")  # the unit names of hprnnpb.metrics
 
 @dataclass(frozen=True)
 class Settings:
-    """Hyper-parameters of one reproduction (defaults: the full run)."""
+    """Hyper-parameters of one reproduction (defaults: the full run). Training uses
+    ``fit``'s defaults (:class:`hprnnpb.FitConfig`, the recipe) apart from the fields here."""
 
-    epochs: int = 3000
-    lr: float = 3e-3
-    pb_lr: float = 0.1
-    input_noise: float = 0.05
+    epochs: int | None = None  # None: FitConfig's default
     model_seed: int = 2
     data_seed: int = 0
     per_class: int = 5
     paper_max_seconds: float = 150.0
+    paper_gamma_max: float | None = None  # None: the paper's PB rule as printed
     recognition_iterations: int = 300
     recognition_lr: float = 0.05
 
     def fit_config(self, optimizer: str) -> FitConfig:
         """The training settings of one run: Adam for ``epochs``, or the paper's optimizer
         capped at ``paper_max_seconds``; both keep the lowest-cost state on divergence."""
-        adam = optimizer == "adam"
-        return FitConfig(
-            optimizer=optimizer,
-            epochs=self.epochs if adam else 10**9,
-            lr=self.lr,
-            pb_lr=self.pb_lr,
-            input_noise=self.input_noise,
+        recipe = FitConfig()
+        if optimizer == "adam":
+            return recipe.replace(
+                seed=self.model_seed,
+                epochs=self.epochs or recipe.epochs,
+                stop_on_divergence=True,
+            )
+        return recipe.replace(  # the paper's optimizer as printed: time-capped, one run,
+            optimizer=optimizer,  # no prior on rho (the recipe's input noise stays)
             seed=self.model_seed,
-            max_seconds=None if adam else self.paper_max_seconds,
+            epochs=10**9,
+            max_seconds=self.paper_max_seconds,
             stop_on_divergence=True,
+            restarts=1,
+            pb_decay=0.0,
+            pb_gamma_max=self.paper_gamma_max,
         )
 
     @property
@@ -394,31 +399,33 @@ def run_one(optimizer: str, data: ExperimentData, s: Settings, quiet: bool) -> R
     return RunResult(optimizer, learning, circles, coarse, time.perf_counter() - t0)
 
 
-def seed_sweep(
-    seeds: Sequence[int],
-    data: ExperimentData,
-    s: Settings,
-    quiet: bool,
-    main_run: LearningResult | None = None,
-) -> SeedSweep:
-    """Items 1-3 with Adam for several model seeds: how robust the headline result is.
+def seed_sweep(seeds: Sequence[int], s: Settings, quiet: bool) -> SeedSweep:
+    """Items 1-5 with Adam for several model seeds: how robust the headline result is.
+
+    Each seed is one :func:`trial` (the same trial function as ``python -m
+    benchmarks.sweep``), run as Ray Tune trials when Ray is installed and in this process
+    otherwise.
 
     :param seeds: the model seeds.
-    :param data: the data sets.
-    :param s: the settings (``model_seed`` is replaced).
+    :param s: the settings (``model_seed`` is each seed in turn).
     :param quiet: no progress bars.
-    :param main_run: the Adam result made with ``s.model_seed``, reused rather than recomputed.
 
-    :return: One result per seed.
+    :return: One trial record per seed.
     """
-    runs = {}
-    for seed in progress_bar(seeds, enabled=not quiet, desc="seeds"):
-        if main_run is not None and seed == s.model_seed:
-            runs[seed] = main_run
-        else:
-            run_settings = dataclasses.replace(s, model_seed=seed)
-            runs[seed] = learn_recognise_predict("adam", data.train, data.test, run_settings, True)
-    return SeedSweep(runs)
+    from benchmarks.sweep import run_trials
+
+    configs = [
+        {
+            "seed": int(seed),
+            "items": 5,
+            "per_class": s.per_class,
+            "data_seed": s.data_seed,
+            **({} if s.epochs is None else {"epochs": s.epochs}),
+        }
+        for seed in seeds
+    ]
+    trials, engine = run_trials(configs, quiet=quiet)
+    return SeedSweep(tuple(trials), engine)
 
 
 # ---------------------------------------------------------------------------- sweep trials
@@ -441,14 +448,27 @@ def trial(config: dict[str, Any]) -> dict[str, Any]:
     config = dict(config)
     data = _trial_data(int(config.get("per_class", 5)), int(config.get("data_seed", 0)))
     fields = {k: v for k, v in config.items() if k in FitConfig.defaults()}
-    fit_config = FitConfig().replace(**fields)
-    s = Settings(model_seed=fit_config.seed, epochs=fit_config.epochs)
+    seed = int(config.get("seed", Settings.model_seed))
+    s = Settings(model_seed=seed, epochs=config.get("epochs"))
+    fit_config = s.fit_config("adam").replace(**fields)
     learning = learn_recognise_predict(
         "adam", data.train, data.test, s, quiet=True, fit_config=fit_config
     )
     sep = learning.separation
+    extra: dict[str, Any] = {}
+    if int(config.get("items", 3)) >= 5:  # items 4 and 5: circles and coarse sampling
+        circles = generalisation(learning, data.circle, s.circle_recipe)
+        _, _, coarse_pb = _train(data.coarse, "adam", s, True, fit_config)
+        extra = {
+            "circles_closer_to_square": circles.closer_to_square,
+            "mean_abs_pb_main": np.abs(learning.trained_pb).mean(0).tolist(),
+            "mean_abs_pb_coarse": np.abs(coarse_pb).mean(0).tolist(),
+        }
     return {
         "config": config,
+        "colour": sep.colour.to_json(),
+        "movement": sep.movement.to_json(),
+        "within": learning.within.to_json(),
         "goals": learning.goals,
         "colour_unit": sep.colour.unit,
         "movement_unit": sep.movement.unit,
@@ -458,6 +478,7 @@ def trial(config: dict[str, Any]) -> dict[str, Any]:
         "recognition_accuracy": learning.recognition.accuracy,
         "worst_cell": learning.worst_cell,
         "final_loss": learning.training.final_loss,
+        **extra,
         "seconds": time.perf_counter() - t0,
     }
 
@@ -477,6 +498,7 @@ class Reproduction:
     runs: dict[str, RunResult]  # optimizer -> run
     sweep: SeedSweep | None
     analytic: RunResult | None  # with source="sim": Adam on the analytic camera model
+    novel: dict[str, Any] | None = None  # new shapes and colours (benchmarks.paper_novel)
 
     @property
     def mode(self) -> str:
@@ -491,6 +513,7 @@ class Reproduction:
             "sim_vision": self.sim_vision if self.source == "sim" else None,
             "mode": self.mode,
             "settings": dataclasses.asdict(self.settings),
+            "fit": self.settings.fit_config("adam").to_dict(),
             "train_sequences": len(self.data.train),
             "train_steps": int(self.data.train.lengths[0]),
             "train_dt": self.data.train.dt,
@@ -511,6 +534,8 @@ class Reproduction:
             payload["seed_sweep_summary"] = self.sweep.summary_json()
         if self.analytic is not None:
             payload["analytic_comparison"] = {"adam": self.analytic.to_json()}
+        if self.novel is not None:
+            payload["novel_shapes"] = self.novel
         return payload
 
 
@@ -524,6 +549,7 @@ def reproduce(
     compare: bool = False,
     sim_vision: str = "render",
     quiet: bool = False,
+    novel_seeds: Sequence[int] = (),
 ) -> Reproduction:
     """Run the whole reproduction.
 
@@ -535,6 +561,7 @@ def reproduce(
     :param compare: also run Adam on the analytic data (for ``source="sim"``).
     :param sim_vision: the simulator's vision, with ``source="sim"``.
     :param quiet: no progress bars.
+    :param novel_seeds: model seeds of the new-shapes check (none: skipped).
 
     :return: Everything the report needs.
     """
@@ -543,13 +570,15 @@ def reproduce(
     data_seconds = time.perf_counter() - t0
     runs = {opt: run_one(opt, data, s, quiet) for opt in optimizers}
     machine = machine_meta()
-    sweep = None
-    if seeds:
-        main_run = runs["adam"].learning if "adam" in runs else None
-        sweep = seed_sweep(seeds, data, s, quiet, main_run)
+    sweep = seed_sweep(seeds, s, quiet) if seeds else None
     analytic = None
     if compare:
         analytic = run_one("adam", experiment_data("analytic", s, quiet=True), s, quiet)
+    novel = None
+    if novel_seeds:
+        from benchmarks.paper_novel import novel_shapes
+
+        novel = novel_shapes(novel_seeds, epochs=s.epochs)
     return Reproduction(
-        source, sim_vision, quick, s, data, data_seconds, machine, runs, sweep, analytic
+        source, sim_vision, quick, s, data, data_seconds, machine, runs, sweep, analytic, novel
     )

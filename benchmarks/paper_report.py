@@ -275,20 +275,31 @@ def _run(run: RunResult, figs: RunFigures) -> list[str]:
 
 
 def _sweep(sweep: SeedSweep) -> list[str]:
-    """The seed sweep: one row per model seed."""
-    rows = [
-        [
-            seed,
-            r.separation.unit_score("colour"),
-            r.separation.unit_score("movement"),
-            r.within.unit_score("colour"),
-            r.within.unit_score("movement"),
-            f"{r.recognition.accuracy:.2f}",
-            _sci(r.worst_cell),
-            "yes" if r.all_goals else "no",
+    """The seed sweep: one row per model seed (items 1-5 each)."""
+
+    def unit(record: dict) -> str:
+        return f"{record['unit']} / {record['score']:.2f}"
+
+    rows = []
+    for t in sweep.trials:
+        row = [
+            t["config"]["seed"],
+            unit(t["colour"]),
+            unit(t["movement"]),
+            unit(t["within"]["colour"]),
+            unit(t["within"]["movement"]),
+            f"{t['recognition_accuracy']:.2f}",
+            _sci(t["worst_cell"]),
+            "yes" if t["colour_on_pb_d"] else "no",
+            "yes" if all(t["goals"].values()) else "no",
         ]
-        for seed, r in sweep.runs.items()
-    ]
+        if "circles_closer_to_square" in t:
+            row += [
+                f"{t['circles_closer_to_square']:.2f}",
+                ", ".join(f"{v:.2f}" for v in t["mean_abs_pb_main"]),
+                ", ".join(f"{v:.2f}" for v in t["mean_abs_pb_coarse"]),
+            ]
+        rows.append(row)
     header = [
         "model seed",
         "colour unit / score",
@@ -297,18 +308,66 @@ def _sweep(sweep: SeedSweep) -> list[str]:
         "movement within colour",
         "recognition",
         "worst prediction cell",
+        "colour on PB^d, movement on PB^v",
         "all goals",
     ]
-    n = len(sweep.runs)
+    if "circles_closer_to_square" in sweep.trials[0]:
+        header += ["circles nearer square", "mean abs PB (main)", "mean abs PB (coarse)"]
+    n = len(sweep.trials)
+    summary = sweep.summary_json()
     per_goal = ", ".join(f"{g} {met} of {n}" for g, met in sweep.per_goal_met.items())
-    return [
-        "## Robustness over model seeds (Adam; learning, recognition, prediction)",
+    lines = [
+        "## Robustness over model seeds (Adam, fit's defaults)",
         "",
         md_table(header, rows),
         "",
         f"{SCORE} {WITHIN} {WORST_CELL}",
         "",
-        f"All goals met for {sweep.all_goals_met} of {n} seeds. Per goal: {per_goal}.",
+        f"All goals met for {sweep.all_goals_met} of {n} seeds; with colour on PB^d and "
+        f"movement on PB^v (the assignment the architecture is built for) for "
+        f"{summary['all_goals_and_colour_on_pb_d']} of {n}. Per goal: {per_goal}. Trials ran "
+        f"on {sweep.engine}.",
+        "",
+    ]
+    if "circles_nearer_square" in summary:
+        main, coarse = summary["mean_abs_pb_main"], summary["mean_abs_pb_coarse"]
+        lines += [
+            f"Circles: the share of seeds whose circles fall nearer square (more than half of "
+            f"them): {summary['circles_nearer_square']:.2f}. Coarse sampling: mean abs PB "
+            f"{coarse[0]:.2f} (PB^d), {coarse[1]:.2f} (PB^v) against {main[0]:.2f}, "
+            f"{main[1]:.2f} for the main training; smaller for "
+            f"{summary['coarse_smaller']:.2f} of the seeds (the paper: smaller).",
+            "",
+        ]
+    return lines
+
+
+def _novel(novel: dict) -> list[str]:
+    """New shapes and colours, trained with fit's defaults."""
+    rows = [
+        [
+            r["seed"],
+            _sci(r["train_median"]),
+            _sci(r["train_worst"]),
+            _sci(r["new_median"]),
+            _sci(r["new_worst"]),
+        ]
+        for r in novel["seeds"]
+    ]
+    goal = novel["goal"]
+    return [
+        "## New shapes and colours (not the paper's), fit's defaults",
+        "",
+        f"Movements {', '.join(novel['primitives'])}; colour layers "
+        f"{', '.join(novel['colours'])}; {novel['train_sequences']} training and "
+        f"{novel['new_sequences']} new recordings. Closed-loop generation from the first step "
+        "(MSE over every unit and step): the training sequences with their learned PB, the new "
+        "ones with the recognised PB.",
+        "",
+        md_table(["model seed", "train median", "train worst", "new median", "new worst"], rows),
+        "",
+        f"Goal (median <= {goal['median_le']:g}, worst <= {goal['worst_le']:g} for every seed):"
+        f" {'met' if goal['met'] else 'not met'}.",
         "",
     ]
 
@@ -363,5 +422,16 @@ def markdown(result: Reproduction, figures: Mapping[str, RunFigures]) -> str:
         lines += _sweep(result.sweep)
     if result.analytic is not None:
         lines += _comparison(result, result.analytic)
-    lines += ["## Settings", "", "```", str(dataclasses.asdict(result.settings)), "```", ""]
+    if result.novel is not None:
+        lines += _novel(result.novel)
+    lines += [
+        "## Settings",
+        "",
+        "```",
+        str(dataclasses.asdict(result.settings)),
+        "```",
+        "",
+        f"Training (fit's defaults, the recipe): `{result.settings.fit_config('adam').to_dict()}`.",
+        "",
+    ]
     return "\n".join(lines)

@@ -443,40 +443,85 @@ class RunResult:
 
 @dataclass(frozen=True)
 class SeedSweep:
-    """Items 1-3 with Adam for several model seeds: how robust the headline result is."""
+    """Items 1-5 with Adam for several model seeds (one sweep trial each,
+    :func:`benchmarks.paper_experiment.trial`): how robust the headline result is."""
 
-    runs: dict[int, LearningResult]  # model seed -> its result
+    trials: tuple[dict[str, Any], ...]  # trial records, in seed order
+    engine: str = "in-process"  # "ray" or "in-process"
+
+    @property
+    def seeds(self) -> list[int]:
+        """The model seeds."""
+        return [int(t["config"]["seed"]) for t in self.trials]
 
     @property
     def all_goals_met(self) -> int:
         """The number of seeds that meet every goal."""
-        return sum(r.all_goals for r in self.runs.values())
+        return sum(all(t["goals"].values()) for t in self.trials)
 
     @property
     def per_goal_met(self) -> dict[str, int]:
         """Goal -> the number of seeds that meet it."""
-        results = list(self.runs.values())
-        return {g: sum(r.goals[g] for r in results) for g in results[0].goals}
+        return {g: sum(t["goals"][g] for t in self.trials) for g in self.trials[0]["goals"]}
+
+    @property
+    def colour_on_pb_d(self) -> int:
+        """Seeds with colour on PB^d and movement on PB^v (the architecture's assignment)."""
+        return sum(bool(t["colour_on_pb_d"]) for t in self.trials)
 
     def rows_json(self) -> list[dict[str, Any]]:
         """The ``seed_sweep`` records, one per seed."""
+        keep = (
+            "colour",
+            "movement",
+            "within",
+            "recognition_accuracy",
+            "goals",
+            "colour_on_pb_d",
+            "circles_closer_to_square",
+            "mean_abs_pb_main",
+            "mean_abs_pb_coarse",
+            "seconds",
+        )
         return [
             {
-                "seed": seed,
-                "colour": r.separation.colour.to_json(),
-                "movement": r.separation.movement.to_json(),
-                "within": r.within.to_json(),
-                "recognition_accuracy": r.recognition.accuracy,
-                "worst_prediction_cell": r.worst_cell,
-                "goals": r.goals,
+                "seed": int(t["config"]["seed"]),
+                **{k: t[k] for k in keep if k in t},
+                "worst_prediction_cell": t["worst_cell"],
             }
-            for seed, r in self.runs.items()
+            for t in self.trials
         ]
 
     def summary_json(self) -> dict[str, Any]:
         """The ``seed_sweep_summary`` record."""
-        return {
-            "seeds": len(self.runs),
+        out: dict[str, Any] = {
+            "seeds": len(self.trials),
             "all_goals_met": self.all_goals_met,
             "per_goal_met": self.per_goal_met,
+            "colour_on_pb_d": self.colour_on_pb_d,
+            "all_goals_and_colour_on_pb_d": sum(
+                all(t["goals"].values()) and bool(t["colour_on_pb_d"]) for t in self.trials
+            ),
+            "engine": self.engine,
         }
+        circles = [
+            t["circles_closer_to_square"] for t in self.trials if "circles_closer_to_square" in t
+        ]
+        if circles:
+            out["circles_nearer_square"] = float(np.mean([c > 0.5 for c in circles]))
+            out["circles_closer_to_square_mean"] = float(np.mean(circles))
+        coarse = [t for t in self.trials if "mean_abs_pb_coarse" in t]
+        if coarse:
+            out["mean_abs_pb_main"] = np.mean([t["mean_abs_pb_main"] for t in coarse], 0).tolist()
+            out["mean_abs_pb_coarse"] = np.mean(
+                [t["mean_abs_pb_coarse"] for t in coarse], 0
+            ).tolist()
+            out["coarse_smaller"] = float(
+                np.mean(
+                    [
+                        np.mean(t["mean_abs_pb_coarse"]) < np.mean(t["mean_abs_pb_main"])
+                        for t in coarse
+                    ]
+                )
+            )
+        return out

@@ -66,7 +66,19 @@ def _parser() -> argparse.ArgumentParser:
     parser.add_argument("--paper-seconds", type=float, default=None, help="time cap of 'paper'")
     parser.add_argument("--quiet", action="store_true")
     parser.add_argument(
-        "--seeds", type=int, default=5, help="full run: Adam model seeds 0..N-1 for robustness"
+        "--seeds", type=int, default=10, help="full run: Adam model seeds 0..N-1 (10)"
+    )
+    parser.add_argument(
+        "--novel-seeds",
+        type=int,
+        default=3,
+        help="full run: model seeds of the new-shapes-and-colours check (3; 0 skips it)",
+    )
+    parser.add_argument(
+        "--paper-gamma-max",
+        type=float,
+        default=None,
+        help="bound the paper optimizer's PB rate gamma (default: the rule as printed)",
     )
     parser.add_argument("--per-class", type=int, default=None, help="training sequences per class")
     parser.add_argument(
@@ -88,6 +100,7 @@ def _settings(args: argparse.Namespace) -> Settings:
         "epochs": args.epochs,
         "per_class": args.per_class,
         "paper_max_seconds": args.paper_seconds,
+        "paper_gamma_max": args.paper_gamma_max,
     }
     return dataclasses.replace(Settings(), **{k: v for k, v in overrides.items() if v is not None})
 
@@ -136,6 +149,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         compare=args.source == "sim" and not args.no_compare,
         sim_vision=args.sim_vision,
         quiet=args.quiet,
+        novel_seeds=() if args.quick or args.novel_seeds == 0 else range(args.novel_seeds),
     )
     # Save.
     report = Report("reproduce_paper", args.out)

@@ -34,7 +34,15 @@ from benchmarks.paper_experiment import trial
 from benchmarks.report import Report, machine_meta, md_table, plt
 from hprnnpb import FitConfig
 
-__all__ = ["grid_configs", "main", "parse_grid", "parse_seeds", "run_in_process", "run_ray"]
+__all__ = [
+    "grid_configs",
+    "main",
+    "parse_grid",
+    "parse_seeds",
+    "run_in_process",
+    "run_ray",
+    "run_trials",
+]
 
 
 def parse_seeds(text: str) -> list[int]:
@@ -90,6 +98,23 @@ def grid_configs(seeds: Sequence[int], grid: dict[str, list[Any]], **fixed: Any)
             FitConfig().replace(**{k: v for k, v in config.items() if k in _FIELDS})
             configs.append(config)
     return configs
+
+
+def run_trials(
+    configs: Sequence[dict], *, quiet: bool = True, prefer_ray: bool = True
+) -> tuple[list[dict[str, Any]], str]:
+    """The trials on a local Ray instance when Ray is installed (and ``prefer_ray``), else in
+    this process; returns ``(results, engine)``."""
+    if prefer_ray:
+        try:
+            import ray  # noqa: F401
+        except ImportError:
+            pass
+        else:
+            storage = os.path.abspath(os.path.join("reports", "ray_results"))
+            return run_ray(configs, None, 1.0, None, storage), "ray"
+    del quiet
+    return run_in_process(configs), "in-process"
 
 
 def run_in_process(configs: Sequence[dict]) -> list[dict[str, Any]]:

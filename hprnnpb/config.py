@@ -31,7 +31,7 @@ __all__ = [
 #: Optimizers of :func:`hprnnpb.fit`.
 OPTIMIZERS: tuple[str, ...] = ("adam", "paper")
 #: How :func:`hprnnpb.fit` picks among restarts (:attr:`FitConfig.restarts`).
-RESTART_CRITERIA: tuple[str, ...] = ("cost", "assignment")
+RESTART_CRITERIA: tuple[str, ...] = ("auto", "assignment", "cost")
 #: How :class:`FitConfig.closed_loop` feeds outputs back during training.
 CLOSED_LOOP_MODES: tuple[str, ...] = ("windows", "steps")
 
@@ -252,11 +252,14 @@ class FitConfig(_Config):
     :param restarts: how many initialisations to train for ``restart_epochs`` each (the
         model as given, then weights re-drawn with seeds derived from ``seed``); the best by
         ``restart_criterion`` on the TRAINING data goes on to ``epochs`` (which count its
-        screening epochs). 1: no restarts. Not in the paper.
+        screening epochs). 1, or ``epochs <= restart_epochs``: a single run of the model as
+        given. Not in the paper.
     :param restart_epochs: screening epochs per restart.
-    :param restart_criterion: ``"cost"`` (the lowest Eq. energy C) or ``"assignment"``
-        (labels ``"where,what"``: the PB table that best puts "what" on PB^d, which feeds
-        the ventral layer, and "where" on PB^v; :func:`hprnnpb.learning.assignment_score`).
+    :param restart_criterion: ``"assignment"`` (labels ``"where,what"``: the PB table that
+        best puts "what" on PB^d, which feeds the ventral layer, and "where" on PB^v;
+        :func:`hprnnpb.learning.assignment_score`), ``"cost"`` (the lowest Eq. energy C), or
+        ``"auto"``: assignment when the labels read "where,what" with two values each, cost
+        otherwise.
     :param target_loss: stop once the epoch's cost C is <= this (``None``: never).
     :param patience: stop after this many epochs without an improvement of ``min_delta``.
     :param min_delta: the improvement that resets the patience counter.
@@ -272,12 +275,12 @@ class FitConfig(_Config):
     """
 
     optimizer: str = _opt("adam", "optimizer ('paper': the paper's rule exactly)", OPTIMIZERS)
-    epochs: int = _opt(2000, "maximum number of epochs (full-batch updates)")
+    epochs: int = _opt(3000, "maximum number of epochs (full-batch updates)")
     seed: int = _opt(0, "seed of the run's random generator (noise, dropout, windows)")
     lr: float = _opt(3e-3, "Adam step size of the weights")
-    pb_lr: float = _opt(3e-2, "Adam step size of the PB internal values rho")
+    pb_lr: float = _opt(0.1, "Adam step size of the PB internal values rho")
     ventral_lr_scale: float = _opt(1.0, "ventral-stream Adam rate = lr x this")
-    input_noise: float = _opt(0.0, "std of noise on the present input coordinates")
+    input_noise: float = _opt(0.05, "std of noise on the present input coordinates")
     input_dropout: float = _opt(0.0, "probability that an input frame is blanked")
     closed_loop: float = _opt(0.0, "share of input steps fed back from the network's output")
     closed_loop_mode: str = _opt(
@@ -288,15 +291,17 @@ class FitConfig(_Config):
         0.0, "share of the epochs over which closed_loop ramps up from 0 (teacher forcing)"
     )
     grad_clip: float | None = _opt(None, "clip the weights' gradient norm to this (None: off)")
-    pb_decay: float = _opt(0.0, "weight of a Gaussian prior on rho: 0.5 x this x sum rho^2")
+    pb_decay: float = _opt(0.01, "weight of a Gaussian prior on rho: 0.5 x this x sum rho^2")
     pb_v_delay: int = _opt(0, "epochs before PB^v starts to learn (PB^d learns from the start)")
     pb_gamma_max: float | None = _opt(
         None, "'paper' optimizer: upper bound of the PB rate gamma (None: as printed)"
     )
-    restarts: int = _opt(1, "initialisations tried; the best on the training data goes on")
-    restart_epochs: int = _opt(300, "epochs each restart trains before the choice")
+    restarts: int = _opt(6, "initialisations tried; the best on the training data goes on")
+    restart_epochs: int = _opt(1000, "epochs each restart trains before the choice")
     restart_criterion: str = _opt(
-        "cost", "how restarts are chosen: lowest cost, or PB assignment", RESTART_CRITERIA
+        "auto",
+        "how restarts are chosen: PB assignment (labels 'where,what'), lowest cost, or auto",
+        RESTART_CRITERIA,
     )
     target_loss: float | None = _opt(None, "stop once the cost C is <= this")
     patience: int | None = _opt(None, "stop after this many epochs without improvement")

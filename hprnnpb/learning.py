@@ -269,7 +269,8 @@ def fit(
     if labels is not None and len(labels) != len(sequences):
         raise ValueError(f"{len(labels)} labels for {len(sequences)} sequences")
     _check_checkpoint_args(checkpoint, checkpoint_every)
-    if config.restarts > 1 and config.restart_criterion == "assignment":
+    criterion = _criterion(config, labels)
+    if config.restarts > 1 and criterion == "assignment":
         assignment_score(np.zeros((len(sequences), 2)), labels)  # checks the labels early
 
     # -- set-up: a resumed state, or the restarts' screening, or a fresh run ------------
@@ -284,8 +285,10 @@ def fit(
         run.history, run.done, run.seconds_before = state.history, state.epoch, state.seconds
         scores = tuple(state.restarts.get("scores", ()))
         chosen = state.restarts.get("chosen")
-    elif config.restarts > 1:
-        run, scores, chosen = _screen(model, batch, config, fingerprint, labels, progress)
+    elif config.restarts > 1 and config.epochs > config.restart_epochs:
+        run, scores, chosen = _screen(
+            model, batch, config, fingerprint, labels, progress, criterion
+        )
     else:
         run = _Run(model, batch, config, fingerprint, seed=config.seed)
     run.restarts = {"scores": list(scores), "chosen": chosen}
@@ -447,6 +450,18 @@ class _Run:
             self.capture().save(checkpoint)
 
 
+def _criterion(config: FitConfig, labels: Sequence[str] | None) -> str:
+    """The restart criterion in use: ``"auto"`` is assignment for 'where,what' labels."""
+    if config.restart_criterion != "auto":
+        return config.restart_criterion
+    if labels is None:
+        return "cost"
+    parts = [str(label).split(",") for label in labels]
+    if all(len(p) == 2 for p in parts) and all(len({p[i] for p in parts}) == 2 for i in (0, 1)):
+        return "assignment"
+    return "cost"
+
+
 def _restart_seed(seed: int, restart: int) -> int:
     """Seed of restart ``restart`` (restart 0 keeps the run's own seed)."""
     return seed if restart == 0 else seed + 1_000_003 * restart
@@ -459,6 +474,7 @@ def _screen(
     fingerprint: str,
     labels: Sequence[str] | None,
     progress: bool,
+    criterion: str,
 ) -> tuple[_Run, tuple[float, ...], int]:
     """Train ``config.restarts`` initialisations for ``restart_epochs`` each; the one that
     scores best on the training data goes on (restart 0 is ``model`` as given)."""
@@ -469,7 +485,7 @@ def _screen(
             candidate.reset_parameters(_restart_seed(config.seed, r))
         run = _Run(candidate, batch, config, fingerprint, seed=_restart_seed(config.seed, r))
         run.train(min(config.restart_epochs, config.epochs), progress=progress, desc=f"restart {r}")
-        if config.restart_criterion == "cost":
+        if criterion == "cost":
             score = -run.history[-1] if run.history else -math.inf
         else:
             score = assignment_score(PB(run.rho_d, run.rho_v).numpy(), labels)
@@ -479,6 +495,9 @@ def _screen(
     return runs[best], tuple(scores), best
 
 
+_ASSIGNMENT_CAP = 3.0
+
+
 def assignment_score(pb_values: np.ndarray, labels: Sequence[str] | None) -> float:
     """How well a PB table puts each property on the unit the architecture meant for it.
 
@@ -486,7 +505,8 @@ def assignment_score(pb_values: np.ndarray, labels: Sequence[str] | None) -> flo
     the ventral ("what") layer and PB^v the dorsal ("where") layer, so the score is
     ``s(what | PB^d) - s(what | PB^v) + s(where | PB^v) - s(where | PB^d)``, each ``s`` the
     pooled separation score (:func:`hprnnpb.metrics.separation_score`) of the best unit of
-    that PB block, capped at 10 so one huge score cannot hide a missing one.
+    that PB block, capped at 3: a property counts as separated well above 1, and the cap
+    keeps a large colour score (often 5-80 early on) from drowning the movement terms.
 
     :raises ValueError: without labels, or with labels that do not have two parts each with
         two values.

@@ -188,7 +188,15 @@ def test_options_round_trip_to_the_config() -> None:
 
 def test_restarts_pick_the_best_screened_run_and_resume_exactly(toy, tmp_path) -> None:
     seqs, labels = toy
-    kw = dict(epochs=12, restarts=3, restart_epochs=4, seed=2, input_noise=0.02)
+    kw = dict(
+        epochs=12,
+        restarts=3,
+        restart_epochs=4,
+        seed=2,
+        input_noise=0.02,
+        pb_decay=0.0,
+        restart_criterion="cost",
+    )
     a = fit(HPRNNPB(SMALL, seed=0), seqs, labels, progress=False, **kw)
     assert len(a.restart_scores) == 3 and a.restart_chosen == int(np.argmax(a.restart_scores))
     assert a.epochs == 12 and len(a.loss_history) == 12
@@ -209,7 +217,14 @@ def test_restarts_pick_the_best_screened_run_and_resume_exactly(toy, tmp_path) -
     c = fit(HPRNNPB(SMALL, seed=9), seqs, labels, progress=False, resume=ck, **kw)
     assert c.loss_history == a.loss_history and c.restart_chosen == a.restart_chosen
     one = fit(
-        HPRNNPB(SMALL, seed=0), seqs, labels, progress=False, epochs=4, seed=2, input_noise=0.02
+        HPRNNPB(SMALL, seed=0),
+        seqs,
+        labels,
+        progress=False,
+        epochs=4,
+        seed=2,
+        input_noise=0.02,
+        pb_decay=0.0,
     )
     assert -one.loss_history[-1] == pytest.approx(a.restart_scores[0])  # restart 0: as given
 

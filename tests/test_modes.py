@@ -304,7 +304,15 @@ def test_stop_on_divergence_puts_back_the_lowest_cost_epoch(toy) -> None:
             with torch.no_grad():
                 model.U_d[0, 0] = float("inf")
 
-    r = fit(model, seqs, epochs=50, progress=False, stop_on_divergence=True, callback=blow_up)
+    r = fit(
+        model,
+        seqs,
+        epochs=50,
+        progress=False,
+        stop_on_divergence=True,
+        callback=blow_up,
+        input_noise=0.0,
+    )
     assert r.diverged and r.epochs == 6 and len(r.loss_history) == 6
     assert bool(torch.isfinite(model.U_d).all())
     batch = pad(seqs)
@@ -340,7 +348,7 @@ def test_one_paper_epoch_is_the_papers_update(toy) -> None:
     energy(model(batch.inputs, PB(rho_d, rho_v))[0], batch.targets, batch.mask).backward()
     grads = {k: p.grad.clone() for k, p in model.named_parameters()}
     model.zero_grad()
-    r = fit(model, seqs, optimizer="paper", epochs=1, progress=False)
+    r = fit(model, seqs, optimizer="paper", epochs=1, progress=False, input_noise=0.0)
     for name, p in model.named_parameters():
         eta = 1e-3 if name.endswith("_d") else 1e-5
         torch.testing.assert_close(p.detach(), start[name] - eta * grads[name])
