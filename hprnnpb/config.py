@@ -213,6 +213,14 @@ class FitConfig(_Config):
     Everything that changes what training computes is here; :func:`~hprnnpb.fit` takes the
     run-time extras (progress bar, callback, training checkpoints) as keywords.
 
+    The defaults are the recipe that self-organised the PB most reliably on the project's
+    development seeds (10-19; the evaluation seeds 0-9 were run once, after): Adam, input
+    noise 0.05, a Gaussian prior on rho (``pb_decay=0.01``, which made recognition and the
+    closed loop better: recognition 10 of 10 seeds instead of 6, median worst prediction cell
+    2e-3 instead of 1e-2) and 6 restarts screened for 1000 epochs by the PB assignment (which
+    put colour on PB^d in 9 of 10 seeds instead of 5). The candidates that did not help are
+    reported in ``docs/results/self_organisation.md``.
+
     :param optimizer: ``"adam"``, or ``"paper"``: the "Learning mode" section exactly
         (per-weight adaptive rates starting at 1e-3 dorsal / 1e-5 ventral, PB by Eq.
         PB-error; ``lr``, ``pb_lr`` and ``ventral_lr_scale`` are unused).

@@ -19,8 +19,13 @@ def _python_block(after: str) -> str:
 
 @pytest.mark.slow
 def test_the_model_example_runs_as_written_and_predicts(tmp_path: Path, monkeypatch) -> None:
-    """The README's model example, as written but with 1000 epochs instead of 3000."""
-    code = _python_block("## The model in a few lines").replace("epochs=3000", "epochs=1000")
+    """The README's model example, as written but with 1000 epochs (a single run) instead of
+    fit's 3000 with restarts."""
+    code = _python_block("## The model in a few lines")
+    assert "fit(model, sequences, labels)" in code
+    code = code.replace(
+        "fit(model, sequences, labels)", "fit(model, sequences, labels, epochs=1000)"
+    )
     monkeypatch.chdir(tmp_path)
     scope: dict = {}
     exec(compile(code, "README.md", "exec"), scope)
@@ -31,16 +36,16 @@ def test_the_model_example_runs_as_written_and_predicts(tmp_path: Path, monkeypa
 
 @pytest.mark.slow
 def test_the_simulator_recipe_gives_a_bounded_closed_loop(tmp_path: Path, capsys) -> None:
-    """`nao-observe record --dt 1.0` then `hprnnpb train ... --input-noise 0.05 --pb-lr 0.1`
-    (small: 2 recordings per class, analytic vision, 1500 epochs), then `hprnnpb predict`."""
+    """`nao-observe record --dt 1.0` then `hprnnpb train` with its defaults (small: 2
+    recordings per class, analytic vision, 1000 epochs: a single run), then `hprnnpb predict`."""
     from hprnnpb.cli import main as hprnnpb_main
     from nao_observe_env.cli import main as nao_main
 
     data, model = tmp_path / "sim.npz", tmp_path / "sim_model.pt"
     args = ["record", "--out", str(data), "--dt", "1.0", "--per-class", "2", "--quiet"]
     assert nao_main([*args, "--vision", "analytic"]) == 0
-    train = ["train", str(data), "--out", str(model), "--epochs", "1500", "--input-noise", "0.05"]
-    assert hprnnpb_main([*train, "--pb-lr", "0.1", "--quiet"]) == 0
+    train = ["train", str(data), "--out", str(model), "--epochs", "1000", "--quiet"]
+    assert hprnnpb_main(train) == 0
     capsys.readouterr()
     assert hprnnpb_main(["predict", str(model), str(data), "--quiet"]) == 0
     lines = [line for line in capsys.readouterr().out.splitlines() if "per-unit MSE" in line]
