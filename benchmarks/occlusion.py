@@ -321,7 +321,9 @@ def markdown(payload: dict[str, Any], figs: dict[str, str]) -> str:
         " every primitive x colour, seeds from 10000, analytic vision, windows of 1, 2, 4 and 8 s"
         " per episode. Errors in pixels at 160x120 in the reference image (the head's start"
         " pose). *hidden*: the estimate while the env reports the ball not visible; *visible*:"
-        " the one-step prediction for each visible step.",
+        " the one-step prediction for each visible step. *hprnnpb*: the shipped forward model"
+        ' through `OnlineRecognizer` with its default recognition (`method="ekf"`, as in the'
+        " env wrapper) and the training PB table as its bank of hypotheses.",
         "",
     ]
     for timing, T in payload["timings"].items():

@@ -195,7 +195,10 @@ def main(argv: Sequence[str] | None = None) -> int:
             f"{pairs} seeded episode pairs per kind ({ENV_ID} settings, analytic vision), "
             f"{payload['meta']['date']}. Score: the largest surprise in the first {AFTER_STEPS} "
             "steps after the ball reappears from the first window. AUC: impossible against "
-            "possible episodes (1 = always more surprised by the impossible).",
+            "possible episodes (1 = always more surprised by the impossible). HP-RNNPB: the "
+            "shipped forward model through `OnlineRecognizer` with its default recognition "
+            '(`method="ekf"`, as in the env wrapper); its surprise is the squared error of the '
+            "newest observation against the prediction made for it.",
             "",
             md_table(
                 [

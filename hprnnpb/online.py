@@ -24,16 +24,29 @@ so the recogniser keeps its two ingredients online, each O(1) per step:
    in one NumPy step; each keeps an exponentially forgetting sum of its squared prediction
    errors (``memory`` steps). This holds the long-history information without re-running
    long windows: the score of a hypothesis is its error over everything seen so far.
-2. **Local refinement of the working PB** (row 0 of the bank) by warm-started gradient steps
-   of Eq. PB_recognition on the last ``window`` rows (``method="gd"``: ``rho += lr sum
-   delta^PB``; ``"adam"``: the same gradient with Adam steps; ``"none"``: no refinement),
-   through the BPTT kernel of :mod:`hprnnpb.rollout` (NumPy, no autograd). When a fixed
-   hypothesis explains the history clearly better (its score below ``1 - switch_margin``
-   times the working one's), the working PB jumps to it.
+2. **Local refinement of the working PB** (row 0 of the bank). The default, ``method="ekf"``,
+   is an extended Kalman filter on rho: real-time recurrent learning carries d h / d rho and
+   d y / d rho of the working row forward one step at a time (O(1) per step, the whole
+   history in its covariance instead of a re-run window), and each observation's innovation
+   against the prediction made for it corrects rho by Gauss-Newton (``ekf_prior``: the
+   prior std of rho; ``ekf_noise``: the observation noise std; ``ekf_drift``: the random
+   walk that lets rho follow a change). ``"gd"`` takes warm-started gradient steps of Eq.
+   PB_recognition on the last ``window`` rows (``rho += lr sum delta^PB``) through the BPTT
+   kernel of :mod:`hprnnpb.rollout` (NumPy, no autograd); ``"adam"`` the same gradient with
+   Adam steps; ``"none"`` no refinement. When a fixed hypothesis explains the history clearly
+   better (its score below ``1 - switch_margin`` times the working one's), the working PB
+   jumps to it. On development episodes (seeds 20000-20001, every primitive x colour, ball
+   hidden for 1-8 s) ``"ekf"`` filled in at 8.1 px (paper timing) and 6.7 px (smooth)
+   against ``"gd"``'s 7.9 and 7.9 px, at a third of the cost; its violation-of-expectation
+   AUCs were equal or higher. It is the default here and in the env's wrapper.
 
 Every step runs in NumPy on float64 copies of the weights (torch's per-call overhead is
-several times NumPy's on these small arrays): latency is reported by ``benchmarks.speed``
-(``online_step_ms``); the goal is a median <= 1 ms with the shipped models.
+several times NumPy's on these small arrays). Measured with ``benchmarks.speed``
+(``online_step_ms``, shipped paper-timing model, 2 cores, 1 torch thread): see
+``docs/results/speed.md``; the goal is a median <= 1 ms with the shipped models. ``"gd"``'s
+window pass, teacher-forced while the object is seen, does its input and output products
+in one batched product each (only the recurrence stays in the time loop): 0.63 ms median
+for ``"gd"`` against 0.95 ms with the per-row loop.
 """
 
 from __future__ import annotations
@@ -128,7 +141,8 @@ class OnlineRecognizer:
     :param updates_per_step: refinement updates per observed step.
     :param lr: gamma of ``"gd"``, the step size of ``"adam"``.
     :param horizon: rows predicted ahead.
-    :param method: ``"gd"``, ``"adam"`` or ``"none"`` (bank only).
+    :param method: ``"ekf"`` (default), ``"gd"``, ``"adam"`` or ``"none"`` (bank only); see
+        the module doc.
     :param candidates: fixed PB hypotheses scored on the whole history (default:
         :func:`default_candidates`); an empty bank is not allowed.
     :param memory: time constant (steps) of the hypotheses' forgetting error sums; ``None``
@@ -136,6 +150,10 @@ class OnlineRecognizer:
     :param switch_margin: the working PB jumps to a hypothesis whose score is below ``1 -
         switch_margin`` times its own.
     :param pb: the working PB after :meth:`reset` (default: the candidates' mean rho).
+    :param ekf_prior: ``"ekf"``: prior standard deviation of rho (after each reset or jump).
+    :param ekf_noise: ``"ekf"``: observation noise standard deviation (image units).
+    :param ekf_drift: ``"ekf"``: standard deviation of rho's random walk per step (how fast
+        the PB may follow a change of movement or colour).
 
     Example:
         >>> import numpy as np
@@ -157,7 +175,7 @@ class OnlineRecognizer:
         updates_per_step: int = 1,
         lr: float = 0.05,
         horizon: int = 5,
-        method: str = "gd",
+        method: str = "ekf",
         candidates: PB | None = None,
         memory: float | None = 400.0,
         switch_margin: float = 0.1,
@@ -196,6 +214,12 @@ class OnlineRecognizer:
         self.switch_margin = float(switch_margin)
         self.ekf_prior = check_rate("ekf_prior", ekf_prior)
         self.ekf_noise = check_rate("ekf_noise", ekf_noise)
+        if not (
+            isinstance(ekf_drift, int | float)
+            and not isinstance(ekf_drift, bool)
+            and 0.0 <= ekf_drift < float("inf")
+        ):
+            raise ValueError(f"ekf_drift must be a finite number >= 0, got {ekf_drift!r}")
         self.ekf_drift = float(ekf_drift)
         self.config = model.config
         self._load_weights(model)

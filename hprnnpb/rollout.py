@@ -62,6 +62,20 @@ def _forward_loop(
         W_t, A_t, Ud_t, Uv_t = (np.ascontiguousarray(m.T) for m in (W, A, Ud, Uv))
     else:
         W_t, A_t, Ud_t, Uv_t = (m.T.contiguous() for m in (W, A, Ud, Uv))
+    if isinstance(x, np.ndarray) and bool((keep == 1).all()):
+        # Teacher forced throughout (the streaming window while the ball is seen): the input
+        # and output products need no step-by-step loop, only the recurrence does; about
+        # three times less per-row overhead.
+        drive = x @ W_t + c
+        h = h0
+        for t in range(T):
+            h = np.tanh(drive[t] + h @ A_t)
+            h_all[t] = h
+        xd_all[...] = h_all[..., :nd] @ Ud_t + cd
+        xv_all[...] = h_all[..., nd:] @ Uv_t + cv
+        np.multiply(xd_all, xv_all, out=y_all)
+        u_all[...] = x
+        return u_all, h_all, xd_all, xv_all, y_all
     h, y = h0, y0
     for t in range(T):
         k = keep[t][:, None]

@@ -126,6 +126,9 @@ def test_ekf_finds_the_pb_that_generated_a_stream(rec_and_data) -> None:
         ({"horizon": 0}, ValueError, "horizon must be >= 1"),
         ({"candidates": "grid"}, TypeError, "candidates must be a PB"),
         ({"switch_margin": 1.0}, ValueError, "switch_margin"),
+        ({"ekf_noise": 0.0}, ValueError, "ekf_noise must be positive"),
+        ({"ekf_drift": -1e-3}, ValueError, "ekf_drift must be a finite number >= 0"),
+        ({"ekf_drift": float("nan")}, ValueError, "ekf_drift"),
     ],
 )
 def test_bad_settings_are_refused(rec_and_data, kwargs: dict, error: type, match: str) -> None:

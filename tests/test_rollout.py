@@ -60,7 +60,8 @@ def test_all_true_keep_is_the_teacher_forced_pass() -> None:
     torch.testing.assert_close(mixed, fast, atol=1e-12, rtol=0)
 
 
-def test_gradcheck_of_the_kernel() -> None:
+@pytest.mark.parametrize("all_kept", [False, True], ids=["mixed", "teacher_forced"])
+def test_gradcheck_of_the_kernel(all_kept: bool) -> None:
     g = torch.Generator().manual_seed(4)
     T, N, I, nd, nv = 5, 2, 4, 3, 2
     H = nd + nv
@@ -69,6 +70,8 @@ def test_gradcheck_of_the_kernel() -> None:
         return (scale * torch.randn(*shape, dtype=torch.float64, generator=g)).requires_grad_()
 
     keep = (torch.rand(T, N, generator=g) > 0.4).double()
+    if all_kept:  # the kernel's batched teacher-forced path
+        keep = torch.ones_like(keep)
     inputs = (r(T, N, I), r(H, I), r(N, H), r(nd, nd), r(nv, nv), r(I, nd), r(I, nv), r(I), r(I))
     inputs += (r(N, H), r(N, I))
 
