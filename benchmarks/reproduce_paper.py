@@ -53,18 +53,25 @@ def _parser() -> argparse.ArgumentParser:
         prog="python -m benchmarks.reproduce_paper", description=__doc__.split("\n")[0]
     )
     parser.add_argument("--quick", action="store_true", help="Adam only, under 2 minutes")
-    parser.add_argument("--source", choices=("analytic", "sim"), default="analytic")
+    parser.add_argument(
+        "--source",
+        choices=("analytic", "sim"),
+        default="analytic",
+        help="training data: the analytic curves or the simulator's recordings (analytic)",
+    )
     parser.add_argument(
         "--optimizer",
         choices=("adam", "paper", "both"),
         default=None,
         help="default: adam with --quick, both otherwise",
     )
-    parser.add_argument("--out", default="reports")
+    parser.add_argument("--out", default="reports", help="output folder (reports)")
     parser.add_argument("--seed", type=int, default=None, help="model seed (default 2)")
-    parser.add_argument("--epochs", type=int, default=None)
-    parser.add_argument("--paper-seconds", type=float, default=None, help="time cap of 'paper'")
-    parser.add_argument("--quiet", action="store_true")
+    parser.add_argument(
+        "--epochs", type=int, default=None, help="Adam epochs (default: FitConfig's, 3000)"
+    )
+    parser.add_argument("--paper-seconds", type=float, default=None, help="time cap of 'paper' in s (150)")
+    parser.add_argument("--quiet", action="store_true", help="no progress bars")
     parser.add_argument(
         "--seeds", type=int, default=10, help="full run: Adam model seeds 0..N-1 (10)"
     )
@@ -80,12 +87,12 @@ def _parser() -> argparse.ArgumentParser:
         default=None,
         help="bound the paper optimizer's PB rate gamma (default: the rule as printed)",
     )
-    parser.add_argument("--per-class", type=int, default=None, help="training sequences per class")
+    parser.add_argument("--per-class", type=int, default=None, help="training sequences per class (5)")
     parser.add_argument(
         "--sim-vision",
         choices=("render", "analytic"),
         default="render",
-        help="vision of the simulator's recorder (render = camera + OpenCV)",
+        help="vision of the simulator's recorder (render = camera + OpenCV; default render)",
     )
     parser.add_argument(
         "--no-compare", action="store_true", help="with --source sim: skip the analytic run"
