@@ -70,7 +70,9 @@ def _parser() -> argparse.ArgumentParser:
     parser.add_argument(
         "--epochs", type=int, default=None, help="Adam epochs (default: FitConfig's, 3000)"
     )
-    parser.add_argument("--paper-seconds", type=float, default=None, help="time cap of 'paper' in s (150)")
+    parser.add_argument(
+        "--paper-seconds", type=float, default=None, help="time cap of 'paper' in s (150)"
+    )
     parser.add_argument("--quiet", action="store_true", help="no progress bars")
     parser.add_argument(
         "--seeds", type=int, default=10, help="full run: Adam model seeds 0..N-1 (10)"
@@ -87,7 +89,9 @@ def _parser() -> argparse.ArgumentParser:
         default=None,
         help="bound the paper optimizer's PB rate gamma (default: the rule as printed)",
     )
-    parser.add_argument("--per-class", type=int, default=None, help="training sequences per class (5)")
+    parser.add_argument(
+        "--per-class", type=int, default=None, help="training sequences per class (5)"
+    )
     parser.add_argument(
         "--sim-vision",
         choices=("render", "analytic"),
