@@ -381,7 +381,13 @@ def main(argv: Sequence[str] | None = None) -> int:
     )
     parser.add_argument("--quick", action="store_true", help="1 seed, smaller Kalman grid")
     parser.add_argument("--seeds", type=int, default=None, help="seeds per class (5; quick 1)")
-    parser.add_argument("--timings", nargs="+", default=["paper", "smooth"])
+    parser.add_argument(
+        "--timings",
+        nargs="+",
+        choices=("paper", "smooth"),
+        default=["paper", "smooth"],
+        help="timing presets (paper smooth)",
+    )
     parser.add_argument("--out", default="reports", help="output folder (reports)")
     args = parser.parse_args(argv)
     torch.set_num_threads(1)

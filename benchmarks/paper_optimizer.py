@@ -77,7 +77,13 @@ def main(argv: Sequence[str] | None = None) -> int:
     )
     parser.add_argument("--epochs", type=int, default=50_000, help="epochs per run (50000)")
     parser.add_argument("--gamma-max", type=float, default=1e-4, help="bound of gamma (1e-4)")
-    parser.add_argument("--variants", nargs="+", choices=VARIANTS, default=list(VARIANTS))
+    parser.add_argument(
+        "--variants",
+        nargs="+",
+        choices=VARIANTS,
+        default=list(VARIANTS),
+        help="variants to run (all)",
+    )
     parser.add_argument("--out", default="reports", help="output folder (reports)")
     args = parser.parse_args(argv)
     torch.set_num_threads(1)

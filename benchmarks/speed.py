@@ -129,13 +129,18 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser = argparse.ArgumentParser(
         prog="python -m benchmarks.speed", description=__doc__.split("\n")[0]
     )
-    parser.add_argument("--out", default="reports")
-    parser.add_argument("--repeats", type=int, default=30)
+    parser.add_argument("--out", default="reports", help="output folder (reports)")
+    parser.add_argument("--repeats", type=int, default=30, help="timed repeats per measure (30)")
     parser.add_argument("--threads", type=int, default=1, help="torch threads (default 1)")
-    parser.add_argument("--env-steps", type=int, default=300)
+    parser.add_argument(
+        "--env-steps", type=int, default=300, help="timed env steps per vision (300)"
+    )
     parser.add_argument("--no-env", action="store_true", help="skip the env measurement")
     parser.add_argument(
-        "--naive-iterations", type=int, default=300, help="iterations of the naive recognition"
+        "--naive-iterations",
+        type=int,
+        default=300,
+        help="iterations of the naive recognition (300)",
     )
     args = parser.parse_args(argv)
     torch.set_num_threads(args.threads)
