@@ -82,14 +82,25 @@ def _mse(model: HPRNNPB, pb, seqs: Sequence[np.ndarray]) -> list[float]:
     ]
 
 
-def novel_shapes(seeds: Sequence[int] = (0, 1, 2), epochs: int | None = None) -> dict[str, Any]:
-    """Train with ``fit``'s defaults on the new data for each seed; closed-loop MSEs."""
+def novel_shapes(
+    seeds: Sequence[int] = (0, 1, 2), epochs: int | None = None, **fit_overrides: Any
+) -> dict[str, Any]:
+    """Train with ``fit``'s defaults on the new data for each seed; closed-loop MSEs.
+
+    :param seeds: model seeds; each is also the run's :attr:`~hprnnpb.FitConfig.seed`, which
+        draws the restarts.
+    :param epochs: ``fit``'s epochs (default: its default).
+    :param fit_overrides: further :class:`~hprnnpb.FitConfig` fields (tests use small ones).
+    """
     train, test = novel_dataset(3, seed=100), novel_dataset(1, seed=101)
     rows = []
     for seed in seeds:
         t0 = time.perf_counter()
         model = HPRNNPB(HPConfig(n_features=len(NOVEL_COLOURS)), seed=seed)
-        kwargs = {} if epochs is None else {"epochs": epochs}
+        # the seed of the restarts too: FitConfig.seed draws every restart after the first
+        kwargs = {**fit_overrides, "seed": int(seed)}
+        if epochs is not None:
+            kwargs["epochs"] = epochs
         result = fit(model, list(train.sequences), list(train.labels), progress=False, **kwargs)
         trained = _mse(model, result.pb, train.sequences)
         recognised = recognize(model, list(test.sequences))

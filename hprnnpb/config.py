@@ -225,8 +225,10 @@ class FitConfig(_Config):
         (per-weight adaptive rates starting at 1e-3 dorsal / 1e-5 ventral, PB by Eq.
         PB-error; ``lr``, ``pb_lr`` and ``ventral_lr_scale`` are unused).
     :param epochs: maximum number of epochs (full-batch updates).
-    :param seed: seeds the run's own random generator (noise, dropout, closed-loop windows), so
-        a run is reproducible; torch's global generator is left alone.
+    :param seed: seeds the run's own random generator (noise, dropout, closed-loop windows)
+        and the restarts' initialisations, so a run is reproducible; torch's global generator
+        is left alone. With restarts, vary this seed (not only the model's) to vary a run:
+        every restart after the first draws its weights from it.
     :param lr: Adam step size of the weights.
     :param pb_lr: Adam step size of rho.
     :param ventral_lr_scale: Adam's rate of the ventral-stream weights is ``lr`` times this.

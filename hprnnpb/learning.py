@@ -53,10 +53,12 @@ class FitResult:
     :ivar pb: the learned PB, one row per training sequence.
     :ivar labels: the training labels (or ``None``).
     :ivar loss_history: Eq. energy C over the training set, per epoch (before its update).
-    :ivar epochs: epochs run.
+    :ivar epochs: epochs run by the network returned (with restarts: the winner's screening
+        epochs included, the other restarts' not).
     :ivar stopped_early: whether early stopping, ``max_seconds`` or a divergence ended training.
     :ivar optimizer: ``"adam"`` or ``"paper"``.
-    :ivar seconds: wall-clock training time (summed over resumed parts).
+    :ivar seconds: wall-clock training time, every restart's screening included (summed
+        over resumed parts).
     :ivar diverged: whether the cost became non-finite (with ``stop_on_divergence``); the
         weights and PB are then those of the lowest-cost epoch.
     :ivar config: the settings of the run (``None`` for results loaded from checkpoints
@@ -492,6 +494,8 @@ def _screen(
         runs.append(run)
         scores.append(float(score) if math.isfinite(score) else -math.inf)
     best = int(np.argmax(scores))
+    # the cost of the whole screening is the run's cost (kept through checkpoints)
+    runs[best].seconds_before += sum(r.seconds for i, r in enumerate(runs) if i != best)
     return runs[best], tuple(scores), best
 
 

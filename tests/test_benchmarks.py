@@ -85,3 +85,23 @@ def test_speed_writes_its_json(tmp_path: Path) -> None:
     assert epoch["ratio"] == pytest.approx(epoch["fast"] / epoch["reference"])
     assert data["recognition_s"] == data["recognition"]["fast"] > 0 and "goals" in data
     assert (tmp_path / "speed_times.png").exists()
+
+
+def test_novel_shapes_vary_the_restarts_with_the_seed(monkeypatch: pytest.MonkeyPatch) -> None:
+    # every restart after the first draws from FitConfig.seed: a sweep over model seeds that
+    # left it at its default would train the same restarts for every seed
+    from benchmarks import paper_novel
+
+    seen = []
+
+    def fit(*args, **kwargs):
+        seen.append(kwargs.get("seed"))
+        return real_fit(*args, **kwargs)
+
+    real_fit = paper_novel.fit
+    monkeypatch.setattr(paper_novel, "fit", fit)
+    out = paper_novel.novel_shapes((0, 1), epochs=6, restarts=2, restart_epochs=3)
+    assert seen == [0, 1]
+    assert [r["seed"] for r in out["seeds"]] == [0, 1]
+    assert out["seeds"][0]["train_median"] != out["seeds"][1]["train_median"]
+    assert set(out["goal"]) == {"median_le", "worst_le", "met"}

@@ -229,6 +229,27 @@ def test_restarts_pick_the_best_screened_run_and_resume_exactly(toy, tmp_path) -
     assert -one.loss_history[-1] == pytest.approx(a.restart_scores[0])  # restart 0: as given
 
 
+def test_seconds_count_every_restarts_screening(toy, monkeypatch) -> None:
+    import hprnnpb.learning as learning
+
+    class Clock:  # each reading advances one "second"
+        now = 0.0
+
+        def perf_counter(self) -> float:
+            self.now += 1.0
+            return self.now
+
+    seqs, labels = toy
+    kw = dict(epochs=6, restart_epochs=3, restart_criterion="cost", progress=False)
+    monkeypatch.setattr(learning, "time", Clock())
+    screen = fit(HPRNNPB(SMALL, seed=0), seqs, labels, restarts=1, **{**kw, "epochs": 3})
+    monkeypatch.setattr(learning, "time", Clock())
+    three = fit(HPRNNPB(SMALL, seed=0), seqs, labels, restarts=3, **kw)
+    # three screenings of 3 epochs each, then 3 more epochs for the winner
+    assert three.seconds > 3 * screen.seconds
+    assert three.epochs == 6
+
+
 def test_the_assignment_criterion_rewards_what_on_pb_d(toy) -> None:
     from hprnnpb.learning import assignment_score
 
