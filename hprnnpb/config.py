@@ -252,6 +252,10 @@ class FitConfig(_Config):
     :param pb_decay: lambda of a zero-mean Gaussian prior on the PB internal values: the
         training cost gains ``0.5 * lambda * sum rho^2`` (the loss history still records Eq.
         energy C alone). Not in the paper (PV-RNN's KL term plays this role).
+    :param pb_decorrelation: weight of a disentangling prior: the training cost gains this
+        times the summed squared covariance, across the sequences, of PB^d and PB^v
+        (:func:`hprnnpb.cost.pb_cross_covariance`; the loss history still records C
+        alone). Not in the paper.
     :param pb_v_delay: a PB learning-rate schedule: PB^v (which feeds the dorsal, "where"
         layer) is held at its start for this many epochs while PB^d (which feeds the
         ventral, "what" layer) learns, so the property learned first settles on PB^d. Not
@@ -302,6 +306,9 @@ class FitConfig(_Config):
     )
     grad_clip: float | None = _opt(None, "clip the weights' gradient norm to this (None: off)")
     pb_decay: float = _opt(0.01, "weight of a Gaussian prior on rho: 0.5 x this x sum rho^2")
+    pb_decorrelation: float = _opt(
+        0.0, "weight of a prior on the squared covariance of PB^d and PB^v over sequences"
+    )
     pb_v_delay: int = _opt(0, "epochs before PB^v starts to learn (PB^d learns from the start)")
     pb_gamma_max: float | None = _opt(
         None, "'paper' optimizer: upper bound of the PB rate gamma (None: as printed)"
@@ -352,6 +359,10 @@ class FitConfig(_Config):
             check_rate("pb_gamma_max", self.pb_gamma_max)
         if not (math.isfinite(self.pb_decay) and self.pb_decay >= 0):
             raise ValueError(f"pb_decay must be a finite number >= 0, got {self.pb_decay}")
+        if not (math.isfinite(self.pb_decorrelation) and self.pb_decorrelation >= 0):
+            raise ValueError(
+                f"pb_decorrelation must be a finite number >= 0, got {self.pb_decorrelation}"
+            )
         if self.pb_v_delay < 0:
             raise ValueError(f"pb_v_delay must be >= 0, got {self.pb_v_delay}")
         if self.restarts < 1 or self.restart_epochs < 1:

@@ -22,7 +22,7 @@ import torch
 
 from hprnnpb import paper
 from hprnnpb.config import OPTIMIZERS, RESTART_CRITERIA, EarlyStop, FitConfig
-from hprnnpb.cost import energy
+from hprnnpb.cost import energy, pb_cross_covariance
 from hprnnpb.data import Batch, pad
 from hprnnpb.model import HPRNNPB
 from hprnnpb.optim import AdaptiveRateGD, pb_learning_step
@@ -377,6 +377,8 @@ class _Run:
             return None
         if config.pb_decay > 0:  # the prior on rho: gradient only, the history keeps C
             loss = loss + 0.5 * config.pb_decay * ((rho_d**2).sum() + (rho_v**2).sum())
+        if config.pb_decorrelation > 0 and len(rho_d) > 1:  # the disentangling prior
+            loss = loss + config.pb_decorrelation * pb_cross_covariance(*pb.values)
         loss.backward()
         if epoch < config.pb_v_delay:  # the PB schedule: PB^v waits, PB^d learns
             rho_v.grad = None

@@ -42,6 +42,7 @@ def test_fit_config_round_trips_through_plain_dicts() -> None:
         ({"closed_loop_span": 4}, TypeError, "closed_loop_span must be a tuple"),
         ({"stop_on_divergence": 1}, TypeError, "stop_on_divergence must be a bool"),
         ({"grad_clip": 0.0}, ValueError, "grad_clip must be positive"),
+        ({"pb_decorrelation": -1.0}, ValueError, "pb_decorrelation must be a finite number"),
     ],
 )
 def test_fit_config_validates_types_and_values(kwargs: dict, error: type, match: str) -> None:
@@ -270,3 +271,34 @@ def test_the_assignment_criterion_rewards_what_on_pb_d(toy) -> None:
             restarts=2,
             restart_criterion="assignment",
         )
+
+
+def test_pb_cross_covariance_is_the_squared_covariance() -> None:
+    from hprnnpb.cost import pb_cross_covariance
+
+    rng = np.random.default_rng(0)
+    d = rng.normal(size=(12, 2))
+    v = 0.7 * d[:, :1] + rng.normal(size=(12, 1))
+    literal = sum(np.cov(d[:, i], v[:, 0], bias=True)[0, 1] ** 2 for i in range(2))
+    got = pb_cross_covariance(torch.tensor(d), torch.tensor(v))
+    assert float(got) == pytest.approx(literal, rel=1e-9)
+    td = torch.tensor(d, requires_grad=True)
+    tv = torch.tensor(v, requires_grad=True)
+    assert torch.autograd.gradcheck(pb_cross_covariance, (td, tv))
+    zeros = torch.zeros(5, 1, dtype=torch.float64, requires_grad=True)
+    pb_cross_covariance(zeros, zeros).backward()  # the PB's start: finite, zero gradient
+    assert float(zeros.grad.abs().max()) == 0.0
+    with pytest.raises(ValueError, match="same number"):
+        pb_cross_covariance(torch.zeros(3, 1), torch.zeros(4, 1))
+
+
+def test_the_decorrelation_prior_decorrelates_the_pb(toy) -> None:
+    from hprnnpb.cost import pb_cross_covariance
+
+    seqs, labels = toy
+    kw = dict(epochs=20, seed=1, restarts=1, progress=False)
+    plain = fit(HPRNNPB(SMALL, seed=0), seqs, labels, **kw)
+    prior = fit(HPRNNPB(SMALL, seed=0), seqs, labels, pb_decorrelation=100.0, **kw)
+    assert prior.config.pb_decorrelation == 100.0
+    cov = [float(pb_cross_covariance(*r.pb.values)) for r in (plain, prior)]
+    assert cov[1] < 0.1 * cov[0]
