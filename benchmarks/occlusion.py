@@ -58,7 +58,7 @@ from nao_observe_env.pretrain import record_forward_data
 from nao_observe_env.pretrained import baseline_path, find_forward_model
 from nao_observe_env.settings import EnvSettings
 
-__all__ = ["WINDOWS_S", "evaluation_windows", "main", "run_timing", "score"]
+__all__ = ["WINDOWS_S", "Scores", "evaluation_windows", "main", "run_timing", "score"]
 
 #: Window lengths (s) of every evaluation episode.
 WINDOWS_S: tuple[float, ...] = (1.0, 2.0, 4.0, 8.0)

@@ -1,21 +1,28 @@
-"""Seed and hyperparameter sweeps of the reproduction's training, as Ray Tune trials.
+"""Seed and hyperparameter sweeps of the reproduction's training and of the forward-model
+pretraining, as Ray Tune trials.
 
     python -m benchmarks.sweep --seeds 0-9 [--grid KEY=V1,V2 ...] [--address auto|HOST:PORT]
         [--cpus-per-trial 1] [--concurrency N] [--in-process] [--epochs N] [--out reports/]
+        [--task paper|forward] [--env-id NaoObserve-v0]
 
-Each trial trains the HP-RNNPB on the reproduction's analytic data with ``fit``'s settings
-(:class:`hprnnpb.FitConfig`'s defaults, changed by the ``--grid`` keys, which are FitConfig
-fields with values parsed as JSON scalars; ``seed`` is the model seed) and scores it with
-the reproduction's goals (:func:`benchmarks.paper_experiment.trial`); it reports its metrics
-to Tune. Without ``--address`` Ray starts a local instance on this machine's cores; with one
+``--task paper`` (the default): each trial trains the HP-RNNPB on the reproduction's
+analytic data with ``fit``'s settings (:class:`hprnnpb.FitConfig`'s defaults, changed by
+the ``--grid`` keys, which are FitConfig fields with values parsed as JSON scalars;
+``seed`` is the model seed) and scores it with the reproduction's goals
+(:func:`benchmarks.paper_experiment.trial`). ``--task forward``: each trial pretrains a
+forward model for ``--env-id`` with that env's recipe changed by the grid and scores its
+fill-in behind the screen on development episodes
+(:func:`benchmarks.forward_trial.forward_trial`). Trials report their metrics to Tune.
+Without ``--address`` Ray starts a local instance on this machine's cores; with one
 (``auto`` or ``HOST:PORT``) it joins that cluster and runs unchanged. Without Ray installed,
 or with ``--in-process``, the same trial function runs in this process, one trial after the
 other (the full reproduction's seed sweep does that).
 
-Writes ``sweep.json`` (``{"engine": "ray" | "in-process", "trials": [{"config": {...},
-"goals": {name: bool}, "colour_unit": "pb_d" | "pb_v", "movement_unit": ..., "worst_cell":
-x, "seconds": s}]}``), ``sweep.md`` and ``sweep_trials.png``. Ray is the optional extra
-``.[sweep]``.
+Writes ``sweep.json`` (``{"engine": "ray" | "in-process", "task": ..., "trials":
+[{"config": {...}, "goals": {name: bool}, "colour_unit": "pb_d" | "pb_v", "movement_unit":
+..., "worst_cell": x, "seconds": s}]}``; forward trials have ``rmse_hidden_px``,
+``hold_last_hidden_px`` and ``rmse_visible_px`` instead of the units and cells),
+``sweep.md`` and ``sweep_trials.png``. Ray is the optional extra ``.[sweep]``.
 """
 
 from __future__ import annotations
@@ -42,7 +49,22 @@ __all__ = [
     "run_in_process",
     "run_ray",
     "run_trials",
+    "trial_function",
 ]
+
+#: What one trial of each task runs (imported lazily: the forward task needs the simulator).
+TASKS = ("paper", "forward")
+
+
+def trial_function(task: str) -> Any:
+    """The trial function of ``task`` (one of :data:`TASKS`)."""
+    if task == "paper":
+        return trial
+    if task == "forward":
+        from benchmarks.forward_trial import forward_trial
+
+        return forward_trial
+    raise ValueError(f"task must be one of {TASKS}, got {task!r}")
 
 
 def parse_seeds(text: str) -> list[int]:
@@ -117,11 +139,12 @@ def run_trials(
     return run_in_process(configs), "in-process"
 
 
-def run_in_process(configs: Sequence[dict]) -> list[dict[str, Any]]:
+def run_in_process(configs: Sequence[dict], task: str = "paper") -> list[dict[str, Any]]:
     """The trials one after the other in this process."""
     from hprnnpb.progress import progress_bar
 
-    return [trial(c) for c in progress_bar(configs, desc="trials")]
+    run = trial_function(task)
+    return [run(c) for c in progress_bar(configs, desc="trials")]
 
 
 def _tune_trial(space: dict[str, Any]) -> None:  # pragma: no cover - runs in Ray workers
@@ -129,7 +152,7 @@ def _tune_trial(space: dict[str, Any]) -> None:  # pragma: no cover - runs in Ra
     from ray import tune
 
     torch.set_num_threads(1)
-    result = trial(space["config"])
+    result = trial_function(space.get("task", "paper"))(space["config"])
     tune.report({**{k: v for k, v in result.items() if k != "config"}, "result": result})
 
 
@@ -139,6 +162,7 @@ def run_ray(
     cpus_per_trial: float,
     concurrency: int | None,
     storage: str,
+    task: str = "paper",
 ) -> list[dict[str, Any]]:
     """The trials as Ray Tune trials (a local Ray instance, or the cluster at ``address``)."""
     import ray
@@ -155,7 +179,7 @@ def run_ray(
     try:
         tuner = tune.Tuner(
             tune.with_resources(_tune_trial, {"cpu": cpus_per_trial}),
-            param_space={"config": tune.grid_search(list(configs))},
+            param_space={"config": tune.grid_search(list(configs)), "task": task},
             tune_config=tune.TuneConfig(max_concurrent_trials=concurrency),
             run_config=tune.RunConfig(storage_path=storage, name="sweep", verbose=0),
         )
@@ -202,9 +226,22 @@ def main(argv: Sequence[str] | None = None) -> int:
     )
     parser.add_argument("--in-process", action="store_true", help="no Ray: one trial at a time")
     parser.add_argument("--epochs", type=int, default=None, help="override FitConfig.epochs")
+    parser.add_argument(
+        "--task",
+        choices=TASKS,
+        default="paper",
+        help="paper: the reproduction's training; forward: the forward-model pretraining (paper)",
+    )
+    parser.add_argument(
+        "--env-id",
+        default="NaoObserve-v0",
+        help="the env whose forward model --task forward pretrains (NaoObserve-v0)",
+    )
     parser.add_argument("--out", default="reports", help="output folder (reports)")
     args = parser.parse_args(argv)
-    fixed = {} if args.epochs is None else {"epochs": args.epochs}
+    fixed: dict[str, Any] = {} if args.epochs is None else {"epochs": args.epochs}
+    if args.task == "forward":
+        fixed["env_id"] = args.env_id
     configs = grid_configs(args.seeds, parse_grid(args.grid), **fixed)
     t0 = time.perf_counter()
     engine = "in-process"
@@ -217,13 +254,16 @@ def main(argv: Sequence[str] | None = None) -> int:
             print("Ray is not installed (pip install -e '.[sweep]'): running in-process")
     if engine == "ray":
         storage = os.path.abspath(os.path.join(args.out, "ray_results"))
-        trials = run_ray(configs, args.address, args.cpus_per_trial, args.concurrency, storage)
+        trials = run_ray(
+            configs, args.address, args.cpus_per_trial, args.concurrency, storage, args.task
+        )
     else:
-        trials = run_in_process(configs)
+        trials = run_in_process(configs, args.task)
     seconds = time.perf_counter() - t0
     report = Report("sweep", args.out)
     payload = {
         "engine": engine,
+        "task": args.task,
         "trials": trials,
         "wall_seconds": seconds,
         "meta": {
@@ -233,42 +273,59 @@ def main(argv: Sequence[str] | None = None) -> int:
             "cpus_per_trial": args.cpus_per_trial,
         },
     }
+    forward = args.task == "forward"
+    key, label = (
+        ("rmse_hidden_px", "fill-in RMSE while hidden (px)")
+        if forward
+        else ("worst_cell", "worst prediction cell (MSE)")
+    )
     fig, ax = plt.subplots(figsize=(7, 3.4))
     x = np.arange(len(trials))
     ax.bar(
         x,
-        [t["worst_cell"] for t in trials],
+        [t[key] for t in trials],
         color=["C2" if all(t["goals"].values()) else "C3" for t in trials],
     )
-    ax.set_yscale("log")
+    if forward:
+        ax.plot(x, [t["hold_last_hidden_px"] for t in trials], "k_", ms=14, label="hold last")
+        ax.legend(fontsize=8)
+    else:
+        ax.set_yscale("log")
     ax.set_xticks(x, [str(t["config"].get("seed")) for t in trials], fontsize=7)
     ax.set_xlabel("trial (model seed); green: every goal met")
-    ax.set_ylabel("worst prediction cell (MSE)")
+    ax.set_ylabel(label)
     ax.set_title("sweep trials")
     fig_name = report.figure(fig, "trials")
     report.write_json(payload)
-    rows = [
-        [
-            json.dumps({k: v for k, v in t["config"].items()}),
-            t["colour_unit"],
-            t["movement_unit"],
-            f"{t['worst_cell']:.2e}",
-            all(t["goals"].values()),
-            f"{t['seconds']:.0f}",
+    if forward:
+        header = ["config", "hidden px", "hold-last px", "visible px", "final C", "all goals"]
+        cells = [
+            [
+                f"{t['rmse_hidden_px']:.2f}",
+                f"{t['hold_last_hidden_px']:.2f}",
+                f"{t['rmse_visible_px']:.2f}",
+                f"{t['final_loss']:.4g}",
+            ]
+            for t in trials
         ]
-        for t in trials
+    else:
+        header = ["config", "colour unit", "movement unit", "worst cell", "all goals"]
+        cells = [[t["colour_unit"], t["movement_unit"], f"{t['worst_cell']:.2e}"] for t in trials]
+    rows = [
+        [json.dumps(t["config"]), *c, all(t["goals"].values()), f"{t['seconds']:.0f}"]
+        for t, c in zip(trials, cells, strict=True)
     ]
     met = sum(all(t["goals"].values()) for t in trials)
+    what = f"forward-model pretraining for {args.env_id}" if forward else "the reproduction"
     md = report.write_markdown(
         "\n".join(
             [
                 "# Sweep",
                 "",
-                f"{len(trials)} trials on {engine} in {seconds:.0f} s; every goal met in {met}.",
+                f"{len(trials)} trials of {what} on {engine} in {seconds:.0f} s; every goal "
+                f"met in {met}.",
                 "",
-                md_table(
-                    ["config", "colour unit", "movement unit", "worst cell", "all goals", "s"], rows
-                ),
+                md_table([*header, "s"], rows),
                 "",
                 f"![trials]({fig_name})",
                 "",

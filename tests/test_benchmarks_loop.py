@@ -98,6 +98,25 @@ def test_sweep_in_process_and_grid_parsing(tmp_path: Path) -> None:
         assert t["colour_unit"] in ("pb_d", "pb_v")
 
 
+def test_sweep_of_the_forward_model_pretraining(tmp_path: Path, monkeypatch) -> None:
+    from benchmarks import forward_trial as ft
+    from benchmarks.forward_trial import forward_trial
+
+    monkeypatch.setattr(ft, "DEFAULTS", {"per_class": 1, "loops": 1, "episodes": 1})
+    small = {"seed": 1, "epochs": 15}
+    a, b = forward_trial(small), forward_trial(small)
+    assert a["rmse_hidden_px"] == b["rmse_hidden_px"] > 0  # deterministic
+    assert a["epochs"] == 15 and a["hold_last_hidden_px"] > 0
+    assert a["goals"] == {"hidden_below_hold_last": a["rmse_hidden_px"] < a["hold_last_hidden_px"]}
+    other = forward_trial({**small, "input_noise": 0.1})  # a grid key reaches the recipe
+    assert other["rmse_hidden_px"] != a["rmse_hidden_px"]
+    args = ["--task", "forward", "--seeds", "1", "--epochs", "5", "--in-process"]
+    assert sweep.main([*args, "--out", str(tmp_path)]) == 0
+    data = json.loads((tmp_path / "sweep.json").read_text())
+    assert data["task"] == "forward" and data["trials"][0]["config"]["env_id"] == "NaoObserve-v0"
+    assert "hold-last px" in (tmp_path / "sweep.md").read_text()
+
+
 def test_sweep_on_a_local_ray_instance(tmp_path: Path) -> None:
     pytest.importorskip("ray")
     args = ["--seeds", "3-4", "--epochs", "10", "--concurrency", "2", "--out", str(tmp_path)]

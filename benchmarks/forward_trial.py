@@ -1,0 +1,119 @@
+"""One sweep trial of the forward-model pretraining: ``nao-observe pretrain``'s recipe with
+some :class:`~hprnnpb.FitConfig` fields changed, scored by its fill-in behind the screen.
+
+The trial records the env's pretraining data (analytic vision, head still), trains with the
+env timing's recipe (:data:`nao_observe_env.pretrain.RECIPES`) changed by the trial's
+fields, and runs the online recogniser over development episodes: seeds from 20000 (the
+occlusion benchmark evaluates on 10000 + i, so a sweep never tunes on those), every
+primitive x colour, about 80 s each with the occlusion benchmark's four windows of 1, 2, 4
+and 8 s. Hold-last-seen runs on the same episodes as the reference a model must beat.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import tempfile
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from benchmarks.occlusion import Scores, evaluation_windows, score
+from benchmarks.streams import record_stream
+from benchmarks.trackers import HoldLast, OnlineHPRNNPB
+from hprnnpb import FitConfig
+from hprnnpb.online import OnlineRecognizer
+from nao_observe_env.env import NaoObserveEnv
+from nao_observe_env.pretrain import RECIPES, env_settings, pretrain
+
+__all__ = ["DEFAULTS", "DEV_FIRST_SEED", "EPISODE_S", "forward_trial"]
+
+#: The development episodes' first seed (the occlusion benchmark's start at 10000).
+DEV_FIRST_SEED = 20_000
+#: Shortest development episode (s): room for the four windows after 8 s visible each.
+EPISODE_S = 80.0
+#: The data and evaluation sizes a trial's config may change: pretraining recordings per
+#: primitive x colour and their loops (``nao-observe pretrain``'s), development seeds.
+DEFAULTS: dict[str, int] = {"per_class": 3, "loops": 3, "episodes": 2}
+
+
+def _rmse(values: list[float]) -> float:
+    return float(np.sqrt(np.mean(values))) if values else float("nan")
+
+
+def forward_trial(config: dict[str, Any]) -> dict[str, Any]:
+    """Pretrain a forward model with ``config`` and score its fill-in.
+
+    :param config: ``env_id`` (``"NaoObserve-v0"``), ``seed`` (the model seed and the
+        run's generator), any :class:`~hprnnpb.FitConfig` fields (the rest keep the env
+        timing's recipe), and optionally the sizes in :data:`DEFAULTS`.
+    :return: ``{"config", "goals": {"hidden_below_hold_last": bool}, "rmse_hidden_px",
+        "rmse_visible_px", "hold_last_hidden_px", "final_loss", "epochs", "seconds"}``
+        (plain data; pixels at 160 x 120 in the reference frame).
+    """
+    t0 = time.perf_counter()
+    config = dict(config)
+    sizes = {k: int(config.get(k, v)) for k, v in DEFAULTS.items()}
+    env_id = str(config.get("env_id", "NaoObserve-v0"))
+    settings = env_settings(env_id).replace(vision="analytic")
+    recipe = RECIPES[settings.timing][0]
+    fields = {k: v for k, v in config.items() if k in FitConfig.defaults()}
+    fit_config = recipe.replace(**fields)
+    with tempfile.TemporaryDirectory() as tmp:
+        done = pretrain(
+            env_id,
+            out=Path(tmp) / "forward.pt",
+            per_class=sizes["per_class"],
+            loops=sizes["loops"],
+            config=fit_config,
+            progress=False,
+            command="benchmarks.sweep --task forward",
+        )
+    per_loop = settings.replace(loops=1, occlusion=None).schedule.duration_s
+    kwargs = {f.name: getattr(settings, f.name) for f in dataclasses.fields(settings)} | {
+        "occlusion": None,
+        "violation": "none",
+        "loops": math.ceil(EPISODE_S / per_loop),
+    }
+    env = NaoObserveEnv(**kwargs)
+    model = OnlineHPRNNPB(OnlineRecognizer.with_table(done.model, done.fit_result.pb))
+    ours, hold = Scores.empty(), Scores.empty()
+    try:
+        duration = env.settings.schedule.duration_s
+        for i in range(sizes["episodes"]):
+            seed = DEV_FIRST_SEED + i
+            for prim in env.primitives:
+                for colour in env.colours:
+                    rng = np.random.default_rng(seed)
+                    for _ in range(50):  # a window the screen cannot cover is drawn again
+                        options = {
+                            "primitive": prim,
+                            "colour": colour,
+                            "occlusion": evaluation_windows(rng, duration),
+                        }
+                        try:
+                            env.reset(seed=seed, options=options)
+                            break
+                        except ValueError:
+                            continue
+                    else:
+                        raise RuntimeError(f"no coverable windows for seed {seed}, {prim}")
+                    stream = record_stream(env, seed, options)
+                    stream.meta["occlusion"] = options["occlusion"]
+                    score(model, stream, env.dt, ours)
+                    score(HoldLast(), stream, env.dt, hold)
+    finally:
+        env.close()
+    hidden, reference = _rmse(ours.hidden), _rmse(hold.hidden)
+    return {
+        "config": config,
+        "goals": {"hidden_below_hold_last": bool(hidden < reference)},
+        "rmse_hidden_px": hidden,
+        "rmse_visible_px": _rmse(ours.visible),
+        "hold_last_hidden_px": reference,
+        "final_loss": float(done.fit_result.loss_history[-1]),
+        "epochs": int(done.fit_result.epochs),
+        "seconds": time.perf_counter() - t0,
+    }
