@@ -20,7 +20,7 @@ from typing import Any
 
 import numpy as np
 
-from benchmarks.occlusion import Scores, evaluation_windows, score
+from benchmarks.occlusion import Scores, draw_episode, score
 from benchmarks.streams import record_stream
 from benchmarks.trackers import HoldLast, OnlineHPRNNPB
 from hprnnpb import FitConfig
@@ -81,25 +81,11 @@ def forward_trial(config: dict[str, Any]) -> dict[str, Any]:
     model = OnlineHPRNNPB(OnlineRecognizer.with_table(done.model, done.fit_result.pb))
     ours, hold = Scores.empty(), Scores.empty()
     try:
-        duration = env.settings.schedule.duration_s
         for i in range(sizes["episodes"]):
             seed = DEV_FIRST_SEED + i
             for prim in env.primitives:
                 for colour in env.colours:
-                    rng = np.random.default_rng(seed)
-                    for _ in range(50):  # a window the screen cannot cover is drawn again
-                        options = {
-                            "primitive": prim,
-                            "colour": colour,
-                            "occlusion": evaluation_windows(rng, duration),
-                        }
-                        try:
-                            env.reset(seed=seed, options=options)
-                            break
-                        except ValueError:
-                            continue
-                    else:
-                        raise RuntimeError(f"no coverable windows for seed {seed}, {prim}")
+                    options = draw_episode(env, seed, prim, colour)
                     stream = record_stream(env, seed, options)
                     stream.meta["occlusion"] = options["occlusion"]
                     score(model, stream, env.dt, ours)

@@ -58,7 +58,15 @@ from nao_observe_env.pretrain import record_forward_data
 from nao_observe_env.pretrained import baseline_path, find_forward_model
 from nao_observe_env.settings import EnvSettings
 
-__all__ = ["WINDOWS_S", "Scores", "evaluation_windows", "main", "run_timing", "score"]
+__all__ = [
+    "WINDOWS_S",
+    "Scores",
+    "draw_episode",
+    "evaluation_windows",
+    "main",
+    "run_timing",
+    "score",
+]
 
 #: Window lengths (s) of every evaluation episode.
 WINDOWS_S: tuple[float, ...] = (1.0, 2.0, 4.0, 8.0)
@@ -79,6 +87,22 @@ def evaluation_windows(rng: np.random.Generator, duration_s: float) -> list[tupl
         windows.append((round(t, 1), round(t + float(length), 1)))
         t += float(length)
     return windows
+
+
+def draw_episode(env: NaoObserveEnv, seed: int, primitive: str, colour: str) -> dict[str, Any]:
+    """Reset options of one evaluation episode: its windows drawn from ``seed`` (again while
+    the screen cannot cover one); ``env`` is left reset with them."""
+    rng = np.random.default_rng(seed)
+    duration = env.settings.schedule.duration_s
+    for _ in range(50):
+        windows = evaluation_windows(rng, duration)
+        options = {"primitive": primitive, "colour": colour, "occlusion": windows}
+        try:
+            env.reset(seed=seed, options=options)
+            return options
+        except ValueError:
+            continue
+    raise RuntimeError(f"no coverable windows for seed {seed}, {primitive}")
 
 
 @dataclass
@@ -200,24 +224,14 @@ def run_timing(timing: str, seeds: Sequence[int], quick: bool) -> dict[str, Any]
         rs=(3e-3, 3e-2) if quick else (1e-3, 3e-3, 1e-2, 3e-2, 1e-1),
     )
     env = NaoObserveEnv(vision="analytic", timing=timing, loops=EPISODE_LOOPS[timing])
-    duration = env.settings.schedule.duration_s
     results: dict[str, dict[str, Scores]] = {"still": {}, "moving": {}}
     example: dict[str, Any] = {}
     episodes = 0
     try:
         jobs = [(s, p, c) for s in seeds for p in env.primitives for c in env.colours]
         for seed, prim, colour in progress_bar(jobs, desc=f"occlusion[{timing}]"):
-            rng = np.random.default_rng(seed)
-            for _ in range(50):  # a window the screen cannot cover is drawn again
-                windows = evaluation_windows(rng, duration)
-                options = {"primitive": prim, "colour": colour, "occlusion": windows}
-                try:
-                    env.reset(seed=seed, options=options)
-                    break
-                except ValueError:
-                    continue
-            else:
-                raise RuntimeError(f"no coverable windows for seed {seed}, {prim}")
+            options = draw_episode(env, seed, prim, colour)
+            windows = options["occlusion"]
             for head, target in (("still", None), ("moving", head_sinusoid())):
                 stream = record_stream(env, seed, options, target)
                 stream.meta["occlusion"] = windows

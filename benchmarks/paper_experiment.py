@@ -102,13 +102,14 @@ class Settings:
                 stop_on_divergence=True,
             )
         return recipe.replace(  # the paper's optimizer as printed: time-capped, one run,
-            optimizer=optimizer,  # no prior on rho (the recipe's input noise stays)
+            optimizer=optimizer,  # no priors on the PB (the recipe's input noise stays)
             seed=self.model_seed,
             epochs=10**9,
             max_seconds=self.paper_max_seconds,
             stop_on_divergence=True,
             restarts=1,
             pb_decay=0.0,
+            pb_decorrelation=0.0,
             pb_gamma_max=self.paper_gamma_max,
         )
 

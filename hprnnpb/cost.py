@@ -19,7 +19,6 @@ def energy(outputs: torch.Tensor, targets: torch.Tensor, mask: torch.Tensor) -> 
     return 0.5 * (diff * diff).sum()
 
 
-
 def pb_cross_covariance(pb_d: torch.Tensor, pb_v: torch.Tensor) -> torch.Tensor:
     """Sum over unit pairs of the squared covariance, across the sequences, of PB^d and
     PB^v: ``sum_ij (1/N sum_n (p^d_ni - mean_i)(p^v_nj - mean_j))^2`` (not in the paper).
