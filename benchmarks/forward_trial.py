@@ -5,8 +5,10 @@ The trial records the env's pretraining data (analytic vision, head still), trai
 env timing's recipe (:data:`nao_observe_env.pretrain.RECIPES`) changed by the trial's
 fields, and runs the online recogniser over development episodes: seeds from 20000 (the
 occlusion benchmark evaluates on 10000 + i, so a sweep never tunes on those), every
-primitive x colour, about 80 s each with the occlusion benchmark's four windows of 1, 2, 4
-and 8 s. Hold-last-seen runs on the same episodes as the reference a model must beat.
+primitive x colour. An env without occlusion of its own (``NaoObserve-v0``) gets episodes of
+about 80 s with the occlusion benchmark's four windows of 1, 2, 4 and 8 s; an env with one
+(``NaoObserveTracking-v0``: the screen hides the ball once per loop) keeps its own episodes.
+Hold-last-seen runs on the same episodes as the reference a model must beat.
 """
 
 from __future__ import annotations
@@ -71,12 +73,13 @@ def forward_trial(config: dict[str, Any]) -> dict[str, Any]:
             progress=False,
             command="benchmarks.sweep --task forward",
         )
+    own = settings.occlusion not in (None, "none")  # e.g. NaoObserveTracking-v0's "per_loop"
     per_loop = settings.replace(loops=1, occlusion=None).schedule.duration_s
     kwargs = {f.name: getattr(settings, f.name) for f in dataclasses.fields(settings)} | {
-        "occlusion": None,
-        "violation": "none",
-        "loops": math.ceil(EPISODE_S / per_loop),
+        "violation": "none"
     }
+    if not own:
+        kwargs |= {"occlusion": None, "loops": math.ceil(EPISODE_S / per_loop)}
     env = NaoObserveEnv(**kwargs)
     model = OnlineHPRNNPB(OnlineRecognizer.with_table(done.model, done.fit_result.pb))
     ours, hold = Scores.empty(), Scores.empty()
@@ -85,9 +88,12 @@ def forward_trial(config: dict[str, Any]) -> dict[str, Any]:
             seed = DEV_FIRST_SEED + i
             for prim in env.primitives:
                 for colour in env.colours:
-                    options = draw_episode(env, seed, prim, colour)
+                    if own:
+                        options = {"primitive": prim, "colour": colour}
+                    else:
+                        options = draw_episode(env, seed, prim, colour)
                     stream = record_stream(env, seed, options)
-                    stream.meta["occlusion"] = options["occlusion"]
+                    stream.meta["occlusion"] = options.get("occlusion", [])
                     score(model, stream, env.dt, ours)
                     score(HoldLast(), stream, env.dt, hold)
     finally:

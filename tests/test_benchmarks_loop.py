@@ -6,6 +6,7 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from benchmarks import demo, occlusion, soak, sweep, tracking, voe
@@ -110,6 +111,8 @@ def test_sweep_of_the_forward_model_pretraining(tmp_path: Path, monkeypatch) -> 
     assert a["goals"] == {"hidden_below_hold_last": a["rmse_hidden_px"] < a["hold_last_hidden_px"]}
     other = forward_trial({**small, "input_noise": 0.1})  # a grid key reaches the recipe
     assert other["rmse_hidden_px"] != a["rmse_hidden_px"]
+    own = forward_trial({**small, "env_id": "NaoObserveTracking-v0"})  # its own occlusion
+    assert np.isfinite(own["rmse_hidden_px"]) and own["hold_last_hidden_px"] > 0
     args = ["--task", "forward", "--seeds", "1", "--epochs", "5", "--in-process"]
     assert sweep.main([*args, "--out", str(tmp_path)]) == 0
     data = json.loads((tmp_path / "sweep.json").read_text())
