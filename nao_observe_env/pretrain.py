@@ -58,11 +58,10 @@ __all__ = [
 #: Closed-loop training (``FitConfig.closed_loop``, 10-30 % of the steps fed back in runs of
 #: 5-40, with a warm-up, with or without gradient clipping, from scratch or as fine-tuning)
 #: made every fill-in worse here (paper: 3.6 / 4.3 / 8.5 / 16 px), so it is not used. Nor are
-#: fit's self-organisation defaults (the priors on rho and on the PB's covariance, and the
-#: restarts, made for the paper's PB assignment): the recipes set them off, and they were
-#: measured without them.
+#: fit's self-organisation defaults (the prior on rho and the restarts, made for the paper's
+#: PB assignment): the recipes set them off, and they were measured without them.
 _FORWARD = FitConfig(
-    epochs=3000, lr=3e-3, pb_lr=0.1, seed=1, pb_decay=0.0, pb_decorrelation=0.0, restarts=1
+    epochs=3000, lr=3e-3, pb_lr=0.1, seed=1, pb_decay=0.0, restarts=1
 )  # every field that differs from fit's defaults is spelled out
 RECIPES: dict[str, tuple[FitConfig, dict[str, Any]]] = {
     "paper": (_FORWARD.replace(input_noise=0.02), {"bias": True}),

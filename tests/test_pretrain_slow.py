@@ -31,7 +31,7 @@ def _hidden_rmse(checkpoint, streams) -> float:
 @pytest.mark.slow
 def test_a_short_pretraining_predicts_like_the_shipped_model(tmp_path: Path) -> None:
     torch.set_num_threads(1)
-    config = RECIPES["smooth"][0].replace(epochs=1500)
+    config = RECIPES["smooth"][0]  # the shipped recipe, on two thirds of its data
     out = tmp_path / "forward_smooth.pt"
     pretrain(
         "NaoObserve-v0",

@@ -37,14 +37,14 @@ def test_the_model_example_runs_as_written_and_predicts(tmp_path: Path, monkeypa
 @pytest.mark.slow
 def test_the_simulator_recipe_gives_a_bounded_closed_loop(tmp_path: Path, capsys) -> None:
     """`nao-observe record --dt 1.0` then `hprnnpb train` with its defaults (small: 2
-    recordings per class, analytic vision, 1000 epochs: a single run), then `hprnnpb predict`."""
+    recordings per class, analytic vision), then `hprnnpb predict`."""
     from hprnnpb.cli import main as hprnnpb_main
     from nao_observe_env.cli import main as nao_main
 
     data, model = tmp_path / "sim.npz", tmp_path / "sim_model.pt"
     args = ["record", "--out", str(data), "--dt", "1.0", "--per-class", "2", "--quiet"]
     assert nao_main([*args, "--vision", "analytic"]) == 0
-    train = ["train", str(data), "--out", str(model), "--epochs", "1000", "--quiet"]
+    train = ["train", str(data), "--out", str(model), "--quiet"]
     assert hprnnpb_main(train) == 0
     capsys.readouterr()
     assert hprnnpb_main(["predict", str(model), str(data), "--quiet"]) == 0
