@@ -120,6 +120,17 @@ def test_sweep_of_the_forward_model_pretraining(tmp_path: Path, monkeypatch) -> 
     assert "hold-last px" in (tmp_path / "sweep.md").read_text()
 
 
+def test_the_seed_sweep_runs_in_process_without_ray(monkeypatch) -> None:
+    import sys
+
+    from benchmarks.paper_experiment import Settings, seed_sweep
+
+    monkeypatch.setitem(sys.modules, "ray", None)  # `import ray` raises ImportError
+    sweep_result = seed_sweep([4], Settings(epochs=10, per_class=1), quiet=True)
+    assert sweep_result.engine == "in-process" and len(sweep_result.trials) == 1
+    assert sweep_result.trials[0]["config"]["seed"] == 4
+
+
 def test_sweep_on_a_local_ray_instance(tmp_path: Path) -> None:
     pytest.importorskip("ray")
     args = ["--seeds", "3-4", "--epochs", "10", "--concurrency", "2", "--out", str(tmp_path)]
