@@ -20,9 +20,7 @@ import time
 from pathlib import Path
 from typing import Any
 
-import numpy as np
-
-from benchmarks.occlusion import Scores, draw_episode, score
+from benchmarks.occlusion import Scores, draw_episode, rmse, score
 from benchmarks.streams import record_stream
 from benchmarks.trackers import HoldLast, OnlineHPRNNPB
 from hprnnpb import FitConfig
@@ -39,10 +37,6 @@ EPISODE_S = 80.0
 #: The data and evaluation sizes a trial's config may change: pretraining recordings per
 #: primitive x colour and their loops (``nao-observe pretrain``'s), development seeds.
 DEFAULTS: dict[str, int] = {"per_class": 3, "loops": 3, "episodes": 2}
-
-
-def _rmse(values: list[float]) -> float:
-    return float(np.sqrt(np.mean(values))) if values else float("nan")
 
 
 def forward_trial(config: dict[str, Any]) -> dict[str, Any]:
@@ -74,11 +68,11 @@ def forward_trial(config: dict[str, Any]) -> dict[str, Any]:
             command="benchmarks.sweep --task forward",
         )
     own = settings.occlusion not in (None, "none")  # e.g. NaoObserveTracking-v0's "per_loop"
-    per_loop = settings.replace(loops=1, occlusion=None).schedule.duration_s
     kwargs = {f.name: getattr(settings, f.name) for f in dataclasses.fields(settings)} | {
         "violation": "none"
     }
     if not own:
+        per_loop = settings.replace(loops=1, occlusion=None).schedule.duration_s
         kwargs |= {"occlusion": None, "loops": math.ceil(EPISODE_S / per_loop)}
     env = NaoObserveEnv(**kwargs)
     model = OnlineHPRNNPB(OnlineRecognizer.with_table(done.model, done.fit_result.pb))
@@ -98,12 +92,12 @@ def forward_trial(config: dict[str, Any]) -> dict[str, Any]:
                     score(HoldLast(), stream, env.dt, hold)
     finally:
         env.close()
-    hidden, reference = _rmse(ours.hidden), _rmse(hold.hidden)
+    hidden, reference = rmse(ours.hidden), rmse(hold.hidden)
     return {
         "config": config,
         "goals": {"hidden_below_hold_last": bool(hidden < reference)},
         "rmse_hidden_px": hidden,
-        "rmse_visible_px": _rmse(ours.visible),
+        "rmse_visible_px": rmse(ours.visible),
         "hold_last_hidden_px": reference,
         "final_loss": float(done.fit_result.loss_history[-1]),
         "epochs": int(done.fit_result.epochs),

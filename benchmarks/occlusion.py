@@ -119,7 +119,8 @@ class Scores:
         return cls([], [], {f"{w:g}": [] for w in WINDOWS_S}, {})
 
 
-def _rmse(values: list[float]) -> float:
+def rmse(values: list[float]) -> float:
+    """Root mean of squared errors (NaN for none)."""
     return float(np.sqrt(np.mean(values))) if values else float("nan")
 
 
@@ -249,15 +250,15 @@ def run_timing(timing: str, seeds: Sequence[int], quick: bool) -> dict[str, Any]
     longest = round(max(WINDOWS_S) / settings.dt)
     every = (*METHODS, *EXTRA_METHODS)
     out = {
-        "rmse_hidden_px": {m: _rmse(still[m].hidden) for m in every},
-        "rmse_visible_px": {m: _rmse(still[m].visible) for m in every},
-        "by_window_s": {m: {w: _rmse(v) for w, v in still[m].by_window.items()} for m in every},
+        "rmse_hidden_px": {m: rmse(still[m].hidden) for m in every},
+        "rmse_visible_px": {m: rmse(still[m].visible) for m in every},
+        "by_window_s": {m: {w: rmse(v) for w, v in still[m].by_window.items()} for m in every},
         "error_vs_steps": {
-            m: [_rmse(still[m].by_step.get(k, [])) for k in range(1, longest + 1)] for m in every
+            m: [rmse(still[m].by_step.get(k, [])) for k in range(1, longest + 1)] for m in every
         },
         "head_moving": {
-            "rmse_hidden_px": {m: _rmse(moving[m].hidden) for m in every},
-            "rmse_visible_px": {m: _rmse(moving[m].visible) for m in every},
+            "rmse_hidden_px": {m: rmse(moving[m].hidden) for m in every},
+            "rmse_visible_px": {m: rmse(moving[m].visible) for m in every},
         },
         "episodes": episodes,
         "hidden_steps": len(still["hprnnpb"].hidden),

@@ -52,7 +52,8 @@ __all__ = [
     "trial_function",
 ]
 
-#: What one trial of each task runs (imported lazily: the forward task needs the simulator).
+#: The sweepable tasks (:func:`trial_function` imports the forward one lazily: it needs the
+#: simulator).
 TASKS = ("paper", "forward")
 
 

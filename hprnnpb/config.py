@@ -16,7 +16,7 @@ from dataclasses import MISSING, asdict, dataclass, field, fields
 from typing import Any, TypeVar
 
 from hprnnpb import paper
-from hprnnpb.validation import check_rate, is_int
+from hprnnpb.validation import check_nonnegative, check_rate, is_int
 
 __all__ = [
     "CLOSED_LOOP_MODES",
@@ -202,8 +202,7 @@ def _check_early_stop(
         if patience <= 0:
             raise ValueError(f"patience must be a positive int, got {patience!r}")
     _check_field(owner, "min_delta", float, min_delta)
-    if not (math.isfinite(min_delta) and min_delta >= 0):
-        raise ValueError(f"min_delta must be a finite number >= 0, got {min_delta}")
+    check_nonnegative("min_delta", min_delta)
 
 
 @dataclass(frozen=True)
@@ -345,8 +344,7 @@ class FitConfig(_Config):
             raise ValueError(f"epochs must be a positive int, got {self.epochs!r}")
         for rate in ("lr", "pb_lr", "ventral_lr_scale"):
             check_rate(rate, getattr(self, rate))
-        if not (math.isfinite(self.input_noise) and self.input_noise >= 0):
-            raise ValueError(f"input_noise must be a finite number >= 0, got {self.input_noise}")
+        check_nonnegative("input_noise", self.input_noise)
         if not 0.0 <= self.input_dropout < 1.0:
             raise ValueError(f"input_dropout must be in [0, 1), got {self.input_dropout}")
         if not 0.0 <= self.closed_loop <= 1.0:
@@ -365,12 +363,8 @@ class FitConfig(_Config):
             check_rate("grad_clip", self.grad_clip)
         if self.pb_gamma_max is not None:
             check_rate("pb_gamma_max", self.pb_gamma_max)
-        if not (math.isfinite(self.pb_decay) and self.pb_decay >= 0):
-            raise ValueError(f"pb_decay must be a finite number >= 0, got {self.pb_decay}")
-        if not (math.isfinite(self.pb_decorrelation) and self.pb_decorrelation >= 0):
-            raise ValueError(
-                f"pb_decorrelation must be a finite number >= 0, got {self.pb_decorrelation}"
-            )
+        check_nonnegative("pb_decay", self.pb_decay)
+        check_nonnegative("pb_decorrelation", self.pb_decorrelation)
         if self.pb_v_delay < 0:
             raise ValueError(f"pb_v_delay must be >= 0, got {self.pb_v_delay}")
         if self.restarts < 1 or self.restart_epochs < 1:

@@ -273,7 +273,7 @@ def fit(
     _check_checkpoint_args(checkpoint, checkpoint_every)
     criterion = _criterion(config, labels)
     if config.restarts > 1 and criterion == "assignment":
-        assignment_score(np.zeros((len(sequences), 2)), labels)  # checks the labels early
+        _where_what(labels, required=True)  # bad labels fail before any training
 
     # -- set-up: a resumed state, or the restarts' screening, or a fresh run ------------
     batch = pad(sequences, dtype=model.dtype, device=model.device, width=model.config.n_io)
@@ -454,16 +454,31 @@ class _Run:
             self.capture().save(checkpoint)
 
 
+def _where_what(labels: Sequence[str] | None, *, required: bool = False) -> list[list[str]] | None:
+    """The labels split as ``"where,what"`` with two values of each, else ``None``.
+
+    :raises ValueError: with ``required``, for labels that are missing or do not read so.
+    """
+    parts = None if labels is None else [str(label).split(",") for label in labels]
+    if parts is not None and not (
+        all(len(p) == 2 for p in parts) and all(len({p[i] for p in parts}) == 2 for i in (0, 1))
+    ):
+        parts = None
+    if parts is None and required:
+        if labels is None:
+            raise ValueError("restart_criterion='assignment' needs labels ('where,what')")
+        raise ValueError(
+            "restart_criterion='assignment' needs labels 'where,what' with two values of "
+            f"each, got {sorted(set(labels))[:6]}"
+        )
+    return parts
+
+
 def _criterion(config: FitConfig, labels: Sequence[str] | None) -> str:
     """The restart criterion in use: ``"auto"`` is assignment for 'where,what' labels."""
     if config.restart_criterion != "auto":
         return config.restart_criterion
-    if labels is None:
-        return "cost"
-    parts = [str(label).split(",") for label in labels]
-    if all(len(p) == 2 for p in parts) and all(len({p[i] for p in parts}) == 2 for i in (0, 1)):
-        return "assignment"
-    return "cost"
+    return "assignment" if _where_what(labels) is not None else "cost"
 
 
 def _restart_seed(seed: int, restart: int) -> int:
@@ -492,7 +507,9 @@ def _screen(
         if criterion == "cost":
             score = -run.history[-1] if run.history else -math.inf
         else:
-            score = assignment_score(PB(run.rho_d, run.rho_v).numpy(), labels)
+            score = assignment_score(
+                PB(run.rho_d, run.rho_v).numpy(), labels, n_dorsal=model.config.n_pb_dorsal
+            )
         runs.append(run)
         scores.append(float(score) if math.isfinite(score) else -math.inf)
     best = int(np.argmax(scores))
@@ -501,39 +518,38 @@ def _screen(
     return runs[best], tuple(scores), best
 
 
-_ASSIGNMENT_CAP = 3.0
+#: Cap of each separation score in :func:`assignment_score` (every measured run used 10).
+_ASSIGNMENT_CAP = 10.0
 
 
-def assignment_score(pb_values: np.ndarray, labels: Sequence[str] | None) -> float:
+def assignment_score(
+    pb_values: np.ndarray, labels: Sequence[str] | None, *, n_dorsal: int | None = None
+) -> float:
     """How well a PB table puts each property on the unit the architecture meant for it.
 
     Labels read ``"where,what"`` (e.g. ``"cosine,yellow"``: movement, colour). PB^d feeds
     the ventral ("what") layer and PB^v the dorsal ("where") layer, so the score is
     ``s(what | PB^d) - s(what | PB^v) + s(where | PB^v) - s(where | PB^d)``, each ``s`` the
     pooled separation score (:func:`hprnnpb.metrics.separation_score`) of the best unit of
-    that PB block, capped at 3: a property counts as separated well above 1, and the cap
-    keeps a large colour score (often 5-80 early on) from drowning the movement terms.
+    that PB block, capped at 10 so that a large colour score cannot hide a missing movement
+    one.
 
+    :param pb_values: the PB activations, PB^d columns first.
+    :param n_dorsal: how many columns are PB^d (default: half of them).
     :raises ValueError: without labels, or with labels that do not have two parts each with
         two values.
     """
     from hprnnpb.metrics import separation_score
 
-    if labels is None:
-        raise ValueError("restart_criterion='assignment' needs labels ('where,what')")
-    parts = [str(label).split(",") for label in labels]
-    if any(len(p) != 2 for p in parts) or any(len({p[i] for p in parts}) != 2 for i in (0, 1)):
-        raise ValueError(
-            "restart_criterion='assignment' needs labels 'where,what' with two values of "
-            f"each, got {sorted(set(labels))[:6]}"
-        )
+    parts = _where_what(labels, required=True)
     pb_values = np.asarray(pb_values, dtype=float)
-    n_d = pb_values.shape[1] // 2 if pb_values.shape[1] % 2 == 0 else 1
+    n_d = pb_values.shape[1] // 2 if n_dorsal is None else n_dorsal
     blocks = {"d": pb_values[:, :n_d], "v": pb_values[:, n_d:]}
 
     def s(prop: int, block: str) -> float:
         groups = [p[prop] for p in parts]
-        return min(10.0, max(separation_score(blocks[block][:, j], groups) for j in range(n_d)))
+        units = blocks[block].T
+        return min(_ASSIGNMENT_CAP, max(separation_score(u, groups) for u in units))
 
     return s(1, "d") - s(1, "v") + s(0, "v") - s(0, "d")
 

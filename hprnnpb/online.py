@@ -62,7 +62,7 @@ from hprnnpb import paper
 from hprnnpb.model import HPRNNPB
 from hprnnpb.pb import PB
 from hprnnpb.rollout import _backward_loop, _forward_loop
-from hprnnpb.validation import check_rate, is_int
+from hprnnpb.validation import check_nonnegative, check_rate, is_int
 
 __all__ = ["ONLINE_METHODS", "OnlineRecognizer", "Prediction", "default_candidates"]
 
@@ -214,13 +214,7 @@ class OnlineRecognizer:
         self.switch_margin = float(switch_margin)
         self.ekf_prior = check_rate("ekf_prior", ekf_prior)
         self.ekf_noise = check_rate("ekf_noise", ekf_noise)
-        if not (
-            isinstance(ekf_drift, int | float)
-            and not isinstance(ekf_drift, bool)
-            and 0.0 <= ekf_drift < float("inf")
-        ):
-            raise ValueError(f"ekf_drift must be a finite number >= 0, got {ekf_drift!r}")
-        self.ekf_drift = float(ekf_drift)
+        self.ekf_drift = check_nonnegative("ekf_drift", ekf_drift)
         self.config = model.config
         self._load_weights(model)
         bank = default_candidates(model) if candidates is None else candidates

@@ -9,7 +9,7 @@ from __future__ import annotations
 import math
 import numbers
 
-__all__ = ["check_rate", "is_int"]
+__all__ = ["check_nonnegative", "check_rate", "is_int"]
 
 
 def is_int(value: object) -> bool:
@@ -27,4 +27,17 @@ def check_rate(name: str, value: object) -> float:
         raise TypeError(f"{name} must be a number, got {value!r}")
     if not (math.isfinite(value) and value > 0):
         raise ValueError(f"{name} must be positive and finite, got {value}")
+    return float(value)
+
+
+def check_nonnegative(name: str, value: object) -> float:
+    """A weight or a noise level: a finite real number >= 0 (returned as float).
+
+    :raises TypeError: for a non-number (bools included).
+    :raises ValueError: for a negative number, NaN or inf.
+    """
+    if isinstance(value, bool) or not isinstance(value, numbers.Real):
+        raise TypeError(f"{name} must be a number, got {value!r}")
+    if not (math.isfinite(value) and value >= 0):
+        raise ValueError(f"{name} must be a finite number >= 0, got {value}")
     return float(value)
