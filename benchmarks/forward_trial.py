@@ -75,7 +75,9 @@ def forward_trial(config: dict[str, Any]) -> dict[str, Any]:
         per_loop = settings.replace(loops=1, occlusion=None).schedule.duration_s
         kwargs |= {"occlusion": None, "loops": math.ceil(EPISODE_S / per_loop)}
     env = NaoObserveEnv(**kwargs)
-    model = OnlineHPRNNPB(OnlineRecognizer.with_table(done.model, done.fit_result.pb))
+    model = OnlineHPRNNPB(
+        OnlineRecognizer.with_table(done.model, done.fit_result.pb, timing=done.timing)
+    )
     ours, hold = Scores.empty(), Scores.empty()
     try:
         for i in range(sizes["episodes"]):

@@ -23,7 +23,8 @@ recognition), ``cv2.KalmanFilter`` constant velocity / acceleration with (q, r) 
 the lowest fill-in error on gaps cut into the pretraining episodes (and, as
 ``kalman_cv_ml`` / ``kalman_ca_ml``, by the likelihood of their innovations; never on these
 episodes), hold-last-seen, and the shipped Elman and GRU baselines (same data and budget as
-the HP-RNNPB). Writes ``occlusion.json``, ``occlusion.md`` and ``occlusion_*.png``.
+the HP-RNNPB; on the paper timing all three run in event time, see :mod:`hprnnpb.timing`).
+Writes ``occlusion.json``, ``occlusion.md`` and ``occlusion_*.png``.
 """
 
 from __future__ import annotations
@@ -166,7 +167,7 @@ def methods_for(timing: str, models: dict[str, Any], kalman: dict[str, dict]) ->
     """Fresh trackers of every method for one timing preset."""
     fm = models["hprnnpb"]
     return {
-        "hprnnpb": OnlineHPRNNPB(OnlineRecognizer.with_table(fm.model, fm.fit_result.pb)),
+        "hprnnpb": OnlineHPRNNPB(OnlineRecognizer.from_checkpoint(fm)),
         "kalman_cv": KalmanTracker(2, kalman["kalman_cv"]["q"], kalman["kalman_cv"]["r"]),
         "kalman_ca": KalmanTracker(3, kalman["kalman_ca"]["q"], kalman["kalman_ca"]["r"]),
         **{
@@ -174,8 +175,8 @@ def methods_for(timing: str, models: dict[str, Any], kalman: dict[str, dict]) ->
             for name in EXTRA_METHODS
         },
         "hold_last": HoldLast(),
-        "elman": RNNTracker(models["elman"], "elman"),
-        "gru": RNNTracker(models["gru"], "gru"),
+        "elman": RNNTracker(*models["elman"], "elman"),
+        "gru": RNNTracker(*models["gru"], "gru"),
     }
 
 
@@ -214,8 +215,8 @@ def run_timing(timing: str, seeds: Sequence[int], quick: bool) -> dict[str, Any]
     fm = load(find_forward_model(settings))
     models = {
         "hprnnpb": fm,
-        "elman": load_predictor(baseline_path("elman", timing))[0],
-        "gru": load_predictor(baseline_path("gru", timing))[0],
+        "elman": load_predictor(baseline_path("elman", timing)),
+        "gru": load_predictor(baseline_path("gru", timing)),
     }
     kalman = tune_kalman(
         _tuning_streams(timing, fm.metadata, quick),
@@ -338,7 +339,9 @@ def markdown(payload: dict[str, Any], figs: dict[str, str]) -> str:
         " pose). *hidden*: the estimate while the env reports the ball not visible; *visible*:"
         " the one-step prediction for each visible step. *hprnnpb*: the shipped forward model"
         ' through `OnlineRecognizer` with its default recognition (`method="ekf"`, as in the'
-        " env wrapper) and the training PB table as its bank of hypotheses.",
+        " env wrapper) and the training PB table as its bank of hypotheses. Paper timing: the"
+        " HP-RNNPB, Elman and GRU were trained on the waypoints and run in event time with the"
+        " dwell timing their checkpoints record (`hprnnpb.timing`); smooth timing: every step.",
         "",
     ]
     for timing, T in payload["timings"].items():

@@ -26,12 +26,14 @@ from __future__ import annotations
 import itertools
 from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import Any
 
 import cv2
 import numpy as np
 
 from hprnnpb.baselines import RecurrentPredictor, StreamingPredictor
 from hprnnpb.online import OnlineRecognizer
+from hprnnpb.timing import dwell_timing_of
 
 __all__ = [
     "EXTRA_METHODS",
@@ -191,10 +193,14 @@ class KalmanTracker(Tracker):
 
 
 class RNNTracker(Tracker):
-    """A learned baseline (:class:`hprnnpb.baselines.RecurrentPredictor`)."""
+    """A learned baseline (:class:`hprnnpb.baselines.RecurrentPredictor`) with the metadata
+    :func:`~hprnnpb.baselines.load_predictor` read beside it (its dwell timing, if any, gates
+    it as it gates the HP-RNNPB)."""
 
-    def __init__(self, module: RecurrentPredictor, name: str) -> None:
-        self.stream = StreamingPredictor(module)
+    def __init__(
+        self, module: RecurrentPredictor, metadata: dict[str, Any] | None, name: str
+    ) -> None:
+        self.stream = StreamingPredictor(module, timing=dwell_timing_of(metadata))
         self.name = name
 
     def reset(self) -> None:

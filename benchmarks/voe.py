@@ -84,7 +84,7 @@ def run(pairs: int, kalman: dict[str, float]) -> dict[str, Any]:
     env_kwargs = {**ENV_KWARGS[ENV_ID], "vision": "analytic"}
     env = NaoObserveEnv(**env_kwargs)
     fm = load(find_forward_model(env.settings))
-    hp = OnlineHPRNNPB(OnlineRecognizer.with_table(fm.model, fm.fit_result.pb))
+    hp = OnlineHPRNNPB(OnlineRecognizer.from_checkpoint(fm))
     kf = KalmanTracker(2, kalman["q"], kalman["r"], 2 * len(env.colours))
     scores: dict[str, dict[str, list[float]]] = {
         name: {k: [] for k in ("none", *KINDS)} for name in ("hprnnpb", "kalman_cv")

@@ -31,6 +31,7 @@ from hprnnpb.data import pad
 from hprnnpb.errors import CheckpointError
 from hprnnpb.files import atomic_write, load_torch_file
 from hprnnpb.progress import progress_bar
+from hprnnpb.timing import DwellTiming, PhaseTracker
 from hprnnpb.validation import is_int
 
 __all__ = [
@@ -213,27 +214,50 @@ class StreamingPredictor:
 
     :meth:`step` returns ``(estimate, next)``: the row itself (or its fill-in) and the
     prediction of the next row, both (2k,) float64; before anything was seen both are zeros.
+
+    :param timing: as for :class:`~hprnnpb.online.OnlineRecognizer`: a network trained in
+        event time (on the waypoints) steps at the stream's phase 0, and the rows move along
+        the timing's profile towards its prediction in between.
     """
 
-    def __init__(self, module: RecurrentPredictor) -> None:
+    def __init__(self, module: RecurrentPredictor, *, timing: DwellTiming | None = None) -> None:
+        if timing is not None and not isinstance(timing, DwellTiming):
+            raise TypeError(f"timing must be a DwellTiming or None, got {type(timing).__name__}")
         self.module = module
+        self.timing = timing
+        self._phase = None if timing is None else PhaseTracker(timing)
         self.reset()
 
     def reset(self) -> None:
         """Forget the history."""
         self._state: torch.Tensor | None = None
         self._next = np.zeros(self.module.config.n_io)
+        self._waypoint = self._start = self._next
         self._seen = False
+        if self._phase is not None:
+            self._phase.reset()
 
     @torch.no_grad()
     def step(self, observation: np.ndarray | None) -> tuple[np.ndarray, np.ndarray]:
         """Consume a (2k,) row or ``None``."""
-        if observation is None and not self._seen:
+        row = None if observation is None else np.asarray(observation, float)
+        j = 0
+        if self._phase is not None:
+            self._phase.observe(row)
+            j = self._phase.phase
+            self._phase.advance()
+        if row is None and not self._seen:
             zeros = np.zeros(self.module.config.n_io)
             return zeros, zeros
-        estimate = self._next if observation is None else np.asarray(observation, float)
-        x = torch.as_tensor(estimate, dtype=torch.float32).view(1, 1, -1)
-        out, self._state = self.module(x, self._state)
-        self._next = out[0, 0].double().numpy()
+        estimate = self._next if row is None else row
+        if j == 0:
+            x = torch.as_tensor(estimate, dtype=torch.float32).view(1, 1, -1)
+            out, self._state = self.module(x, self._state)
+            self._waypoint, self._start = out[0, 0].double().numpy(), np.array(estimate)
+        if self.timing is None:
+            self._next = self._waypoint
+        else:  # along the move's profile towards the predicted waypoint
+            share = self.timing.profile[j + 1] - self.timing.profile[j]
+            self._next = estimate + share * (self._waypoint - self._start)
         self._seen = True
         return np.array(estimate, dtype=float), self._next.copy()

@@ -40,6 +40,15 @@ so the recogniser keeps its two ingredients online, each O(1) per step:
    against ``"gd"``'s 7.9 and 7.9 px, at a third of the cost; its violation-of-expectation
    AUCs were equal or higher. It is the default here and in the env's wrapper.
 
+3. **Event time, for data that move and then hold** (``timing``, :mod:`hprnnpb.timing`).
+   A network trained on every step of the paper's timing (a 1 s move, a 3 s hold) holds
+   still behind the screen: it never learned when the next move starts. A model trained on
+   the waypoints instead steps once a cycle, at the phase a
+   :class:`~hprnnpb.timing.PhaseTracker` finds in the stream, and the rows in between follow
+   the move profile learned from the data; the bank and the EKF score the network's
+   waypoint predictions. See :mod:`hprnnpb.timing` and ``docs/results/occlusion.md`` for
+   what it measured.
+
 Every step runs in NumPy on float64 copies of the weights (torch's per-call overhead is
 several times NumPy's on these small arrays). Measured with ``benchmarks.speed``
 (``online_step_ms``, shipped paper-timing model, 2 cores, 1 torch thread): see
@@ -59,9 +68,11 @@ import numpy as np
 import torch
 
 from hprnnpb import paper
+from hprnnpb.checkpoint import Checkpoint
 from hprnnpb.model import HPRNNPB
 from hprnnpb.pb import PB
 from hprnnpb.rollout import _backward_loop, _forward_loop
+from hprnnpb.timing import DwellTiming, PhaseTracker, dwell_timing_of
 from hprnnpb.validation import check_nonnegative, check_rate, is_int
 
 __all__ = ["ONLINE_METHODS", "OnlineRecognizer", "Prediction", "default_candidates"]
@@ -154,6 +165,13 @@ class OnlineRecognizer:
     :param ekf_noise: ``"ekf"``: observation noise standard deviation (image units).
     :param ekf_drift: ``"ekf"``: standard deviation of rho's random walk per step (how fast
         the PB may follow a change of movement or colour).
+    :param timing: a move-then-hold timing learned with the model
+        (:func:`hprnnpb.timing.fit_dwell_timing`; the model was then trained on its
+        :meth:`~hprnnpb.timing.DwellTiming.event_rows`, the waypoints): a
+        :class:`~hprnnpb.timing.PhaseTracker` follows the stream's phase, the network steps at
+        phase 0 (a move's start) to predict the next waypoint, and the estimate, ``next`` and
+        ``ahead`` move along the timing's profile towards it in between; the PB is scored and
+        refined on the waypoints. ``None`` (the default): the network steps every step.
 
     Example:
         >>> import numpy as np
@@ -183,6 +201,7 @@ class OnlineRecognizer:
         ekf_prior: float = 0.5,
         ekf_noise: float = 0.01,
         ekf_drift: float = 0.002,
+        timing: DwellTiming | None = None,
     ) -> None:
         if not isinstance(model, HPRNNPB):
             raise TypeError(f"model must be an HPRNNPB, got {type(model).__name__}")
@@ -215,6 +234,10 @@ class OnlineRecognizer:
         self.ekf_prior = check_rate("ekf_prior", ekf_prior)
         self.ekf_noise = check_rate("ekf_noise", ekf_noise)
         self.ekf_drift = check_nonnegative("ekf_drift", ekf_drift)
+        if timing is not None and not isinstance(timing, DwellTiming):
+            raise TypeError(f"timing must be a DwellTiming or None, got {type(timing).__name__}")
+        self.timing = timing
+        self._phase = None if timing is None else PhaseTracker(timing)
         self.config = model.config
         self._load_weights(model)
         bank = default_candidates(model) if candidates is None else candidates
@@ -243,6 +266,18 @@ class OnlineRecognizer:
                 "pb", PB(table.rho_d.mean(0, keepdim=True), table.rho_v.mean(0, keepdim=True))
             )
         return cls(model, **kwargs)  # type: ignore[arg-type]
+
+    @classmethod
+    def from_checkpoint(cls, checkpoint: Checkpoint, **kwargs: object) -> OnlineRecognizer:
+        """:meth:`with_table` for a loaded checkpoint (``hprnnpb.load``): its model, its PB
+        table, and the dwell timing its metadata records (:func:`hprnnpb.timing.dwell_timing_of`;
+        a ``timing`` keyword overrides it)."""
+        if not isinstance(checkpoint, Checkpoint):
+            raise TypeError(
+                f"checkpoint must be what hprnnpb.load returns, got {type(checkpoint).__name__}"
+            )
+        kwargs.setdefault("timing", dwell_timing_of(checkpoint.metadata))
+        return cls.with_table(checkpoint.model, checkpoint.fit_result.pb, **kwargs)
 
     # -- set-up ----------------------------------------------------------------------------
     def _rho_of(self, pb: PB, name: str) -> np.ndarray:
@@ -313,6 +348,11 @@ class OnlineRecognizer:
         self._y = np.zeros((k, self.config.n_io))  # each row's prediction of the next input
         self._score = np.zeros(k)
         self._seen = False
+        self._stepped = False  # whether the network has made a prediction since the reset
+        self._next = np.zeros(self.config.n_io)  # the prediction of the next row
+        self._start = np.zeros(self.config.n_io)  # the row the network last stepped from
+        if self._phase is not None:
+            self._phase.reset()
         self._buffer: deque[tuple[np.ndarray, bool]] = deque()
         self._h_start = np.zeros((1, self._H))
         self._y_start = np.zeros((1, self.config.n_io))
@@ -351,7 +391,12 @@ class OnlineRecognizer:
                 )
             if not np.isfinite(x).all():
                 raise ValueError("observation contains NaN or inf")
+        j = 0  # the step's phase: the network steps at phase 0 (every step without a timing)
+        if self._phase is not None:
+            self._phase.observe(None if hidden else x)
+            j = self._phase.phase
         if not self._seen and hidden:  # nothing known yet: nothing to fill in
+            self._advance()
             zeros = np.zeros(width)
             return Prediction(
                 zeros,
@@ -362,39 +407,48 @@ class OnlineRecognizer:
                 self._rho[0].copy(),
                 self.config.n_pb_dorsal,
             )
-        predicted = self._y[0].copy()
-        if hidden:
-            feed = self._y.copy()
-            surprise = 0.0
-            estimate = predicted
-        else:
-            surprise = float(((x - predicted) ** 2).sum()) if self._seen else 0.0
-            if self._seen:
+        current = self._next if hidden else x  # this step's row: seen, or filled in
+        surprise = 0.0
+        if not hidden and self._seen:
+            surprise = float(((x - self._next) ** 2).sum())
+            if j == 0 and self._stepped:  # the network's prediction of this row: score it
                 errors = ((x - self._y) ** 2).sum(axis=1)
                 decay = 1.0 if self.memory is None else 1.0 - 1.0 / self.memory
                 self._score = decay * self._score + errors
-            feed = np.broadcast_to(x, self._y.shape)
-            estimate = x
-            if self.method == "ekf" and self._seen:
-                self._ekf_update(x - predicted)
-        h_prev, y_prev = self._h[:1].copy(), self._y[:1].copy()
-        self._h, self._y = self._step(feed, self._h, self._c)
-        if self.method == "ekf":
-            self._propagate(h_prev, y_prev, fed_back=hidden)
-        self._remember(estimate, observed=not hidden)
-        if not hidden:
+                if self.method == "ekf":
+                    self._ekf_update(x - self._y[0])
+        if j == 0:
+            # Hidden: the working row runs closed loop from the estimate (its own prediction,
+            # moved along the profile), every other hypothesis from its own prediction.
+            if hidden:
+                feed = self._y.copy()
+                feed[0] = current
+            else:
+                feed = np.broadcast_to(x, self._y.shape)
+            h_prev, y_prev = self._h[:1].copy(), self._y[:1].copy()
+            self._h, self._y = self._step(feed, self._h, self._c)
+            if self.method == "ekf":
+                self._propagate(h_prev, y_prev, fed_back=hidden)
+            self._remember(current, observed=not hidden)
+            self._start = np.array(current, dtype=np.float64)
+            self._stepped = True
             if (
-                self.method in ("gd", "adam")
+                not hidden
+                and self.method in ("gd", "adam")
                 and self.updates_per_step > 0
                 and len(self._buffer) >= 2
             ):
                 self._refine()
-            self._maybe_switch()
+            if not hidden:
+                self._maybe_switch()
         self._seen = True
+        self._next = self._along(current, j, self._y[0], self._start)
+        ahead = self._ahead()
+        self._advance()
         return Prediction(
-            estimate=np.array(estimate, dtype=np.float64),
-            next=self._y[0].copy(),
-            ahead=self._ahead(),
+            estimate=np.array(current, dtype=np.float64),
+            next=self._next.copy(),
+            ahead=ahead,
             surprise=surprise,
             hidden=hidden,
             rho=self._rho[0].copy(),
@@ -506,19 +560,39 @@ class OnlineRecognizer:
         self._P = np.eye(len(self._P)) * self.ekf_prior**2
         self._pb_cache = None
 
+    def _advance(self) -> None:
+        if self._phase is not None:
+            self._phase.advance()
+
+    def _along(self, row: np.ndarray, j: int, target: np.ndarray, start: np.ndarray) -> np.ndarray:
+        """The row after ``row`` (at phase ``j``): the network's prediction without a timing;
+        with one, ``row`` moved on by this step's share of the way from ``start`` to the
+        predicted waypoint ``target``."""
+        if self.timing is None:
+            return target.copy()
+        profile = self.timing.profile
+        return row + (profile[j + 1] - profile[j]) * (target - start)
+
     def _ahead(self) -> np.ndarray:
-        """Rows 1..horizon ahead: the working row's closed loop from its current state."""
+        """Rows 1..horizon ahead: the working row's closed loop from its current state (with
+        a timing, the network steps at the phases 0 ahead and the rows move along the
+        profile in between)."""
         out = np.empty((self.horizon, self.config.n_io))
-        h, y = self._h[:1], self._y[:1]
-        out[0] = y[0]
+        h, y, start, row = self._h[:1], self._y[:1], self._start, self._next
+        out[0] = row
         for i in range(1, self.horizon):
-            h, y = self._step(y, h, self._c[:1])
-            out[i] = y[0]
+            j = 0 if self._phase is None else self._phase.phase_ahead(i)
+            if j == 0:
+                h, y = self._step(row[None], h, self._c[:1])
+                start = row
+            row = self._along(row, j, y[0], start)
+            out[i] = row
         return out
 
     def __repr__(self) -> str:
         return (
             f"OnlineRecognizer(window={self.window}, updates_per_step={self.updates_per_step}, "
             f"lr={self.lr}, horizon={self.horizon}, method={self.method!r}, "
-            f"candidates={len(self._candidates)}, memory={self.memory})"
+            f"candidates={len(self._candidates)}, memory={self.memory}, "
+            f"timing={self.timing!r})"
         )

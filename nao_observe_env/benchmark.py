@@ -73,7 +73,7 @@ def online_step_ms(n_steps: int = 2000, timing: str = "paper") -> dict[str, floa
 
     env = NaoObserveEnv(vision="analytic", timing=timing, occlusion="random", loops=3)
     ckpt = load(find_forward_model(env.settings))
-    rec = OnlineRecognizer.with_table(ckpt.model, ckpt.fit_result.pb)
+    rec = OnlineRecognizer.from_checkpoint(ckpt)
     k = len(env.colours)
     rows: list[np.ndarray | None] = []
     try:

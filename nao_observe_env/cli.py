@@ -115,6 +115,13 @@ def _parser() -> argparse.ArgumentParser:
         help="every N epochs write OUT.resume.pt (default: none)",
     )
     pre.add_argument("--resume", action="store_true", help="continue from OUT.resume.pt")
+    pre.add_argument(
+        "--event-time",
+        choices=("auto", "on", "off"),
+        default="auto",
+        help="train on the rows at the active phases of a learned move-then-hold timing "
+        "(hprnnpb.timing): auto (default) where the data have a dwell, on (required), off",
+    )
     pre.add_argument("--quiet", action="store_true", help="no progress bars")
     add_config_options(
         pre.add_argument_group("training (FitConfig)"),
@@ -192,6 +199,7 @@ def _pretrain(args: argparse.Namespace, argv: Sequence[str] | None) -> None:
         resume=args.resume,
         progress=not args.quiet,
         command="nao-observe " + " ".join(shlex.quote(w) for w in words),
+        event_time={"auto": None, "on": True, "off": False}[args.event_time],
     )
     r = result.fit_result
     print(

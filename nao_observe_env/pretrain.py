@@ -30,6 +30,7 @@ from hprnnpb.baselines import (
     save_predictor,
 )
 from hprnnpb.learning import checkpoint_keywords
+from hprnnpb.timing import METADATA_KEY, DwellTiming, fit_dwell_timing
 from nao_observe_env.env import NaoObserveEnv
 from nao_observe_env.record import record_dataset
 from nao_observe_env.settings import EnvSettings
@@ -44,28 +45,36 @@ __all__ = [
 ]
 
 #: The forward models' training recipes, per timing preset: Adam, 3000 full-batch epochs,
-#: teacher forcing, noise on the present inputs (it makes the closed loop robust to its own
-#: errors), the paper's 50 + 50 hidden and 1 + 1 PB units. Measured on development seeds
-#: (fill-in RMSE after 5 / 10 / 20 / 40 hidden steps, online EKF recognition):
+#: teacher forcing, noise 0.05 on the present inputs (it makes the closed loop robust to its
+#: own errors), the paper's 50 + 50 hidden and 1 + 1 PB units.
 #:
-#: - smooth: input noise 0.05 gave 3.4 / 3.3 / 3.5 / 3.9 px; 0.02 (with biases) 4.0 / 5.5 /
-#:   9.0 / 13 px;
-#: - paper: the ball holds still 3 s of every 4 s, and its moves start slowly (minimum
-#:   jerk), so strong noise hides when they start: 0.05 gave 3.9 / 4.8 / 7.9 / 17 px, 0.02
-#:   3.0 / 3.8 / 5.9 / 15 px, 0.02 with hidden and output biases 3.0 / 3.6 / 5.8 / 13 px,
-#:   0.01 with biases 3.1 / 3.7 / 5.8 / 14 px (hold-last: 2.6 / 3.1 / 5.9 / 13 px).
+#: - smooth: trained on every step. Measured on development seeds (fill-in RMSE after 5 / 10
+#:   / 20 / 40 hidden steps, online EKF recognition): input noise 0.05 gave 3.4 / 3.3 / 3.5 /
+#:   3.9 px; 0.02 (with biases) 4.0 / 5.5 / 9.0 / 13 px.
+#: - paper: the ball holds still 3 s of every 4 s, and its moves start slowly (minimum jerk).
+#:   Trained on every step, no variant learned when the next move starts (noise 0.01-0.05,
+#:   biases, closed-loop training: 3.0-3.9 / 3.6-4.8 / 5.8-8.5 / 13-17 px against hold-last's
+#:   2.6 / 3.1 / 5.9 / 13 px), so :func:`pretrain` trains it in event time
+#:   (:mod:`hprnnpb.timing`): on the waypoints, with the dwell timing learned from the data.
+#:   On the development episodes of :mod:`benchmarks.forward_trial` (seeds 20000-20001,
+#:   windows of 1-8 s) the hidden RMSE was then 1.57 px with noise 0.05 and biases (one-step
+#:   prediction while visible 1.51 px), 1.62 / 2.10 px with noise 0.02 and biases, 2.03 /
+#:   0.94 px with 0.02 without biases, 1.56 / 2.04 px with 0.01; a network trained on the
+#:   rows of every moving step instead (5 a move) 2.6-3.7 px; the constant-velocity Kalman
+#:   filter 6.49 px and hold-last 8.88 px on the same episodes.
 #:
 #: Closed-loop training (``FitConfig.closed_loop``, 10-30 % of the steps fed back in runs of
 #: 5-40, with a warm-up, with or without gradient clipping, from scratch or as fine-tuning)
-#: made every fill-in worse here (paper: 3.6 / 4.3 / 8.5 / 16 px), so it is not used. Nor are
-#: fit's self-organisation defaults (the prior on rho and the restarts, made for the paper's
-#: PB assignment): the recipes set them off, and they were measured without them.
+#: made every fill-in worse here (paper timing, every step: 3.6 / 4.3 / 8.5 / 16 px), so it
+#: is not used. Nor are fit's self-organisation defaults (the prior on rho and the restarts,
+#: made for the paper's PB assignment): the recipes set them off, and they were measured
+#: without them.
 _FORWARD = FitConfig(
-    epochs=3000, lr=3e-3, pb_lr=0.1, seed=1, pb_decay=0.0, restarts=1
+    epochs=3000, lr=3e-3, pb_lr=0.1, seed=1, pb_decay=0.0, restarts=1, input_noise=0.05
 )  # every field that differs from fit's defaults is spelled out
 RECIPES: dict[str, tuple[FitConfig, dict[str, Any]]] = {
-    "paper": (_FORWARD.replace(input_noise=0.02), {"bias": True}),
-    "smooth": (_FORWARD.replace(input_noise=0.05), {}),
+    "paper": (_FORWARD, {"bias": True}),
+    "smooth": (_FORWARD, {}),
 }
 #: The learned baselines: an Elman network of the same hidden size as the HP-RNNPB (100
 #: units) and a GRU of about its parameter count (40 units: 5,644 against 5,900).
@@ -124,6 +133,8 @@ class PretrainResult:
     fit_result: FitResult
     data: SequenceDataset
     baselines: dict[str, Path]
+    #: the data's move-then-hold timing when trained in event time (else ``None``)
+    timing: DwellTiming | None = None
 
 
 def pretrain(
@@ -141,6 +152,7 @@ def pretrain(
     resume: bool = False,
     progress: bool = True,
     command: str | None = None,
+    event_time: bool | None = None,
 ) -> PretrainResult:
     """Record, train and save a forward model for ``env_id`` (and optionally baselines).
 
@@ -153,6 +165,12 @@ def pretrain(
     :param checkpoint_every: write a resumable training checkpoint every N epochs.
     :param resume: continue an interrupted run from ``<out>.resume.pt``.
     :param command: the command line recorded in the metadata (default: ``sys.argv``).
+    :param event_time: train in event time (:mod:`hprnnpb.timing`): learn the data's
+        move-then-hold timing, train the network (and the baselines) on the rows at its
+        active phases, and record the timing in the metadata (``"dwell_timing"``) so the
+        recognisers step the network only there. ``None`` (default): wherever the data have
+        a dwell (the ``"paper"`` timing; not ``"smooth"``); ``True`` raises if they have
+        none.
     """
     out = Path(out)
     if out.suffix != ".pt":
@@ -164,6 +182,13 @@ def pretrain(
     data = record_forward_data(
         settings, per_class=per_class, loops=loops, seed=data_seed, progress=progress
     )
+    timing = None if event_time is False else fit_dwell_timing(data.sequences)
+    if event_time and timing is None:
+        raise ValueError(
+            f"event_time=True, but the recorded data ({settings.timing!r} timing) have no "
+            "move-then-hold dwell to learn"
+        )
+    train_rows = [s if timing is None else timing.event_rows(s) for s in data.sequences]
     torch_threads = torch.get_num_threads()
     torch.set_num_threads(1)
     try:
@@ -171,7 +196,7 @@ def pretrain(
         model = HPRNNPB(hp, seed=config.seed)
         result = fit(
             model,
-            list(data.sequences),
+            train_rows,
             list(data.labels),
             config,
             progress=progress,
@@ -190,10 +215,12 @@ def pretrain(
                 "seed": data_seed,
                 "sequences": len(data),
                 "steps": int(data.lengths.sum()),
+                "trained_rows": sum(len(r) for r in train_rows),
                 "frame": "reference head pose (head still)",
             },
             "network": hp.to_dict(),
             "fit": config.to_dict(),
+            METADATA_KEY: None if timing is None else timing.to_dict(),
             "command": command or " ".join(shlex.quote(a) for a in sys.argv),
         }
         path = save(out, model, result, metadata=metadata)
@@ -203,7 +230,7 @@ def pretrain(
                 net = RecurrentPredictor(
                     PredictorConfig(kind, 2 * data.n_features, hidden), seed=config.seed
                 )
-                done = fit_predictor(net, list(data.sequences), config, progress=progress)
+                done = fit_predictor(net, train_rows, config, progress=progress)
                 written[kind] = save_predictor(
                     out.with_name(f"{kind}_{settings.timing}.pt"),
                     net,
@@ -217,4 +244,4 @@ def pretrain(
                 )
     finally:
         torch.set_num_threads(torch_threads)
-    return PretrainResult(path, model, result, data, written)
+    return PretrainResult(path, model, result, data, written, timing)

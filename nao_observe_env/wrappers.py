@@ -19,6 +19,7 @@ from gymnasium import spaces
 
 from hprnnpb import HPRNNPB, paper
 from hprnnpb.online import OnlineRecognizer, Prediction
+from hprnnpb.timing import dwell_timing_of
 from nao_observe_env.env import NaoObserveEnv
 from nao_observe_env.gaze import ReferenceFrame
 from nao_observe_env.pretrained import load_forward_model
@@ -122,7 +123,9 @@ class ForwardModelObservation(
         self._base = base
         settings = base.settings
         self.model, fit_result, self.model_metadata = load_forward_model(model, settings)
-        # the bank: a grid over PB space plus the PB learned for every training sequence
+        # the bank: a grid over PB space plus the PB learned for every training sequence;
+        # a model trained in event time steps at the moves' starts (hprnnpb.timing)
+        recognizer_kwargs.setdefault("timing", dwell_timing_of(self.model_metadata))
         self.recognizer = OnlineRecognizer.with_table(
             self.model,
             fit_result.pb if fit_result is not None else None,

@@ -27,6 +27,16 @@ def test_occlusion_quick(tmp_path: Path) -> None:
     assert (tmp_path / "occlusion_error_vs_steps.png").exists()
 
 
+def test_occlusion_quick_paper_timing_meets_its_goals(tmp_path: Path) -> None:
+    """The shipped paper-timing model runs in event time (hprnnpb.timing): it fills in at
+    under half the constant-velocity Kalman filter's error (every step, it held still)."""
+    assert occlusion.main(["--quick", "--timings", "paper", "--out", str(tmp_path)]) == 0
+    T = json.loads((tmp_path / "occlusion.json").read_text())["timings"]["paper"]
+    hidden = T["rmse_hidden_px"]
+    assert hidden["hprnnpb"] <= 0.5 * hidden["kalman_cv"], hidden
+    assert all(T["goals"].values()), T["goals"]
+
+
 def test_voe_quick(tmp_path: Path) -> None:
     assert voe.main(["--pairs", "3", "--out", str(tmp_path)]) == 0
     data = json.loads((tmp_path / "voe.json").read_text())

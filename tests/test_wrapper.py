@@ -11,8 +11,12 @@ import torch
 from gymnasium.utils.env_checker import check_env
 
 import nao_observe_env  # noqa: F401  (registers the ids)
-from hprnnpb import load, save
+from hprnnpb import load, read_metadata, save
+from hprnnpb.timing import dwell_timing_of
 from nao_observe_env.pretrain import pretrain
+from nao_observe_env.pretrained import find_forward_model
+from nao_observe_env.primitives import minimum_jerk
+from nao_observe_env.settings import EnvSettings
 from nao_observe_env.wrappers import SURPRISE_SCALE, ForwardModelObservation
 
 FAST = {"vision": "analytic", "timing": "smooth"}
@@ -53,6 +57,47 @@ def test_pretraining_records_its_settings(small_model: Path) -> None:
     assert meta["env"]["colours"] == ["yellow", "green"] and meta["data"]["loops"] == 1
     assert meta["fit"]["epochs"] == 60 and ckpt.fit_result.config.epochs == 60
     assert ckpt.fit_result.labels.count("cosine,yellow") == 1
+
+
+def test_pretraining_in_event_time_records_the_dwell_timing(tmp_path: Path) -> None:
+    """The paper timing's data move, then hold: pretraining learns that timing, trains on the
+    waypoints and records it, and the wrapper's recogniser steps in event time."""
+    from nao_observe_env.pretrain import RECIPES
+
+    out = tmp_path / "forward_paper.pt"
+    result = pretrain(
+        "NaoObserve-v0",
+        {"vision": "analytic"},
+        out=out,
+        per_class=1,
+        loops=3,
+        config=RECIPES["paper"][0].replace(epochs=30),
+        network={"n_dorsal": 10, "n_ventral": 10},
+        progress=False,
+        command="test",
+    )
+    meta = load(out).metadata
+    timing = dwell_timing_of(meta)
+    assert timing is not None and timing == result.timing and timing.period == 20  # 4 s / 0.2
+    np.testing.assert_allclose(timing.profile[:6], minimum_jerk(np.arange(6) / 5), atol=0.02)
+    assert meta["data"]["steps"] == 4 * 1200 and meta["data"]["trained_rows"] == 4 * 60
+    env = ForwardModelObservation(gym.make("NaoObserveOccluded-v0", vision="analytic"), model=out)
+    assert env.recognizer.timing == timing
+    env.close()
+    smooth = dwell_timing_of(load(find_forward_model(EnvSettings(timing="smooth"))).metadata)
+    assert smooth is None and dwell_timing_of(read_metadata(find_forward_model(EnvSettings())))
+    with pytest.raises(ValueError, match="no move-then-hold"):
+        pretrain(
+            "NaoObserve-v0",
+            FAST,
+            out=tmp_path / "smooth.pt",
+            per_class=1,
+            loops=1,
+            config=RECIPES["smooth"][0].replace(epochs=1),
+            progress=False,
+            event_time=True,
+        )
+    assert not (tmp_path / "smooth.pt").exists()
 
 
 def _wrapped(model: Path, env_id: str = "NaoObserveOccluded-v0", **kwargs):
