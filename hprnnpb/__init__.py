@@ -4,7 +4,8 @@ A PyTorch implementation of the HP-RNNPB of Zhong, Cangelosi and Wermter, "Towar
 self-organizing pre-symbolic neural model representing sensorimotor primitives", Frontiers
 in Behavioral Neuroscience 8:22 (2014): learning (:func:`fit`), recognition
 (:func:`recognize`) and prediction (:func:`generate`) modes, the paper's optimizer, online
-recognition (:mod:`hprnnpb.online`), datasets, checkpoints and learned baselines. The library
+recognition (:mod:`hprnnpb.online`; event time for data that move, then hold:
+:mod:`hprnnpb.timing`), datasets, checkpoints and learned baselines. The library
 imports torch, numpy and tqdm only; it never imports a simulator or an RL stack.
 """
 

@@ -263,6 +263,13 @@ class FitConfig(_Config):
         times the summed squared covariance, across the sequences, of PB^d and PB^v
         (:func:`hprnnpb.cost.pb_cross_covariance`; the loss history still records C
         alone). Not in the paper.
+    :param cold_windows: weight of a cold-start loss: each epoch every sequence also gives
+        one window of ``cold_window_span`` steps at a random place, run from a zero context
+        with the sequence's PB, and the training cost gains this times its Eq. energy (the
+        loss history still records C alone). From a cold context the input alone does not
+        say how the object will move, so the PB has to; teacher forcing over whole sequences
+        lets the context carry that instead. Not in the paper.
+    :param cold_window_span: the cold-start windows' length in steps (>= 2).
     :param pb_v_delay: a PB learning-rate schedule: PB^v (which feeds the dorsal, "where"
         layer) is held at its start for this many epochs while PB^d (which feeds the
         ventral, "what" layer) learns, so the property learned first settles on PB^d. Not
@@ -316,6 +323,10 @@ class FitConfig(_Config):
     pb_decorrelation: float = _opt(
         0.0, "weight of a prior on the squared covariance of PB^d and PB^v over sequences"
     )
+    cold_windows: float = _opt(
+        0.0, "weight of the loss on random windows run from a zero context (0: off)"
+    )
+    cold_window_span: int = _opt(10, "steps per cold-start window")
     pb_v_delay: int = _opt(0, "epochs before PB^v starts to learn (PB^d learns from the start)")
     pb_gamma_max: float | None = _opt(
         None, "'paper' optimizer: upper bound of the PB rate gamma (None: as printed)"
@@ -365,6 +376,9 @@ class FitConfig(_Config):
             check_rate("pb_gamma_max", self.pb_gamma_max)
         check_nonnegative("pb_decay", self.pb_decay)
         check_nonnegative("pb_decorrelation", self.pb_decorrelation)
+        check_nonnegative("cold_windows", self.cold_windows)
+        if self.cold_window_span < 2:
+            raise ValueError(f"cold_window_span must be >= 2, got {self.cold_window_span}")
         if self.pb_v_delay < 0:
             raise ValueError(f"pb_v_delay must be >= 0, got {self.pb_v_delay}")
         if self.restarts < 1 or self.restart_epochs < 1:

@@ -184,6 +184,21 @@ def closed_loop_mask(
     return keep
 
 
+def cold_start_windows(
+    inputs: torch.Tensor, batch: Batch, span: int, generator: torch.Generator
+) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+    """One window of ``span`` steps per sequence at a uniformly random start (whole
+    windows where the sequence is long enough): inputs, targets and mask, (N, span, ...)."""
+    n, steps = inputs.shape[:2]
+    span = min(int(span), steps)
+    room = (batch.lengths.to(inputs.device) - 1 - span).clamp(min=0)
+    u = torch.rand(n, generator=generator, dtype=inputs.dtype, device=inputs.device)
+    start = torch.floor(u * (room + 1).to(inputs.dtype)).long()
+    rows = torch.arange(n, device=inputs.device)[:, None]
+    cols = start[:, None] + torch.arange(span, device=inputs.device)[None, :]
+    return inputs[rows, cols], batch.targets[rows, cols], batch.mask[rows, cols]
+
+
 def _closed_loop_share(config: FitConfig, epoch: int) -> float:
     """The fed-back share of one epoch: ``closed_loop`` after a linear warm-up."""
     ramp = config.closed_loop_warmup * config.epochs
@@ -379,6 +394,11 @@ class _Run:
             loss = loss + 0.5 * config.pb_decay * ((rho_d**2).sum() + (rho_v**2).sum())
         if config.pb_decorrelation > 0 and len(rho_d) > 1:  # the disentangling prior
             loss = loss + config.pb_decorrelation * pb_cross_covariance(*pb.values)
+        if config.cold_windows > 0:  # windows from a zero context: the PB must say how it moves
+            win_in, win_tg, win_mask = cold_start_windows(
+                inputs, batch, config.cold_window_span, self.generator
+            )
+            loss = loss + config.cold_windows * energy(model(win_in, pb)[0], win_tg, win_mask)
         loss.backward()
         if epoch < config.pb_v_delay:  # the PB schedule: PB^v waits, PB^d learns
             rho_v.grad = None

@@ -11,7 +11,8 @@ import torch
 
 from hprnnpb import HPRNNPB, EarlyStop, FitConfig, HPConfig, fit
 from hprnnpb.cli import build_parser
-from hprnnpb.learning import closed_loop_mask
+from hprnnpb.data import pad
+from hprnnpb.learning import closed_loop_mask, cold_start_windows
 from hprnnpb.options import add_config_options, config_from_args, option_name
 from hprnnpb.stopping import DivergenceGuard, EarlyStopping
 
@@ -43,6 +44,8 @@ def test_fit_config_round_trips_through_plain_dicts() -> None:
         ({"stop_on_divergence": 1}, TypeError, "stop_on_divergence must be a bool"),
         ({"grad_clip": 0.0}, ValueError, "grad_clip must be positive"),
         ({"pb_decorrelation": -1.0}, ValueError, "pb_decorrelation must be a finite number"),
+        ({"cold_windows": -0.5}, ValueError, "cold_windows must be a finite number"),
+        ({"cold_window_span": 1}, ValueError, "cold_window_span must be >= 2"),
     ],
 )
 def test_fit_config_validates_types_and_values(kwargs: dict, error: type, match: str) -> None:
@@ -302,3 +305,37 @@ def test_the_decorrelation_prior_decorrelates_the_pb(toy) -> None:
     assert prior.config.pb_decorrelation == 100.0
     cov = [float(pb_cross_covariance(*r.pb.values)) for r in (plain, prior)]
     assert cov[1] < 0.1 * cov[0]
+
+
+def test_cold_start_windows_are_whole_slices_of_each_sequence() -> None:
+    rng = np.random.default_rng(0)
+    seqs = [rng.normal(size=(n, 4)) for n in (30, 12, 5)]
+    batch = pad(seqs, dtype=torch.float64)
+    gen = torch.Generator().manual_seed(3)
+    starts = set()
+    for _ in range(20):
+        x, y, m = cold_start_windows(batch.inputs, batch, 8, gen)
+        assert x.shape == (3, 8, 4) and y.shape == (3, 8, 4) and m.shape == (3, 8)
+        for i, seq in enumerate(seqs):
+            s = int(np.flatnonzero((seq == x[i, 0].numpy()).all(1))[0])
+            starts.add((i, s))
+            n = min(8, len(seq) - 1)  # rows with a target
+            np.testing.assert_array_equal(x[i, :n].numpy(), seq[s : s + n])
+            np.testing.assert_array_equal(y[i, :n].numpy(), seq[s + 1 : s + n + 1])
+            assert m[i].tolist() == [1.0] * n + [0.0] * (8 - n)
+            assert s + n <= len(seq) - 1
+    assert len({s for i, s in starts if i == 0}) > 5  # the long sequence's starts vary
+    assert {s for i, s in starts if i == 1} == {0, 1, 2, 3}  # 12 rows: 11 targets, 8 a window
+    assert {s for i, s in starts if i == 2} == {0}  # shorter than a window: from the start
+
+
+def test_the_cold_start_loss_changes_training_and_is_recorded(toy) -> None:
+    seqs, labels = toy
+    kw = dict(epochs=15, seed=1, restarts=1, progress=False)
+    plain = fit(HPRNNPB(SMALL, seed=0), seqs, labels, **kw)
+    cold = fit(HPRNNPB(SMALL, seed=0), seqs, labels, cold_windows=1.0, cold_window_span=4, **kw)
+    again = fit(HPRNNPB(SMALL, seed=0), seqs, labels, cold_windows=1.0, cold_window_span=4, **kw)
+    assert cold.config.cold_windows == 1.0 and cold.config.cold_window_span == 4
+    assert cold.loss_history == again.loss_history  # seeded windows: deterministic
+    assert cold.loss_history[0] == plain.loss_history[0]  # C is recorded without the extra term
+    assert cold.loss_history[-1] != plain.loss_history[-1]
