@@ -20,7 +20,7 @@ from nao_observe_env.pretrained import find_forward_model
 
 
 def _hidden_rmse(checkpoint, streams) -> float:
-    tracker = OnlineHPRNNPB(OnlineRecognizer.with_table(checkpoint.model, checkpoint.fit_result.pb))
+    tracker = OnlineHPRNNPB(OnlineRecognizer.from_checkpoint(checkpoint))  # event time if any
     scores = Scores.empty()
     for stream, windows in streams:
         stream.meta["occlusion"] = windows
@@ -29,13 +29,14 @@ def _hidden_rmse(checkpoint, streams) -> float:
 
 
 @pytest.mark.slow
-def test_a_short_pretraining_predicts_like_the_shipped_model(tmp_path: Path) -> None:
+@pytest.mark.parametrize("timing", ["smooth", "paper"])
+def test_a_short_pretraining_predicts_like_the_shipped_model(tmp_path: Path, timing: str) -> None:
     torch.set_num_threads(1)
-    config = RECIPES["smooth"][0]  # the shipped recipe, on two thirds of its data
-    out = tmp_path / "forward_smooth.pt"
+    config = RECIPES[timing][0]  # the shipped recipe, on two thirds of its data
+    out = tmp_path / f"forward_{timing}.pt"
     pretrain(
         "NaoObserve-v0",
-        {"timing": "smooth", "vision": "analytic"},
+        {"timing": timing, "vision": "analytic"},
         out=out,
         per_class=2,
         loops=3,
@@ -43,7 +44,8 @@ def test_a_short_pretraining_predicts_like_the_shipped_model(tmp_path: Path) -> 
         progress=False,
         command="test",
     )
-    env = NaoObserveEnv(vision="analytic", timing="smooth", loops=3)
+    assert (load(out).metadata["dwell_timing"] is None) == (timing == "smooth")
+    env = NaoObserveEnv(vision="analytic", timing=timing, loops={"smooth": 3, "paper": 1}[timing])
     windows = [(12.0, 14.0), (26.0, 30.0), (38.0, 42.0)]
     streams = []
     for seed in range(40_000, 40_004):
