@@ -240,7 +240,12 @@ class StreamingPredictor:
     @torch.no_grad()
     def step(self, observation: np.ndarray | None) -> tuple[np.ndarray, np.ndarray]:
         """Consume a (2k,) row or ``None``."""
-        row = None if observation is None else np.asarray(observation, float)
+        row = None if observation is None else np.asarray(observation, float).reshape(-1)
+        width = self.module.config.n_io
+        if row is not None and row.shape != (width,):
+            raise ValueError(
+                f"observation must be a ({width},) row or None, got shape {np.shape(observation)}"
+            )
         j = 0
         if self._phase is not None:
             self._phase.observe(row)

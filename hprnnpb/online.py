@@ -420,14 +420,18 @@ class OnlineRecognizer:
         if j == 0:
             # Hidden: the working row runs closed loop from the estimate (its own prediction,
             # moved along the profile), every other hypothesis from its own prediction.
-            if hidden:
+            if hidden and self._stepped:
                 feed = self._y.copy()
                 feed[0] = current
+            elif hidden:  # no prediction yet (seen first at another phase): the estimate
+                feed = np.broadcast_to(current, self._y.shape)
             else:
                 feed = np.broadcast_to(x, self._y.shape)
             h_prev, y_prev = self._h[:1].copy(), self._y[:1].copy()
             self._h, self._y = self._step(feed, self._h, self._c)
             if self.method == "ekf":
+                # Hidden with a timing, the fed-back row is the prediction moved along the
+                # profile from a partly seen cycle: d row / d rho is taken as J (approximate).
                 self._propagate(h_prev, y_prev, fed_back=hidden)
             self._remember(current, observed=not hidden)
             self._start = np.array(current, dtype=np.float64)

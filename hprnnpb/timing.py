@@ -58,7 +58,7 @@ def transition_speeds(rows: np.ndarray) -> np.ndarray:
     the row difference, NaN where either row shows nothing (all zeros) or the visible colour
     layer changes. Returns (T - 1,)."""
     x = np.asarray(rows, dtype=np.float64)
-    if x.ndim != 2 or len(x) < 2:
+    if x.ndim != 2 or len(x) < 2 or x.shape[1] % 2 or x.shape[1] == 0:
         raise ValueError(f"rows must be a (T, 2k) array with T >= 2, got shape {x.shape}")
     seen = np.abs(x).sum(axis=1) > 0
     layer = np.argmax(np.abs(x).reshape(len(x), -1, 2).sum(axis=2), axis=1)
@@ -137,7 +137,7 @@ class DwellTiming:
                 f"a dwell timing needs exactly the keys {sorted(keys)}, got "
                 f"{sorted(data) if isinstance(data, Mapping) else type(data).__name__}"
             )
-        return cls(int(data["period"]), tuple(data["profile"]), tuple(data["template"]))
+        return cls(data["period"], tuple(data["profile"]), tuple(data["template"]))
 
 
 def dwell_timing_of(metadata: Mapping[str, Any] | None) -> DwellTiming | None:
@@ -209,13 +209,25 @@ def fit_dwell_timing(
 
     :param sequences: (T_i, 2k) encoded rows, each covering at least three periods.
     :param max_period: the longest period considered (default: a third of the shortest
-        sequence).
+        sequence's transitions).
+    :raises ValueError: for no sequences, sequences shorter than 7 rows, data without a
+        single visible transition, or a bad ``max_period``.
     """
     seqs = [np.asarray(s, dtype=np.float64) for s in sequences]
     if not seqs:
         raise ValueError("fit_dwell_timing needs at least one sequence")
     speeds = [transition_speeds(s) for s in seqs]
     longest = min(len(s) for s in speeds) // 3
+    if longest < 2:
+        raise ValueError(
+            "fit_dwell_timing needs sequences of at least 7 rows (three periods of 2 or more), "
+            f"got one of {min(len(s) for s in seqs)}"
+        )
+    if not any(np.isfinite(s).any() for s in speeds):
+        raise ValueError(
+            "the sequences have no visible transition (consecutive rows that both show the "
+            "object in the same colour layer): nothing to learn a timing from"
+        )
     if max_period is None:
         max_period = longest
     if not is_int(max_period) or not 2 <= max_period <= longest:
@@ -249,22 +261,38 @@ class PhaseTracker:
     """A stream's phase, estimated online from the speeds it shows (matched filter).
 
     Each observed transition's speed adds ``s * (m - mean m)[phase]`` to the score of every
-    candidate offset (forgetting over ``memory`` periods); the offset is the best score's.
-    A stream is taken to start at a move: offset 0 starts with ``prior`` periods' worth of
-    evidence (the score one period of the template itself earns), so a few noisy speeds do
-    not move it and a stream that starts elsewhere moves it within about a period.
+    candidate offset (forgetting over ``memory`` periods). A stream is taken to start at a
+    move: offset 0 starts with ``prior`` periods' worth of evidence (the score one period of
+    the template itself earns), so a few noisy speeds do not move it and a stream that
+    starts elsewhere moves it within about a period. The offset changes only to one whose
+    score leads the current one's by ``switch`` periods' worth (hysteresis), so noise near
+    a tie does not make the phase jump back and forth (which would skip or repeat a move's
+    start).
 
     Use: :meth:`observe` the current step's row, read :attr:`phase`, then :meth:`advance`.
     """
 
-    def __init__(self, timing: DwellTiming, *, memory: float = 10.0, prior: float = 0.5) -> None:
+    def __init__(
+        self,
+        timing: DwellTiming,
+        *,
+        memory: float = 10.0,
+        prior: float = 0.5,
+        switch: float = 0.25,
+    ) -> None:
         if not isinstance(timing, DwellTiming):
             raise TypeError(f"timing must be a DwellTiming, got {type(timing).__name__}")
         self.timing = timing
-        self._decay = 1.0 - 1.0 / (check_rate("memory", memory) * timing.period)
+        if check_rate("memory", memory) * timing.period < 1:
+            raise ValueError(
+                f"memory must be at least 1 / period = {1 / timing.period}, got {memory}"
+            )
+        self._decay = 1.0 - 1.0 / (memory * timing.period)
         m = np.asarray(timing.template)
         self._centred = m - m.mean()
-        self._prior = check_nonnegative("prior", prior) * float(m @ self._centred)
+        energy = float(m @ self._centred)  # what one period of the template scores
+        self._prior = check_nonnegative("prior", prior) * energy
+        self._switch = check_nonnegative("switch", switch) * energy
         self.reset()
 
     def reset(self) -> None:
@@ -272,12 +300,13 @@ class PhaseTracker:
         self.t = 0
         self._scores = np.zeros(self.timing.period)
         self._scores[0] = self._prior
+        self._offset = 0
         self._last: np.ndarray | None = None
 
     @property
     def offset(self) -> int:
         """The current phase offset estimate."""
-        return int(np.argmax(self._scores))
+        return self._offset
 
     @property
     def phase(self) -> int:
@@ -296,6 +325,9 @@ class PhaseTracker:
                 period = self.timing.period
                 phase_of_prev = (self.t - 1 - np.arange(period)) % period
                 self._scores = self._decay * self._scores + speed * self._centred[phase_of_prev]
+                best = int(np.argmax(self._scores))
+                if self._scores[best] > self._scores[self._offset] + self._switch:
+                    self._offset = best
         self._last = None if row is None else np.asarray(row, dtype=np.float64)
 
     def advance(self) -> None:

@@ -119,7 +119,7 @@ def _parser() -> argparse.ArgumentParser:
         "--event-time",
         choices=("auto", "on", "off"),
         default="auto",
-        help="train on the rows at the active phases of a learned move-then-hold timing "
+        help="train on the waypoints of a move-then-hold timing learned from the data "
         "(hprnnpb.timing): auto (default) where the data have a dwell, on (required), off",
     )
     pre.add_argument("--quiet", action="store_true", help="no progress bars")

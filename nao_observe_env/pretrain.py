@@ -166,9 +166,10 @@ def pretrain(
     :param resume: continue an interrupted run from ``<out>.resume.pt``.
     :param command: the command line recorded in the metadata (default: ``sys.argv``).
     :param event_time: train in event time (:mod:`hprnnpb.timing`): learn the data's
-        move-then-hold timing, train the network (and the baselines) on the rows at its
-        active phases, and record the timing in the metadata (``"dwell_timing"``) so the
-        recognisers step the network only there. ``None`` (default): wherever the data have
+        move-then-hold timing, train the network (and the baselines) on the waypoints (the
+        rows where each move starts), and record the timing in the metadata
+        (``"dwell_timing"``) so the recognisers step the network there and follow the move's
+        profile in between. ``None`` (default): wherever the data have
         a dwell (the ``"paper"`` timing; not ``"smooth"``); ``True`` raises if they have
         none.
     """

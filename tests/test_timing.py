@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import itertools
+
 import numpy as np
 import pytest
 import torch
@@ -93,20 +95,56 @@ def test_round_trip_and_clear_errors() -> None:
         fit_dwell_timing([_bursts()], max_period=1000)
     with pytest.raises(TypeError, match="DwellTiming"):
         PhaseTracker({"period": 20})  # type: ignore[arg-type]
+    with pytest.raises(ValueError, match="memory must be at least"):
+        PhaseTracker(timing, memory=0.01)
+    with pytest.raises(ValueError, match="period must be an int"):
+        DwellTiming.from_dict({**timing.to_dict(), "period": 20.7})
+    with pytest.raises(ValueError, match="at least 7 rows"):
+        fit_dwell_timing([_bursts()[:6]])
+    with pytest.raises(ValueError, match="no visible transition"):
+        fit_dwell_timing([np.zeros((60, 4))])
+    with pytest.raises(ValueError, match=r"\(T, 2k\)"):
+        transition_speeds(np.zeros((10, 3)))
 
 
 @pytest.mark.parametrize("shift", [0, 13])
 def test_the_phase_tracker_locks_on(shift: int) -> None:
     timing, rows = _timing(), _bursts(shift=shift, seed=9)
-    tracker = PhaseTracker(timing)
-    offsets = []
-    for row in rows:
-        tracker.observe(row)
-        offsets.append(tracker.offset)
-        tracker.advance()
+    tracker = PhaseTracker(timing, prior=0.0)  # no head start for offset 0
+    offsets = _offsets(tracker, rows)
     want = (-shift) % PERIOD
     assert offsets[2 * PERIOD :] == [want] * (len(rows) - 2 * PERIOD)
     assert tracker.phase == (len(rows) - want) % PERIOD
+
+
+def _offsets(tracker: PhaseTracker, rows) -> list[int]:
+    out = []
+    for row in rows:
+        tracker.observe(row)
+        out.append(tracker.offset)
+        tracker.advance()
+    return out
+
+
+def test_the_phase_tracker_locks_on_through_gaps() -> None:
+    timing, rows = _timing(), list(_bursts(shift=13, seed=9))
+    for t in (*range(30, 45), *range(100, 118)):
+        rows[t] = None  # hidden: no speed, the phase runs on
+    offsets = _offsets(PhaseTracker(timing), rows)
+    assert offsets[-len(rows) // 2 :] == [7] * (len(rows) - len(rows) // 2)
+
+
+def test_the_offset_changes_with_hysteresis_only() -> None:
+    """Near a tie (noisy speeds), the offset must not flip back and forth: each flip skips
+    or repeats a move's start."""
+    timing = _timing()
+    flips = {}
+    for switch in (0.0, 0.25):
+        flips[switch] = 0
+        for seed in range(10):
+            o = _offsets(PhaseTracker(timing, switch=switch), _bursts(seed=100 + seed, noise=0.02))
+            flips[switch] += sum(a != b for a, b in itertools.pairwise(o))
+    assert flips[0.25] * 4 < flips[0.0], flips
 
 
 def _model() -> HPRNNPB:
@@ -162,6 +200,21 @@ def test_the_recogniser_with_a_timing_is_deterministic_and_predicts_ahead_consis
         np.testing.assert_allclose(hidden[i].ahead[1:], [p.estimate for p in hidden[i + 2 : i + 9]])
 
 
+def test_a_stream_first_seen_mid_cycle_feeds_every_hypothesis_the_seen_row() -> None:
+    """Seen first in a hold (phase 5), hidden at the next move's start: the network has made
+    no prediction yet, so every PB hypothesis starts from the last seen row, not from the
+    all-zero "nothing seen" row."""
+    timing, rows = _timing(), _bursts(seed=2)
+    rec = OnlineRecognizer(_model(), timing=timing, method="none")
+    stream = [None] * 5 + list(rows[5:PERIOD]) + [None]
+    for row in stream:
+        p = rec.step(row)
+    np.testing.assert_allclose(p.estimate, rows[PERIOD - 1], atol=1e-12)
+    h0 = np.zeros((len(rec._rho), rec._H))
+    want = rec._step(np.broadcast_to(p.estimate, rec._y.shape), h0, rec._c)[1]
+    np.testing.assert_allclose(rec._y, want, atol=1e-12)
+
+
 def test_the_baselines_stream_in_event_time_too() -> None:
     timing, rows = _timing(), _bursts(seed=4)
     net = RecurrentPredictor(PredictorConfig("gru", 4, 6), seed=0)
@@ -173,3 +226,7 @@ def test_the_baselines_stream_in_event_time_too() -> None:
         )
     with pytest.raises(TypeError, match="timing"):
         StreamingPredictor(net, timing={"period": 20})  # type: ignore[arg-type]
+    stream = StreamingPredictor(net, timing=timing)
+    with pytest.raises(ValueError, match=r"\(4,\) row"):
+        stream.step(np.zeros(3))
+    assert stream._phase.t == 0  # a refused row does not advance the phase
