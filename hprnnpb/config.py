@@ -288,6 +288,13 @@ class FitConfig(_Config):
         :func:`hprnnpb.learning.assignment_score`), ``"cost"`` (the lowest Eq. energy C), or
         ``"auto"``: assignment when the labels read "where,what" with two values each, cost
         otherwise.
+    :param restart_finalists: how many of the best screened restarts train to ``epochs``
+        (one after the other); the one kept is, with the assignment criterion, one whose
+        trained PB puts "what" on PB^d and "where" on PB^v, and among those (or all, with the
+        cost criterion) the one with the lowest worst per-unit closed-loop MSE of
+        generating each TRAINING sequence from its PB and first step
+        (:func:`hprnnpb.learning.closed_loop_worst`). 1 (default): the screening's best
+        alone. Not in the paper.
     :param target_loss: stop once the epoch's cost C is <= this (``None``: never).
     :param patience: stop after this many epochs without an improvement of ``min_delta``.
     :param min_delta: the improvement that resets the patience counter.
@@ -333,6 +340,9 @@ class FitConfig(_Config):
     )
     restarts: int = _opt(6, "initialisations tried; the best on the training data goes on")
     restart_epochs: int = _opt(1000, "epochs each restart trains before the choice")
+    restart_finalists: int = _opt(
+        1, "best screened restarts that train to the end; the training data's closed loop picks"
+    )
     restart_criterion: str = _opt(
         "auto",
         "how restarts are chosen: PB assignment (labels 'where,what'), lowest cost, or auto",
@@ -385,6 +395,11 @@ class FitConfig(_Config):
             raise ValueError(
                 f"restarts and restart_epochs must be >= 1, got {self.restarts}, "
                 f"{self.restart_epochs}"
+            )
+        if not 1 <= self.restart_finalists <= self.restarts:
+            raise ValueError(
+                f"restart_finalists must be in [1, restarts = {self.restarts}], "
+                f"got {self.restart_finalists}"
             )
         if self.restart_criterion not in RESTART_CRITERIA:
             raise ValueError(

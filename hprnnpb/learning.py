@@ -302,22 +302,41 @@ def fit(
         run.history, run.done, run.seconds_before = state.history, state.epoch, state.seconds
         scores = tuple(state.restarts.get("scores", ()))
         chosen = state.restarts.get("chosen")
+        finals = _Finalists.from_state(state.restarts, config)
+        if finals is not None:
+            finals.pending[finals.stage] = run
     elif config.restarts > 1 and config.epochs > config.restart_epochs:
-        run, scores, chosen = _screen(
-            model, batch, config, fingerprint, labels, progress, criterion
-        )
+        runs, scores = _screen(model, batch, config, fingerprint, labels, progress, criterion)
+        order = sorted(range(len(runs)), key=lambda i: -scores[i])  # stable: ties keep order
+        chosen = order[0]
+        finals = None
+        if config.restart_finalists > 1:
+            start = {k: v.detach().clone() for k, v in model.state_dict().items()}
+            finals = _Finalists(order[: config.restart_finalists], 0, [], start, config.epochs)
+            finals.pending = {k: runs[i] for k, i in enumerate(finals.indices)}
+        # the cost of the screening counts (kept through checkpoints)
+        others = [
+            r for i, r in enumerate(runs) if i not in (finals.indices if finals else [chosen])
+        ]
+        runs[chosen].seconds_before += sum(r.seconds for r in others)
+        run = runs[chosen]
     else:
         run = _Run(model, batch, config, fingerprint, seed=config.seed)
-    run.restarts = {"scores": list(scores), "chosen": chosen}
+        finals = None
 
-    # -- the epoch loop ----------------------------------------------------------------
-    run.train(
-        config.epochs,
-        progress=progress,
-        callback=callback,
-        checkpoint=checkpoint,
-        checkpoint_every=checkpoint_every,
-    )
+    # -- the epoch loop (each finalist's, one after the other) ---------------------------
+    train = {
+        "progress": progress,
+        "callback": callback,
+        "checkpoint": checkpoint,
+        "checkpoint_every": checkpoint_every,
+    }
+    if finals is None:
+        run.restarts = {"scores": list(scores), "chosen": chosen}
+        run.train(config.epochs, **train)
+    else:
+        run = finals.train_all(model, batch, config, fingerprint, labels, criterion, scores, train)
+        chosen = finals.indices[finals.best]
     if run.model is not model:  # the winner of the restarts trained on a copy
         model.load_state_dict(run.model.state_dict())
     model.eval()
@@ -506,6 +525,26 @@ def _restart_seed(seed: int, restart: int) -> int:
     return seed if restart == 0 else seed + 1_000_003 * restart
 
 
+def _screened(
+    model: HPRNNPB,
+    batch: Batch,
+    config: FitConfig,
+    fingerprint: str,
+    restart: int,
+    progress: bool,
+) -> _Run:
+    """Restart ``restart`` trained for its screening epochs (restart 0 is ``model`` as
+    given; the others re-draw the weights with :func:`_restart_seed`)."""
+    candidate = copy.deepcopy(model)
+    if restart > 0:
+        candidate.reset_parameters(_restart_seed(config.seed, restart))
+    run = _Run(candidate, batch, config, fingerprint, seed=_restart_seed(config.seed, restart))
+    run.train(
+        min(config.restart_epochs, config.epochs), progress=progress, desc=f"restart {restart}"
+    )
+    return run
+
+
 def _screen(
     model: HPRNNPB,
     batch: Batch,
@@ -514,16 +553,12 @@ def _screen(
     labels: Sequence[str] | None,
     progress: bool,
     criterion: str,
-) -> tuple[_Run, tuple[float, ...], int]:
-    """Train ``config.restarts`` initialisations for ``restart_epochs`` each; the one that
-    scores best on the training data goes on (restart 0 is ``model`` as given)."""
+) -> tuple[list[_Run], tuple[float, ...]]:
+    """Train ``config.restarts`` initialisations for ``restart_epochs`` each and score each
+    on the training data (higher is better)."""
     runs, scores = [], []
     for r in range(config.restarts):
-        candidate = copy.deepcopy(model)
-        if r > 0:
-            candidate.reset_parameters(_restart_seed(config.seed, r))
-        run = _Run(candidate, batch, config, fingerprint, seed=_restart_seed(config.seed, r))
-        run.train(min(config.restart_epochs, config.epochs), progress=progress, desc=f"restart {r}")
+        run = _screened(model, batch, config, fingerprint, r, progress)
         if criterion == "cost":
             score = -run.history[-1] if run.history else -math.inf
         else:
@@ -532,10 +567,137 @@ def _screen(
             )
         runs.append(run)
         scores.append(float(score) if math.isfinite(score) else -math.inf)
-    best = int(np.argmax(scores))
-    # the cost of the whole screening is the run's cost (kept through checkpoints)
-    runs[best].seconds_before += sum(r.seconds for i, r in enumerate(runs) if i != best)
-    return runs[best], tuple(scores), best
+    return runs, tuple(scores)
+
+
+def closed_loop_worst(model: HPRNNPB, pb: PB, batch: Batch) -> float:
+    """The largest per-unit MSE of generating each sequence of ``batch`` from its own PB
+    row and first step (the paper's prediction experiment, on the training data)."""
+    from hprnnpb.metrics import per_unit_mse
+    from hprnnpb.prediction import generate
+
+    worst = 0.0
+    for i, length in enumerate(batch.lengths.tolist()):
+        x = torch.cat([batch.inputs[i, :1], batch.targets[i, : length - 1]]).detach().cpu()
+        out = generate(model, pb[i], x[:1], length - 1)
+        worst = max(worst, float(per_unit_mse(out, x[1:].double().numpy()).max()))
+    return worst if math.isfinite(worst) else math.inf
+
+
+@dataclass
+class _Finalists:
+    """``restart_finalists`` > 1: the screened restarts that train to the end, one after
+    the other, and what each finished one left (plain data and tensors, so that a training
+    checkpoint carries it and a resumed run re-screens the ones not yet started)."""
+
+    indices: list[int]
+    stage: int
+    done: list[dict[str, Any]]
+    initial: dict[str, torch.Tensor]  # restart 0's starting weights (the model as given)
+    epochs: int
+    pending: dict[int, _Run] = field(default_factory=dict)
+    best: int = 0
+
+    @classmethod
+    def from_state(cls, restarts: dict[str, Any], config: FitConfig) -> _Finalists | None:
+        """The finalists a training checkpoint records (``None``: it has none).
+
+        :raises ValueError: when finished finalists trained to another ``epochs``.
+        """
+        if "finalists" not in restarts:
+            return None
+        done = list(restarts["done"])
+        if done and int(restarts["epochs"]) != config.epochs:
+            raise ValueError(
+                f"this training checkpoint holds {len(done)} finished restart finalist(s) "
+                f"trained to {restarts['epochs']} epochs; resume it with epochs="
+                f"{restarts['epochs']}, not {config.epochs}"
+            )
+        return cls(
+            list(restarts["finalists"]),
+            int(restarts["stage"]),
+            done,
+            dict(restarts["initial"]),
+            int(restarts["epochs"]),
+        )
+
+    def train_all(
+        self,
+        model: HPRNNPB,
+        batch: Batch,
+        config: FitConfig,
+        fingerprint: str,
+        labels: Sequence[str] | None,
+        criterion: str,
+        scores: tuple[float, ...],
+        train: dict[str, Any],
+    ) -> _Run:
+        """Train the finalists from ``stage`` on; return the kept one, as a run
+        (``model``: the network restart 0 starts from)."""
+        for stage in range(self.stage, len(self.indices)):
+            run = self.pending.get(stage)
+            if run is None:  # resumed: re-screen it (deterministic from its seed)
+                start = copy.deepcopy(model)
+                start.load_state_dict(self.initial)
+                run = _screened(
+                    start, batch, config, fingerprint, self.indices[stage], train["progress"]
+                )
+            self.stage = stage
+            run.restarts = {
+                "scores": list(scores),
+                "chosen": self.indices[stage],
+                "finalists": self.indices,
+                "stage": stage,
+                "done": self.done,
+                "initial": self.initial,
+                "epochs": self.epochs,
+            }
+            run.train(config.epochs, **train)
+            pb = PB(run.rho_d, run.rho_v).detach()
+            intended = criterion != "assignment" or _intended(
+                pb.numpy(), labels, model.config.n_pb_dorsal
+            )
+            self.done.append(
+                {
+                    "intended": bool(intended),
+                    "closed_loop": closed_loop_worst(run.model, pb, batch),
+                    "state_dict": {
+                        k: v.detach().clone() for k, v in run.model.state_dict().items()
+                    },
+                    "rho_d": run.rho_d.detach().clone(),
+                    "rho_v": run.rho_v.detach().clone(),
+                    "history": list(run.history),
+                    "done": run.done,
+                    "seconds": run.seconds_before + run.seconds,
+                    "stopped": run.stopped,
+                    "diverged": run.guard.diverged,
+                }
+            )
+        keys = [(not d["intended"], d["closed_loop"]) for d in self.done]
+        self.best = min(range(len(keys)), key=keys.__getitem__)
+        kept = self.done[self.best]
+        run = _Run(copy.deepcopy(model), batch, config, fingerprint, seed=config.seed)
+        run.model.load_state_dict(kept["state_dict"])
+        with torch.no_grad():
+            run.rho_d.copy_(kept["rho_d"])
+            run.rho_v.copy_(kept["rho_v"])
+        run.history, run.done, run.stopped = list(kept["history"]), kept["done"], kept["stopped"]
+        run.guard.diverged = kept["diverged"]
+        run.seconds_before, run.seconds = sum(d["seconds"] for d in self.done), 0.0
+        return run
+
+
+def _intended(pb_values: np.ndarray, labels: Sequence[str] | None, n_dorsal: int) -> bool:
+    """Whether "what" separates better on PB^d than on PB^v, and "where" on PB^v."""
+    from hprnnpb.metrics import separation_score
+
+    parts = _where_what(labels, required=True)
+    blocks = {"d": pb_values[:, :n_dorsal], "v": pb_values[:, n_dorsal:]}
+
+    def s(prop: int, block: str) -> float:
+        return max(separation_score(u, [p[prop] for p in parts]) for u in blocks[block].T)
+
+    return s(1, "d") > s(1, "v") and s(0, "v") > s(0, "d")
 
 
 #: Cap of each separation score in :func:`assignment_score` (every measured run used 10).

@@ -339,3 +339,55 @@ def test_the_cold_start_loss_changes_training_and_is_recorded(toy) -> None:
     assert cold.loss_history == again.loss_history  # seeded windows: deterministic
     assert cold.loss_history[0] == plain.loss_history[0]  # C is recorded without the extra term
     assert cold.loss_history[-1] != plain.loss_history[-1]
+
+
+def _finalists_kw(**more):
+    return dict(restarts=3, restart_epochs=5, epochs=15, seed=1, progress=False, **more)
+
+
+def test_finalists_keep_the_one_whose_training_closed_loop_is_best(toy) -> None:
+    from hprnnpb.data import pad
+    from hprnnpb.learning import closed_loop_worst
+
+    seqs, _ = toy  # no labels: the cost criterion screens, the closed loop picks
+    first = HPRNNPB(SMALL, seed=0)
+    alone = fit(first, seqs, **_finalists_kw())  # the screening's best, trained to the end
+    both = HPRNNPB(SMALL, seed=0)
+    kept = fit(both, seqs, **_finalists_kw(restart_finalists=2))
+    order = sorted(range(3), key=lambda i: -kept.restart_scores[i])
+    assert kept.restart_scores == alone.restart_scores and kept.restart_chosen in order[:2]
+    batch = pad(seqs, dtype=first.dtype)
+    ours = closed_loop_worst(both, kept.pb, batch)
+    assert ours <= closed_loop_worst(first, alone.pb, batch)
+    if kept.restart_chosen == alone.restart_chosen:
+        assert kept.loss_history == alone.loss_history
+    assert kept.epochs == alone.epochs == 15
+    with pytest.raises(ValueError, match=r"restart_finalists must be in \[1, restarts = 3\]"):
+        FitConfig(restarts=3, restart_finalists=4)
+
+
+@pytest.mark.parametrize("crash_at", [5, 15])  # in the first finalist (the second re-screens)
+def test_finalists_resume_after_a_crash_like_an_uninterrupted_run(toy, tmp_path, crash_at) -> None:
+    seqs, _ = toy
+    kw = _finalists_kw(restart_finalists=2)
+    m1 = HPRNNPB(SMALL, seed=0)
+    r1 = fit(m1, seqs, **kw)
+    ck = tmp_path / "run.resume.pt"
+    calls = []
+
+    def crash(epoch: int, loss: float) -> None:
+        calls.append(epoch)
+        if len(calls) == crash_at:  # finalists' epochs 5..14 each (screening: no callback)
+            raise KeyboardInterrupt
+
+    with pytest.raises(KeyboardInterrupt):
+        fit(HPRNNPB(SMALL, seed=0), seqs, callback=crash, checkpoint=ck, checkpoint_every=3, **kw)
+    m2 = HPRNNPB(SMALL, seed=0)
+    r2 = fit(m2, seqs, resume=ck, **kw)
+    assert r2.loss_history == r1.loss_history and r2.restart_chosen == r1.restart_chosen
+    for a, b in zip(m1.state_dict().values(), m2.state_dict().values(), strict=True):
+        assert torch.equal(a, b)
+    assert torch.equal(r1.pb.rho_d, r2.pb.rho_d) and torch.equal(r1.pb.rho_v, r2.pb.rho_v)
+    if crash_at == 15:  # a finished finalist trained to 15 epochs: the count must stay
+        with pytest.raises(ValueError, match="resume it with epochs=15, not 30"):
+            fit(HPRNNPB(SMALL, seed=0), seqs, resume=ck, **{**kw, "epochs": 30})
