@@ -290,8 +290,9 @@ class FitConfig(_Config):
         otherwise.
     :param restart_finalists: how many of the best screened restarts train to ``epochs``
         (one after the other); the one kept is, with the assignment criterion, one whose
-        trained PB puts "what" on PB^d and "where" on PB^v, and among those (or all, with the
-        cost criterion) the one with the lowest worst per-unit closed-loop MSE of
+        trained PB puts "what" on PB^d and "where" on PB^v (preferably both with separation
+        scores above 1), and among those (or all, with the cost criterion) the one with the
+        lowest worst per-unit closed-loop MSE of
         generating each TRAINING sequence from its PB and first step
         (:func:`hprnnpb.learning.closed_loop_worst`). 1 (default): the screening's best
         alone. Not in the paper.

@@ -654,12 +654,12 @@ class _Finalists:
             }
             run.train(config.epochs, **train)
             pb = PB(run.rho_d, run.rho_v).detach()
-            intended = criterion != "assignment" or _intended(
-                pb.numpy(), labels, model.config.n_pb_dorsal
-            )
+            rank = 0
+            if criterion == "assignment":
+                rank = _assignment_rank(pb.numpy(), labels, model.config.n_pb_dorsal)
             self.done.append(
                 {
-                    "intended": bool(intended),
+                    "rank": rank,
                     "closed_loop": closed_loop_worst(run.model, pb, batch),
                     "state_dict": {
                         k: v.detach().clone() for k, v in run.model.state_dict().items()
@@ -673,7 +673,7 @@ class _Finalists:
                     "diverged": run.guard.diverged,
                 }
             )
-        keys = [(not d["intended"], d["closed_loop"]) for d in self.done]
+        keys = [(d["rank"], d["closed_loop"]) for d in self.done]
         self.best = min(range(len(keys)), key=keys.__getitem__)
         kept = self.done[self.best]
         run = _Run(copy.deepcopy(model), batch, config, fingerprint, seed=config.seed)
@@ -687,8 +687,9 @@ class _Finalists:
         return run
 
 
-def _intended(pb_values: np.ndarray, labels: Sequence[str] | None, n_dorsal: int) -> bool:
-    """Whether "what" separates better on PB^d than on PB^v, and "where" on PB^v."""
+def _assignment_rank(pb_values: np.ndarray, labels: Sequence[str] | None, n_dorsal: int) -> int:
+    """0: "what" separates better on PB^d than on PB^v and "where" on PB^v, both with a
+    score above 1; 1: that assignment with a score at or below 1; 2: another assignment."""
     from hprnnpb.metrics import separation_score
 
     parts = _where_what(labels, required=True)
@@ -697,7 +698,10 @@ def _intended(pb_values: np.ndarray, labels: Sequence[str] | None, n_dorsal: int
     def s(prop: int, block: str) -> float:
         return max(separation_score(u, [p[prop] for p in parts]) for u in blocks[block].T)
 
-    return s(1, "d") > s(1, "v") and s(0, "v") > s(0, "d")
+    what_d, where_v = s(1, "d"), s(0, "v")
+    if not (what_d > s(1, "v") and where_v > s(0, "d")):
+        return 2
+    return 0 if min(what_d, where_v) > 1 else 1
 
 
 #: Cap of each separation score in :func:`assignment_score` (every measured run used 10).
