@@ -391,3 +391,16 @@ def test_finalists_resume_after_a_crash_like_an_uninterrupted_run(toy, tmp_path,
     if crash_at == 15:  # a finished finalist trained to 15 epochs: the count must stay
         with pytest.raises(ValueError, match="resume it with epochs=15, not 30"):
             fit(HPRNNPB(SMALL, seed=0), seqs, resume=ck, **{**kw, "epochs": 30})
+
+
+def test_the_finalists_assignment_rank() -> None:
+    from hprnnpb.learning import _assignment_rank
+
+    labels = ["line,yellow", "line,green", "wave,yellow", "wave,green"] * 2
+    colour = np.array([1.0, -1.0, 1.0, -1.0] * 2)
+    movement = np.array([1.0, 1.0, -1.0, -1.0] * 2)
+    jitter = np.array([0.1, -0.1] * 4)
+    assert _assignment_rank(np.stack([colour + jitter, movement], 1), labels, 1) == 0
+    assert _assignment_rank(np.stack([movement, colour], 1), labels, 1) == 2  # swapped
+    weak = movement * 0.1 + np.array([0.3, -0.3, -0.3, 0.3] * 2)  # "where" within-spread wide
+    assert _assignment_rank(np.stack([colour, weak], 1), labels, 1) == 1
