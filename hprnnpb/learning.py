@@ -41,6 +41,8 @@ __all__ = [
     "assignment_score",
     "checkpoint_keywords",
     "closed_loop_mask",
+    "closed_loop_worst",
+    "cold_start_windows",
     "fit",
     "resume_path",
 ]
