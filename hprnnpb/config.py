@@ -13,7 +13,7 @@ import numbers
 import types
 import typing
 from dataclasses import MISSING, asdict, dataclass, field, fields
-from typing import Any, TypeVar
+from typing import Any, ClassVar, TypeVar
 
 from hprnnpb import paper
 from hprnnpb.validation import check_nonnegative, check_rate, is_int
@@ -109,7 +109,9 @@ class _Config:
 
     @classmethod
     def from_dict(cls: type[_C], data: dict[str, Any]) -> _C:
-        """Inverse of :meth:`to_dict`; unknown keys are an error."""
+        """Inverse of :meth:`to_dict`; unknown keys are an error. A key missing from
+        ``data`` (a file written before the field existed) takes the value that reproduces
+        what that run did (``_MISSING_MEANS``), else the default."""
         if not isinstance(data, dict):
             raise TypeError(f"{cls.__name__}.from_dict needs a dict, got {type(data).__name__}")
         known = {f.name for f in fields(cls)}  # type: ignore[arg-type]
@@ -119,7 +121,8 @@ class _Config:
                 f"unknown {cls.__name__} keys {unknown}; expected a subset of {sorted(known)}"
             )
         value = {k: tuple(v) if isinstance(v, list) else v for k, v in data.items()}
-        return cls(**value)
+        legacy = {k: v for k, v in getattr(cls, "_MISSING_MEANS", {}).items() if k not in value}
+        return cls(**legacy, **value)
 
     @classmethod
     def defaults(cls) -> dict[str, Any]:
@@ -212,19 +215,16 @@ class FitConfig(_Config):
     Everything that changes what training computes is here; :func:`~hprnnpb.fit` takes the
     run-time extras (progress bar, callback, training checkpoints) as keywords.
 
-    The defaults are the recipe chosen on the project's development seeds (10-19; the
-    evaluation seeds 0-9 were run once per recipe, after): Adam, input noise 0.05, a Gaussian
-    prior on rho (``pb_decay=0.01``, which made recognition and the closed loop better:
-    recognition 10 of 10 seeds instead of 6, median worst prediction cell 2e-3 instead of
-    1e-2) and 6 restarts screened for 1000 epochs by the PB assignment (which put colour on
-    PB^d in 9 of 10 seeds instead of 5).
-
-    The prior against covariance of PB^d and PB^v (``pb_decorrelation``) is an option, not a
-    default. At 10 it met every goal for 3 of the evaluation seeds instead of 1, with colour
-    on PB^d and movement on PB^v for 10 of 10, but the closed loop got worse:
-    - prediction cells within the paper's for 4 seeds instead of 6;
-    - new shapes past their bound for one seed;
-    - the README's 1000-epoch example at 1.3e-2 instead of 3.5e-3.
+    The defaults are the recipe chosen on the project's development seeds (10-19, and new
+    shapes on 10-15; the evaluation seeds 0-9 were run once per recipe, after), E37:
+    Adam, input noise 0.05, a Gaussian prior on rho (``pb_decay=0.01``: recognition and the
+    closed loop), a prior against covariance of PB^d and PB^v (``pb_decorrelation=5``: the
+    movement unit stops carrying part of the colour), 6 restarts screened for 1000 epochs by
+    the PB assignment (colour on PB^d), and the 3 best of them trained to the end, the
+    training data choosing (``restart_finalists=3``: the intended assignment with both
+    separation scores above 1, then the lowest closed-loop error on the training
+    sequences). On the development seeds it met every goal for 9 of 10 (E13, the recipe
+    before it: 3) and kept the new-shapes bound.
 
     Every candidate is reported in ``docs/results/self_organisation.md``.
 
@@ -294,8 +294,8 @@ class FitConfig(_Config):
         scores above 1), and among those (or all, with the cost criterion) the one with the
         lowest worst per-unit closed-loop MSE of
         generating each TRAINING sequence from its PB and first step
-        (:func:`hprnnpb.learning.closed_loop_worst`). 1 (default): the screening's best
-        alone. Not in the paper.
+        (:func:`hprnnpb.learning.closed_loop_worst`). At most ``restarts`` of them train; 1:
+        the screening's best alone. Not in the paper.
     :param target_loss: stop once the epoch's cost C is <= this (``None``: never).
     :param patience: stop after this many epochs without an improvement of ``min_delta``.
     :param min_delta: the improvement that resets the patience counter.
@@ -309,6 +309,14 @@ class FitConfig(_Config):
         >>> FitConfig(epochs=500).replace(lr=1e-3).lr
         0.001
     """
+
+    #: What a key missing from a stored config meant (it was written before the field
+    #: existed): the behaviour those runs had, not today's default.
+    _MISSING_MEANS: ClassVar[dict[str, Any]] = {
+        "pb_decorrelation": 0.0,
+        "restart_finalists": 1,
+        "cold_windows": 0.0,
+    }
 
     optimizer: str = _opt("adam", "optimizer ('paper': the paper's rule exactly)", OPTIMIZERS)
     epochs: int = _opt(3000, "maximum number of epochs (full-batch updates)")
@@ -329,7 +337,7 @@ class FitConfig(_Config):
     grad_clip: float | None = _opt(None, "clip the weights' gradient norm to this (None: off)")
     pb_decay: float = _opt(0.01, "weight of a Gaussian prior on rho: 0.5 x this x sum rho^2")
     pb_decorrelation: float = _opt(
-        0.0, "weight of a prior on the squared covariance of PB^d and PB^v over sequences"
+        5.0, "weight of a prior on the squared covariance of PB^d and PB^v over sequences"
     )
     cold_windows: float = _opt(
         0.0, "weight of the loss on random windows run from a zero context (0: off)"
@@ -342,7 +350,7 @@ class FitConfig(_Config):
     restarts: int = _opt(6, "initialisations tried; the best on the training data goes on")
     restart_epochs: int = _opt(1000, "epochs each restart trains before the choice")
     restart_finalists: int = _opt(
-        1, "best screened restarts that train to the end; the training data's closed loop picks"
+        3, "best screened restarts that train to the end; the training data's closed loop picks"
     )
     restart_criterion: str = _opt(
         "auto",
@@ -397,11 +405,8 @@ class FitConfig(_Config):
                 f"restarts and restart_epochs must be >= 1, got {self.restarts}, "
                 f"{self.restart_epochs}"
             )
-        if not 1 <= self.restart_finalists <= self.restarts:
-            raise ValueError(
-                f"restart_finalists must be in [1, restarts = {self.restarts}], "
-                f"got {self.restart_finalists}"
-            )
+        if self.restart_finalists < 1:
+            raise ValueError(f"restart_finalists must be >= 1, got {self.restart_finalists}")
         if self.restart_criterion not in RESTART_CRITERIA:
             raise ValueError(
                 f"restart_criterion must be one of {RESTART_CRITERIA}, "

@@ -312,7 +312,7 @@ def fit(
         order = sorted(range(len(runs)), key=lambda i: -scores[i])  # stable: ties keep order
         chosen = order[0]
         finals = None
-        if config.restart_finalists > 1:
+        if min(config.restart_finalists, config.restarts) > 1:
             start = {k: v.detach().clone() for k, v in model.state_dict().items()}
             finals = _Finalists(order[: config.restart_finalists], 0, [], start, config.epochs)
             finals.pending = {k: runs[i] for k, i in enumerate(finals.indices)}

@@ -70,7 +70,14 @@ __all__ = [
 #: made for the paper's PB assignment): the recipes set them off, and they were measured
 #: without them.
 _FORWARD = FitConfig(
-    epochs=3000, lr=3e-3, pb_lr=0.1, seed=1, pb_decay=0.0, restarts=1, input_noise=0.05
+    epochs=3000,
+    lr=3e-3,
+    pb_lr=0.1,
+    seed=1,
+    pb_decay=0.0,
+    pb_decorrelation=0.0,
+    restarts=1,
+    input_noise=0.05,
 )  # every field that differs from fit's defaults is spelled out
 RECIPES: dict[str, tuple[FitConfig, dict[str, Any]]] = {
     "paper": (_FORWARD, {"bias": True}),

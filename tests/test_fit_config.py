@@ -362,8 +362,9 @@ def test_finalists_keep_the_one_whose_training_closed_loop_is_best(toy) -> None:
     if kept.restart_chosen == alone.restart_chosen:
         assert kept.loss_history == alone.loss_history
     assert kept.epochs == alone.epochs == 15
-    with pytest.raises(ValueError, match=r"restart_finalists must be in \[1, restarts = 3\]"):
-        FitConfig(restarts=3, restart_finalists=4)
+    with pytest.raises(ValueError, match="restart_finalists must be >= 1"):
+        FitConfig(restart_finalists=0)
+    assert FitConfig(restarts=1, restart_finalists=3).restart_finalists == 3  # at most 1 trains
 
 
 @pytest.mark.parametrize("crash_at", [5, 15])  # in the first finalist (the second re-screens)
