@@ -200,6 +200,7 @@ def test_restarts_pick_the_best_screened_run_and_resume_exactly(toy, tmp_path) -
         input_noise=0.02,
         pb_decay=0.0,
         restart_criterion="cost",
+        restart_finalists=1,  # the screening's best alone (finalists: the tests below)
     )
     a = fit(HPRNNPB(SMALL, seed=0), seqs, labels, progress=False, **kw)
     assert len(a.restart_scores) == 3 and a.restart_chosen == int(np.argmax(a.restart_scores))
