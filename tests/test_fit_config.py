@@ -406,3 +406,13 @@ def test_the_finalists_assignment_rank() -> None:
     assert _assignment_rank(np.stack([movement, colour], 1), labels, 1) == 2  # swapped
     weak = movement * 0.1 + np.array([0.3, -0.3, -0.3, 0.3] * 2)  # "where" within-spread wide
     assert _assignment_rank(np.stack([colour, weak], 1), labels, 1) == 1
+
+
+def test_a_stored_config_without_the_newer_keys_reads_as_the_run_it_was() -> None:
+    stored = FitConfig().to_dict()
+    for key in ("pb_decorrelation", "restart_finalists", "cold_windows"):
+        del stored[key]  # a checkpoint written before these fields existed
+    old = FitConfig.from_dict(stored)
+    assert (old.pb_decorrelation, old.restart_finalists, old.cold_windows) == (0.0, 1, 0.0)
+    assert FitConfig.from_dict(FitConfig().to_dict()) == FitConfig()  # complete: as given
+    assert FitConfig().restart_finalists == 3 and FitConfig().pb_decorrelation == 5.0
