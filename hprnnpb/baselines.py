@@ -31,7 +31,7 @@ from hprnnpb.data import pad
 from hprnnpb.errors import CheckpointError
 from hprnnpb.files import atomic_write, load_torch_file
 from hprnnpb.progress import progress_bar
-from hprnnpb.timing import DwellTiming, PhaseTracker
+from hprnnpb.timing import DwellTiming, phase_tracker_for
 from hprnnpb.validation import is_int
 
 __all__ = [
@@ -221,11 +221,9 @@ class StreamingPredictor:
     """
 
     def __init__(self, module: RecurrentPredictor, *, timing: DwellTiming | None = None) -> None:
-        if timing is not None and not isinstance(timing, DwellTiming):
-            raise TypeError(f"timing must be a DwellTiming or None, got {type(timing).__name__}")
+        self._phase = phase_tracker_for(timing)
         self.module = module
         self.timing = timing
-        self._phase = None if timing is None else PhaseTracker(timing)
         self.reset()
 
     def reset(self) -> None:
@@ -262,7 +260,6 @@ class StreamingPredictor:
         if self.timing is None:
             self._next = self._waypoint
         else:  # along the move's profile towards the predicted waypoint
-            share = self.timing.profile[j + 1] - self.timing.profile[j]
-            self._next = estimate + share * (self._waypoint - self._start)
+            self._next = self.timing.along(estimate, j, self._waypoint, self._start)
         self._seen = True
         return np.array(estimate, dtype=float), self._next.copy()

@@ -312,15 +312,15 @@ def fit(
         order = sorted(range(len(runs)), key=lambda i: -scores[i])  # stable: ties keep order
         chosen = order[0]
         finals = None
-        if min(config.restart_finalists, config.restarts) > 1:
+        going_on = order[: config.restart_finalists]  # (at most ``restarts`` of them)
+        if len(going_on) > 1:
             start = {k: v.detach().clone() for k, v in model.state_dict().items()}
-            finals = _Finalists(order[: config.restart_finalists], 0, [], start, config.epochs)
-            finals.pending = {k: runs[i] for k, i in enumerate(finals.indices)}
-        # the cost of the screening counts (kept through checkpoints)
-        others = [
-            r for i, r in enumerate(runs) if i not in (finals.indices if finals else [chosen])
-        ]
-        runs[chosen].seconds_before += sum(r.seconds for r in others)
+            finals = _Finalists(going_on, 0, [], start, config.epochs)
+            finals.pending = {k: runs[i] for k, i in enumerate(going_on)}
+        # the screening of the restarts that stop counts (kept through checkpoints)
+        runs[chosen].seconds_before += sum(
+            r.seconds for i, r in enumerate(runs) if i not in going_on
+        )
         run = runs[chosen]
     else:
         run = _Run(model, batch, config, fingerprint, seed=config.seed)
@@ -689,19 +689,34 @@ class _Finalists:
         return run
 
 
-def _assignment_rank(pb_values: np.ndarray, labels: Sequence[str] | None, n_dorsal: int) -> int:
-    """0: "what" separates better on PB^d than on PB^v and "where" on PB^v, both with a
-    score above 1; 1: that assignment with a score at or below 1; 2: another assignment."""
+def _block_scores(
+    pb_values: np.ndarray, labels: Sequence[str] | None, n_dorsal: int | None
+) -> dict[tuple[str, str], float]:
+    """The separation score (:func:`hprnnpb.metrics.separation_score`) of "where" and "what"
+    on the best unit of PB^d ("d") and of PB^v ("v"): ``{("what", "d"): s, ...}``.
+
+    :param n_dorsal: how many columns are PB^d (default: half of them).
+    :raises ValueError: for labels that do not read "where,what" with two values each.
+    """
     from hprnnpb.metrics import separation_score
 
     parts = _where_what(labels, required=True)
-    blocks = {"d": pb_values[:, :n_dorsal], "v": pb_values[:, n_dorsal:]}
+    pb_values = np.asarray(pb_values, dtype=float)
+    n_d = pb_values.shape[1] // 2 if n_dorsal is None else n_dorsal
+    blocks = {"d": pb_values[:, :n_d], "v": pb_values[:, n_d:]}
+    return {
+        (prop, block): max(separation_score(u, [p[i] for p in parts]) for u in units.T)
+        for i, prop in enumerate(("where", "what"))
+        for block, units in blocks.items()
+    }
 
-    def s(prop: int, block: str) -> float:
-        return max(separation_score(u, [p[prop] for p in parts]) for u in blocks[block].T)
 
-    what_d, where_v = s(1, "d"), s(0, "v")
-    if not (what_d > s(1, "v") and where_v > s(0, "d")):
+def _assignment_rank(pb_values: np.ndarray, labels: Sequence[str] | None, n_dorsal: int) -> int:
+    """0: "what" separates better on PB^d than on PB^v and "where" on PB^v, both with a
+    score above 1; 1: that assignment with a score at or below 1; 2: another assignment."""
+    s = _block_scores(pb_values, labels, n_dorsal)
+    what_d, where_v = s["what", "d"], s["where", "v"]
+    if not (what_d > s["what", "v"] and where_v > s["where", "d"]):
         return 2
     return 0 if min(what_d, where_v) > 1 else 1
 
@@ -727,19 +742,8 @@ def assignment_score(
     :raises ValueError: without labels, or with labels that do not have two parts each with
         two values.
     """
-    from hprnnpb.metrics import separation_score
-
-    parts = _where_what(labels, required=True)
-    pb_values = np.asarray(pb_values, dtype=float)
-    n_d = pb_values.shape[1] // 2 if n_dorsal is None else n_dorsal
-    blocks = {"d": pb_values[:, :n_d], "v": pb_values[:, n_d:]}
-
-    def s(prop: int, block: str) -> float:
-        groups = [p[prop] for p in parts]
-        units = blocks[block].T
-        return min(_ASSIGNMENT_CAP, max(separation_score(u, groups) for u in units))
-
-    return s(1, "d") - s(1, "v") + s(0, "v") - s(0, "d")
+    s = {k: min(_ASSIGNMENT_CAP, v) for k, v in _block_scores(pb_values, labels, n_dorsal).items()}
+    return s["what", "d"] - s["what", "v"] + s["where", "v"] - s["where", "d"]
 
 
 def resume_path(out: str | os.PathLike) -> Path:

@@ -72,7 +72,7 @@ from hprnnpb.checkpoint import Checkpoint
 from hprnnpb.model import HPRNNPB
 from hprnnpb.pb import PB
 from hprnnpb.rollout import _backward_loop, _forward_loop
-from hprnnpb.timing import DwellTiming, PhaseTracker, dwell_timing_of
+from hprnnpb.timing import DwellTiming, dwell_timing_of, phase_tracker_for
 from hprnnpb.validation import check_nonnegative, check_rate, is_int
 
 __all__ = ["ONLINE_METHODS", "OnlineRecognizer", "Prediction", "default_candidates"]
@@ -234,10 +234,8 @@ class OnlineRecognizer:
         self.ekf_prior = check_rate("ekf_prior", ekf_prior)
         self.ekf_noise = check_rate("ekf_noise", ekf_noise)
         self.ekf_drift = check_nonnegative("ekf_drift", ekf_drift)
-        if timing is not None and not isinstance(timing, DwellTiming):
-            raise TypeError(f"timing must be a DwellTiming or None, got {type(timing).__name__}")
+        self._phase = phase_tracker_for(timing)
         self.timing = timing
-        self._phase = None if timing is None else PhaseTracker(timing)
         self.config = model.config
         self._load_weights(model)
         bank = default_candidates(model) if candidates is None else candidates
@@ -574,8 +572,7 @@ class OnlineRecognizer:
         predicted waypoint ``target``."""
         if self.timing is None:
             return target.copy()
-        profile = self.timing.profile
-        return row + (profile[j + 1] - profile[j]) * (target - start)
+        return self.timing.along(row, j, target, start)
 
     def _ahead(self) -> np.ndarray:
         """Rows 1..horizon ahead: the working row's closed loop from its current state (with

@@ -42,6 +42,7 @@ __all__ = [
     "PhaseTracker",
     "dwell_timing_of",
     "fit_dwell_timing",
+    "phase_tracker_for",
     "transition_speeds",
 ]
 
@@ -119,6 +120,13 @@ class DwellTiming:
         x = np.asarray(rows)
         off = self.offset_of(x) if offset is None else int(offset)
         return x[off % self.period :: self.period]
+
+    def along(
+        self, row: np.ndarray, phase: int, waypoint: np.ndarray, start: np.ndarray
+    ) -> np.ndarray:
+        """The row after ``row`` (at ``phase``): moved on by this step's share of the way from
+        ``start`` (the row at the move's start) to the predicted ``waypoint``."""
+        return row + (self.profile[phase + 1] - self.profile[phase]) * (waypoint - start)
 
     def to_dict(self) -> dict[str, Any]:
         """Plain types (for checkpoint metadata)."""
@@ -255,6 +263,19 @@ def fit_dwell_timing(
     offsets = [_best_offset(s, template) for s in speeds]
     profile = _profile(seqs, offsets, period)
     return DwellTiming(period, tuple(profile), tuple(float(v) for v in template))
+
+
+def phase_tracker_for(timing: DwellTiming | None) -> PhaseTracker | None:
+    """A :class:`PhaseTracker` for ``timing`` (``None`` for none): what a recogniser given a
+    ``timing=`` keyword runs.
+
+    :raises TypeError: for anything but a :class:`DwellTiming` or ``None``.
+    """
+    if timing is None:
+        return None
+    if not isinstance(timing, DwellTiming):
+        raise TypeError(f"timing must be a DwellTiming or None, got {type(timing).__name__}")
+    return PhaseTracker(timing)
 
 
 class PhaseTracker:
