@@ -20,6 +20,7 @@ from hprnnpb.validation import check_nonnegative, check_rate, is_int
 
 __all__ = [
     "CLOSED_LOOP_MODES",
+    "FINALIST_CRITERIA",
     "OPTIMIZERS",
     "RESTART_CRITERIA",
     "EarlyStop",
@@ -32,6 +33,8 @@ __all__ = [
 OPTIMIZERS: tuple[str, ...] = ("adam", "paper")
 #: How :func:`hprnnpb.fit` picks among restarts (:attr:`FitConfig.restarts`).
 RESTART_CRITERIA: tuple[str, ...] = ("auto", "assignment", "cost")
+#: How :func:`hprnnpb.fit` picks among finished finalists (:attr:`FitConfig.finalist_criterion`).
+FINALIST_CRITERIA: tuple[str, ...] = ("recognition", "closed_loop")
 #: How :class:`FitConfig.closed_loop` feeds outputs back during training.
 CLOSED_LOOP_MODES: tuple[str, ...] = ("windows", "steps")
 
@@ -253,6 +256,11 @@ class FitConfig(_Config):
     :param closed_loop_warmup: share of ``epochs`` over which the fed-back share grows linearly
         from 0 to ``closed_loop``: a network that cannot yet predict learns little from
         its own outputs, so it first learns teacher-forced.
+    :param lr_anneal: share of ``epochs``, at the end, over which Adam's step sizes (the
+        weights' and rho's) fall linearly from their values to ``lr_anneal_floor`` times
+        them (0: constant rates). The restarts' screening epochs keep the full rates when
+        this share fits after them. Not in the paper.
+    :param lr_anneal_floor: the rates' factor at the last epoch of ``lr_anneal``.
     :param grad_clip: scale the weights' gradient (all of it, one norm) down to this norm when
         it is larger (``None``: no clipping); rho is not clipped. Closed-loop runs can
         produce rare huge gradients that this keeps from derailing Adam.
@@ -294,8 +302,16 @@ class FitConfig(_Config):
         scores above 1), and among those (or all, with the cost criterion) the one with the
         lowest worst per-unit closed-loop MSE of
         generating each TRAINING sequence from its PB and first step
-        (:func:`hprnnpb.learning.closed_loop_worst`). At most ``restarts`` of them train; 1:
-        the screening's best alone. Not in the paper.
+        (:func:`hprnnpb.learning.closed_loop_worst`), or of the PB re-recognised from it
+        (``finalist_criterion``). At most ``restarts`` of them train; 1: the screening's
+        best alone. Not in the paper.
+    :param finalist_criterion: how the finished finalists are compared after the
+        assignment: ``"recognition"`` recognises every TRAINING sequence afresh (from
+        rho = 0, as a new recording would be; :func:`hprnnpb.learning.recognised_worst`)
+        and prefers the finalist whose recognised PB give the labels of the nearest trained
+        class centroid for the most sequences, then the lowest worst per-unit closed-loop
+        MSE generated from those recognised PB; ``"closed_loop"`` generates from the
+        trained PB instead (no recognition). Not in the paper.
     :param target_loss: stop once the epoch's cost C is <= this (``None``: never).
     :param patience: stop after this many epochs without an improvement of ``min_delta``.
     :param min_delta: the improvement that resets the patience counter.
@@ -315,6 +331,8 @@ class FitConfig(_Config):
     _MISSING_MEANS: ClassVar[dict[str, Any]] = {
         "pb_decorrelation": 0.0,
         "restart_finalists": 1,
+        "finalist_criterion": "closed_loop",
+        "lr_anneal": 0.0,
         "cold_windows": 0.0,
     }
 
@@ -334,6 +352,8 @@ class FitConfig(_Config):
     closed_loop_warmup: float = _opt(
         0.0, "share of the epochs over which closed_loop ramps up from 0 (teacher forcing)"
     )
+    lr_anneal: float = _opt(0.0, "share of the epochs, at the end, over which Adam's rates fall")
+    lr_anneal_floor: float = _opt(0.1, "the rates' factor at the end of lr_anneal")
     grad_clip: float | None = _opt(None, "clip the weights' gradient norm to this (None: off)")
     pb_decay: float = _opt(0.01, "weight of a Gaussian prior on rho: 0.5 x this x sum rho^2")
     pb_decorrelation: float = _opt(
@@ -351,6 +371,11 @@ class FitConfig(_Config):
     restart_epochs: int = _opt(1000, "epochs each restart trains before the choice")
     restart_finalists: int = _opt(
         3, "best screened restarts that train to the end; the training data's closed loop picks"
+    )
+    finalist_criterion: str = _opt(
+        "recognition",
+        "which finished finalist is kept: closed loop from re-recognised or from trained PB",
+        FINALIST_CRITERIA,
     )
     restart_criterion: str = _opt(
         "auto",
@@ -389,6 +414,12 @@ class FitConfig(_Config):
         lo, hi = self.closed_loop_span
         if not 1 <= lo <= hi:
             raise ValueError(f"closed_loop_span must be 1 <= shortest <= longest, got {(lo, hi)}")
+        if not 0.0 <= self.lr_anneal <= 1.0:
+            raise ValueError(f"lr_anneal must be in [0, 1], got {self.lr_anneal}")
+        if not 0.0 <= self.lr_anneal_floor <= 1.0:
+            raise ValueError(f"lr_anneal_floor must be in [0, 1], got {self.lr_anneal_floor}")
+        if self.lr_anneal > 0 and self.optimizer != "adam":
+            raise ValueError(f"lr_anneal needs optimizer='adam', got {self.optimizer!r}")
         if self.grad_clip is not None:
             check_rate("grad_clip", self.grad_clip)
         if self.pb_gamma_max is not None:
@@ -407,6 +438,11 @@ class FitConfig(_Config):
             )
         if self.restart_finalists < 1:
             raise ValueError(f"restart_finalists must be >= 1, got {self.restart_finalists}")
+        if self.finalist_criterion not in FINALIST_CRITERIA:
+            raise ValueError(
+                f"finalist_criterion must be one of {FINALIST_CRITERIA}, "
+                f"got {self.finalist_criterion!r}"
+            )
         if self.restart_criterion not in RESTART_CRITERIA:
             raise ValueError(
                 f"restart_criterion must be one of {RESTART_CRITERIA}, "

@@ -15,7 +15,7 @@ import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field, fields
 from pathlib import Path
-from typing import Any
+from typing import Any, cast
 
 import numpy as np
 import torch
@@ -44,6 +44,7 @@ __all__ = [
     "closed_loop_worst",
     "cold_start_windows",
     "fit",
+    "recognised_worst",
     "resume_path",
 ]
 
@@ -207,6 +208,17 @@ def _closed_loop_share(config: FitConfig, epoch: int) -> float:
     if ramp <= 0:
         return config.closed_loop
     return config.closed_loop * min(1.0, epoch / ramp)
+
+
+def _anneal_factor(config: FitConfig, epoch: int) -> float:
+    """The factor of Adam's rates in one epoch: 1, then (``lr_anneal``) a linear fall to
+    ``lr_anneal_floor`` over the last share of ``epochs``."""
+    span = config.lr_anneal * config.epochs
+    start = config.epochs - span
+    if span <= 0 or epoch < start:
+        return 1.0
+    left = max(0.0, (config.epochs - 1 - epoch) / max(span - 1, 1.0))
+    return config.lr_anneal_floor + (1.0 - config.lr_anneal_floor) * left
 
 
 def _epoch_inputs(batch: Batch, config: FitConfig, generator: torch.Generator) -> torch.Tensor:
@@ -425,6 +437,11 @@ class _Run:
             rho_v.grad = None
         if config.grad_clip is not None:
             torch.nn.utils.clip_grad_norm_(list(model.parameters()), config.grad_clip)
+        if config.lr_anneal > 0:  # rates from the config (a resumed optimizer keeps none)
+            factor = _anneal_factor(config, epoch)
+            bases = (config.lr, config.lr * config.ventral_lr_scale, config.pb_lr)
+            for group, base in zip(self.opt.param_groups, bases, strict=True):
+                group["lr"] = base * factor
         self.opt.step()
         if config.optimizer == "paper":
             for rho in (rho_d, rho_v):
@@ -572,6 +589,14 @@ def _screen(
     return runs, tuple(scores)
 
 
+def _unpadded(batch: Batch) -> list[torch.Tensor]:
+    """The sequences of ``batch`` as they were given (first input, then the targets)."""
+    return [
+        torch.cat([batch.inputs[i, :1], batch.targets[i, : length - 1]]).detach().cpu()
+        for i, length in enumerate(batch.lengths.tolist())
+    ]
+
+
 def closed_loop_worst(model: HPRNNPB, pb: PB, batch: Batch) -> float:
     """The largest per-unit MSE of generating each sequence of ``batch`` from its own PB
     row and first step (the paper's prediction experiment, on the training data)."""
@@ -579,11 +604,45 @@ def closed_loop_worst(model: HPRNNPB, pb: PB, batch: Batch) -> float:
     from hprnnpb.prediction import generate
 
     worst = 0.0
-    for i, length in enumerate(batch.lengths.tolist()):
-        x = torch.cat([batch.inputs[i, :1], batch.targets[i, : length - 1]]).detach().cpu()
-        out = generate(model, pb[i], x[:1], length - 1)
+    for i, x in enumerate(_unpadded(batch)):
+        out = generate(model, pb[i], x[:1], len(x) - 1)
         worst = max(worst, float(per_unit_mse(out, x[1:].double().numpy()).max()))
     return worst if math.isfinite(worst) else math.inf
+
+
+#: How :func:`recognised_worst` recognises: the paper experiment's recognition (Adam from
+#: rho = 0, every iteration run), so that the criterion sees what a new recording meets.
+RECOGNITION_CHECK: dict[str, Any] = {"method": "adam", "iterations": 300, "lr": 0.05, "tol": None}
+
+
+def recognised_worst(
+    model: HPRNNPB, pb: PB, batch: Batch, labels: Sequence[str] | None = None
+) -> tuple[int, float]:
+    """Recognise every sequence of ``batch`` afresh and generate it from what was
+    recognised: the paper's recognition and prediction experiments, on the training data.
+
+    Each sequence's PB is found from rho = 0 (Eq. PB_recognition, :data:`RECOGNITION_CHECK`)
+    as for a new recording; the network then generates the sequence in closed loop from that
+    PB and its first step.
+
+    :param model: the trained network.
+    :param pb: the trained PB (one row per sequence): the class centroids.
+    :param batch: the training sequences.
+    :param labels: their labels (``None``: no recognition errors are counted).
+
+    :return: (how many sequences' recognised PB lie nearest another label's centroid of the
+        trained PB, the largest per-unit closed-loop MSE from the recognised PB).
+    """
+    from hprnnpb.metrics import nearest_centroid
+    from hprnnpb.recognition import recognize
+
+    sequences = _unpadded(batch)
+    found = cast(PB, recognize(model, sequences, **RECOGNITION_CHECK))
+    errors = 0
+    if labels is not None:
+        nearest = nearest_centroid(pb.numpy(), list(labels), found.numpy())
+        errors = sum(a != b for a, b in zip(nearest, labels, strict=True))
+    return errors, closed_loop_worst(model, found, batch)
 
 
 @dataclass
@@ -659,10 +718,15 @@ class _Finalists:
             rank = 0
             if criterion == "assignment":
                 rank = _assignment_rank(pb.numpy(), labels, model.config.n_pb_dorsal)
+            if config.finalist_criterion == "recognition":
+                errors, closed_loop = recognised_worst(run.model, pb, batch, labels)
+            else:
+                errors, closed_loop = 0, closed_loop_worst(run.model, pb, batch)
             self.done.append(
                 {
                     "rank": rank,
-                    "closed_loop": closed_loop_worst(run.model, pb, batch),
+                    "errors": errors,
+                    "closed_loop": closed_loop,
                     "state_dict": {
                         k: v.detach().clone() for k, v in run.model.state_dict().items()
                     },
@@ -675,7 +739,7 @@ class _Finalists:
                     "diverged": run.guard.diverged,
                 }
             )
-        keys = [(d["rank"], d["closed_loop"]) for d in self.done]
+        keys = [(d["rank"], d.get("errors", 0), d["closed_loop"]) for d in self.done]
         self.best = min(range(len(keys)), key=keys.__getitem__)
         kept = self.done[self.best]
         run = _Run(copy.deepcopy(model), batch, config, fingerprint, seed=config.seed)

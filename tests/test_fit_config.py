@@ -9,10 +9,11 @@ import numpy as np
 import pytest
 import torch
 
-from hprnnpb import HPRNNPB, EarlyStop, FitConfig, HPConfig, fit
+from hprnnpb import HPRNNPB, EarlyStop, FitConfig, HPConfig, fit, recognize
 from hprnnpb.cli import build_parser
 from hprnnpb.data import pad
 from hprnnpb.learning import closed_loop_mask, cold_start_windows
+from hprnnpb.metrics import nearest_centroid
 from hprnnpb.options import add_config_options, config_from_args, option_name
 from hprnnpb.stopping import DivergenceGuard, EarlyStopping
 
@@ -346,26 +347,55 @@ def _finalists_kw(**more):
     return dict(restarts=3, restart_epochs=5, epochs=15, seed=1, progress=False, **more)
 
 
-def test_finalists_keep_the_one_whose_training_closed_loop_is_best(toy) -> None:
+@pytest.mark.parametrize("criterion", ["closed_loop", "recognition"])
+def test_finalists_keep_the_one_the_training_data_prefer(toy, criterion) -> None:
     from hprnnpb.data import pad
-    from hprnnpb.learning import closed_loop_worst
+    from hprnnpb.learning import closed_loop_worst, recognised_worst
 
-    seqs, _ = toy  # no labels: the cost criterion screens, the closed loop picks
+    seqs, _ = toy  # no labels: the cost criterion screens, the finalist criterion picks
+    kw = _finalists_kw(finalist_criterion=criterion)
     first = HPRNNPB(SMALL, seed=0)
-    alone = fit(first, seqs, **_finalists_kw())  # the screening's best, trained to the end
+    alone = fit(first, seqs, **kw)  # the screening's best, trained to the end
     both = HPRNNPB(SMALL, seed=0)
-    kept = fit(both, seqs, **_finalists_kw(restart_finalists=2))
+    kept = fit(both, seqs, **{**kw, "restart_finalists": 2})
     order = sorted(range(3), key=lambda i: -kept.restart_scores[i])
     assert kept.restart_scores == alone.restart_scores and kept.restart_chosen in order[:2]
     batch = pad(seqs, dtype=first.dtype)
-    ours = closed_loop_worst(both, kept.pb, batch)
-    assert ours <= closed_loop_worst(first, alone.pb, batch)
+    if criterion == "closed_loop":
+        assert closed_loop_worst(both, kept.pb, batch) <= closed_loop_worst(first, alone.pb, batch)
+    else:
+        assert recognised_worst(both, kept.pb, batch) <= recognised_worst(first, alone.pb, batch)
     if kept.restart_chosen == alone.restart_chosen:
         assert kept.loss_history == alone.loss_history
     assert kept.epochs == alone.epochs == 15
+    assert kept.config.finalist_criterion == criterion
     with pytest.raises(ValueError, match="restart_finalists must be >= 1"):
         FitConfig(restart_finalists=0)
+    with pytest.raises(ValueError, match="finalist_criterion must be one of"):
+        FitConfig(finalist_criterion="loss")
     assert FitConfig(restarts=1, restart_finalists=3).restart_finalists == 3  # at most 1 trains
+
+
+def test_recognised_worst_recognises_afresh_and_counts_wrong_labels(toy) -> None:
+    from hprnnpb.data import pad
+    from hprnnpb.learning import RECOGNITION_CHECK, closed_loop_worst, recognised_worst
+
+    seqs, labels = toy
+    model = HPRNNPB(SMALL, seed=0)
+    result = fit(model, seqs, labels, epochs=200, restarts=1, seed=0, progress=False)
+    batch = pad(seqs, dtype=model.dtype)
+    errors, worst = recognised_worst(model, result.pb, batch, labels)
+    found = recognize(model, seqs, **RECOGNITION_CHECK)
+    assert worst == closed_loop_worst(model, found, batch)  # generated from what was found
+    assert worst != closed_loop_worst(model, result.pb, batch)  # not from the trained PB
+    centroids = result.pb.numpy()
+    nearest = nearest_centroid(centroids, labels, found.numpy())
+    assert errors == sum(a != b for a, b in zip(nearest, labels, strict=True))
+    shuffled = [labels[(i + 1) % len(labels)] for i in range(len(labels))]  # centroids moved
+    wrong, same = recognised_worst(model, result.pb, batch, shuffled)
+    expected = nearest_centroid(centroids, shuffled, found.numpy())
+    assert wrong == sum(a != b for a, b in zip(expected, shuffled, strict=True)) > errors
+    assert same == worst and recognised_worst(model, result.pb, batch)[0] == 0  # no labels
 
 
 @pytest.mark.parametrize("crash_at", [5, 15])  # in the first finalist (the second re-screens)
@@ -410,9 +440,59 @@ def test_the_finalists_assignment_rank() -> None:
 
 def test_a_stored_config_without_the_newer_keys_reads_as_the_run_it_was() -> None:
     stored = FitConfig().to_dict()
-    for key in ("pb_decorrelation", "restart_finalists", "cold_windows"):
+    for key in ("pb_decorrelation", "restart_finalists", "cold_windows", "finalist_criterion"):
         del stored[key]  # a checkpoint written before these fields existed
     old = FitConfig.from_dict(stored)
     assert (old.pb_decorrelation, old.restart_finalists, old.cold_windows) == (0.0, 1, 0.0)
+    assert old.finalist_criterion == "closed_loop"
     assert FitConfig.from_dict(FitConfig().to_dict()) == FitConfig()  # complete: as given
     assert FitConfig().restart_finalists == 3 and FitConfig().pb_decorrelation == 5.0
+
+
+def test_lr_anneal_factor_against_its_literal_schedule() -> None:
+    from hprnnpb.learning import _anneal_factor
+
+    config = FitConfig(epochs=10, lr_anneal=0.5, lr_anneal_floor=0.2)
+    # epochs 0-4 at full rate, then 5..9 fall linearly from 1 to 0.2 (steps of 0.2)
+    expected = [1.0] * 5 + [1.0, 0.8, 0.6, 0.4, 0.2]
+    assert [_anneal_factor(config, e) for e in range(10)] == pytest.approx(expected)
+    assert _anneal_factor(FitConfig(epochs=10), 9) == 1.0  # off
+    with pytest.raises(ValueError, match=r"lr_anneal must be in \[0, 1\]"):
+        FitConfig(lr_anneal=1.5)
+    with pytest.raises(ValueError, match=r"lr_anneal_floor must be in \[0, 1\]"):
+        FitConfig(lr_anneal=0.5, lr_anneal_floor=-0.1)
+    with pytest.raises(ValueError, match="lr_anneal needs optimizer='adam'"):
+        FitConfig(optimizer="paper", lr_anneal=0.5)
+
+
+def test_lr_anneal_keeps_the_early_epochs_and_resumes_exactly(toy, tmp_path) -> None:
+    seqs, labels = toy
+    kw = dict(epochs=20, seed=1, restarts=1, progress=False)
+    plain = fit(HPRNNPB(SMALL, seed=0), seqs, labels, **kw)
+    m1 = HPRNNPB(SMALL, seed=0)
+    annealed = fit(m1, seqs, labels, lr_anneal=0.5, **kw)
+    # updates 0-9 at the full rates: the costs before updates 0-10 are the plain run's
+    assert annealed.loss_history[:11] == plain.loss_history[:11]
+    assert annealed.loss_history[11:] != plain.loss_history[11:]
+    ck = tmp_path / "run.resume.pt"
+
+    def crash(epoch: int, loss: float) -> None:
+        if epoch == 14:  # inside the annealed share
+            raise KeyboardInterrupt
+
+    with pytest.raises(KeyboardInterrupt):
+        fit(
+            HPRNNPB(SMALL, seed=0),
+            seqs,
+            labels,
+            lr_anneal=0.5,
+            callback=crash,
+            checkpoint=ck,
+            checkpoint_every=4,
+            **kw,
+        )
+    m2 = HPRNNPB(SMALL, seed=0)
+    resumed = fit(m2, seqs, labels, lr_anneal=0.5, resume=ck, **kw)
+    assert resumed.loss_history == annealed.loss_history
+    for a, b in zip(m1.state_dict().values(), m2.state_dict().values(), strict=True):
+        assert torch.equal(a, b)
