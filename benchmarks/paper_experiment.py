@@ -110,6 +110,7 @@ class Settings:
             restarts=1,
             pb_decay=0.0,
             pb_decorrelation=0.0,
+            lr_anneal=0.0,  # (an Adam schedule: the paper's rule has none)
             pb_gamma_max=self.paper_gamma_max,
         )
 

@@ -218,16 +218,18 @@ class FitConfig(_Config):
     Everything that changes what training computes is here; :func:`~hprnnpb.fit` takes the
     run-time extras (progress bar, callback, training checkpoints) as keywords.
 
-    The defaults are the recipe chosen on the project's development seeds (10-19, and new
-    shapes on 10-15; the evaluation seeds 0-9 were run once per recipe, after), E37:
+    The defaults are the recipe chosen on the project's development seeds (10-39, and new
+    shapes on 10-15; the evaluation seeds 0-9 were run once per recipe, after), E38:
     Adam, input noise 0.05, a Gaussian prior on rho (``pb_decay=0.01``: recognition and the
     closed loop), a prior against covariance of PB^d and PB^v (``pb_decorrelation=5``: the
-    movement unit stops carrying part of the colour), 6 restarts screened for 1000 epochs by
-    the PB assignment (colour on PB^d), and the 3 best of them trained to the end, the
-    training data choosing (``restart_finalists=3``: the intended assignment with both
-    separation scores above 1, then the lowest closed-loop error on the training
-    sequences). On the development seeds it met every goal for 9 of 10 (E13, the recipe
-    before it: 3) and kept the new-shapes bound.
+    movement unit stops carrying part of the colour), 8 restarts screened for 1000 epochs by
+    the PB assignment (colour on PB^d), the 3 best of them trained to the end
+    (``restart_finalists=3``) with Adam's rates falling to a tenth over the last half of
+    the epochs (``lr_anneal=0.5``: the closed loop), and the training data choosing among
+    them (``finalist_criterion="recognition"``: the intended assignment with both
+    separation scores above 1, then the training sequences recognised afresh as new
+    recordings would be, the fewest recognition errors and the lowest closed-loop error
+    from what was recognised).
 
     Every candidate is reported in ``docs/results/self_organisation.md``.
 
@@ -259,7 +261,8 @@ class FitConfig(_Config):
     :param lr_anneal: share of ``epochs``, at the end, over which Adam's step sizes (the
         weights' and rho's) fall linearly from their values to ``lr_anneal_floor`` times
         them (0: constant rates). The restarts' screening epochs keep the full rates when
-        this share fits after them. Not in the paper.
+        this share fits after them. The paper's optimizer (no Adam) ignores it. Not in the
+        paper.
     :param lr_anneal_floor: the rates' factor at the last epoch of ``lr_anneal``.
     :param grad_clip: scale the weights' gradient (all of it, one norm) down to this norm when
         it is larger (``None``: no clipping); rho is not clipped. Closed-loop runs can
@@ -352,7 +355,7 @@ class FitConfig(_Config):
     closed_loop_warmup: float = _opt(
         0.0, "share of the epochs over which closed_loop ramps up from 0 (teacher forcing)"
     )
-    lr_anneal: float = _opt(0.0, "share of the epochs, at the end, over which Adam's rates fall")
+    lr_anneal: float = _opt(0.5, "share of the epochs, at the end, over which Adam's rates fall")
     lr_anneal_floor: float = _opt(0.1, "the rates' factor at the end of lr_anneal")
     grad_clip: float | None = _opt(None, "clip the weights' gradient norm to this (None: off)")
     pb_decay: float = _opt(0.01, "weight of a Gaussian prior on rho: 0.5 x this x sum rho^2")
@@ -367,7 +370,7 @@ class FitConfig(_Config):
     pb_gamma_max: float | None = _opt(
         None, "'paper' optimizer: upper bound of the PB rate gamma (None: as printed)"
     )
-    restarts: int = _opt(6, "initialisations tried; the best on the training data goes on")
+    restarts: int = _opt(8, "initialisations tried; the best on the training data goes on")
     restart_epochs: int = _opt(1000, "epochs each restart trains before the choice")
     restart_finalists: int = _opt(
         3, "best screened restarts that train to the end; the training data's closed loop picks"
@@ -418,8 +421,6 @@ class FitConfig(_Config):
             raise ValueError(f"lr_anneal must be in [0, 1], got {self.lr_anneal}")
         if not 0.0 <= self.lr_anneal_floor <= 1.0:
             raise ValueError(f"lr_anneal_floor must be in [0, 1], got {self.lr_anneal_floor}")
-        if self.lr_anneal > 0 and self.optimizer != "adam":
-            raise ValueError(f"lr_anneal needs optimizer='adam', got {self.optimizer!r}")
         if self.grad_clip is not None:
             check_rate("grad_clip", self.grad_clip)
         if self.pb_gamma_max is not None:

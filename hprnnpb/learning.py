@@ -437,7 +437,7 @@ class _Run:
             rho_v.grad = None
         if config.grad_clip is not None:
             torch.nn.utils.clip_grad_norm_(list(model.parameters()), config.grad_clip)
-        if config.lr_anneal > 0:  # rates from the config (a resumed optimizer keeps none)
+        if config.lr_anneal > 0 and config.optimizer == "adam":  # the bases: the config's
             factor = _anneal_factor(config, epoch)
             bases = (config.lr, config.lr * config.ventral_lr_scale, config.pb_lr)
             for group, base in zip(self.opt.param_groups, bases, strict=True):

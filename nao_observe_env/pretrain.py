@@ -66,9 +66,9 @@ __all__ = [
 #: Closed-loop training (``FitConfig.closed_loop``, 10-30 % of the steps fed back in runs of
 #: 5-40, with a warm-up, with or without gradient clipping, from scratch or as fine-tuning)
 #: made every fill-in worse here (paper timing, every step: 3.6 / 4.3 / 8.5 / 16 px), so it
-#: is not used. Nor are fit's self-organisation defaults (the prior on rho and the restarts,
-#: made for the paper's PB assignment): the recipes set them off, and they were measured
-#: without them.
+#: is not used. Nor are fit's self-organisation defaults (the prior on rho, the restarts and
+#: the finalists' annealed rates, made for the paper's PB assignment): the recipes set them
+#: off, and they were measured without them.
 _FORWARD = FitConfig(
     epochs=3000,
     lr=3e-3,
@@ -76,6 +76,7 @@ _FORWARD = FitConfig(
     seed=1,
     pb_decay=0.0,
     pb_decorrelation=0.0,
+    lr_anneal=0.0,
     restarts=1,
     input_noise=0.05,
 )  # every field that differs from fit's defaults is spelled out

@@ -440,11 +440,12 @@ def test_the_finalists_assignment_rank() -> None:
 
 def test_a_stored_config_without_the_newer_keys_reads_as_the_run_it_was() -> None:
     stored = FitConfig().to_dict()
-    for key in ("pb_decorrelation", "restart_finalists", "cold_windows", "finalist_criterion"):
+    newer = ("pb_decorrelation", "restart_finalists", "cold_windows", "finalist_criterion")
+    for key in (*newer, "lr_anneal"):
         del stored[key]  # a checkpoint written before these fields existed
     old = FitConfig.from_dict(stored)
     assert (old.pb_decorrelation, old.restart_finalists, old.cold_windows) == (0.0, 1, 0.0)
-    assert old.finalist_criterion == "closed_loop"
+    assert (old.finalist_criterion, old.lr_anneal) == ("closed_loop", 0.0)
     assert FitConfig.from_dict(FitConfig().to_dict()) == FitConfig()  # complete: as given
     assert FitConfig().restart_finalists == 3 and FitConfig().pb_decorrelation == 5.0
 
@@ -456,19 +457,17 @@ def test_lr_anneal_factor_against_its_literal_schedule() -> None:
     # epochs 0-4 at full rate, then 5..9 fall linearly from 1 to 0.2 (steps of 0.2)
     expected = [1.0] * 5 + [1.0, 0.8, 0.6, 0.4, 0.2]
     assert [_anneal_factor(config, e) for e in range(10)] == pytest.approx(expected)
-    assert _anneal_factor(FitConfig(epochs=10), 9) == 1.0  # off
     with pytest.raises(ValueError, match=r"lr_anneal must be in \[0, 1\]"):
         FitConfig(lr_anneal=1.5)
     with pytest.raises(ValueError, match=r"lr_anneal_floor must be in \[0, 1\]"):
         FitConfig(lr_anneal=0.5, lr_anneal_floor=-0.1)
-    with pytest.raises(ValueError, match="lr_anneal needs optimizer='adam'"):
-        FitConfig(optimizer="paper", lr_anneal=0.5)
+    assert _anneal_factor(config.replace(lr_anneal=0.0), 9) == 1.0
 
 
 def test_lr_anneal_keeps_the_early_epochs_and_resumes_exactly(toy, tmp_path) -> None:
     seqs, labels = toy
     kw = dict(epochs=20, seed=1, restarts=1, progress=False)
-    plain = fit(HPRNNPB(SMALL, seed=0), seqs, labels, **kw)
+    plain = fit(HPRNNPB(SMALL, seed=0), seqs, labels, lr_anneal=0.0, **kw)
     m1 = HPRNNPB(SMALL, seed=0)
     annealed = fit(m1, seqs, labels, lr_anneal=0.5, **kw)
     # updates 0-9 at the full rates: the costs before updates 0-10 are the plain run's
