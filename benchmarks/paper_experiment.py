@@ -60,6 +60,7 @@ __all__ = [
     "Reproduction",
     "Settings",
     "analytic_dataset",
+    "evaluate_learning",
     "experiment_data",
     "generalisation",
     "learn_recognise_predict",
@@ -287,6 +288,29 @@ def learn_recognise_predict(
     :return: The trained model and what it learned, recognised and predicted.
     """
     model, training, trained = _train(train, optimizer, s, quiet, fit_config)
+    return evaluate_learning(model, training, trained, train, test, s)
+
+
+def evaluate_learning(
+    model: HPRNNPB,
+    training: Training | None,
+    trained: np.ndarray,
+    train: SequenceDataset,
+    test: SequenceDataset,
+    s: Settings,
+) -> LearningResult:
+    """Items 1-3 of a trained network: its PB self-organisation, the recognition of the
+    test set and the prediction from what was recognised.
+
+    :param model: the trained network.
+    :param training: its training summary (``None`` where there is none, e.g. one finalist).
+    :param trained: the trained PB activations, one row per training sequence.
+    :param train: the training set.
+    :param test: the test set.
+    :param s: the settings (the recognition recipe).
+
+    :return: What it learned, recognised and predicted.
+    """
     # 2. Recognition of new trajectories.
     recipe = s.trace_recipe
     pb, history = recognize(model, list(test.sequences), return_history=True, **recipe.kwargs())

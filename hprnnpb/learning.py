@@ -260,6 +260,7 @@ def fit(
     checkpoint: str | os.PathLike | None = None,
     checkpoint_every: int | None = None,
     resume: str | os.PathLike | None = None,
+    on_finalist: Callable[[int, HPRNNPB, PB, dict[str, Any]], None] | None = None,
     **overrides: Any,
 ) -> FitResult:
     """Train ``model`` in place on sequences of varying length (learning mode).
@@ -281,6 +282,12 @@ def fit(
     :param resume: a training checkpoint to continue from (the same model config, dataset and
         settings, except that ``epochs`` may differ); its epochs count towards
         ``epochs``.
+    :param on_finalist: with ``restart_finalists`` > 1, called as ``on_finalist(restart,
+        model, pb, scores)`` when a finalist has trained to the end: its restart index, its
+        network and trained PB (do not change them; copy what you keep) and
+        ``{"rank", "errors", "closed_loop"}`` (what the choice among finalists compares,
+        lowest first) with ``"loss_history"``, ``"seconds"`` and ``"diverged"``. A resumed
+        run does not announce the finalists that had finished before.
     :param overrides: :class:`~hprnnpb.FitConfig` fields.
 
     :return: A :class:`FitResult`.
@@ -349,7 +356,9 @@ def fit(
         run.restarts = {"scores": list(scores), "chosen": chosen}
         run.train(config.epochs, **train)
     else:
-        run = finals.train_all(model, batch, config, fingerprint, labels, criterion, scores, train)
+        run = finals.train_all(
+            model, batch, config, fingerprint, labels, criterion, scores, train, on_finalist
+        )
         chosen = finals.indices[finals.best]
     if run.model is not model:  # the winner of the restarts trained on a copy
         model.load_state_dict(run.model.state_dict())
@@ -692,6 +701,7 @@ class _Finalists:
         criterion: str,
         scores: tuple[float, ...],
         train: dict[str, Any],
+        on_finalist: Callable[[int, HPRNNPB, PB, dict[str, Any]], None] | None = None,
     ) -> _Run:
         """Train the finalists from ``stage`` on; return the kept one, as a run
         (``model``: the network restart 0 starts from)."""
@@ -722,6 +732,16 @@ class _Finalists:
                 errors, closed_loop = recognised_worst(run.model, pb, batch, labels)
             else:
                 errors, closed_loop = 0, closed_loop_worst(run.model, pb, batch)
+            if on_finalist is not None:
+                info = {
+                    "rank": rank,
+                    "errors": errors,
+                    "closed_loop": closed_loop,
+                    "loss_history": list(run.history),
+                    "seconds": run.seconds_before + run.seconds,
+                    "diverged": run.guard.diverged,
+                }
+                on_finalist(self.indices[stage], run.model, pb, info)
             self.done.append(
                 {
                     "rank": rank,
