@@ -218,8 +218,9 @@ class FitConfig(_Config):
     Everything that changes what training computes is here; :func:`~hprnnpb.fit` takes the
     run-time extras (progress bar, callback, training checkpoints) as keywords.
 
-    The defaults are the recipe chosen on the project's development seeds (10-39, and new
-    shapes on 10-15; the evaluation seeds 0-9 were run once per recipe, after), E38:
+    The defaults are the recipe chosen on the project's development seeds (10-39, then
+    checked on 40-49 and on new shapes with 10-15; the evaluation seeds 0-9 were run once
+    per recipe, after), E38:
     Adam, input noise 0.05, a Gaussian prior on rho (``pb_decay=0.01``: recognition and the
     closed loop), a prior against covariance of PB^d and PB^v (``pb_decorrelation=5``: the
     movement unit stops carrying part of the colour), 8 restarts screened for 1000 epochs by
