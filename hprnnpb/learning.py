@@ -221,6 +221,28 @@ def _anneal_factor(config: FitConfig, epoch: int) -> float:
     return config.lr_anneal_floor + (1.0 - config.lr_anneal_floor) * left
 
 
+def _check_schedules(stored: FitConfig, config: FitConfig, done: int) -> None:
+    """A run resumed with other ``epochs`` ends as an uninterrupted one only where the
+    schedules that depend on ``epochs`` (``lr_anneal``, ``closed_loop_warmup``) gave the
+    epochs already run the same values under both.
+
+    :raises ValueError: naming the epochs to resume with.
+    """
+    if stored.epochs == config.epochs:
+        return
+    for epoch in range(done):
+        if _anneal_factor(stored, epoch) != _anneal_factor(config, epoch) or (
+            _closed_loop_share(stored, epoch) != _closed_loop_share(config, epoch)
+        ):
+            raise ValueError(
+                f"this training checkpoint ran {done} epochs of a {stored.epochs}-epoch run "
+                "whose schedules depend on epochs (lr_anneal, closed_loop_warmup), and from "
+                f"epoch {epoch} on they differ under epochs={config.epochs}: resume it with "
+                f"epochs={stored.epochs}, or train runs you mean to extend with lr_anneal=0 "
+                "and closed_loop_warmup=0"
+            )
+
+
 def _epoch_inputs(batch: Batch, config: FitConfig, generator: torch.Generator) -> torch.Tensor:
     """The inputs of one epoch: noise on present coordinates, blanked frames."""
     inputs = batch.inputs
@@ -324,6 +346,7 @@ def fit(
         scores = tuple(state.restarts.get("scores", ()))
         chosen = state.restarts.get("chosen")
         finals = _Finalists.from_state(state.restarts, config)
+        _check_schedules(FitConfig.from_dict(state.fit_config), config, state.epoch)
         if finals is not None:
             finals.pending[finals.stage] = run
     elif config.restarts > 1 and config.epochs > config.restart_epochs:

@@ -202,6 +202,7 @@ def test_restarts_pick_the_best_screened_run_and_resume_exactly(toy, tmp_path) -
         pb_decay=0.0,
         restart_criterion="cost",
         restart_finalists=1,  # the screening's best alone (finalists: the tests below)
+        lr_anneal=0.0,  # extended on resume (8 -> 12 epochs)
     )
     a = fit(HPRNNPB(SMALL, seed=0), seqs, labels, progress=False, **kw)
     assert len(a.restart_scores) == 3 and a.restart_chosen == int(np.argmax(a.restart_scores))
@@ -301,8 +302,8 @@ def test_the_decorrelation_prior_decorrelates_the_pb(toy) -> None:
     from hprnnpb.cost import pb_cross_covariance
 
     seqs, labels = toy
-    kw = dict(epochs=20, seed=1, restarts=1, progress=False)
-    plain = fit(HPRNNPB(SMALL, seed=0), seqs, labels, **kw)
+    kw = dict(epochs=20, seed=1, restarts=1, lr_anneal=0.0, progress=False)
+    plain = fit(HPRNNPB(SMALL, seed=0), seqs, labels, pb_decorrelation=0.0, **kw)
     prior = fit(HPRNNPB(SMALL, seed=0), seqs, labels, pb_decorrelation=100.0, **kw)
     assert prior.config.pb_decorrelation == 100.0
     cov = [float(pb_cross_covariance(*r.pb.values)) for r in (plain, prior)]
@@ -495,3 +496,19 @@ def test_lr_anneal_keeps_the_early_epochs_and_resumes_exactly(toy, tmp_path) -> 
     assert resumed.loss_history == annealed.loss_history
     for a, b in zip(m1.state_dict().values(), m2.state_dict().values(), strict=True):
         assert torch.equal(a, b)
+    # 12 epochs of a 20-epoch run annealed from epoch 10: 40 epochs would not have
+    with pytest.raises(ValueError, match=r"from epoch 11 on they differ under epochs=40"):
+        fit(HPRNNPB(SMALL, seed=0), seqs, labels, lr_anneal=0.5, resume=ck, **{**kw, "epochs": 40})
+    early = tmp_path / "early.resume.pt"  # stopped before any annealed epoch: may be extended
+
+    def crash_early(epoch: int, loss: float) -> None:
+        if epoch == 6:
+            raise KeyboardInterrupt
+
+    with pytest.raises(KeyboardInterrupt):
+        fit(HPRNNPB(SMALL, seed=0), seqs, labels, lr_anneal=0.5, callback=crash_early,
+            checkpoint=early, checkpoint_every=2, **kw)  # fmt: skip
+    longer = {**kw, "epochs": 40}
+    whole = fit(HPRNNPB(SMALL, seed=0), seqs, labels, lr_anneal=0.5, **longer)
+    extended = fit(HPRNNPB(SMALL, seed=0), seqs, labels, lr_anneal=0.5, resume=early, **longer)
+    assert extended.loss_history == whole.loss_history

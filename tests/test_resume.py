@@ -21,8 +21,9 @@ from hprnnpb.cli import main as cli_main
 from .conftest import toy_sequences
 
 SMALL = HPConfig(n_dorsal=8, n_ventral=8)
-RECIPE = dict(
+RECIPE = dict(  # extended on resume (15 -> 40 epochs): no schedule that depends on epochs
     epochs=40,
+    lr_anneal=0.0,
     seed=3,
     input_noise=0.05,
     closed_loop=0.3,
@@ -72,6 +73,7 @@ def test_a_foreign_training_checkpoint_is_refused_naming_what_differs(tmp_path: 
         checkpoint=ck,
         checkpoint_every=2,
         epochs=4,
+        lr_anneal=0.0,  # extended to 6 epochs below
     )
     with pytest.raises(
         CheckpointError, match=r"another model config.*n_dorsal: checkpoint 8, now 9"
@@ -87,11 +89,22 @@ def test_a_foreign_training_checkpoint_is_refused_naming_what_differs(tmp_path: 
     with pytest.raises(
         CheckpointError, match=r"other fit settings.*lr: checkpoint 0\.003, now 0\.01"
     ):
-        fit(HPRNNPB(SMALL), seqs, labels, progress=False, resume=ck, epochs=6, lr=0.01)
+        fit(
+            HPRNNPB(SMALL),
+            seqs,
+            labels,
+            progress=False,
+            resume=ck,
+            epochs=6,
+            lr_anneal=0.0,
+            lr=0.01,
+        )
     other = [s + 0.01 for s in seqs]
     with pytest.raises(CheckpointError, match="another dataset"):
-        fit(HPRNNPB(SMALL), other, labels, progress=False, resume=ck, epochs=6)
-    fit(HPRNNPB(SMALL), seqs, labels, progress=False, resume=ck, epochs=6)  # epochs may change
+        fit(HPRNNPB(SMALL), other, labels, progress=False, resume=ck, epochs=6, lr_anneal=0.0)
+    fit(
+        HPRNNPB(SMALL), seqs, labels, progress=False, resume=ck, epochs=6, lr_anneal=0.0
+    )  # epochs may change
     junk = tmp_path / "junk.pt"
     junk.write_bytes(b"not a checkpoint")
     with pytest.raises(CheckpointError, match="not a readable hprnnpb training checkpoint"):
@@ -150,6 +163,8 @@ def test_cli_train_checkpoints_and_resumes(tmp_path: Path, toy_dataset) -> None:
         "--quiet",
         "--input-noise",
         "0.02",
+        "--lr-anneal",
+        "0",  # extended on resume (5 -> 12 epochs)
     ]
     assert cli_main([*base, "--out", str(tmp_path / "full.pt"), "--epochs", "12"]) == 0
     out = tmp_path / "part.pt"
