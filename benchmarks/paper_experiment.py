@@ -293,7 +293,7 @@ def learn_recognise_predict(
 
 def evaluate_learning(
     model: HPRNNPB,
-    training: Training | None,
+    training: Training,
     trained: np.ndarray,
     train: SequenceDataset,
     test: SequenceDataset,
@@ -303,7 +303,7 @@ def evaluate_learning(
     test set and the prediction from what was recognised.
 
     :param model: the trained network.
-    :param training: its training summary (``None`` where there is none, e.g. one finalist).
+    :param training: its training summary.
     :param trained: the trained PB activations, one row per training sequence.
     :param train: the training set.
     :param test: the test set.

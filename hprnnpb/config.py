@@ -374,7 +374,7 @@ class FitConfig(_Config):
     restarts: int = _opt(8, "initialisations tried; the best on the training data goes on")
     restart_epochs: int = _opt(1000, "epochs each restart trains before the choice")
     restart_finalists: int = _opt(
-        3, "best screened restarts that train to the end; the training data's closed loop picks"
+        3, "best screened restarts that train to the end; the training data pick one"
     )
     finalist_criterion: str = _opt(
         "recognition",
