@@ -105,7 +105,13 @@ def score_seed(seed: int, changes: dict[str, Any], finalists: int | None) -> dic
             loss_history=tuple(history),
         )
         learning = evaluate_learning(net, training, pb.numpy(), data.train, data.test, s)
-        errors, recognised = recognised_worst(net, pb, batch, train_labels)
+        # fit scored its own criterion already; only the other one is computed here
+        if config.finalist_criterion == "recognition":
+            errors, recognised = info["errors"], info["closed_loop"]
+            closed = closed_loop_worst(net, pb, batch)
+        else:
+            errors, recognised = recognised_worst(net, pb, batch, train_labels)
+            closed = info["closed_loop"]
         sep = learning.separation
         records.append(
             {
@@ -114,7 +120,7 @@ def score_seed(seed: int, changes: dict[str, Any], finalists: int | None) -> dic
                 "rank": info["rank"],
                 "errors": errors,
                 "recognised_worst": recognised,
-                "closed_loop": closed_loop_worst(net, pb, batch),
+                "closed_loop": closed,
                 "final_loss": training.final_loss,
                 "goals": learning.goals,
                 "all_goals": learning.all_goals,
@@ -224,7 +230,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     for seed in progress_bar(args.seeds, desc="seeds"):
         record = score_seed(seed, changes, args.finalists)
         atomic_write_bytes(seeds_dir / f"seed_{seed}.json", json.dumps(record, indent=1).encode())
-        picked = pick(record["finalists"], FitConfig().replace(**changes).finalist_criterion)
+        picked = pick(record["finalists"], record["config"]["finalist_criterion"])
         print(f"seed {seed}: kept restart {picked['restart']}, passes {_passes(picked)}")
     records = sorted(
         (json.loads(p.read_text()) for p in seeds_dir.glob("seed_*.json")),
