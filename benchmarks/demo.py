@@ -17,23 +17,32 @@ report) into ``--out``; nothing is trained.
 
 from __future__ import annotations
 
-import argparse
 import json
+import subprocess
+import sys
 import time
 from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
 
 import gymnasium as gym
 import numpy as np
 import torch
 
 import nao_observe_env  # noqa: F401  (registers the ids)
-from benchmarks import occlusion
-from benchmarks.report import Report, md_table
-from benchmarks.tracking import metrics, run_episode, write_gif
-from nao_observe_env.tracking import PController, load_policy, make_tracking_env, policy_path
-from nao_observe_env.wrappers import ForwardModelObservation
+from benchmarks.common.episodes import metrics, run_episode
+from benchmarks.common.report import Report, md_table, write_gif
+from benchmarks.common.trackers import METHODS
+from hpcommon.options import command_parser
+from nao_observe_env.policies.tracking import (
+    PController,
+    load_policy,
+    make_tracking_env,
+    policy_path,
+)
+from nao_observe_env.wrappers.forward_model import ForwardModelObservation
 
-__all__ = ["main"]
+__all__ = ["figures", "main", "markdown", "occluded_episode", "run"]
 
 
 def occluded_episode(seed: int = 3) -> tuple[list[np.ndarray], dict[str, float]]:
@@ -66,26 +75,70 @@ def occluded_episode(seed: int = 3) -> tuple[list[np.ndarray], dict[str, float]]
     return clip, stats
 
 
-def main(argv: Sequence[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(
-        prog="python -m benchmarks.demo", description=__doc__.split("\n")[0]
-    )
-    parser.add_argument("--out", default="reports", help="output folder (reports)")
-    parser.add_argument(
-        "--no-occlusion-benchmark", action="store_true", help="skip the quick occlusion numbers"
-    )
-    args = parser.parse_args(argv)
-    torch.set_num_threads(1)
-    t0 = time.perf_counter()
-    report = Report("demo", args.out)
-    lines = ["# The HP-RNNPB as a forward model in the loop", ""]
+def run(out: str | Path, occlusion_benchmark: bool = True) -> dict[str, Any]:
+    """The demo's episodes and, unless skipped, the quick occlusion benchmark (run as its own
+    command into ``out``, read from its JSON).
 
+    Prints one line per part as it ends. Nothing is written as demo.json: the payload is what
+    :func:`figures` and :func:`markdown` need.
+
+    :return: ``{"occluded": stats, "tracking": metrics or None, "occlusion": {timing:
+        {method: hidden RMSE px}} or None, "seconds"}``, with ``_occluded_clip`` and
+        ``_tracking_frames`` (the GIFs' frames) for :func:`figures`.
+    """
+    t0 = time.perf_counter()
     clip, stats = occluded_episode()
-    write_gif(report.out / "demo_occluded.gif", clip, fps=5, scale=3)
     print(
         f"occluded episode: {stats['hidden_steps']} of {stats['steps']} steps hidden, "
         f"fill-in RMSE {stats['fill_in_px']:.1f} px (head following the estimate)"
     )
+    tracking, frames = None, None
+    if policy_path("ppo_forward").exists():
+        env = make_tracking_env("ppo_forward", render_mode="rgb_array")
+        frames = []
+        try:
+            episode = run_episode(load_policy("ppo_forward"), env, 30_000, frames)
+        finally:
+            env.close()
+        tracking = metrics([episode])
+        print(f"ppo_forward: {json.dumps({k: round(v, 3) for k, v in tracking.items()})}")
+    occlusion = None
+    if occlusion_benchmark:
+        # another benchmark: run as its own command, read from its JSON
+        command = [sys.executable, "-m", "benchmarks.occlusion", "--quick", "--out"]
+        subprocess.run([*command, str(out)], check=True)
+        data = json.loads((Path(out) / "occlusion.json").read_text())
+        occlusion = {
+            timing: {m: T["rmse_hidden_px"][m] for m in METHODS}
+            for timing, T in data["timings"].items()
+        }
+    return {
+        "occluded": stats,
+        "tracking": tracking,
+        "occlusion": occlusion,
+        "seconds": time.perf_counter() - t0,
+        "_occluded_clip": clip,
+        "_tracking_frames": frames,
+    }
+
+
+def figures(report: Report, payload: dict[str, Any]) -> dict[str, str]:
+    """``demo_occluded.gif`` and, where ``ppo_forward`` ran, ``demo_tracking.gif``."""
+    names = {}
+    path = report.out / "demo_occluded.gif"
+    write_gif(path, payload["_occluded_clip"], fps=5, scale=3)
+    names["occluded"] = path.name
+    if payload["_tracking_frames"] is not None:
+        path = report.out / "demo_tracking.gif"
+        write_gif(path, payload["_tracking_frames"], fps=5, scale=3)
+        names["tracking"] = path.name
+    return names
+
+
+def markdown(payload: dict[str, Any], figs: dict[str, str]) -> str:
+    """The text of demo.md; ``figs`` as :func:`figures` returns them."""
+    stats = payload["occluded"]
+    lines = ["# The HP-RNNPB as a forward model in the loop", ""]
     lines += [
         "## 1. NaoObserveOccluded-v0: the head follows the forward model's estimate",
         "",
@@ -94,19 +147,11 @@ def main(argv: Sequence[str] | None = None) -> int:
         "(160x120). Cross: the detection; circle: the estimate; magenta tilted cross: the "
         "fill-in while the ball is hidden.",
         "",
-        "![occluded](demo_occluded.gif)",
+        f"![occluded]({figs['occluded']})",
         "",
     ]
-
-    if policy_path("ppo_forward").exists():
-        env = make_tracking_env("ppo_forward", render_mode="rgb_array")
-        frames: list[np.ndarray] = []
-        try:
-            episode = run_episode(load_policy("ppo_forward"), env, 30_000, frames)
-        finally:
-            env.close()
-        write_gif(report.out / "demo_tracking.gif", frames, fps=5, scale=3)
-        m = metrics([episode])
+    m = payload["tracking"]
+    if m is not None:
         lines += [
             "## 2. NaoObserveTracking-v0: the ppo_forward policy",
             "",
@@ -115,28 +160,38 @@ def main(argv: Sequence[str] | None = None) -> int:
                 [[f"{m['visible_px']:.1f}", f"{m['hidden_deg']:.1f}", f"{m['on_target']:.2f}"]],
             ),
             "",
-            "![tracking](demo_tracking.gif)",
+            f"![tracking]({figs['tracking']})",
             "",
         ]
-        print(f"ppo_forward: {json.dumps({k: round(v, 3) for k, v in m.items()})}")
-
-    if not args.no_occlusion_benchmark:
-        occlusion.main(["--quick", "--out", str(report.out)])
-        data = json.loads((report.out / "occlusion.json").read_text())
+    if payload["occlusion"] is not None:
+        methods = METHODS
         rows = [
-            [timing, *(f"{T['rmse_hidden_px'][m]:.1f}" for m in occlusion.METHODS)]
-            for timing, T in data["timings"].items()
+            [timing, *(f"{hidden[m]:.1f}" for m in methods)]
+            for timing, hidden in payload["occlusion"].items()
         ]
         lines += [
             "## 3. Object permanence (quick run): hidden RMSE in px",
             "",
-            md_table(["timing", *occlusion.METHODS], rows),
+            md_table(["timing", *methods], rows),
             "",
             "Full report: [occlusion.md](occlusion.md).",
             "",
         ]
-    lines += [f"Made in {time.perf_counter() - t0:.0f} s.", ""]
-    md = report.write_markdown("\n".join(lines))
+    lines += [f"Made in {payload['seconds']:.0f} s.", ""]
+    return "\n".join(lines)
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    parser = command_parser("python -m benchmarks.demo", __doc__, out="reports")
+    parser.add_argument(
+        "--no-occlusion-benchmark", action="store_true", help="skip the quick occlusion numbers"
+    )
+    args = parser.parse_args(argv)
+    torch.set_num_threads(1)
+    report = Report("demo", args.out)
+    payload = run(report.out, occlusion_benchmark=not args.no_occlusion_benchmark)
+    figs = figures(report, payload)
+    md = report.write_markdown(markdown(payload, figs))
     print(f"Report: {md}")
     return 0
 

@@ -9,7 +9,7 @@ random order at random times, every window after at least 8 s of visible ball. H
 steps where the env reports the ball not visible. Two head conditions: still, and a scripted
 yaw sinusoid (0.15 rad, 20 s period) that keeps the ball in the image.
 
-Every method gets the same observations in the reference frame (:mod:`benchmarks.streams`)
+Every method gets the same observations in the reference frame (:mod:`benchmarks.common.streams`)
 and is scored against the true projection there, in pixels at 160 x 120:
 
 - ``rmse_hidden_px``: RMSE of the estimate over the hidden steps;
@@ -18,29 +18,28 @@ and is scored against the true projection there, in pixels at 160 x 120:
 - ``by_window_s``: hidden RMSE per window length; ``error_vs_steps``: per step since the ball
   disappeared.
 
-Methods (:mod:`benchmarks.trackers`): the shipped HP-RNNPB forward model (online
+Methods (:mod:`benchmarks.common.trackers`): the shipped HP-RNNPB forward model (online
 recognition), ``cv2.KalmanFilter`` constant velocity / acceleration with (q, r) set for
 the lowest fill-in error on gaps cut into the pretraining episodes (and, as
 ``kalman_cv_ml`` / ``kalman_ca_ml``, by the likelihood of their innovations; never on these
 episodes), hold-last-seen, and the shipped Elman and GRU baselines (same data and budget as
-the HP-RNNPB; on the paper timing all three run in event time, see :mod:`hprnnpb.timing`).
+the HP-RNNPB; on the paper timing all three run in event time, see :mod:`hprnnpb.inference.timing`).
 Writes ``occlusion.json``, ``occlusion.md`` and ``occlusion_*.png``.
 """
 
 from __future__ import annotations
 
-import argparse
 import time
 from collections.abc import Sequence
-from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 import torch
 
-from benchmarks.report import Report, machine_meta, md_table, plt
-from benchmarks.streams import PX, Stream, head_sinusoid, record_stream
-from benchmarks.trackers import (
+from benchmarks.common.fill_in import WINDOWS_S, Scores, draw_episode, rmse, score
+from benchmarks.common.report import Report, machine_meta, md_table, plt
+from benchmarks.common.streams import PX, Stream, head_sinusoid, record_stream
+from benchmarks.common.trackers import (
     EXTRA_METHODS,
     METHODS,
     HoldLast,
@@ -50,117 +49,28 @@ from benchmarks.trackers import (
     Tracker,
     tune_kalman,
 )
+from hpcommon.options import command_parser
+from hpcommon.progress import progress_bar
 from hprnnpb import load
-from hprnnpb.baselines import load_predictor
-from hprnnpb.online import OnlineRecognizer
-from hprnnpb.progress import progress_bar
-from nao_observe_env.env import NaoObserveEnv
-from nao_observe_env.pretrain import record_forward_data
-from nao_observe_env.pretrained import baseline_path, find_forward_model
-from nao_observe_env.settings import EnvSettings
+from hprnnpb.baselines.files import load_predictor
+from hprnnpb.inference.online import OnlineRecognizer
+from nao_observe_env.envs.env import NaoObserveEnv
+from nao_observe_env.envs.settings import EnvSettings
+from nao_observe_env.training.pretrain import record_forward_data
+from nao_observe_env.wrappers.pretrained import baseline_path, find_forward_model
 
 __all__ = [
     "WINDOWS_S",
     "Scores",
     "draw_episode",
-    "evaluation_windows",
     "main",
     "run_timing",
     "score",
 ]
 
-#: Window lengths (s) of every evaluation episode.
-WINDOWS_S: tuple[float, ...] = (1.0, 2.0, 4.0, 8.0)
 #: Loops per evaluation episode (80 s either way).
 EPISODE_LOOPS = {"paper": 1, "smooth": 5}
 FIRST_SEED = 10_000
-VISIBLE_BEFORE_S = 8.0
-
-
-def evaluation_windows(rng: np.random.Generator, duration_s: float) -> list[tuple[float, float]]:
-    """The four windows in a random order at random times, each after >= 8 s visible."""
-    order = rng.permutation(np.array(WINDOWS_S))
-    slack = duration_s - 6.0 - order.sum() - len(order) * VISIBLE_BEFORE_S - 1.0
-    parts = rng.dirichlet(np.ones(len(order) + 1)) * slack
-    t, windows = 6.0, []
-    for length, extra in zip(order, parts[:-1], strict=True):
-        t += VISIBLE_BEFORE_S + extra
-        windows.append((round(t, 1), round(t + float(length), 1)))
-        t += float(length)
-    return windows
-
-
-def draw_episode(env: NaoObserveEnv, seed: int, primitive: str, colour: str) -> dict[str, Any]:
-    """Reset options of one evaluation episode: its windows drawn from ``seed`` (again while
-    the screen cannot cover one); ``env`` is left reset with them."""
-    rng = np.random.default_rng(seed)
-    duration = env.settings.schedule.duration_s
-    for _ in range(50):
-        windows = evaluation_windows(rng, duration)
-        options = {"primitive": primitive, "colour": colour, "occlusion": windows}
-        try:
-            env.reset(seed=seed, options=options)
-            return options
-        except ValueError:
-            continue
-    raise RuntimeError(f"no coverable windows for seed {seed}, {primitive}")
-
-
-@dataclass
-class Scores:
-    """Squared errors of one method, grouped for the report."""
-
-    hidden: list[float]
-    visible: list[float]
-    by_window: dict[str, list[float]]
-    by_step: dict[int, list[float]]
-
-    @classmethod
-    def empty(cls) -> Scores:
-        return cls([], [], {f"{w:g}": [] for w in WINDOWS_S}, {})
-
-
-def rmse(values: list[float]) -> float:
-    """Root mean of squared errors (NaN for none)."""
-    return float(np.sqrt(np.mean(values))) if values else float("nan")
-
-
-def _window_of(stream: Stream, start: int, dt: float) -> str | None:
-    t = start * dt
-    for a, b in stream.meta["occlusion"]:
-        if a - dt <= t <= b:
-            return f"{b - a:g}"
-    return None
-
-
-def score(tracker: Tracker, stream: Stream, dt: float, scores: Scores) -> np.ndarray:
-    """Run ``tracker`` over ``stream`` and add its squared errors; returns its estimates."""
-    tracker.reset()
-    estimates, prev_next = [], None
-    since = 0
-    gap_window: str | None = None
-    for t, (obs, truth, hidden) in enumerate(
-        zip(stream.observations(), stream.truth, stream.hidden, strict=True)
-    ):
-        step = tracker.step(obs)
-        estimates.append(step.estimate)
-        layer = int(np.argmax(np.abs(truth).reshape(-1, 2).sum(1)))
-        sl = slice(2 * layer, 2 * layer + 2)
-        if hidden:
-            if since == 0:
-                gap_window = _window_of(stream, t, dt)
-            since += 1
-            err = float((((step.estimate[sl] - truth[sl]) * PX) ** 2).sum())
-            scores.hidden.append(err)
-            scores.by_step.setdefault(since, []).append(err)
-            if gap_window is not None:
-                scores.by_window[gap_window].append(err)
-        else:
-            since = 0
-            if prev_next is not None:
-                scores.visible.append(float((((prev_next[sl] - truth[sl]) * PX) ** 2).sum()))
-        prev_next = step.next
-    return np.array(estimates)
 
 
 def methods_for(timing: str, models: dict[str, Any], kalman: dict[str, dict]) -> dict[str, Tracker]:
@@ -341,7 +251,8 @@ def markdown(payload: dict[str, Any], figs: dict[str, str]) -> str:
         ' through `OnlineRecognizer` with its default recognition (`method="ekf"`, as in the'
         " env wrapper) and the training PB table as its bank of hypotheses. Paper timing: the"
         " HP-RNNPB, Elman and GRU were trained on the waypoints and run in event time with the"
-        " dwell timing their checkpoints record (`hprnnpb.timing`); smooth timing: every step.",
+        " dwell timing their checkpoints record (`hprnnpb.inference.timing`); smooth timing:"
+        " every step.",
         "",
     ]
     for timing, T in payload["timings"].items():
@@ -394,9 +305,7 @@ def markdown(payload: dict[str, Any], figs: dict[str, str]) -> str:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(
-        prog="python -m benchmarks.occlusion", description=__doc__.split("\n")[0]
-    )
+    parser = command_parser("python -m benchmarks.occlusion", __doc__, out="reports")
     parser.add_argument("--quick", action="store_true", help="1 seed, smaller Kalman grid")
     parser.add_argument("--seeds", type=int, default=None, help="seeds per class (5; quick 1)")
     parser.add_argument(
@@ -406,7 +315,6 @@ def main(argv: Sequence[str] | None = None) -> int:
         default=["paper", "smooth"],
         help="timing presets (paper smooth)",
     )
-    parser.add_argument("--out", default="reports", help="output folder (reports)")
     args = parser.parse_args(argv)
     torch.set_num_threads(1)
     n_seeds = args.seeds or (1 if args.quick else 5)

@@ -21,90 +21,48 @@ stops at a non-finite cost, keeping the lowest-cost state. Writes ``paper_optimi
 
 from __future__ import annotations
 
-import argparse
-import time
 from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
 import torch
 
-from benchmarks.paper_experiment import Settings, experiment_data
-from benchmarks.report import Report, machine_meta, md_table, plt
-from hprnnpb import HPRNNPB, HPConfig, fit
-from hprnnpb.metrics import pb_separation
+from benchmarks.common.report import Report, machine_meta, md_table, plt
+from benchmarks.paper.optimizer import VARIANTS, run_variant
+from hpcommon.options import command_parser
 
-__all__ = ["VARIANTS", "main", "run_variant"]
-
-VARIANTS: tuple[str, ...] = ("literal", "bounded_gamma", "clipped_weights")
+__all__ = ["VARIANTS", "figures", "main", "markdown", "run", "run_variant"]
 
 
-def run_variant(name: str, epochs: int, gamma_max: float, seed: int = 2) -> dict[str, Any]:
-    """One paper-optimizer run of ``name`` on the reproduction's training data."""
-    data = experiment_data("analytic", Settings(), quiet=True).train
-    change = {"bounded_gamma": {"pb_gamma_max": gamma_max}, "clipped_weights": {"grad_clip": 1.0}}
-    config = (
-        Settings(model_seed=seed)
-        .fit_config("paper")
-        .replace(epochs=epochs, max_seconds=None, **change.get(name, {}))
-    )
-    model = HPRNNPB(HPConfig(n_features=data.n_features), seed=seed)
-    t0 = time.perf_counter()
-    result = fit(model, list(data.sequences), list(data.labels), config, progress=False)
-    history = np.array(result.loss_history)
-    sep = pb_separation(result.pb.numpy(), data.labels)
+def run(
+    epochs: int = 50_000, gamma_max: float = 1e-4, variants: Sequence[str] = VARIANTS
+) -> dict[str, Any]:
+    """One run of each variant (:func:`benchmarks.paper.optimizer.run_variant`): the payload
+    of paper_optimizer.json."""
+    runs = {name: run_variant(name, epochs, gamma_max) for name in variants}
     return {
-        "config": {
-            k: v
-            for k, v in config.to_dict().items()
-            if k in ("optimizer", "pb_gamma_max", "grad_clip", "input_noise", "seed")
-        },
-        "epochs": result.epochs,
-        "diverged": result.diverged,
-        "lowest_cost": float(history.min()) if history.size else float("nan"),
-        "lowest_at": int(history.argmin()) if history.size else -1,
-        "final_cost": result.final_loss,
-        "colour": {"unit": sep["colour"]["unit"], "score": sep["colour"]["score"]},
-        "movement": {"unit": sep["movement"]["unit"], "score": sep["movement"]["score"]},
-        "seconds": time.perf_counter() - t0,
-        "cost_every_100": history[::100].tolist(),
+        "runs": runs,
+        "epochs": epochs,
+        "gamma_max": gamma_max,
+        "meta": machine_meta(),
     }
 
 
-def main(argv: Sequence[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(
-        prog="python -m benchmarks.paper_optimizer", description=__doc__.split("\n")[0]
-    )
-    parser.add_argument("--epochs", type=int, default=50_000, help="epochs per run (50000)")
-    parser.add_argument("--gamma-max", type=float, default=1e-4, help="bound of gamma (1e-4)")
-    parser.add_argument(
-        "--variants",
-        nargs="+",
-        choices=VARIANTS,
-        default=list(VARIANTS),
-        help="variants to run (all)",
-    )
-    parser.add_argument("--out", default="reports", help="output folder (reports)")
-    args = parser.parse_args(argv)
-    torch.set_num_threads(1)
-    runs = {name: run_variant(name, args.epochs, args.gamma_max) for name in args.variants}
-    report = Report("paper_optimizer", args.out)
+def figures(report: Report, payload: dict[str, Any]) -> dict[str, str]:
+    """``paper_optimizer_cost.png``: the training cost of every variant."""
     fig, ax = plt.subplots(figsize=(7, 3.6))
-    for name, r in runs.items():
+    for name, r in payload["runs"].items():
         cost = np.array(r["cost_every_100"], dtype=float)
         ax.semilogy(np.arange(cost.size) * 100, cost, label=f"{name} ({r['epochs']} epochs)")
     ax.set_xlabel("epoch")
     ax.set_ylabel("training cost C (Eq. energy)")
     ax.set_title("the paper's optimizer: as printed and with one change each")
     ax.legend(fontsize=8)
-    fig_name = report.figure(fig, "cost")
-    payload = {
-        "runs": runs,
-        "epochs": args.epochs,
-        "gamma_max": args.gamma_max,
-        "meta": machine_meta(),
-    }
-    report.write_json(payload)
+    return {"cost": report.figure(fig, "cost")}
+
+
+def markdown(payload: dict[str, Any], figs: dict[str, str]) -> str:
+    """The text of paper_optimizer.md; ``figs`` as :func:`figures` returns them."""
     rows = [
         [
             name,
@@ -116,43 +74,61 @@ def main(argv: Sequence[str] | None = None) -> int:
             f"{r['movement']['unit']} / {r['movement']['score']:.2f}",
             f"{r['seconds']:.0f}",
         ]
-        for name, r in runs.items()
+        for name, r in payload["runs"].items()
     ]
-    md = report.write_markdown(
-        "\n".join(
-            [
-                "# The paper's optimizer",
-                "",
-                f"Up to {args.epochs} epochs each on the reproduction's analytic training data "
-                f"(model seed 2, input noise 0.05), {payload['meta']['date']}. *bounded_gamma*: "
-                f"gamma <= {args.gamma_max:g}; *clipped_weights*: the weights' gradient clipped "
-                "to norm 1.",
-                "",
-                md_table(
-                    [
-                        "variant",
-                        "epochs",
-                        "diverged",
-                        "lowest cost",
-                        "at epoch",
-                        "colour unit / score",
-                        "movement unit / score",
-                        "s",
-                    ],
-                    rows,
-                ),
-                "",
-                "The rule as printed makes the PB step M_gamma |mean delta| sum delta quadratic "
-                "in the back-propagated error: one epoch with a large error (the input noise is "
-                "drawn afresh every epoch) throws the PB far out, and the cost becomes non-finite "
-                "within a few epochs. Bounding gamma alone keeps the run finite.",
-                "",
-                f"![cost]({fig_name})",
-                "",
-            ]
-        )
+    return "\n".join(
+        [
+            "# The paper's optimizer",
+            "",
+            f"Up to {payload['epochs']} epochs each on the reproduction's analytic training "
+            f"data (model seed 2, input noise 0.05), {payload['meta']['date']}. "
+            f"*bounded_gamma*: gamma <= {payload['gamma_max']:g}; *clipped_weights*: the "
+            "weights' gradient clipped to norm 1.",
+            "",
+            md_table(
+                [
+                    "variant",
+                    "epochs",
+                    "diverged",
+                    "lowest cost",
+                    "at epoch",
+                    "colour unit / score",
+                    "movement unit / score",
+                    "s",
+                ],
+                rows,
+            ),
+            "",
+            "The rule as printed makes the PB step M_gamma |mean delta| sum delta quadratic "
+            "in the back-propagated error: one epoch with a large error (the input noise is "
+            "drawn afresh every epoch) throws the PB far out, and the cost becomes non-finite "
+            "within a few epochs. Bounding gamma alone keeps the run finite.",
+            "",
+            f"![cost]({figs['cost']})",
+            "",
+        ]
     )
-    for name, r in runs.items():
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    parser = command_parser("python -m benchmarks.paper_optimizer", __doc__, out="reports")
+    parser.add_argument("--epochs", type=int, default=50_000, help="epochs per run")
+    parser.add_argument("--gamma-max", type=float, default=1e-4, help="bound of gamma")
+    parser.add_argument(
+        "--variants",
+        nargs="+",
+        choices=VARIANTS,
+        default=list(VARIANTS),
+        help="variants to run (all)",
+    )
+    args = parser.parse_args(argv)
+    torch.set_num_threads(1)
+    payload = run(args.epochs, args.gamma_max, args.variants)
+    report = Report("paper_optimizer", args.out)
+    figs = figures(report, payload)
+    report.write_json(payload)
+    md = report.write_markdown(markdown(payload, figs))
+    for name, r in payload["runs"].items():
         print(
             f"{name}: {r['epochs']} epochs, diverged {r['diverged']}, lowest {r['lowest_cost']:.3f}"
         )

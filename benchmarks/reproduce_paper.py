@@ -6,36 +6,42 @@ coarse sampling ("PB representation with different speeds").
 
 Data (``--source analytic``, the default): the paper's curves seen through the observer's
 camera model with the paper's timing, resampled to 1.0 s for training and 2.0 s for coarse
-sampling (see :mod:`benchmarks.paper_experiment`). ``--source sim`` records the same sets
+sampling (see :mod:`benchmarks.paper.experiment`). ``--source sim`` records the same sets
 with the PyBullet simulator.
 
 Writes ``OUT/reproduce_paper.md``, ``OUT/reproduce_paper.json`` and
-``OUT/reproduce_paper_*.png``. The experiment is :mod:`benchmarks.paper_experiment` (its
-results :mod:`benchmarks.paper_results`), the figures :mod:`benchmarks.paper_figures`, the
-markdown :mod:`benchmarks.paper_report`.
+``OUT/reproduce_paper_*.png``. The experiment is :mod:`benchmarks.paper.experiment` (its
+results :mod:`benchmarks.paper.results`), the figures :mod:`benchmarks.paper.figures`, the
+markdown :mod:`benchmarks.paper.report`.
 """
 
 from __future__ import annotations
 
 import argparse
 import dataclasses
+import time
 from collections.abc import Sequence
 from pathlib import Path
 
 import torch
 
-from benchmarks.paper_experiment import (
+from benchmarks.common.report import Report, machine_meta
+from benchmarks.paper.experiment import (
     ExperimentData,
     Reproduction,
     Settings,
     experiment_data,
-    reproduce,
     run_one,
 )
-from benchmarks.paper_figures import run_figures
-from benchmarks.paper_report import markdown
-from benchmarks.paper_results import RunResult
-from benchmarks.report import Report
+from benchmarks.paper.figures import RunFigures, run_figures
+from benchmarks.paper.novel import novel_shapes
+from benchmarks.paper.report import markdown
+from benchmarks.paper.results import (
+    RunResult,
+    SeedSweep,
+)
+from benchmarks.sweep.trials import run_trials
+from hpcommon.options import command_parser
 
 __all__ = [
     "ExperimentData",
@@ -43,21 +49,24 @@ __all__ = [
     "RunResult",
     "Settings",
     "experiment_data",
+    "figures",
     "main",
+    "markdown",
+    "reproduce",
+    "run",
     "run_one",
+    "seed_sweep",
 ]
 
 
 def _parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(
-        prog="python -m benchmarks.reproduce_paper", description=__doc__.split("\n")[0]
-    )
+    parser = command_parser("python -m benchmarks.reproduce_paper", __doc__, out="reports")
     parser.add_argument("--quick", action="store_true", help="Adam only, under 2 minutes")
     parser.add_argument(
         "--source",
         choices=("analytic", "sim"),
         default="analytic",
-        help="training data: the analytic curves or the simulator's recordings (analytic)",
+        help="training data: the analytic curves or the simulator's recordings",
     )
     parser.add_argument(
         "--optimizer",
@@ -65,7 +74,6 @@ def _parser() -> argparse.ArgumentParser:
         default=None,
         help="default: adam with --quick, both otherwise",
     )
-    parser.add_argument("--out", default="reports", help="output folder (reports)")
     parser.add_argument("--seed", type=int, default=None, help="model seed (default 2)")
     parser.add_argument(
         "--epochs", type=int, default=None, help="Adam epochs (default: FitConfig's, 3000)"
@@ -74,9 +82,7 @@ def _parser() -> argparse.ArgumentParser:
         "--paper-seconds", type=float, default=None, help="time cap of 'paper' in s (150)"
     )
     parser.add_argument("--quiet", action="store_true", help="no progress bars")
-    parser.add_argument(
-        "--seeds", type=int, default=10, help="full run: Adam model seeds 0..N-1 (10)"
-    )
+    parser.add_argument("--seeds", type=int, default=10, help="full run: Adam model seeds 0..N-1")
     parser.add_argument(
         "--novel-seeds",
         type=int,
@@ -136,6 +142,85 @@ def _print_summary(result: Reproduction, md: Path) -> None:
     print(f"Report: {md}")
 
 
+def seed_sweep(seeds: Sequence[int], s: Settings, quiet: bool) -> SeedSweep:
+    """Items 1-5 with Adam for several model seeds: how robust the headline result is.
+
+    Each seed is one :func:`trial` (the same trial function as ``python -m
+    benchmarks.sweep``), run as Ray Tune trials when Ray is installed and in this process
+    otherwise.
+
+    :param seeds: the model seeds.
+    :param s: the settings (``model_seed`` is each seed in turn).
+    :param quiet: no progress bars.
+
+    :return: One trial record per seed.
+    """
+    configs = [
+        {
+            "seed": int(seed),
+            "items": 5,
+            "per_class": s.per_class,
+            "data_seed": s.data_seed,
+            **({} if s.epochs is None else {"epochs": s.epochs}),
+        }
+        for seed in seeds
+    ]
+    trials, engine = run_trials(configs, quiet=quiet)
+    return SeedSweep(tuple(trials), engine)
+
+
+def run(
+    source: str,
+    s: Settings,
+    optimizers: Sequence[str],
+    *,
+    quick: bool,
+    seeds: Sequence[int] = (),
+    compare: bool = False,
+    sim_vision: str = "render",
+    quiet: bool = False,
+    novel_seeds: Sequence[int] = (),
+) -> Reproduction:
+    """Run the whole reproduction: its ``to_json()`` is the payload of reproduce_paper.json.
+
+    :param source: "analytic" or "sim".
+    :param s: the settings.
+    :param optimizers: the optimizers to run items 1-5 with.
+    :param quick: a quick run (recorded in the results).
+    :param seeds: model seeds of the seed sweep (none: no sweep).
+    :param compare: also run Adam on the analytic data (for ``source="sim"``).
+    :param sim_vision: the simulator's vision, with ``source="sim"``.
+    :param quiet: no progress bars.
+    :param novel_seeds: model seeds of the new-shapes check (none: skipped).
+
+    :return: Everything the report needs.
+    """
+    t0 = time.perf_counter()
+    data = experiment_data(source, s, quiet=quiet, sim_vision=sim_vision)
+    data_seconds = time.perf_counter() - t0
+    runs = {opt: run_one(opt, data, s, quiet) for opt in optimizers}
+    machine = machine_meta()
+    sweep = seed_sweep(seeds, s, quiet) if seeds else None
+    analytic = None
+    if compare:
+        analytic = run_one("adam", experiment_data("analytic", s, quiet=True), s, quiet)
+    novel = None
+    if novel_seeds:
+        novel = novel_shapes(novel_seeds, epochs=s.epochs)
+    return Reproduction(
+        source, sim_vision, quick, s, data, data_seconds, machine, runs, sweep, analytic, novel
+    )
+
+
+#: The former name of :func:`run`.
+reproduce = run
+
+
+def figures(report: Report, result: Reproduction) -> dict[str, RunFigures]:
+    """Every run's figures (:func:`benchmarks.paper.figures.run_figures`), by optimizer."""
+    return {opt: run_figures(report, one, result.data) for opt, one in result.runs.items()}
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Run the reproduction and write its report.
 
@@ -151,7 +236,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     # Set-up.
     torch.set_num_threads(1)  # tiny matrices: one thread is fastest here (see docs/design.md)
     # Run.
-    result = reproduce(
+    result = run(
         args.source,
         settings,
         optimizers,
@@ -164,9 +249,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     )
     # Save.
     report = Report("reproduce_paper", args.out)
-    figures = {opt: run_figures(report, run, result.data) for opt, run in result.runs.items()}
+    figs = figures(report, result)
     report.write_json(result.to_json())
-    md = report.write_markdown(markdown(result, figures))
+    md = report.write_markdown(markdown(result, figs))
     _print_summary(result, md)
     return 0
 

@@ -21,7 +21,6 @@ Writes ``soak.json`` (``{"rss_growth_mb": {phase: x}, "fd_growth": {phase: n}, "
 
 from __future__ import annotations
 
-import argparse
 import gc
 import os
 import time
@@ -35,9 +34,10 @@ import numpy as np
 import torch
 
 import nao_observe_env  # noqa: F401  (registers the ids)
-from benchmarks.report import Report, machine_meta, md_table, plt
+from benchmarks.common.report import Report, machine_meta, md_table, plt
+from hpcommon.options import command_parser
 
-__all__ = ["PHASES", "fd_count", "main", "rss_mb"]
+__all__ = ["PHASES", "fd_count", "figures", "main", "markdown", "rss_mb", "run"]
 
 ENV_ID = "NaoObserveOccluded-v0"
 #: Phase -> steps (or cycles) of the full run.
@@ -66,7 +66,7 @@ def fd_count(pid: int | None = None) -> int:
 
 
 def _wrapped(vision: str) -> gym.Env:
-    from nao_observe_env.wrappers import ForwardModelObservation
+    from nao_observe_env.wrappers.forward_model import ForwardModelObservation
 
     return ForwardModelObservation(gym.make(ENV_ID, vision=vision))
 
@@ -166,23 +166,19 @@ def phase_subproc(n: int, errors: list[str]) -> Meter:
     return meter
 
 
-def main(argv: Sequence[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(
-        prog="python -m benchmarks.soak", description=__doc__.split("\n")[0]
-    )
-    parser.add_argument("--quick", action="store_true", help="a tenth of every phase")
-    parser.add_argument("--scale", type=float, default=None, help="share of every phase (1)")
-    parser.add_argument("--out", default="reports", help="output folder (reports)")
-    parser.add_argument(
-        "--phases", nargs="+", choices=list(PHASES), default=list(PHASES), help="phases to run"
-    )
-    args = parser.parse_args(argv)
-    torch.set_num_threads(1)
-    scale = args.scale if args.scale is not None else 0.1 if args.quick else 1.0
+def run(phases: Sequence[str], scale: float, quick: bool = False) -> dict[str, Any]:
+    """Run each phase and measure its growth: the payload of soak.json.
+
+    Prints one line per phase as it ends (a phase of the full run takes minutes).
+
+    :param phases: names of :data:`PHASES`, in the order to run them.
+    :param scale: share of each phase's steps (at least 10 run).
+    :param quick: recorded as the run's mode.
+    """
     errors: list[str] = []
     meters: dict[str, Meter] = {}
     seconds: dict[str, float] = {}
-    for name in args.phases:
+    for name in phases:
         n = max(10, int(PHASES[name] * scale))
         t0 = time.perf_counter()
         if name == "analytic_wrapped":
@@ -207,7 +203,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         "fd_growth_0": all(v <= 0 for v in fds.values()),
         "errors_0": not errors,
     }
-    payload: dict[str, Any] = {
+    return {
         "rss_growth_mb": rss,
         "fd_growth": fds,
         "steps": steps,
@@ -218,42 +214,66 @@ def main(argv: Sequence[str] | None = None) -> int:
             k: {"steps": m.steps, "rss_mb": m.rss, "fds": m.fds} for k, m in meters.items()
         },
         "error_messages": errors[:5],
-        "meta": {**machine_meta(), "mode": "quick" if args.quick else "full"},
+        "meta": {**machine_meta(), "mode": "quick" if quick else "full"},
     }
-    report = Report("soak", args.out)
-    fig, axes = plt.subplots(1, len(meters), figsize=(4 * len(meters), 3.2))
-    for ax, (name, m) in zip(np.atleast_1d(axes), meters.items(), strict=True):
-        ax.plot(m.steps, m.rss, "C0-")
-        ax.axvline(WARMUP * m.steps[-1], color="0.7", ls=":", label="end of warm-up")
+
+
+def figures(report: Report, payload: dict[str, Any]) -> dict[str, str]:
+    """``soak_memory.png``: resident memory through each phase."""
+    samples = payload["samples"]
+    fig, axes = plt.subplots(1, len(samples), figsize=(4 * len(samples), 3.2))
+    for ax, (name, m) in zip(np.atleast_1d(axes), samples.items(), strict=True):
+        ax.plot(m["steps"], m["rss_mb"], "C0-")
+        ax.axvline(WARMUP * m["steps"][-1], color="0.7", ls=":", label="end of warm-up")
         ax.set_title(name)
         ax.set_xlabel("cycles" if name == "make_close" else "env steps")
         ax.set_ylabel("resident memory (MB)" + (", all processes" if name == "subproc" else ""))
     np.atleast_1d(axes)[0].legend(fontsize=8)
-    fig_name = report.figure(fig, "memory")
-    report.write_json(payload)
-    rows = [[k, steps[k], f"{rss[k]:+.2f}", f"{fds[k]:+d}", f"{seconds[k]:.0f}"] for k in meters]
-    md = report.write_markdown(
-        "\n".join(
-            [
-                "# Soak",
-                "",
-                f"{payload['meta']['mode']} run, {payload['meta']['date']}: growth after the "
-                "first 10 % (warm-up) of each phase.",
-                "",
-                md_table(
-                    ["phase", "steps", "memory growth (MB)", "descriptor growth", "seconds"], rows
-                ),
-                "",
-                f"Errors: {len(errors)}.",
-                "",
-                md_table(["goal", "met"], [[g, v] for g, v in goals.items()]),
-                "",
-                f"![memory]({fig_name})",
-                "",
-            ]
-        )
+    return {"memory": report.figure(fig, "memory")}
+
+
+def markdown(payload: dict[str, Any], figs: dict[str, str]) -> str:
+    """The text of soak.md; ``figs`` as :func:`figures` returns them."""
+    rss, fds, steps = payload["rss_growth_mb"], payload["fd_growth"], payload["steps"]
+    seconds = payload["seconds"]
+    rows = [[k, steps[k], f"{rss[k]:+.2f}", f"{fds[k]:+d}", f"{seconds[k]:.0f}"] for k in steps]
+    return "\n".join(
+        [
+            "# Soak",
+            "",
+            f"{payload['meta']['mode']} run, {payload['meta']['date']}: growth after the "
+            "first 10 % (warm-up) of each phase.",
+            "",
+            md_table(
+                ["phase", "steps", "memory growth (MB)", "descriptor growth", "seconds"], rows
+            ),
+            "",
+            f"Errors: {payload['errors']}.",
+            "",
+            md_table(["goal", "met"], [[g, v] for g, v in payload["goals"].items()]),
+            "",
+            f"![memory]({figs['memory']})",
+            "",
+        ]
     )
-    print(f"errors: {len(errors)}; goals: {goals}")
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    parser = command_parser("python -m benchmarks.soak", __doc__, out="reports")
+    parser.add_argument("--quick", action="store_true", help="a tenth of every phase")
+    parser.add_argument("--scale", type=float, default=None, help="share of every phase (1)")
+    parser.add_argument(
+        "--phases", nargs="+", choices=list(PHASES), default=list(PHASES), help="phases to run"
+    )
+    args = parser.parse_args(argv)
+    torch.set_num_threads(1)
+    scale = args.scale if args.scale is not None else 0.1 if args.quick else 1.0
+    payload = run(args.phases, scale, quick=args.quick)
+    report = Report("soak", args.out)
+    figs = figures(report, payload)
+    report.write_json(payload)
+    md = report.write_markdown(markdown(payload, figs))
+    print(f"errors: {payload['errors']}; goals: {payload['goals']}")
     print(f"Report: {md}")
     return 0
 

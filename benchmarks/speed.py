@@ -4,7 +4,7 @@
 
 * ``train_epoch_ms``: one full learning epoch (forward + backward + Adam update) on 20
   sequences x 80 steps with 50 + 50 hidden units; ``reference`` is the literal step loop of
-  :mod:`hprnnpb.reference` batched over the 20 sequences, ``fast`` the fused path of
+  :mod:`hprnnpb.nn.reference` batched over the 20 sequences, ``fast`` the fused path of
   :meth:`HPRNNPB.forward`. Medians over repeats.
 * ``recognition_s``: one 80-step sequence recognised to convergence (max |delta rho| <= 1e-4)
   by :func:`recognize` (L-BFGS; Adam on the fast path is timed too), against a naive loop of
@@ -14,14 +14,14 @@
   ``wrapped_env_steps_per_s``: ``NaoObserveOccluded-v0`` through ``gym.make`` (its checker
   wrappers included), without and with ``ForwardModelObservation``, in the same run.
 * ``online_step_ms``: median and 95th percentile of one
-  :meth:`hprnnpb.online.OnlineRecognizer.step` with the shipped paper-timing forward model.
+  :meth:`hprnnpb.inference.online.OnlineRecognizer.step` with the shipped paper-timing forward
+  model.
 
 Writes ``OUT/speed.json``, ``OUT/speed.md`` and ``OUT/speed_times.png``.
 """
 
 from __future__ import annotations
 
-import argparse
 import statistics
 import time
 from collections.abc import Callable, Sequence
@@ -30,13 +30,14 @@ from typing import Any
 import numpy as np
 import torch
 
-from benchmarks.report import Report, machine_meta, md_table, plt
+from benchmarks.common.report import Report, machine_meta, md_table, plt
+from hpcommon.options import command_parser
 from hprnnpb import HPRNNPB, PB, HPConfig, fit, recognize
-from hprnnpb.cost import energy
-from hprnnpb.data import pad
-from hprnnpb.reference import reference_forward
+from hprnnpb.data.dataset import pad
+from hprnnpb.nn.cost import energy
+from hprnnpb.nn.reference import reference_forward
 
-__all__ = ["main", "median_seconds"]
+__all__ = ["figures", "main", "markdown", "median_seconds", "run"]
 
 N_SEQ, T_STEPS = 20, 80
 
@@ -99,7 +100,7 @@ def naive_recognition(model: HPRNNPB, x: np.ndarray, iterations: int = 300) -> N
 def env_speed(n_steps: int) -> dict[str, float] | None:
     """Steps per second of the env, or None where the simulator package lacks the probe."""
     try:
-        from nao_observe_env.benchmark import env_steps_per_s
+        from nao_observe_env.cli.speed import env_steps_per_s
     except ImportError:
         return None
     return {
@@ -112,7 +113,7 @@ def loop_speed(n_steps: int) -> dict[str, Any] | None:
     """The forward model in the loop: recogniser latency, and the registered occluded env
     through gym.make without and with the wrapper (analytic and rendered)."""
     try:
-        from nao_observe_env.benchmark import env_steps_per_s, online_step_ms
+        from nao_observe_env.cli.speed import env_steps_per_s, online_step_ms
     except ImportError:
         return None
     env_id = "NaoObserveOccluded-v0"
@@ -125,56 +126,47 @@ def loop_speed(n_steps: int) -> dict[str, Any] | None:
     return {"online_step_ms": online_step_ms(), "wrapped_env_steps_per_s": wrapped}
 
 
-def main(argv: Sequence[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(
-        prog="python -m benchmarks.speed", description=__doc__.split("\n")[0]
-    )
-    parser.add_argument("--out", default="reports", help="output folder (reports)")
-    parser.add_argument("--repeats", type=int, default=30, help="timed repeats per measure (30)")
-    parser.add_argument("--threads", type=int, default=1, help="torch threads (default 1)")
-    parser.add_argument(
-        "--env-steps", type=int, default=300, help="timed env steps per vision (300)"
-    )
-    parser.add_argument("--no-env", action="store_true", help="skip the env measurement")
-    parser.add_argument(
-        "--naive-iterations",
-        type=int,
-        default=300,
-        help="iterations of the naive recognition (300)",
-    )
-    args = parser.parse_args(argv)
-    torch.set_num_threads(args.threads)
+def run(
+    repeats: int = 30,
+    env_steps: int = 300,
+    no_env: bool = False,
+    naive_iterations: int = 300,
+) -> dict[str, Any]:
+    """Every measure, each against its reference: the payload of speed.json.
 
+    :param repeats: timed repeats per measure.
+    :param env_steps: timed env steps per vision.
+    :param no_env: skip the env and in-the-loop measures.
+    :param naive_iterations: iterations of the naive recognition actually timed (the time is
+        scaled to 300).
+    """
     seqs = paper_sized_data()
     model = HPRNNPB(HPConfig(), seed=0)
-    fast = median_seconds(train_epoch(HPRNNPB.forward, model, seqs), args.repeats)
+    fast = median_seconds(train_epoch(HPRNNPB.forward, model, seqs), repeats)
     model = HPRNNPB(HPConfig(), seed=0)
-    ref = median_seconds(train_epoch(reference_forward, model, seqs), max(5, args.repeats // 3))
+    ref = median_seconds(train_epoch(reference_forward, model, seqs), max(5, repeats // 3))
     epoch = {"reference": ref * 1e3, "fast": fast * 1e3, "ratio": fast / ref}
-    print(
-        f"train_epoch_ms: reference {ref * 1e3:.2f}, fast {fast * 1e3:.2f}, ratio {fast / ref:.3f}"
-    )
 
     trained = HPRNNPB(HPConfig(), seed=0)
     fit(trained, seqs, epochs=300, progress=False)
     x = seqs[3]
 
     def converge(method: str, iters: list[int]) -> Callable[[], None]:
-        def run() -> None:
+        def once() -> None:
             _, hist = recognize(
                 trained, x, method=method, iterations=1000, lr=0.05, tol=1e-4, return_history=True
             )
             iters.append(len(hist) - 1)
 
-        return run
+        return once
 
     iters_lbfgs: list[int] = []
     iters_adam: list[int] = []
     rec = median_seconds(converge("lbfgs", iters_lbfgs), repeats=5, warmup=1)
     rec_adam = median_seconds(converge("adam", iters_adam), repeats=3, warmup=1)
     t0 = time.perf_counter()
-    naive_recognition(trained, x, args.naive_iterations)
-    naive = (time.perf_counter() - t0) * 300 / args.naive_iterations
+    naive_recognition(trained, x, naive_iterations)
+    naive = (time.perf_counter() - t0) * 300 / naive_iterations
     recognition = {
         "fast": rec,
         "method": "lbfgs",
@@ -182,26 +174,12 @@ def main(argv: Sequence[str] | None = None) -> int:
         "adam_fast_path": rec_adam,
         "adam_iterations": int(statistics.median(iters_adam)),
         "naive_300_adam_reference": naive,
-        "naive_iterations_timed": args.naive_iterations,
+        "naive_iterations_timed": naive_iterations,
         "ratio": rec / naive,
     }
-    print(
-        f"recognition_s: {rec:.3f} (L-BFGS, {recognition['iterations']} iterations to tol 1e-4); "
-        f"Adam on the fast path {rec_adam:.3f} ({recognition['adam_iterations']} iterations); "
-        f"naive 300 Adam iterations on the reference: {naive:.2f} s"
-    )
 
-    envs = None if args.no_env else env_speed(args.env_steps)
-    if envs is not None:
-        print("env_steps_per_s: " + ", ".join(f"{k} {v:.0f}" for k, v in envs.items()))
-    loop = None if args.no_env else loop_speed(args.env_steps)
-    if loop is not None:
-        online = loop["online_step_ms"]
-        print(f"online_step_ms: median {online['median']:.3f}, p95 {online['p95']:.3f}")
-        print(
-            "wrapped_env_steps_per_s: "
-            + ", ".join(f"{k} {v:.0f}" for k, v in loop["wrapped_env_steps_per_s"].items())
-        )
+    envs = None if no_env else env_speed(env_steps)
+    loop = None if no_env else loop_speed(env_steps)
 
     payload: dict[str, Any] = {
         "meta": {**machine_meta(), "sequences": N_SEQ, "steps": T_STEPS, "hidden": "50 + 50"},
@@ -224,8 +202,14 @@ def main(argv: Sequence[str] | None = None) -> int:
         payload["goals"]["wrapped_analytic_ge_700"] = (
             loop["wrapped_env_steps_per_s"]["analytic_wrapped"] >= 700
         )
+    return payload
 
-    report = Report("speed", args.out)
+
+def figures(report: Report, payload: dict[str, Any]) -> dict[str, str]:
+    """``speed_times.png``: the learning epoch and the recognition against their references."""
+    epoch, recognition = payload["train_epoch_ms"], payload["recognition"]
+    naive, rec_adam = recognition["naive_300_adam_reference"], recognition["adam_fast_path"]
+    rec = recognition["fast"]
     fig, axes = plt.subplots(1, 2, figsize=(9, 3.2))
     axes[0].bar(["reference", "fast"], [epoch["reference"], epoch["fast"]], color=["0.6", "C0"])
     axes[0].set_ylabel("ms per epoch")
@@ -235,8 +219,15 @@ def main(argv: Sequence[str] | None = None) -> int:
     )
     axes[1].set_ylabel("seconds")
     axes[1].set_title("recognition of one 80-step sequence")
-    fig_name = report.figure(fig, "times")
-    report.write_json(payload)
+    return {"times": report.figure(fig, "times")}
+
+
+def markdown(payload: dict[str, Any], figs: dict[str, str]) -> str:
+    """The text of speed.md; ``figs`` as :func:`figures` returns them."""
+    epoch, recognition = payload["train_epoch_ms"], payload["recognition"]
+    naive, rec_adam = recognition["naive_300_adam_reference"], recognition["adam_fast_path"]
+    rec = recognition["fast"]
+    meta = payload["meta"]
     rows = [
         [
             "train epoch (ms)",
@@ -250,17 +241,18 @@ def main(argv: Sequence[str] | None = None) -> int:
     lines = [
         "# Speed",
         "",
-        f"{payload['meta']['date']}, torch {torch.__version__}, {args.threads} thread(s).",
+        f"{meta['date']}, torch {meta['torch']}, {meta['torch_threads']} thread(s).",
         "",
         md_table(["measure", "reference", "fast", "ratio"], rows),
         "",
-        f"![times]({fig_name})",
+        f"![times]({figs['times']})",
         "",
     ]
+    envs = payload.get("env_steps_per_s")
     if envs is not None:
         lines += [md_table(["env", "steps/s"], [[k, f"{v:.0f}"] for k, v in envs.items()]), ""]
-    if loop is not None:
-        online = loop["online_step_ms"]
+    if "online_step_ms" in payload:
+        online = payload["online_step_ms"]
         lines += [
             f"Online recognition step (shipped paper-timing model, {online['steps']} steps, "
             f"{100 * online['hidden_share']:.0f} % hidden): median {online['median']:.3f} ms, "
@@ -268,12 +260,58 @@ def main(argv: Sequence[str] | None = None) -> int:
             "",
             md_table(
                 ["NaoObserveOccluded-v0 via gym.make", "steps/s"],
-                [[k, f"{v:.0f}"] for k, v in loop["wrapped_env_steps_per_s"].items()],
+                [[k, f"{v:.0f}"] for k, v in payload["wrapped_env_steps_per_s"].items()],
             ),
             "",
         ]
     lines += [md_table(["goal", "met"], [[k, v] for k, v in payload["goals"].items()]), ""]
-    md = report.write_markdown("\n".join(lines))
+    return "\n".join(lines)
+
+
+def _print_summary(payload: dict[str, Any]) -> None:
+    epoch, recognition = payload["train_epoch_ms"], payload["recognition"]
+    print(
+        f"train_epoch_ms: reference {epoch['reference']:.2f}, fast {epoch['fast']:.2f}, "
+        f"ratio {epoch['ratio']:.3f}"
+    )
+    print(
+        f"recognition_s: {recognition['fast']:.3f} (L-BFGS, {recognition['iterations']} "
+        f"iterations to tol 1e-4); Adam on the fast path {recognition['adam_fast_path']:.3f} "
+        f"({recognition['adam_iterations']} iterations); naive 300 Adam iterations on the "
+        f"reference: {recognition['naive_300_adam_reference']:.2f} s"
+    )
+    envs = payload.get("env_steps_per_s")
+    if envs is not None:
+        print("env_steps_per_s: " + ", ".join(f"{k} {v:.0f}" for k, v in envs.items()))
+    if "online_step_ms" in payload:
+        online = payload["online_step_ms"]
+        print(f"online_step_ms: median {online['median']:.3f}, p95 {online['p95']:.3f}")
+        print(
+            "wrapped_env_steps_per_s: "
+            + ", ".join(f"{k} {v:.0f}" for k, v in payload["wrapped_env_steps_per_s"].items())
+        )
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    parser = command_parser("python -m benchmarks.speed", __doc__, out="reports")
+    parser.add_argument("--repeats", type=int, default=30, help="timed repeats per measure")
+    parser.add_argument("--threads", type=int, default=1, help="torch threads")
+    parser.add_argument("--env-steps", type=int, default=300, help="timed env steps per vision")
+    parser.add_argument("--no-env", action="store_true", help="skip the env measurement")
+    parser.add_argument(
+        "--naive-iterations",
+        type=int,
+        default=300,
+        help="iterations of the naive recognition",
+    )
+    args = parser.parse_args(argv)
+    torch.set_num_threads(args.threads)
+    payload = run(args.repeats, args.env_steps, args.no_env, args.naive_iterations)
+    _print_summary(payload)
+    report = Report("speed", args.out)
+    figs = figures(report, payload)
+    report.write_json(payload)
+    md = report.write_markdown(markdown(payload, figs))
     print(f"Report: {md}")
     return 0
 

@@ -2,7 +2,7 @@
 
     python -m benchmarks.tracking [--quick] [--out reports/] [--episodes N] [--vision render]
 
-Policies (:mod:`nao_observe_env.tracking`): ``p_centroid`` (proportional control on the
+Policies (:mod:`nao_observe_env.policies.tracking`): ``p_centroid`` (proportional control on the
 detected centroid), ``p_forward`` (the same on the forward model's next-step prediction),
 ``ppo`` / ``ppo_forward`` (and ``sac`` / ``sac_forward`` where shipped): plain vs
 forward-model observation. Seeds start at 30000 (never used in training); vision is the
@@ -27,8 +27,6 @@ Writes ``tracking.json`` (``{"policies": {name: {...}}, "episodes": n, "train_mi
 
 from __future__ import annotations
 
-import argparse
-import math
 import time
 from collections.abc import Sequence
 from typing import Any
@@ -36,10 +34,11 @@ from typing import Any
 import numpy as np
 import torch
 
-from benchmarks.report import Report, machine_meta, md_table, plt
-from hprnnpb.progress import progress_bar
-from nao_observe_env.gaze import camera_poses
-from nao_observe_env.tracking import (
+from benchmarks.common.episodes import metrics, run_episode
+from benchmarks.common.report import Report, machine_meta, md_table, plt, write_gif
+from hpcommon.options import command_parser
+from hpcommon.progress import progress_bar
+from nao_observe_env.policies.tracking import (
     LEARNED,
     POLICIES,
     load_policy,
@@ -48,8 +47,9 @@ from nao_observe_env.tracking import (
     policy_path,
 )
 
+__all__ = ["FIRST_SEED", "available_policies", "figures", "main", "markdown", "run"]
+
 FIRST_SEED = 30_000
-ON_TARGET = 0.1
 
 
 def available_policies() -> list[str]:
@@ -57,63 +57,63 @@ def available_policies() -> list[str]:
     return [p for p in POLICIES if p not in LEARNED or policy_path(p).exists()]
 
 
-def _angles(info: dict[str, Any], layout) -> tuple[float, float, float]:
-    """(gaze azimuth, ball azimuth, angle between them) in degrees; azimuths in the
-    observer's torso frame (0: straight ahead, positive: to its left)."""
-    rot, pos = camera_poses(np.asarray(info["head"], dtype=float), layout)
-    axis = rot[:, 0]
-    to_ball = np.asarray(info["ball_world"], dtype=float) - pos
-    to_ball /= np.linalg.norm(to_ball)
-    angle = math.degrees(math.acos(float(np.clip(axis @ to_ball, -1.0, 1.0))))
-    torso = layout.observer_torso_pose[:3, :3]
-    a, b = torso.T @ axis, torso.T @ to_ball
-    return math.degrees(math.atan2(a[1], a[0])), math.degrees(math.atan2(b[1], b[0])), angle
+def run(n: int, vision: str = "render", quick: bool = False) -> dict[str, Any]:
+    """Every available policy on ``n`` seeded episodes: the payload of tracking.json.
 
+    :param n: episodes per policy (seeds from :data:`FIRST_SEED`).
+    :param vision: the env's vision.
+    :param quick: recorded as the run's mode.
 
-def run_episode(policy: Any, env: Any, seed: int, frames: list | None = None) -> dict[str, Any]:
-    """One episode; returns the per-step record the metrics and figures use."""
-    obs, info = env.reset(seed=seed)
-    layout = env.unwrapped.layout
-    rec: dict[str, list] = {"err": [], "px": [], "hidden": [], "deg": [], "gaze": [], "ball": []}
-    while True:
-        e = (np.asarray(info["ball_uv"]) - 0.5) * 2
-        rec["err"].append(float(np.hypot(*e)) if np.all(np.isfinite(e)) else math.inf)
-        px = (np.asarray(info["ball_uv"]) - 0.5) * [160, 120]
-        rec["px"].append(float(np.hypot(*px)) if np.all(np.isfinite(px)) else math.inf)
-        rec["hidden"].append(not info["visible"])
-        gaze, ball, angle = _angles(info, layout)
-        rec["deg"].append(angle)
-        rec["gaze"].append(gaze)
-        rec["ball"].append(ball)
-        if frames is not None:
-            frames.append(env.render())
-        action, _ = policy.predict(obs, deterministic=True)
-        obs, _, terminated, truncated, info = env.step(action)
-        if terminated or truncated:
-            break
-    return {k: np.array(v) for k, v in rec.items()}
-
-
-def metrics(episodes: list[dict[str, np.ndarray]]) -> dict[str, float]:
-    visible, hidden, reacquire, on = [], [], [], []
-    for ep in episodes:
-        h, err = ep["hidden"], ep["err"]
-        visible += list(ep["px"][~h])
-        hidden += list(ep["deg"][h])
-        on += list(err < ON_TARGET)
-        for t in np.flatnonzero(h[:-1] & ~h[1:]) + 1:  # first visible step after a hidden one
-            later = np.flatnonzero(err[t:] < ON_TARGET)
-            reacquire.append(int(later[0]) if later.size else len(err) - t)
-    finite = [v for v in visible if math.isfinite(v)]
+    :return: The payload, with ``_examples`` (each policy's first episode) and ``_frames``
+        (the first ``ppo_forward`` episode's frames) for :func:`figures`; not JSON,
+        :func:`main` drops them before writing.
+    """
+    t0 = time.perf_counter()
+    results, examples, frames = {}, {}, []
+    for name in progress_bar(available_policies(), desc="tracking"):
+        policy = load_policy(name)
+        env = make_tracking_env(name, vision=vision, render_mode="rgb_array")
+        try:
+            episodes = []
+            for i in range(n):
+                record_frames = frames if name == "ppo_forward" and i == 0 else None
+                episodes.append(run_episode(policy, env, FIRST_SEED + i, record_frames))
+        finally:
+            env.close()
+        results[name] = metrics(episodes)
+        examples[name] = episodes[0]
+    train_minutes = {
+        name: policy_metadata(name).get("train_minutes") for name in results if name in LEARNED
+    }
+    goals = {}
+    if "ppo_forward" in results and "ppo" in results:
+        f, p, c = results["ppo_forward"], results["ppo"], results["p_centroid"]
+        goals = {
+            "hidden_le_half_ppo": f["hidden_deg"] <= 0.5 * p["hidden_deg"],
+            "hidden_le_half_p_centroid": f["hidden_deg"] <= 0.5 * c["hidden_deg"],
+            "visible_le_1.1_ppo": f["visible_px"] <= 1.1 * p["visible_px"],
+        }
     return {
-        "visible_px": float(np.mean(finite)) if finite else float("nan"),
-        "hidden_deg": float(np.mean(hidden)) if hidden else float("nan"),
-        "reacquire_steps": float(np.mean(reacquire)) if reacquire else float("nan"),
-        "on_target": float(np.mean(on)),
+        "policies": results,
+        "episodes": n,
+        "train_minutes": train_minutes,
+        "goals": goals,
+        "meta": {
+            **machine_meta(),
+            "vision": vision,
+            "first_seed": FIRST_SEED,
+            "seconds": time.perf_counter() - t0,
+            "mode": "quick" if quick else "full",
+        },
+        "_examples": examples,
+        "_frames": frames,
     }
 
 
-def figures(report: Report, examples: dict[str, dict[str, np.ndarray]]) -> dict[str, str]:
+def figures(report: Report, payload: dict[str, Any]) -> dict[str, str]:
+    """``tracking_gaze.png``, ``tracking_learning.png`` and, where ``ppo_forward`` ran,
+    ``tracking_ppo_forward.gif`` (key ``"ppo_forward"``); needs ``_examples`` and ``_frames``."""
+    examples: dict[str, dict[str, np.ndarray]] = payload["_examples"]
     names = {}
     fig, axes = plt.subplots(len(examples), 1, figsize=(10, 2.1 * len(examples)), sharex=True)
     for ax, (name, ep) in zip(np.atleast_1d(axes), examples.items(), strict=True):
@@ -142,85 +142,16 @@ def figures(report: Report, examples: dict[str, dict[str, np.ndarray]]) -> dict[
     if drawn:
         ax.legend(fontsize=8)
     names["learning"] = report.figure(fig, "learning")
+    if payload["_frames"]:
+        path = report.out / "tracking_ppo_forward.gif"
+        write_gif(path, payload["_frames"])
+        names["ppo_forward"] = path.name
     return names
 
 
-def write_gif(path, frames: list[np.ndarray], fps: float = 5.0, scale: int = 2) -> None:
-    """An animated GIF of uint8 RGB frames (nearest-neighbour upscaled ``scale`` times)."""
-    from PIL import Image
-
-    from hprnnpb.files import atomic_write
-
-    images = [
-        Image.fromarray(np.repeat(np.repeat(f, scale, axis=0), scale, axis=1)) for f in frames
-    ]
-    atomic_write(
-        path,
-        lambda f: images[0].save(
-            f,
-            format="GIF",
-            save_all=True,
-            append_images=images[1:],
-            duration=int(1000 / fps),
-            loop=0,
-        ),
-    )
-
-
-def main(argv: Sequence[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(
-        prog="python -m benchmarks.tracking", description=__doc__.split("\n")[0]
-    )
-    parser.add_argument("--quick", action="store_true", help="6 episodes per policy")
-    parser.add_argument("--episodes", type=int, default=None, help="per policy (20; quick 6)")
-    parser.add_argument("--vision", default="render", help="env vision (render)")
-    parser.add_argument("--out", default="reports", help="output folder (reports)")
-    args = parser.parse_args(argv)
-    torch.set_num_threads(1)
-    n = args.episodes or (6 if args.quick else 20)
-    t0 = time.perf_counter()
-    report = Report("tracking", args.out)
-    results, examples, frames = {}, {}, []
-    for name in progress_bar(available_policies(), desc="tracking"):
-        policy = load_policy(name)
-        env = make_tracking_env(name, vision=args.vision, render_mode="rgb_array")
-        try:
-            episodes = []
-            for i in range(n):
-                record_frames = frames if name == "ppo_forward" and i == 0 else None
-                episodes.append(run_episode(policy, env, FIRST_SEED + i, record_frames))
-        finally:
-            env.close()
-        results[name] = metrics(episodes)
-        examples[name] = episodes[0]
-    figs = figures(report, examples)
-    if frames:
-        write_gif(report.out / "tracking_ppo_forward.gif", frames)
-    train_minutes = {
-        name: policy_metadata(name).get("train_minutes") for name in results if name in LEARNED
-    }
-    goals = {}
-    if "ppo_forward" in results and "ppo" in results:
-        f, p, c = results["ppo_forward"], results["ppo"], results["p_centroid"]
-        goals = {
-            "hidden_le_half_ppo": f["hidden_deg"] <= 0.5 * p["hidden_deg"],
-            "hidden_le_half_p_centroid": f["hidden_deg"] <= 0.5 * c["hidden_deg"],
-            "visible_le_1.1_ppo": f["visible_px"] <= 1.1 * p["visible_px"],
-        }
-    payload = {
-        "policies": results,
-        "episodes": n,
-        "train_minutes": train_minutes,
-        "goals": goals,
-        "meta": {
-            **machine_meta(),
-            "vision": args.vision,
-            "first_seed": FIRST_SEED,
-            "seconds": time.perf_counter() - t0,
-            "mode": "quick" if args.quick else "full",
-        },
-    }
-    report.write_json(payload)
+def markdown(payload: dict[str, Any], figs: dict[str, str]) -> str:
+    """The text of tracking.md; ``figs`` as :func:`figures` returns them."""
+    results, train_minutes, goals = payload["policies"], payload["train_minutes"], payload["goals"]
     rows = [
         [
             name,
@@ -235,11 +166,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     lines = [
         "# Predictive tracking",
         "",
-        f"{n} seeded NaoObserveTracking-v0 episodes per policy (seeds from {FIRST_SEED}, "
-        f"{args.vision} vision), {payload['meta']['date']}. *visible*: mean px of the ball from "
-        "the image centre while seen; *hidden*: mean angle (deg) between the optical axis and "
-        "the true ball while hidden; *reacquire*: steps from reappearance to |e| < 0.1; "
-        "*on target*: share of steps with |e| < 0.1.",
+        f"{payload['episodes']} seeded NaoObserveTracking-v0 episodes per policy (seeds from "
+        f"{FIRST_SEED}, {payload['meta']['vision']} vision), {payload['meta']['date']}. "
+        "*visible*: mean px of the ball from the image centre while seen; *hidden*: mean angle "
+        "(deg) between the optical axis and the true ball while hidden; *reacquire*: steps from "
+        "reappearance to |e| < 0.1; *on target*: share of steps with |e| < 0.1.",
         "",
         md_table(
             [
@@ -260,10 +191,27 @@ def main(argv: Sequence[str] | None = None) -> int:
         f"![learning]({figs['learning']})",
         "",
     ]
-    if frames:
-        lines += ["![ppo_forward](tracking_ppo_forward.gif)", ""]
-    md = report.write_markdown("\n".join(lines))
-    for name, r in results.items():
+    if "ppo_forward" in figs:
+        lines += [f"![ppo_forward]({figs['ppo_forward']})", ""]
+    return "\n".join(lines)
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    parser = command_parser("python -m benchmarks.tracking", __doc__, out="reports")
+    parser.add_argument("--quick", action="store_true", help="6 episodes per policy")
+    parser.add_argument("--episodes", type=int, default=None, help="per policy (20; quick 6)")
+    parser.add_argument("--vision", default="render", help="env vision")
+    args = parser.parse_args(argv)
+    torch.set_num_threads(1)
+    n = args.episodes or (6 if args.quick else 20)
+    report = Report("tracking", args.out)
+    payload = run(n, args.vision, quick=args.quick)
+    figs = figures(report, payload)
+    payload.pop("_examples")
+    payload.pop("_frames")
+    report.write_json(payload)
+    md = report.write_markdown(markdown(payload, figs))
+    for name, r in payload["policies"].items():
         print(f"{name:>12}: " + ", ".join(f"{k} {v:.3f}" for k, v in r.items()))
     print(f"Report: {md}")
     return 0

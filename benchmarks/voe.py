@@ -20,7 +20,7 @@ Writes ``voe.json`` (``{"auc": {kind: x}, "kalman_auc": {kind: x}, "pairs": n}``
 
 from __future__ import annotations
 
-import argparse
+import json
 import time
 from collections.abc import Sequence
 from typing import Any
@@ -28,17 +28,18 @@ from typing import Any
 import numpy as np
 import torch
 
-from benchmarks.report import Report, machine_meta, md_table, plt
-from benchmarks.streams import Stream, record_stream
-from benchmarks.trackers import KalmanTracker, OnlineHPRNNPB, Tracker
+from benchmarks.common.report import Report, machine_meta, md_table, plt
+from benchmarks.common.streams import Stream, record_stream
+from benchmarks.common.trackers import KalmanTracker, OnlineHPRNNPB, Tracker
+from hpcommon.options import command_parser
+from hpcommon.progress import progress_bar
 from hprnnpb import load
-from hprnnpb.online import OnlineRecognizer
-from hprnnpb.progress import progress_bar
+from hprnnpb.inference.online import OnlineRecognizer
 from nao_observe_env import ENV_KWARGS
-from nao_observe_env.env import NaoObserveEnv
-from nao_observe_env.pretrained import find_forward_model
+from nao_observe_env.envs.env import NaoObserveEnv
+from nao_observe_env.wrappers.pretrained import find_forward_model
 
-__all__ = ["KINDS", "auc", "episode_score", "main", "run"]
+__all__ = ["KINDS", "auc", "episode_score", "figure", "kalman_setting", "main", "markdown", "run"]
 
 KINDS: tuple[str, ...] = ("colour", "jump_curve", "jump_off")
 FIRST_SEED = 20_000
@@ -80,7 +81,17 @@ def episode_score(values: np.ndarray, stream: Stream) -> float:
     return float(np.max(values[t : t + AFTER_STEPS]))
 
 
-def run(pairs: int, kalman: dict[str, float]) -> dict[str, Any]:
+def run(pairs: int, kalman: dict[str, Any], quick: bool = False) -> dict[str, Any]:
+    """Score ``pairs`` episode pairs per kind with both trackers: the payload of voe.json.
+
+    :param pairs: episode pairs per violation kind.
+    :param kalman: the CV Kalman filter's ``q``, ``r`` and where they came from (``source``).
+    :param quick: recorded as the run's mode.
+
+    :return: The payload, with ``_example`` (the first pair's streams and surprises, for
+        :func:`figure`; not JSON) that :func:`main` drops before writing.
+    """
+    t0 = time.perf_counter()
     env_kwargs = {**ENV_KWARGS[ENV_ID], "vision": "analytic"}
     env = NaoObserveEnv(**env_kwargs)
     fm = load(find_forward_model(env.settings))
@@ -117,10 +128,18 @@ def run(pairs: int, kalman: dict[str, float]) -> dict[str, Any]:
     }
     out["goals"] = {f"auc_{k}_ge_0.95": out["auc"][k] >= 0.95 for k in KINDS}
     out["_example"] = example
+    out["meta"] = {
+        **machine_meta(),
+        "mode": "quick" if quick else "full",
+        "seconds": time.perf_counter() - t0,
+        "env_id": ENV_ID,
+    }
     return out
 
 
-def figure(report: Report, example: dict[str, Any], dt: float) -> str:
+def figure(report: Report, payload: dict[str, Any], dt: float = 0.2) -> str:
+    """``voe_surprise.png``: the HP-RNNPB's surprise over the first pair (needs ``_example``)."""
+    example = payload["_example"]
     fig, ax = plt.subplots(figsize=(10, 3.6))
     for kind, colour in (("none", "C0"), ("jump_curve", "C3")):
         stream, values = example[kind]
@@ -136,67 +155,27 @@ def figure(report: Report, example: dict[str, Any], dt: float) -> str:
     return report.figure(fig, "surprise")
 
 
-def main(argv: Sequence[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(
-        prog="python -m benchmarks.voe", description=__doc__.split("\n")[0]
-    )
-    parser.add_argument("--quick", action="store_true", help="10 pairs per kind")
-    parser.add_argument("--pairs", type=int, default=None, help="pairs per kind (40; quick 10)")
-    parser.add_argument("--out", default="reports", help="output folder (reports)")
-    parser.add_argument(
-        "--kalman-q",
-        type=float,
-        default=None,
-        help="CV Kalman q (default: the tuned value in OUT/occlusion.json, else 1e-3)",
-    )
-    parser.add_argument("--kalman-r", type=float, default=None, help="CV Kalman r (see --kalman-q)")
-    args = parser.parse_args(argv)
-    torch.set_num_threads(1)
-    pairs = args.pairs or (10 if args.quick else 40)
-    kalman = {"q": 1e-3, "r": 3e-3, "source": "default"}
-    occlusion = Report("occlusion", args.out).out / "occlusion.json"
-    if occlusion.exists():
-        import json
-
-        tuned = json.loads(occlusion.read_text())["timings"]["paper"]["kalman"]["kalman_cv"]
-        kalman = {"q": tuned["q"], "r": tuned["r"], "source": str(occlusion)}
-    if args.kalman_q is not None:
-        kalman["q"], kalman["source"] = args.kalman_q, "--kalman-q"
-    if args.kalman_r is not None:
-        kalman["r"], kalman["source"] = args.kalman_r, "--kalman-r"
-    t0 = time.perf_counter()
-    result = run(pairs, kalman)
-    report = Report("voe", args.out)
-    fig = figure(report, result.pop("_example"), 0.2)
-    payload = {
-        **result,
-        "meta": {
-            **machine_meta(),
-            "mode": "quick" if args.quick else "full",
-            "seconds": time.perf_counter() - t0,
-            "env_id": ENV_ID,
-        },
-    }
-    report.write_json(payload)
+def markdown(payload: dict[str, Any], fig: str) -> str:
+    """The text of voe.md; ``fig`` is the file name :func:`figure` returned."""
     rows = [
         [
             k,
-            f"{result['auc'][k]:.3f}",
-            f"{result['kalman_auc'][k]:.3f}",
-            f"{np.nanmedian(result['scores']['hprnnpb'][k]):.3g}",
+            f"{payload['auc'][k]:.3f}",
+            f"{payload['kalman_auc'][k]:.3f}",
+            f"{np.nanmedian(payload['scores']['hprnnpb'][k]):.3g}",
         ]
         for k in KINDS
     ]
-    rows.append(["none", "", "", f"{np.nanmedian(result['scores']['hprnnpb']['none']):.3g}"])
-    md = "\n".join(
+    rows.append(["none", "", "", f"{np.nanmedian(payload['scores']['hprnnpb']['none']):.3g}"])
+    return "\n".join(
         [
             "# Violation of expectation",
             "",
-            f"{pairs} seeded episode pairs per kind ({ENV_ID} settings, analytic vision), "
-            f"{payload['meta']['date']}. Score: the largest surprise in the first {AFTER_STEPS} "
-            "steps after the ball reappears from the first window. AUC: impossible against "
-            "possible episodes (1 = always more surprised by the impossible). HP-RNNPB: the "
-            "shipped forward model through `OnlineRecognizer` with its default recognition "
+            f"{payload['pairs']} seeded episode pairs per kind ({ENV_ID} settings, analytic "
+            f"vision), {payload['meta']['date']}. Score: the largest surprise in the first "
+            f"{AFTER_STEPS} steps after the ball reappears from the first window. AUC: impossible "
+            "against possible episodes (1 = always more surprised by the impossible). HP-RNNPB: "
+            "the shipped forward model through `OnlineRecognizer` with its default recognition "
             '(`method="ekf"`, as in the env wrapper); its surprise is the squared error of the '
             "newest observation against the prediction made for it.",
             "",
@@ -210,15 +189,52 @@ def main(argv: Sequence[str] | None = None) -> int:
                 rows,
             ),
             "",
-            md_table(["goal", "met"], [[g, v] for g, v in result["goals"].items()]),
+            md_table(["goal", "met"], [[g, v] for g, v in payload["goals"].items()]),
             "",
             f"![surprise]({fig})",
             "",
         ]
     )
-    path = report.write_markdown(md)
-    print("auc: " + ", ".join(f"{k} {v:.3f}" for k, v in result["auc"].items()))
-    print("kalman_auc: " + ", ".join(f"{k} {v:.3f}" for k, v in result["kalman_auc"].items()))
+
+
+def kalman_setting(out: str, q: float | None, r: float | None) -> dict[str, Any]:
+    """The CV Kalman filter's noise: ``--kalman-q`` / ``--kalman-r``, else the tuned values in
+    OUT/occlusion.json, else q = 1e-3, r = 3e-3."""
+    kalman: dict[str, Any] = {"q": 1e-3, "r": 3e-3, "source": "default"}
+    occlusion = Report("occlusion", out).out / "occlusion.json"
+    if occlusion.exists():
+        tuned = json.loads(occlusion.read_text())["timings"]["paper"]["kalman"]["kalman_cv"]
+        kalman = {"q": tuned["q"], "r": tuned["r"], "source": str(occlusion)}
+    if q is not None:
+        kalman["q"], kalman["source"] = q, "--kalman-q"
+    if r is not None:
+        kalman["r"], kalman["source"] = r, "--kalman-r"
+    return kalman
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    parser = command_parser("python -m benchmarks.voe", __doc__, out="reports")
+    parser.add_argument("--quick", action="store_true", help="10 pairs per kind")
+    parser.add_argument("--pairs", type=int, default=None, help="pairs per kind (40; quick 10)")
+    parser.add_argument(
+        "--kalman-q",
+        type=float,
+        default=None,
+        help="CV Kalman q (default: the tuned value in OUT/occlusion.json, else 1e-3)",
+    )
+    parser.add_argument("--kalman-r", type=float, default=None, help="CV Kalman r (see --kalman-q)")
+    args = parser.parse_args(argv)
+    torch.set_num_threads(1)
+    pairs = args.pairs or (10 if args.quick else 40)
+    kalman = kalman_setting(args.out, args.kalman_q, args.kalman_r)
+    payload = run(pairs, kalman, quick=args.quick)
+    report = Report("voe", args.out)
+    fig = figure(report, payload)
+    payload.pop("_example")
+    report.write_json(payload)
+    path = report.write_markdown(markdown(payload, fig))
+    print("auc: " + ", ".join(f"{k} {v:.3f}" for k, v in payload["auc"].items()))
+    print("kalman_auc: " + ", ".join(f"{k} {v:.3f}" for k, v in payload["kalman_auc"].items()))
     print(f"Report: {path}")
     return 0
 

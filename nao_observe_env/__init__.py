@@ -2,17 +2,25 @@
 
 Importing the package registers the Gymnasium ids in :data:`ENV_IDS` (Gymnasium 1.x does not
 load plugin entry points); ``gym.make("nao_observe_env:NaoObserve-v0")`` imports it for you.
-The pure-numpy modules (:mod:`~nao_observe_env.primitives`, :mod:`~nao_observe_env.camera`,
-:mod:`~nao_observe_env.layout`, :mod:`~nao_observe_env.analytic`) import no simulator.
+The layers (``docs/architecture.md``): :mod:`~nao_observe_env.geometry` (NumPy only: the
+camera, kinematics, layout, movements, episodes), :mod:`~nao_observe_env.sim` (PyBullet),
+:mod:`~nao_observe_env.vision` (OpenCV), :mod:`~nao_observe_env.envs` (the env and its
+registration), :mod:`~nao_observe_env.wrappers` (the forward model in the loop),
+:mod:`~nao_observe_env.policies`, :mod:`~nao_observe_env.training` and
+:mod:`~nao_observe_env.cli`.
 """
 
 from __future__ import annotations
 
 from importlib.metadata import PackageNotFoundError, version
-from typing import Any
 
-import gymnasium
-from gymnasium.envs.registration import WrapperSpec
+from nao_observe_env.envs.registration import (
+    ENV_IDS,
+    ENV_KWARGS,
+    MAX_EPISODE_STEPS,
+    TRACKING_KWARGS,
+    register_envs,
+)
 
 try:  # one version for the whole distribution: pyproject reads hprnnpb.__version__
     __version__ = version("hprnnpb")
@@ -21,47 +29,4 @@ except PackageNotFoundError:  # pragma: no cover - running from a source tree, u
 
 __all__ = ["ENV_IDS", "ENV_KWARGS", "MAX_EPISODE_STEPS", "TRACKING_KWARGS", "__version__"]
 
-#: Registered ids, each with its default constructor keywords.
-ENV_KWARGS: dict[str, dict[str, Any]] = {
-    "NaoObserve-v0": {},
-    "NaoObserveOccluded-v0": {"occlusion": "random"},
-    # Predictive tracking (see TRACKING_KWARGS): fast enough that a reactive head lags, and
-    # the screen hides the ball once in every loop.
-    "NaoObserveTracking-v0": {
-        "timing": "smooth",
-        "speed": 3.0,
-        "loops": 4,
-        "occlusion": "per_loop",
-    },
-}
-#: Why ``NaoObserveTracking-v0`` is set as it is (measured, noise-free, head still): at speed
-#: 3 the smooth timing moves the ball by up to 3.4 deg a step (cosine) and 2.1 deg (square)
-#: as seen from the camera, against 1.15 and 0.69 at speed 1, so a head that only reacts to
-#: the last frame lags by at least 2 deg at the fastest point of every curve; a loop lasts
-#: 5.3 s (27 steps), an episode 4 loops (21 s, 107 steps), and ``"per_loop"`` hides the ball
-#: for 20-35 % of every loop (shortened where the ball would leave the screen's cover).
-TRACKING_KWARGS = ENV_KWARGS["NaoObserveTracking-v0"]
-#: Every registered id (tests are parametrised over this).
-ENV_IDS: tuple[str, ...] = tuple(ENV_KWARGS)
-#: Step cap at registration (Gymnasium's ``TimeLimit``), only a backstop: the env truncates
-#: itself when the presenter finishes its loops (399 steps for one "paper" loop at dt 0.2, 79
-#: for one "smooth" loop), and ``loops`` / ``dt`` / ``speed`` change that length, so a cap
-#: tied to one setting would silently cut the others. 100000 steps (250 paper loops) is far
-#: above any setting in use. (The env cannot warn about a shorter cap: ``gym.make`` gives the
-#: unwrapped env a spec without one.)
-MAX_EPISODE_STEPS = 100_000
-
-#: The registered ids' env checker (Gymnasium's, robust to a failed first call; see
-#: :mod:`nao_observe_env.env_checker`).
-_CHECKER = WrapperSpec("PassiveChecker", "nao_observe_env.env_checker:PassiveChecker", {})
-
-for _env_id, _kwargs in ENV_KWARGS.items():
-    if _env_id not in gymnasium.registry:
-        gymnasium.register(
-            id=_env_id,
-            entry_point="nao_observe_env.env:NaoObserveEnv",
-            max_episode_steps=MAX_EPISODE_STEPS,
-            kwargs=_kwargs,
-            disable_env_checker=True,
-            additional_wrappers=(_CHECKER,),
-        )
+register_envs()

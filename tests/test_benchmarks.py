@@ -90,7 +90,7 @@ def test_speed_writes_its_json(tmp_path: Path) -> None:
 def test_novel_shapes_vary_the_restarts_with_the_seed(monkeypatch: pytest.MonkeyPatch) -> None:
     # every restart after the first draws from FitConfig.seed: a sweep over model seeds that
     # left it at its default would train the same restarts for every seed
-    from benchmarks import paper_novel
+    from benchmarks.paper import novel as paper_novel
 
     seen = []
 

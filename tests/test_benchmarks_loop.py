@@ -9,8 +9,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from benchmarks import demo, occlusion, soak, sweep, tracking, voe
-from benchmarks.trackers import METHODS, HoldLast, KalmanTracker
+from benchmarks import demo, occlusion, soak, tracking, voe
+from benchmarks.common.trackers import METHODS, HoldLast, KalmanTracker
+from benchmarks.sweep import main as sweep
 
 
 def test_occlusion_quick(tmp_path: Path) -> None:
@@ -28,7 +29,7 @@ def test_occlusion_quick(tmp_path: Path) -> None:
 
 
 def test_occlusion_quick_paper_timing_meets_its_goals(tmp_path: Path) -> None:
-    """The shipped paper-timing model runs in event time (hprnnpb.timing): it fills in at
+    """The shipped paper-timing model runs in event time (hprnnpb.inference.timing): it fills in at
     under half the constant-velocity Kalman filter's error (every step, it held still)."""
     assert occlusion.main(["--quick", "--timings", "paper", "--out", str(tmp_path)]) == 0
     T = json.loads((tmp_path / "occlusion.json").read_text())["timings"]["paper"]
@@ -110,8 +111,8 @@ def test_sweep_in_process_and_grid_parsing(tmp_path: Path) -> None:
 
 
 def test_sweep_of_the_forward_model_pretraining(tmp_path: Path, monkeypatch) -> None:
-    from benchmarks import forward_trial as ft
-    from benchmarks.forward_trial import forward_trial
+    from benchmarks.sweep import forward_trial as ft
+    from benchmarks.sweep.forward_trial import forward_trial
 
     monkeypatch.setattr(ft, "DEFAULTS", {"per_class": 1, "loops": 1, "episodes": 1})
     small = {"seed": 1, "epochs": 15}
@@ -133,7 +134,8 @@ def test_sweep_of_the_forward_model_pretraining(tmp_path: Path, monkeypatch) -> 
 def test_the_seed_sweep_runs_in_process_without_ray(monkeypatch) -> None:
     import sys
 
-    from benchmarks.paper_experiment import Settings, seed_sweep
+    from benchmarks.paper.experiment import Settings
+    from benchmarks.reproduce_paper import seed_sweep
 
     monkeypatch.setitem(sys.modules, "ray", None)  # `import ray` raises ImportError
     sweep_result = seed_sweep([4], Settings(epochs=10, per_class=1), quiet=True)

@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from nao_observe_env.camera import (
+from nao_observe_env.geometry.camera import (
     Intrinsics,
     camera_pose,
     check_resolution,
@@ -20,7 +20,7 @@ from nao_observe_env.camera import (
     translation,
     view_matrix,
 )
-from nao_observe_env.nao_facts import BOTTOM_CAMERA
+from nao_observe_env.geometry.nao_facts import BOTTOM_CAMERA
 
 
 def test_camera_position_in_torso_at_zero_head() -> None:

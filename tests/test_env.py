@@ -14,9 +14,9 @@ from gymnasium.utils.env_checker import check_env as gym_check_env
 
 import nao_observe_env
 from nao_observe_env import ENV_IDS
-from nao_observe_env.env import NaoObserveEnv
-from nao_observe_env.episode import VIOLATIONS
-from nao_observe_env.primitives import TIMINGS
+from nao_observe_env.envs.env import NaoObserveEnv
+from nao_observe_env.geometry.episode import VIOLATIONS
+from nao_observe_env.geometry.primitives import TIMINGS
 
 
 def _make(env_id: str, **kw: object) -> gym.Env:

@@ -7,8 +7,9 @@ from pathlib import Path
 
 import pytest
 
-from benchmarks.finalists import main, pick, summarise
-from benchmarks.paper_experiment import Settings, experiment_data
+from benchmarks.finalists import main
+from benchmarks.paper.experiment import Settings, experiment_data
+from benchmarks.paper.finalists import pick, summarise
 from hprnnpb import HPRNNPB, HPConfig, fit
 
 TINY = {"restarts": 3, "restart_epochs": 3, "epochs": 6}

@@ -9,13 +9,13 @@ import numpy as np
 import pytest
 import torch
 
+from hpcommon.options import add_config_options, config_from_args, option_name
 from hprnnpb import HPRNNPB, EarlyStop, FitConfig, HPConfig, fit, recognize
-from hprnnpb.cli import build_parser
-from hprnnpb.data import pad
-from hprnnpb.learning import closed_loop_mask, cold_start_windows
-from hprnnpb.metrics import nearest_centroid
-from hprnnpb.options import add_config_options, config_from_args, option_name
-from hprnnpb.stopping import DivergenceGuard, EarlyStopping
+from hprnnpb.cli.main import build_parser
+from hprnnpb.data.dataset import pad
+from hprnnpb.evaluation.metrics import nearest_centroid
+from hprnnpb.training.schedules import closed_loop_mask, cold_start_windows
+from hprnnpb.training.stopping import DivergenceGuard, EarlyStopping
 
 SMALL = HPConfig(n_dorsal=6, n_ventral=6)
 
@@ -237,7 +237,7 @@ def test_restarts_pick_the_best_screened_run_and_resume_exactly(toy, tmp_path) -
 
 
 def test_seconds_count_every_restarts_screening(toy, monkeypatch) -> None:
-    import hprnnpb.learning as learning
+    import hprnnpb.training.run as learning
 
     class Clock:  # each reading advances one "second"
         now = 0.0
@@ -258,7 +258,7 @@ def test_seconds_count_every_restarts_screening(toy, monkeypatch) -> None:
 
 
 def test_the_assignment_criterion_rewards_what_on_pb_d(toy) -> None:
-    from hprnnpb.learning import assignment_score
+    from hprnnpb.evaluation.scores import assignment_score
 
     labels = ["a,x", "a,y", "b,x", "b,y"] * 3
     what_on_d = np.array(
@@ -280,7 +280,7 @@ def test_the_assignment_criterion_rewards_what_on_pb_d(toy) -> None:
 
 
 def test_pb_cross_covariance_is_the_squared_covariance() -> None:
-    from hprnnpb.cost import pb_cross_covariance
+    from hprnnpb.nn.cost import pb_cross_covariance
 
     rng = np.random.default_rng(0)
     d = rng.normal(size=(12, 2))
@@ -299,7 +299,7 @@ def test_pb_cross_covariance_is_the_squared_covariance() -> None:
 
 
 def test_the_decorrelation_prior_decorrelates_the_pb(toy) -> None:
-    from hprnnpb.cost import pb_cross_covariance
+    from hprnnpb.nn.cost import pb_cross_covariance
 
     seqs, labels = toy
     kw = dict(epochs=20, seed=1, restarts=1, lr_anneal=0.0, progress=False)
@@ -350,8 +350,8 @@ def _finalists_kw(**more):
 
 @pytest.mark.parametrize("criterion", ["closed_loop", "recognition"])
 def test_finalists_keep_the_one_the_training_data_prefer(toy, criterion) -> None:
-    from hprnnpb.data import pad
-    from hprnnpb.learning import closed_loop_worst, recognised_worst
+    from hprnnpb.data.dataset import pad
+    from hprnnpb.evaluation.scores import closed_loop_worst, recognised_worst
 
     seqs, _ = toy  # no labels: the cost criterion screens, the finalist criterion picks
     kw = _finalists_kw(finalist_criterion=criterion)
@@ -378,8 +378,8 @@ def test_finalists_keep_the_one_the_training_data_prefer(toy, criterion) -> None
 
 
 def test_recognised_worst_recognises_afresh_and_counts_wrong_labels(toy) -> None:
-    from hprnnpb.data import pad
-    from hprnnpb.learning import RECOGNITION_CHECK, closed_loop_worst, recognised_worst
+    from hprnnpb.data.dataset import pad
+    from hprnnpb.evaluation.scores import RECOGNITION_CHECK, closed_loop_worst, recognised_worst
 
     seqs, labels = toy
     model = HPRNNPB(SMALL, seed=0)
@@ -427,16 +427,16 @@ def test_finalists_resume_after_a_crash_like_an_uninterrupted_run(toy, tmp_path,
 
 
 def test_the_finalists_assignment_rank() -> None:
-    from hprnnpb.learning import _assignment_rank
+    from hprnnpb.evaluation.scores import assignment_rank
 
     labels = ["line,yellow", "line,green", "wave,yellow", "wave,green"] * 2
     colour = np.array([1.0, -1.0, 1.0, -1.0] * 2)
     movement = np.array([1.0, 1.0, -1.0, -1.0] * 2)
     jitter = np.array([0.1, -0.1] * 4)
-    assert _assignment_rank(np.stack([colour + jitter, movement], 1), labels, 1) == 0
-    assert _assignment_rank(np.stack([movement, colour], 1), labels, 1) == 2  # swapped
+    assert assignment_rank(np.stack([colour + jitter, movement], 1), labels, 1) == 0
+    assert assignment_rank(np.stack([movement, colour], 1), labels, 1) == 2  # swapped
     weak = movement * 0.1 + np.array([0.3, -0.3, -0.3, 0.3] * 2)  # "where" within-spread wide
-    assert _assignment_rank(np.stack([colour, weak], 1), labels, 1) == 1
+    assert assignment_rank(np.stack([colour, weak], 1), labels, 1) == 1
 
 
 def test_a_stored_config_without_the_newer_keys_reads_as_the_run_it_was() -> None:
@@ -452,17 +452,17 @@ def test_a_stored_config_without_the_newer_keys_reads_as_the_run_it_was() -> Non
 
 
 def test_lr_anneal_factor_against_its_literal_schedule() -> None:
-    from hprnnpb.learning import _anneal_factor
+    from hprnnpb.training.schedules import anneal_factor
 
     config = FitConfig(epochs=10, lr_anneal=0.5, lr_anneal_floor=0.2)
     # epochs 0-4 at full rate, then 5..9 fall linearly from 1 to 0.2 (steps of 0.2)
     expected = [1.0] * 5 + [1.0, 0.8, 0.6, 0.4, 0.2]
-    assert [_anneal_factor(config, e) for e in range(10)] == pytest.approx(expected)
+    assert [anneal_factor(config, e) for e in range(10)] == pytest.approx(expected)
     with pytest.raises(ValueError, match=r"lr_anneal must be in \[0, 1\]"):
         FitConfig(lr_anneal=1.5)
     with pytest.raises(ValueError, match=r"lr_anneal_floor must be in \[0, 1\]"):
         FitConfig(lr_anneal=0.5, lr_anneal_floor=-0.1)
-    assert _anneal_factor(config.replace(lr_anneal=0.0), 9) == 1.0
+    assert anneal_factor(config.replace(lr_anneal=0.0), 9) == 1.0
 
 
 def test_lr_anneal_keeps_the_early_epochs_and_resumes_exactly(toy, tmp_path) -> None:

@@ -5,9 +5,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from nao_observe_env.env import NaoObserveEnv
-from nao_observe_env.gaze import camera_poses, from_reference, to_reference
-from nao_observe_env.layout import DEFAULT_LAYOUT
+from nao_observe_env.envs.env import NaoObserveEnv
+from nao_observe_env.geometry.gaze import camera_poses, from_reference, to_reference
+from nao_observe_env.geometry.layout import DEFAULT_LAYOUT
 
 
 def test_camera_poses_match_the_camera_model() -> None:

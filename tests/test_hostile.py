@@ -10,7 +10,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 import nao_observe_env  # noqa: F401
-from nao_observe_env.env import NaoObserveEnv
+from nao_observe_env.envs.env import NaoObserveEnv
 
 FAST = {"vision": "analytic", "timing": "smooth"}
 SETTINGS = settings(
@@ -193,8 +193,8 @@ def test_any_constructor_keywords_build_or_raise_value_error(kwargs) -> None:
 
 
 def test_the_forward_model_wrapper_survives_bad_actions(tmp_path) -> None:
-    from nao_observe_env.pretrained import shipped_models
-    from nao_observe_env.wrappers import ForwardModelObservation
+    from nao_observe_env.wrappers.forward_model import ForwardModelObservation
+    from nao_observe_env.wrappers.pretrained import shipped_models
 
     if not any("smooth" in p.name for p in shipped_models()):
         pytest.skip("no shipped smooth-timing forward model")

@@ -17,9 +17,9 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from hprnnpb import CheckpointError, DatasetError, SequenceDataset, load, save
-from hprnnpb.cli import main as cli_main
-from hprnnpb.training_state import load_training_state
-from nao_observe_env.cli import main as nao_main
+from hprnnpb.cli.main import main as cli_main
+from hprnnpb.training.state import load_training_state
+from nao_observe_env.cli.main import main as nao_main
 
 FILE_SETTINGS = settings(
     max_examples=40, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture]

@@ -9,8 +9,8 @@ import numpy as np
 import pytest
 
 from hprnnpb import SequenceDataset, load
-from hprnnpb.cli import main
-from hprnnpb.metrics import (
+from hprnnpb.cli.main import main
+from hprnnpb.evaluation.metrics import (
     conditional_separation,
     nearest_centroid,
     pb_separation,

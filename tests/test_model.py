@@ -7,8 +7,8 @@ import pytest
 import torch
 
 from hprnnpb import HPRNNPB, PB, HPConfig
-from hprnnpb.recurrence import TanhRecurrence, tanh_recurrence
-from hprnnpb.reference import reference_forward
+from hprnnpb.nn.recurrence import TanhRecurrence, tanh_recurrence
+from hprnnpb.nn.reference import reference_forward
 
 
 def numpy_reference(model: HPRNNPB, x: np.ndarray, rho_d: np.ndarray, rho_v: np.ndarray):
@@ -145,19 +145,21 @@ def test_gradcheck_of_the_model_wrt_pb_and_weights(small: HPRNNPB) -> None:
 
 
 def test_torch_loop_path_agrees_with_numpy_path() -> None:
-    """The loops used off the CPU (torch) and on it (NumPy) compute the same thing."""
-    from hprnnpb import recurrence as r
+    """The kernels run on NumPy arrays (on the CPU) and torch tensors (elsewhere) alike."""
+    from hprnnpb.nn import kernels as k
 
     rng = np.random.default_rng(1)
     z, h0, a = rng.normal(size=(7, 3, 4)), rng.normal(size=(3, 4)), 0.3 * rng.normal(size=(4, 4))
     np.testing.assert_allclose(
-        r._forward_numpy(z, h0, a.T),
-        r._forward_torch(torch.tensor(z), torch.tensor(h0), torch.tensor(a.T)).numpy(),
+        k.hidden_loop(z, h0, a.T),
+        k.hidden_loop(torch.tensor(z), torch.tensor(h0), torch.tensor(a.T)).numpy(),
         atol=1e-12,
     )
-    g, s = rng.normal(size=(7, 3, 4)), rng.random((7, 3, 4))
+    g, h = rng.normal(size=(7, 3, 4)), np.tanh(rng.normal(size=(7, 3, 4)))
     for x, y in zip(
-        r._backward_numpy(g, s, a), r._backward_torch(*map(torch.tensor, (g, s, a))), strict=True
+        k.hidden_loop_backward(g, h, a),
+        k.hidden_loop_backward(*map(torch.tensor, (g, h, a))),
+        strict=True,
     ):
         np.testing.assert_allclose(x, y.numpy(), atol=1e-12)
 

@@ -7,10 +7,10 @@ import pytest
 import torch
 
 from hprnnpb import HPRNNPB, PB, EarlyStop, HPConfig, fit, generate, recognize
-from hprnnpb.cost import energy
-from hprnnpb.data import pad
-from hprnnpb.optim import AdaptiveRateGD, pb_learning_step
-from hprnnpb.recognition import _window_mask
+from hprnnpb.data.dataset import pad
+from hprnnpb.inference.recognition import _window_mask
+from hprnnpb.nn.cost import energy
+from hprnnpb.training.optim import AdaptiveRateGD, pb_learning_step
 
 SMALL = HPConfig(n_dorsal=8, n_ventral=8)
 

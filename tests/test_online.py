@@ -7,7 +7,7 @@ import pytest
 import torch
 
 from hprnnpb import PB, generate
-from hprnnpb.online import OnlineRecognizer, Prediction, default_candidates
+from hprnnpb.inference.online import OnlineRecognizer, Prediction, default_candidates
 
 
 @pytest.fixture

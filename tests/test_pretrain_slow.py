@@ -9,14 +9,14 @@ import numpy as np
 import pytest
 import torch
 
-from benchmarks.occlusion import Scores, score
-from benchmarks.streams import record_stream
-from benchmarks.trackers import OnlineHPRNNPB
+from benchmarks.common.fill_in import Scores, score
+from benchmarks.common.streams import record_stream
+from benchmarks.common.trackers import OnlineHPRNNPB
 from hprnnpb import load
-from hprnnpb.online import OnlineRecognizer
-from nao_observe_env.env import NaoObserveEnv
-from nao_observe_env.pretrain import RECIPES, pretrain
-from nao_observe_env.pretrained import find_forward_model
+from hprnnpb.inference.online import OnlineRecognizer
+from nao_observe_env.envs.env import NaoObserveEnv
+from nao_observe_env.training.pretrain import RECIPES, pretrain
+from nao_observe_env.wrappers.pretrained import find_forward_model
 
 
 def _hidden_rmse(checkpoint, streams) -> float:

@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from nao_observe_env.primitives import (
+from nao_observe_env.geometry.primitives import (
     DEFAULT_REACH,
     PRIMITIVES,
     ReachMapping,

@@ -38,8 +38,8 @@ def test_the_model_example_runs_as_written_and_predicts(tmp_path: Path, monkeypa
 def test_the_simulator_recipe_gives_a_bounded_closed_loop(tmp_path: Path, capsys) -> None:
     """`nao-observe record --dt 1.0` then `hprnnpb train` with its defaults (small: 2
     recordings per class, analytic vision), then `hprnnpb predict`."""
-    from hprnnpb.cli import main as hprnnpb_main
-    from nao_observe_env.cli import main as nao_main
+    from hprnnpb.cli.main import main as hprnnpb_main
+    from nao_observe_env.cli.main import main as nao_main
 
     data, model = tmp_path / "sim.npz", tmp_path / "sim_model.pt"
     args = ["record", "--out", str(data), "--dt", "1.0", "--per-class", "2", "--quiet"]

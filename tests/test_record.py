@@ -7,15 +7,15 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from hprnnpb.data import SequenceDataset
-from nao_observe_env.analytic import observe_trajectory
-from nao_observe_env.camera import Intrinsics, project
-from nao_observe_env.cli import main
-from nao_observe_env.env import NaoObserveEnv
-from nao_observe_env.episode import plan_episode
-from nao_observe_env.layout import DEFAULT_LAYOUT
-from nao_observe_env.primitives import sample_path
-from nao_observe_env.record import record_dataset, record_episode
+from hprnnpb.data.dataset import SequenceDataset
+from nao_observe_env.cli.main import main
+from nao_observe_env.envs.env import NaoObserveEnv
+from nao_observe_env.geometry.analytic import observe_trajectory
+from nao_observe_env.geometry.camera import Intrinsics, project
+from nao_observe_env.geometry.episode import plan_episode
+from nao_observe_env.geometry.layout import DEFAULT_LAYOUT
+from nao_observe_env.geometry.primitives import sample_path
+from nao_observe_env.training.record import record_dataset, record_episode
 
 
 def test_record_layout_matches_the_model() -> None:
@@ -137,12 +137,12 @@ def test_cli_bad_arguments(
 def test_cli_checks_the_output_name_before_recording(
     tmp_path: Path, capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch
 ) -> None:
-    import nao_observe_env.record
+    import nao_observe_env.training.record
 
     def no_recording(**_: object) -> None:
         raise AssertionError("recorded before checking --out")
 
-    monkeypatch.setattr(nao_observe_env.record, "record_dataset", no_recording)
+    monkeypatch.setattr(nao_observe_env.training.record, "record_dataset", no_recording)
     status = main(["record", "--out", str(tmp_path / "data.csv"), "--quiet"])
     assert status == 2 and "--out must end in .npz" in capsys.readouterr().err
 

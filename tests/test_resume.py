@@ -16,7 +16,7 @@ import pytest
 import torch
 
 from hprnnpb import HPRNNPB, CheckpointError, HPConfig, fit
-from hprnnpb.cli import main as cli_main
+from hprnnpb.cli.main import main as cli_main
 
 from .conftest import toy_sequences
 

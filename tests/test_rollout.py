@@ -7,7 +7,7 @@ import pytest
 import torch
 
 from hprnnpb import HPRNNPB, PB, HPConfig
-from hprnnpb.rollout import MixedRollout, mixed_rollout
+from hprnnpb.nn.rollout import MixedRollout, mixed_rollout
 
 
 def literal_rollout(model: HPRNNPB, x: torch.Tensor, pb: PB, keep: torch.Tensor, y0: torch.Tensor):

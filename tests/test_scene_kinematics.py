@@ -5,14 +5,14 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from nao_observe_env.kinematics import (
+from nao_observe_env.geometry.kinematics import (
     ARM_LOWER,
     ARM_UPPER,
     arm_frames,
     ball_positions,
     solve_ik,
 )
-from nao_observe_env.primitives import sample_path
+from nao_observe_env.geometry.primitives import sample_path
 
 
 def test_tool_point_reach_matches_nao_facts() -> None:

@@ -7,10 +7,10 @@ import sys
 import numpy as np
 import pytest
 
-from nao_observe_env.analytic import observe_trajectory
-from nao_observe_env.camera import Intrinsics, in_view_mask, project
-from nao_observe_env.layout import DEFAULT_LAYOUT
-from nao_observe_env.primitives import sample_path
+from nao_observe_env.geometry.analytic import observe_trajectory
+from nao_observe_env.geometry.camera import Intrinsics, in_view_mask, project
+from nao_observe_env.geometry.layout import DEFAULT_LAYOUT
+from nao_observe_env.geometry.primitives import sample_path
 
 
 def test_robots_fit_the_box_and_face_each_other() -> None:
@@ -49,9 +49,9 @@ def test_analytic_path_imports_no_simulator() -> None:
     import subprocess
 
     code = (
-        "import sys, nao_observe_env.analytic, nao_observe_env.primitives, "
-        "nao_observe_env.camera, nao_observe_env.layout, nao_observe_env.kinematics, "
-        "nao_observe_env.episode, nao_observe_env.nao_facts, nao_observe_env.checks\n"
+        "import sys, importlib, pkgutil, nao_observe_env.geometry as g, hpcommon.checks\n"
+        "for m in pkgutil.walk_packages(g.__path__, 'nao_observe_env.geometry.'):\n"
+        "    importlib.import_module(m.name)\n"
         "print(','.join(m for m in ('pybullet', 'cv2', 'torch') if m in sys.modules))"
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)

@@ -10,7 +10,7 @@ import cv2
 import numpy as np
 import pytest
 
-from nao_observe_env.episode import (
+from nao_observe_env.geometry.episode import (
     JUMP_OFF_M,
     OCCLUDER_HALF_EXTENTS,
     VIOLATIONS,
@@ -20,11 +20,11 @@ from nao_observe_env.episode import (
     random_windows,
     violation_step,
 )
-from nao_observe_env.kinematics import ARM_LOWER, ARM_UPPER, ball_positions
-from nao_observe_env.layout import DEFAULT_LAYOUT
-from nao_observe_env.nao_facts import BOTTOM_CAMERA, JOINTS
-from nao_observe_env.robot import nao_urdf
-from nao_observe_env.scene import NaoScene
+from nao_observe_env.geometry.kinematics import ARM_LOWER, ARM_UPPER, ball_positions
+from nao_observe_env.geometry.layout import DEFAULT_LAYOUT
+from nao_observe_env.geometry.nao_facts import BOTTOM_CAMERA, JOINTS
+from nao_observe_env.sim.robot import nao_urdf
+from nao_observe_env.sim.scene import NaoScene
 
 
 @pytest.fixture(scope="module")
@@ -208,7 +208,7 @@ def test_dropped_client_disconnects() -> None:
 
     import pybullet as p
 
-    from nao_observe_env.client import BulletClient
+    from nao_observe_env.sim.client import BulletClient
 
     client = BulletClient()
     cid = client.id

@@ -9,9 +9,10 @@ import pytest
 import torch
 
 from hprnnpb import HPRNNPB, HPConfig
-from hprnnpb.baselines import PredictorConfig, RecurrentPredictor, StreamingPredictor
-from hprnnpb.online import OnlineRecognizer
-from hprnnpb.timing import (
+from hprnnpb.baselines.predictor import PredictorConfig, RecurrentPredictor
+from hprnnpb.baselines.streaming import StreamingPredictor
+from hprnnpb.inference.online import OnlineRecognizer
+from hprnnpb.inference.timing import (
     METADATA_KEY,
     DwellTiming,
     PhaseTracker,

@@ -8,7 +8,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from nao_observe_env.tracking import (
+from nao_observe_env.policies.tracking import (
     LEARNED,
     POLICIES,
     PController,
@@ -17,12 +17,17 @@ from nao_observe_env.tracking import (
     policy_path,
     uses_forward_model,
 )
-from nao_observe_env.train_tracker import TrainConfig, _policy_kwargs, hyperparams, train_tracker
+from nao_observe_env.training.train_tracker import (
+    TrainConfig,
+    _policy_kwargs,
+    hyperparams,
+    train_tracker,
+)
 
 
 def test_the_p_controller_centres_a_still_ball_in_one_step() -> None:
     """Deadbeat gain: from any visible offset, one step turns the optical axis onto the ball."""
-    from nao_observe_env.env import NaoObserveEnv
+    from nao_observe_env.envs.env import NaoObserveEnv
 
     env = NaoObserveEnv(vision="analytic", timing="smooth", speed=0.01, noise_std=0.0)
     obs, info = env.reset(seed=0)

@@ -7,16 +7,10 @@ from collections.abc import Iterator
 import numpy as np
 import pytest
 
-from nao_observe_env.episode import plan_episode
-from nao_observe_env.scene import NaoScene
-from nao_observe_env.vision import (
-    COLOURS,
-    Detection,
-    detect,
-    draw_detections,
-    encode,
-    get_colour,
-)
+from nao_observe_env.geometry.colours import COLOURS, get_colour
+from nao_observe_env.geometry.episode import plan_episode
+from nao_observe_env.sim.scene import NaoScene
+from nao_observe_env.vision.detector import Detection, detect, draw_detections, encode
 
 FILTERS = list(COLOURS.values())
 

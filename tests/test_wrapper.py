@@ -12,12 +12,12 @@ from gymnasium.utils.env_checker import check_env
 
 import nao_observe_env  # noqa: F401  (registers the ids)
 from hprnnpb import load, read_metadata, save
-from hprnnpb.timing import dwell_timing_of
-from nao_observe_env.pretrain import pretrain
-from nao_observe_env.pretrained import find_forward_model
-from nao_observe_env.primitives import minimum_jerk
-from nao_observe_env.settings import EnvSettings
-from nao_observe_env.wrappers import SURPRISE_SCALE, ForwardModelObservation
+from hprnnpb.inference.timing import dwell_timing_of
+from nao_observe_env.envs.settings import EnvSettings
+from nao_observe_env.geometry.primitives import minimum_jerk
+from nao_observe_env.training.pretrain import pretrain
+from nao_observe_env.wrappers.forward_model import SURPRISE_SCALE, ForwardModelObservation
+from nao_observe_env.wrappers.pretrained import find_forward_model
 
 FAST = {"vision": "analytic", "timing": "smooth"}
 
@@ -44,7 +44,7 @@ def small_model(tmp_path_factory: pytest.TempPathFactory) -> Path:
 
 
 def pretrain_config():
-    from nao_observe_env.pretrain import RECIPES
+    from nao_observe_env.training.pretrain import RECIPES
 
     return RECIPES["smooth"][0].replace(epochs=60)
 
@@ -62,7 +62,7 @@ def test_pretraining_records_its_settings(small_model: Path) -> None:
 def test_pretraining_in_event_time_records_the_dwell_timing(tmp_path: Path) -> None:
     """The paper timing's data move, then hold: pretraining learns that timing, trains on the
     waypoints and records it, and the wrapper's recogniser steps in event time."""
-    from nao_observe_env.pretrain import RECIPES
+    from nao_observe_env.training.pretrain import RECIPES
 
     out = tmp_path / "forward_paper.pt"
     result = pretrain(

@@ -1,0 +1,118 @@
+"""Scoring a method's fill-in while the screen hides the ball: the evaluation episodes' windows,
+and the squared errors of hidden and visible steps, shared by the object-permanence
+benchmark and the forward-model sweep."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from benchmarks.common.streams import PX, Stream
+from benchmarks.common.trackers import (
+    Tracker,
+)
+from nao_observe_env.envs.env import NaoObserveEnv
+
+__all__ = [
+    "VISIBLE_BEFORE_S",
+    "WINDOWS_S",
+    "Scores",
+    "draw_episode",
+    "evaluation_windows",
+    "rmse",
+    "score",
+]
+
+#: Window lengths (s) of every evaluation episode.
+WINDOWS_S: tuple[float, ...] = (1.0, 2.0, 4.0, 8.0)
+
+
+VISIBLE_BEFORE_S = 8.0
+
+
+def evaluation_windows(rng: np.random.Generator, duration_s: float) -> list[tuple[float, float]]:
+    """The four windows in a random order at random times, each after >= 8 s visible."""
+    order = rng.permutation(np.array(WINDOWS_S))
+    slack = duration_s - 6.0 - order.sum() - len(order) * VISIBLE_BEFORE_S - 1.0
+    parts = rng.dirichlet(np.ones(len(order) + 1)) * slack
+    t, windows = 6.0, []
+    for length, extra in zip(order, parts[:-1], strict=True):
+        t += VISIBLE_BEFORE_S + extra
+        windows.append((round(t, 1), round(t + float(length), 1)))
+        t += float(length)
+    return windows
+
+
+def draw_episode(env: NaoObserveEnv, seed: int, primitive: str, colour: str) -> dict[str, Any]:
+    """Reset options of one evaluation episode: its windows drawn from ``seed`` (again while
+    the screen cannot cover one); ``env`` is left reset with them."""
+    rng = np.random.default_rng(seed)
+    duration = env.settings.schedule.duration_s
+    for _ in range(50):
+        windows = evaluation_windows(rng, duration)
+        options = {"primitive": primitive, "colour": colour, "occlusion": windows}
+        try:
+            env.reset(seed=seed, options=options)
+            return options
+        except ValueError:
+            continue
+    raise RuntimeError(f"no coverable windows for seed {seed}, {primitive}")
+
+
+@dataclass
+class Scores:
+    """Squared errors of one method, grouped for the report."""
+
+    hidden: list[float]
+    visible: list[float]
+    by_window: dict[str, list[float]]
+    by_step: dict[int, list[float]]
+
+    @classmethod
+    def empty(cls) -> Scores:
+        return cls([], [], {f"{w:g}": [] for w in WINDOWS_S}, {})
+
+
+def rmse(values: list[float]) -> float:
+    """Root mean of squared errors (NaN for none)."""
+    return float(np.sqrt(np.mean(values))) if values else float("nan")
+
+
+def _window_of(stream: Stream, start: int, dt: float) -> str | None:
+    t = start * dt
+    for a, b in stream.meta["occlusion"]:
+        if a - dt <= t <= b:
+            return f"{b - a:g}"
+    return None
+
+
+def score(tracker: Tracker, stream: Stream, dt: float, scores: Scores) -> np.ndarray:
+    """Run ``tracker`` over ``stream`` and add its squared errors; returns its estimates."""
+    tracker.reset()
+    estimates, prev_next = [], None
+    since = 0
+    gap_window: str | None = None
+    for t, (obs, truth, hidden) in enumerate(
+        zip(stream.observations(), stream.truth, stream.hidden, strict=True)
+    ):
+        step = tracker.step(obs)
+        estimates.append(step.estimate)
+        layer = int(np.argmax(np.abs(truth).reshape(-1, 2).sum(1)))
+        sl = slice(2 * layer, 2 * layer + 2)
+        if hidden:
+            if since == 0:
+                gap_window = _window_of(stream, t, dt)
+            since += 1
+            err = float((((step.estimate[sl] - truth[sl]) * PX) ** 2).sum())
+            scores.hidden.append(err)
+            scores.by_step.setdefault(since, []).append(err)
+            if gap_window is not None:
+                scores.by_window[gap_window].append(err)
+        else:
+            since = 0
+            if prev_next is not None:
+                scores.visible.append(float((((prev_next[sl] - truth[sl]) * PX) ** 2).sum()))
+        prev_next = step.next
+    return np.array(estimates)

@@ -1,0 +1,170 @@
+"""Shared report plumbing: every benchmark writes NAME.md, NAME.json and NAME_*.png."""
+
+from __future__ import annotations
+
+import json
+import os
+import platform
+import time
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Any
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt
+import numpy as np
+import torch
+
+from hpcommon.files import atomic_write, atomic_write_bytes
+
+__all__ = [
+    "Report",
+    "figure_link",
+    "fmt_px",
+    "goals_table",
+    "machine_meta",
+    "md_table",
+    "plt",
+    "unit_score",
+    "write_gif",
+]
+
+
+def _jsonable(obj: Any) -> Any:
+    if isinstance(obj, dict):
+        return {str(k): _jsonable(v) for k, v in obj.items()}
+    if isinstance(obj, list | tuple):
+        return [_jsonable(v) for v in obj]
+    if isinstance(obj, np.ndarray):
+        return _jsonable(obj.tolist())
+    if isinstance(obj, np.generic):
+        return obj.item()
+    if isinstance(obj, float) and not np.isfinite(obj):
+        return None
+    return obj
+
+
+class Report:
+    """Collects a benchmark's outputs in one folder.
+
+    :param name: the benchmark name (file stem).
+    :param out: the output folder.
+    """
+
+    def __init__(self, name: str, out: str | os.PathLike) -> None:
+        self.name = name
+        self.out = Path(out)
+        self.out.mkdir(parents=True, exist_ok=True)
+        self.figures: list[Path] = []
+
+    def figure(self, fig: plt.Figure, suffix: str) -> str:
+        """Save ``fig`` as NAME_suffix.png; returns the file name for markdown links."""
+        path = self.out / f"{self.name}_{suffix}.png"
+        atomic_write(path, lambda f: fig.savefig(f, format="png", dpi=110, bbox_inches="tight"))
+        plt.close(fig)
+        self.figures.append(path)
+        return path.name
+
+    def write_json(self, payload: dict) -> Path:
+        path = self.out / f"{self.name}.json"
+        atomic_write_bytes(path, json.dumps(_jsonable(payload), indent=2).encode())
+        return path
+
+    def write_markdown(self, text: str) -> Path:
+        path = self.out / f"{self.name}.md"
+        atomic_write_bytes(path, text.encode())
+        return path
+
+
+def machine_meta() -> dict[str, Any]:
+    """Where and with what a benchmark ran."""
+    return {
+        "date": time.strftime("%Y-%m-%d %H:%M:%S"),
+        "python": platform.python_version(),
+        "torch": torch.__version__,
+        "numpy": np.__version__,
+        "machine": platform.machine(),
+        "cpu_count": os.cpu_count(),
+        "torch_threads": torch.get_num_threads(),
+    }
+
+
+def md_table(header: list[str], rows: list[list[Any]]) -> str:
+    """A GitHub markdown table."""
+    lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
+    lines += ["| " + " | ".join(str(c) for c in row) + " |" for row in rows]
+    return "\n".join(lines)
+
+
+def figure_link(name: str, file: str) -> str:
+    """A markdown image link to a figure saved next to the report.
+
+    :param name: the alternative text.
+    :param file: the file name, as :meth:`Report.figure` returns it.
+
+    :return: ``"![name](file)"``.
+    """
+    return f"![{name}]({file})"
+
+
+def fmt_px(value: float, digits: int = 2) -> str:
+    """A length in pixels for a report table.
+
+    :param value: the length (px); non-finite values read "n/a".
+    :param digits: decimals.
+
+    :return: e.g. ``"1.25 px"``.
+    """
+    return f"{value:.{digits}f} px" if np.isfinite(value) else "n/a"
+
+
+def unit_score(sep: Mapping[str, Mapping[str, Any]], prop: str) -> str:
+    """The best unit and its score for one property of a separation record.
+
+    :param sep: a record shaped like :func:`hprnnpb.evaluation.metrics.pb_separation`'s result,
+        ``{prop: {"unit": name, "score": s, ...}}``.
+    :param prop: the property, e.g. ``"colour"`` or ``"movement"``.
+
+    :return: e.g. ``"pb_d / 14.71"``.
+    """
+    return f"{sep[prop]['unit']} / {sep[prop]['score']:.2f}"
+
+
+def goals_table(goals: Mapping[str, bool], descriptions: Mapping[str, str] | None = None) -> str:
+    """A markdown table of a benchmark's goals and whether each was met.
+
+    :param goals: goal name -> met.
+    :param descriptions: optional goal name -> what the goal asks, in words (adds a column).
+
+    :return: The table.
+    """
+    if descriptions is None:
+        return md_table(["goal", "met"], [[g, _yes_no(met)] for g, met in goals.items()])
+    rows = [[g, descriptions.get(g, ""), _yes_no(met)] for g, met in goals.items()]
+    return md_table(["goal", "what it asks", "met"], rows)
+
+
+def _yes_no(flag: bool) -> str:
+    return "yes" if flag else "no"
+
+
+def write_gif(path, frames: list[np.ndarray], fps: float = 5.0, scale: int = 2) -> None:
+    """An animated GIF of uint8 RGB frames (nearest-neighbour upscaled ``scale`` times)."""
+    from PIL import Image
+
+    images = [
+        Image.fromarray(np.repeat(np.repeat(f, scale, axis=0), scale, axis=1)) for f in frames
+    ]
+    atomic_write(
+        path,
+        lambda f: images[0].save(
+            f,
+            format="GIF",
+            save_all=True,
+            append_images=images[1:],
+            duration=int(1000 / fps),
+            loop=0,
+        ),
+    )

@@ -1,0 +1,289 @@
+"""Every method of the object-permanence and violation-of-expectation benchmarks, behind one
+interface: given the same stream of reference-frame rows (``None`` while nothing is seen),
+each returns its estimate of the current row, its prediction of the next one and how
+surprising the newest observation was.
+
+========== ===================================================================================
+name       method
+========== ===================================================================================
+hprnnpb    the HP-RNNPB forward model through :class:`hprnnpb.inference.online.OnlineRecognizer`
+kalman_cv  ``cv2.KalmanFilter``, constant velocity in (u, v); surprise: Mahalanobis innovation
+kalman_ca  ``cv2.KalmanFilter``, constant acceleration; surprise as above
+hold_last  the last seen position, held
+elman      an Elman RNN without PB (100 units), trained on the same data and budget
+gru        a GRU of about the HP-RNNPB's parameter count (40 units), same data and budget
+========== ===================================================================================
+
+The Kalman filters track the position of the colour layer last seen (a colour change alone
+does not move the position, so it does not surprise them: their AUC on the colour violation
+is measured, not assumed). Their noise is set on pretraining episodes, for the lowest fill-in
+error (``kalman_cv``, ``kalman_ca``) and by maximum likelihood (``kalman_cv_ml``,
+``kalman_ca_ml``); see :func:`tune_kalman`.
+"""
+
+from __future__ import annotations
+
+import itertools
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import cv2
+import numpy as np
+
+from hprnnpb.baselines.predictor import RecurrentPredictor
+from hprnnpb.baselines.streaming import StreamingPredictor
+from hprnnpb.inference.online import OnlineRecognizer
+from hprnnpb.inference.timing import dwell_timing_of
+
+__all__ = [
+    "EXTRA_METHODS",
+    "METHODS",
+    "HoldLast",
+    "KalmanTracker",
+    "OnlineHPRNNPB",
+    "RNNTracker",
+    "Step",
+    "Tracker",
+    "tune_kalman",
+]
+
+#: Method names, in report order (JSON keys).
+METHODS: tuple[str, ...] = ("hprnnpb", "kalman_cv", "kalman_ca", "hold_last", "elman", "gru")
+#: The Kalman filters again with their noise set by maximum likelihood (see tune_kalman).
+EXTRA_METHODS: tuple[str, ...] = ("kalman_cv_ml", "kalman_ca_ml")
+
+
+@dataclass(frozen=True)
+class Step:
+    """One tracker step: estimate and next-row prediction (2k,), and the surprise."""
+
+    estimate: np.ndarray
+    next: np.ndarray
+    surprise: float
+
+
+class Tracker:
+    """Interface: :meth:`reset`, then :meth:`step` once per time step."""
+
+    name = "tracker"
+
+    def reset(self) -> None:
+        raise NotImplementedError
+
+    def step(self, row: np.ndarray | None) -> Step:
+        raise NotImplementedError
+
+
+class OnlineHPRNNPB(Tracker):
+    """The HP-RNNPB forward model (the recogniser the wrapper uses)."""
+
+    name = "hprnnpb"
+
+    def __init__(self, recognizer: OnlineRecognizer) -> None:
+        self.recognizer = recognizer
+
+    def reset(self) -> None:
+        self.recognizer.reset()
+
+    def step(self, row: np.ndarray | None) -> Step:
+        p = self.recognizer.step(row)
+        return Step(p.estimate, p.next, p.surprise)
+
+
+def _layer_of(row: np.ndarray) -> int:
+    return int(np.argmax(np.abs(row).reshape(-1, 2).sum(axis=1)))
+
+
+class HoldLast(Tracker):
+    """The last seen row, held while nothing is seen (surprise: squared error to it)."""
+
+    name = "hold_last"
+
+    def reset(self) -> None:
+        self._last: np.ndarray | None = None
+
+    def step(self, row: np.ndarray | None) -> Step:
+        if row is None:
+            held = np.zeros(0) if self._last is None else self._last
+            held = held if held.size else np.zeros(4)
+            return Step(held.copy(), held.copy(), 0.0)
+        surprise = 0.0 if self._last is None else float(((row - self._last) ** 2).sum())
+        self._last = np.array(row, dtype=float)
+        return Step(self._last.copy(), self._last.copy(), surprise)
+
+
+class KalmanTracker(Tracker):
+    """``cv2.KalmanFilter`` on the (u, v) of the layer last seen, one step = one frame.
+
+    :param order: 2 (constant velocity) or 3 (constant acceleration).
+    :param q: process-noise std of the highest derivative (image units per step^order).
+    :param r: measurement-noise std (image units).
+    :param width: 2k, the row width.
+    """
+
+    def __init__(self, order: int, q: float, r: float, width: int = 4) -> None:
+        if order not in (2, 3):
+            raise ValueError(f"order must be 2 (CV) or 3 (CA), got {order}")
+        self.order, self.q, self.r, self.width = order, float(q), float(r), width
+        self.name = "kalman_cv" if order == 2 else "kalman_ca"
+        self.reset()
+
+    def _make(self) -> cv2.KalmanFilter:
+        n = 2 * self.order
+        kf = cv2.KalmanFilter(n, 2, 0, cv2.CV_64F)
+        F = np.eye(n)
+        for d in range(1, self.order):  # position <- velocity <- acceleration, dt = 1 step
+            for i in range(2):
+                for j in range(self.order - d):
+                    F[2 * j + i, 2 * (j + d) + i] = 1.0 / np.prod(range(1, d + 1))
+        kf.transitionMatrix = F
+        H = np.zeros((2, n))
+        H[0, 0] = H[1, 1] = 1.0
+        kf.measurementMatrix = H
+        # Discrete white-noise model of the highest derivative: Q = G G^T q^2.
+        g = np.array([1.0 / np.prod(range(1, self.order - j + 1)) for j in range(self.order)])
+        G = np.zeros((n, 2))
+        for i in range(2):
+            G[i::2, i] = g
+        kf.processNoiseCov = G @ G.T * self.q**2
+        kf.measurementNoiseCov = np.eye(2) * self.r**2
+        kf.errorCovPost = np.eye(n) * 1.0
+        return kf
+
+    def reset(self) -> None:
+        self._kf: cv2.KalmanFilter | None = None
+        self._layer = 0
+
+    def _row(self, uv: np.ndarray) -> np.ndarray:
+        out = np.zeros(self.width)
+        out[2 * self._layer : 2 * self._layer + 2] = uv
+        return out
+
+    def step(self, row: np.ndarray | None) -> Step:
+        if row is None:
+            if self._kf is None:
+                return Step(np.zeros(self.width), np.zeros(self.width), 0.0)
+            pred = self._kf.predict()[:2, 0]
+            # no measurement: the prior becomes the posterior
+            self._kf.statePost = self._kf.statePre.copy()
+            self._kf.errorCovPost = self._kf.errorCovPre.copy()
+            ahead = (self._kf.transitionMatrix @ self._kf.statePost)[:2, 0]
+            return Step(self._row(pred), self._row(ahead), 0.0)
+        layer = _layer_of(row)
+        uv = np.asarray(row[2 * layer : 2 * layer + 2], dtype=float)
+        if self._kf is None:
+            self._kf = self._make()
+            self._kf.statePost = np.zeros((2 * self.order, 1))
+            self._kf.statePost[:2, 0] = uv
+            self._layer = layer
+            ahead = uv
+            return Step(np.array(row, float), self._row(ahead), 0.0)
+        self._layer = layer
+        self._kf.predict()
+        innovation = uv - (self._kf.measurementMatrix @ self._kf.statePre)[:, 0]
+        S = (
+            self._kf.measurementMatrix @ self._kf.errorCovPre @ self._kf.measurementMatrix.T
+            + self._kf.measurementNoiseCov
+        )
+        surprise = float(innovation @ np.linalg.solve(S, innovation))  # Mahalanobis^2
+        self.last_log_det = float(np.linalg.slogdet(S)[1])
+        self._kf.correct(uv.reshape(2, 1))
+        ahead = (self._kf.transitionMatrix @ self._kf.statePost)[:2, 0]
+        return Step(np.array(row, float), self._row(ahead), surprise)
+
+
+class RNNTracker(Tracker):
+    """A learned baseline (:class:`hprnnpb.baselines.predictor.RecurrentPredictor`) with the
+    metadata :func:`~hprnnpb.baselines.files.load_predictor` read beside it (its dwell timing, if
+    any, gates it as it gates the HP-RNNPB)."""
+
+    def __init__(
+        self, module: RecurrentPredictor, metadata: dict[str, Any] | None, name: str
+    ) -> None:
+        self.stream = StreamingPredictor(module, timing=dwell_timing_of(metadata))
+        self.name = name
+
+    def reset(self) -> None:
+        self.stream.reset()
+        self._next: np.ndarray | None = None
+
+    def step(self, row: np.ndarray | None) -> Step:
+        surprise = 0.0
+        if row is not None and self._next is not None:
+            surprise = float(((np.asarray(row) - self._next) ** 2).sum())
+        estimate, nxt = self.stream.step(row)
+        self._next = nxt
+        return Step(estimate, nxt, surprise)
+
+
+def fill_in_rmse(
+    tracker: Tracker,
+    streams: Sequence[tuple[np.ndarray, np.ndarray]],
+    scale: np.ndarray,
+) -> float:
+    """RMSE (px) of a tracker's estimates on the hidden steps of (rows, hidden) streams."""
+    errors = []
+    for rows, hidden in streams:
+        tracker.reset()
+        for row, h in zip(rows, hidden, strict=True):
+            s = tracker.step(None if h else row)
+            if h:
+                layer = _layer_of(row)
+                sl = slice(2 * layer, 2 * layer + 2)
+                errors.append(float((((s.estimate[sl] - row[sl]) * scale) ** 2).sum()))
+    return float(np.sqrt(np.mean(errors))) if errors else float("nan")
+
+
+def innovation_nll(tracker: KalmanTracker, streams: Sequence[np.ndarray]) -> float:
+    """Mean negative log-likelihood of a Kalman filter's innovations over fully seen streams
+    (per step, up to constants): ``0.5 (e^T S^-1 e + log det S)``."""
+    total, count = 0.0, 0
+    for rows in streams:
+        tracker.reset()
+        for t, row in enumerate(rows):
+            s = tracker.step(row)
+            if t > 0:
+                total += 0.5 * (s.surprise + tracker.last_log_det)
+                count += 1
+    return total / max(count, 1)
+
+
+def tune_kalman(
+    streams: Sequence[tuple[np.ndarray, np.ndarray]],
+    scale: np.ndarray,
+    width: int,
+    qs: Sequence[float] = (1e-6, 1e-5, 1e-4, 1e-3, 1e-2, 3e-2),
+    rs: Sequence[float] = (1e-3, 3e-3, 1e-2, 3e-2, 1e-1),
+) -> dict[str, dict[str, float]]:
+    """Set each Kalman filter's noise (q, r) on the pretraining episodes (never on the
+    evaluation ones), two ways, over one grid:
+
+    - ``kalman_cv`` / ``kalman_ca``: the lowest fill-in RMSE on the gaps cut into the
+      pretraining episodes (the benchmark's own objective: the most care for the baseline);
+    - ``kalman_cv_ml`` / ``kalman_ca_ml``: the textbook way, the highest likelihood of the
+      innovations while the ball is seen.
+
+    On the smooth timing the fill-in objective picks a filter so sluggish (tiny q) that it
+    hardly follows the ball even while it is seen; the likelihood one follows it and
+    extrapolates its velocity through the gaps. Both are reported.
+    """
+    best: dict[str, dict[str, float]] = {}
+    full = [rows for rows, _ in streams]
+    for order, name in ((2, "kalman_cv"), (3, "kalman_ca")):
+        fill, lik = [], []
+        for q, r in itertools.product(qs, rs):
+            tracker = KalmanTracker(order, q, r, width)
+            fill.append((fill_in_rmse(tracker, streams, scale), q, r))
+            lik.append((innovation_nll(tracker, full), q, r))
+        rmse, q, r = min(fill)
+        best[name] = {"q": q, "r": r, "tuning": "fill-in", "fill_in_rmse_px": rmse}
+        nll, q, r = min(lik)
+        best[f"{name}_ml"] = {
+            "q": q,
+            "r": r,
+            "tuning": "likelihood",
+            "nll": nll,
+            "fill_in_rmse_px": fill_in_rmse(KalmanTracker(order, q, r, width), streams, scale),
+        }
+    return best

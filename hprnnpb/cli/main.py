@@ -1,0 +1,213 @@
+"""Command line: ``hprnnpb train | recognize | predict`` over ``.npz`` datasets.
+
+Examples::
+
+    hprnnpb train data.npz --out model.pt --epochs 2000
+    hprnnpb train data.npz --out model.pt --checkpoint-every 100   # killed? add --resume
+    hprnnpb recognize model.pt test.npz --out pb.json
+    hprnnpb predict model.pt test.npz --out prediction.npz
+
+``train``'s options are built from :class:`~hprnnpb.HPConfig` and :class:`~hprnnpb.FitConfig`
+(:mod:`hpcommon.options`): every field is an option with the library's default and help.
+Errors (bad files, bad values) print one line and exit with status 2.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from collections.abc import Sequence
+
+import numpy as np
+import torch
+
+from hpcommon.files import atomic_write_bytes
+from hpcommon.options import HelpFormatter, add_config_options, command_parser, config_from_args
+from hprnnpb.data.dataset import SequenceDataset
+from hprnnpb.data.errors import CheckpointError, DatasetError
+from hprnnpb.evaluation.metrics import nearest_centroid, per_unit_mse
+from hprnnpb.inference.prediction import generate
+from hprnnpb.inference.recognition import METHODS, recognize
+from hprnnpb.io.checkpoint import load, save
+from hprnnpb.nn.config import HPConfig
+from hprnnpb.nn.model import HPRNNPB
+from hprnnpb.training.config import FitConfig
+from hprnnpb.training.fit import checkpoint_keywords, fit
+
+__all__ = ["build_parser", "check_features", "main"]
+
+
+def check_features(data: SequenceDataset, data_path: object, metadata: dict, model_path: object):
+    """Refuse a dataset whose colour layers differ from the ones the model was trained on."""
+    trained = metadata.get("features")
+    if trained is not None and tuple(trained) != tuple(data.features):
+        raise DatasetError(
+            f"{data_path} has features {list(data.features)} but {model_path} was trained on "
+            f"{list(trained)} (names and order must agree)"
+        )
+
+
+def _recognise_dataset(args: argparse.Namespace, data: SequenceDataset):
+    checkpoint = load(args.checkpoint)
+    model, result = checkpoint
+    if data.n_features != model.config.n_features:
+        raise DatasetError(
+            f"{args.data} has {data.n_features} features, the model {model.config.n_features}"
+        )
+    check_features(data, args.data, checkpoint.metadata, args.checkpoint)
+    pb = recognize(
+        model,
+        list(data.sequences),
+        window=args.window,
+        iterations=args.iterations,
+        lr=args.lr,
+        method=args.method,
+        progress=not args.quiet,
+    )
+    return model, result, pb
+
+
+def cmd_train(args: argparse.Namespace) -> int:
+    data = SequenceDataset.load(args.data)
+    if args.n_pb is not None:
+        args.n_pb_dorsal = args.n_pb_ventral = args.n_pb
+    config = config_from_args(HPConfig, args, n_features=data.n_features)
+    fit_config = config_from_args(FitConfig, args)
+    model = HPRNNPB(config, seed=args.seed)
+    result = fit(
+        model,
+        list(data.sequences),
+        list(data.labels),
+        fit_config,
+        progress=not args.quiet,
+        **checkpoint_keywords(args.out, args.checkpoint_every, args.resume),
+    )
+    metadata = {
+        "features": list(data.features),
+        "dt": data.dt,
+        "data": str(args.data),
+        "command": "hprnnpb " + " ".join(sys.argv[1:] if args.argv is None else args.argv),
+    }
+    save(args.out, model, result, metadata=metadata)
+    print(
+        f"trained {result.epochs} epochs ({result.optimizer}) in {result.seconds:.1f} s, "
+        f"final C = {result.final_loss:.5g}; wrote {args.out}"
+    )
+    return 0
+
+
+def cmd_recognize(args: argparse.Namespace) -> int:
+    data = SequenceDataset.load(args.data)
+    _, result, pb = _recognise_dataset(args, data)
+    values = pb.numpy()
+    guess = (
+        nearest_centroid(result.pb.numpy(), result.labels, values)
+        if result.labels
+        else [None] * len(values)
+    )
+    rows = [
+        {"label": label, "pb": [float(x) for x in v], "nearest_class": g}
+        for label, v, g in zip(data.labels, values, guess, strict=True)
+    ]
+    for r in rows:
+        print(f"{r['label']:>16}  PB = {np.round(r['pb'], 4)}  nearest: {r['nearest_class']}")
+    if args.out:
+        atomic_write_bytes(args.out, json.dumps({"sequences": rows}, indent=2).encode())
+        print(f"wrote {args.out}")
+    return 0
+
+
+def cmd_predict(args: argparse.Namespace) -> int:
+    data = SequenceDataset.load(args.data)
+    shortest = int(data.lengths.min())
+    longest_prefix = shortest - (2 if args.out else 1)  # a saved prediction needs 2 rows
+    if not 1 <= args.prefix <= longest_prefix:
+        raise ValueError(
+            f"--prefix must be in [1, {longest_prefix}] for sequences of {shortest} steps"
+            + (" when --out saves the predictions" if args.out else "")
+            + f", got {args.prefix}"
+        )
+    model, _, pb = _recognise_dataset(args, data)
+    predictions = []
+    for i, x in enumerate(data.sequences):
+        gen = generate(model, pb[i], x[: args.prefix], len(x) - args.prefix)
+        mse = per_unit_mse(gen, x[args.prefix :])
+        predictions.append(gen.astype(np.float32))
+        print(f"{data.labels[i]:>16}  per-unit MSE {np.array2string(mse, precision=3)}")
+    if args.out:
+        out = SequenceDataset(tuple(predictions), data.labels, data.features, data.dt).save(
+            args.out
+        )
+        print(f"wrote {out}")
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = command_parser("hprnnpb", __doc__)
+    sub = parser.add_subparsers(dest="command", required=True)
+
+    train = sub.add_parser(
+        "train",
+        help="learning mode: fit weights and PB to a dataset",
+        description="Learning mode. --seed also seeds the weight initialisation.",
+        formatter_class=HelpFormatter,
+    )
+    train.add_argument("data", help="training set (.npz)")
+    train.add_argument("--out", required=True, help="checkpoint to write (.pt)")
+    sizes = train.add_argument_group("network (HPConfig)")
+    add_config_options(sizes, HPConfig, skip=("n_features",))
+    sizes.add_argument(
+        "--n-pb", type=int, default=None, help="PB units per stream (sets both n-pb options)"
+    )
+    add_config_options(train.add_argument_group("training (FitConfig)"), FitConfig)
+    run = train.add_argument_group("run")
+    run.add_argument(
+        "--checkpoint-every",
+        type=int,
+        default=None,
+        metavar="N",
+        help="every N epochs write a training checkpoint beside --out (MODEL.resume.pt)",
+    )
+    run.add_argument(
+        "--resume", action="store_true", help="continue from MODEL.resume.pt beside --out"
+    )
+    run.add_argument("--quiet", action="store_true", help="no progress bar")
+    train.set_defaults(func=cmd_train)
+
+    for name, func, text in (
+        ("recognize", cmd_recognize, "recognition mode: PB of each sequence"),
+        ("predict", cmd_predict, "prediction mode: recognise, then generate closed loop"),
+    ):
+        p = sub.add_parser(name, help=text, formatter_class=HelpFormatter)
+        p.add_argument("checkpoint", help="checkpoint written by `hprnnpb train`")
+        p.add_argument("data", help="sequences to recognise (.npz)")
+        p.add_argument("--window", type=int, default=None, help="last a targets in the cost (all)")
+        p.add_argument("--iterations", type=int, default=300, help="maximum updates")
+        p.add_argument("--lr", type=float, default=0.05, help="step size of gd / adam")
+        p.add_argument("--method", choices=METHODS, default="lbfgs", help="optimizer")
+        p.add_argument("--out", default=None, help="write results here (.json / .npz)")
+        p.add_argument("--quiet", action="store_true", help="no progress bar")
+        p.set_defaults(func=func)
+        if name == "predict":
+            p.add_argument("--prefix", type=int, default=1, help="teacher-forced steps")
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point of the ``hprnnpb`` console script."""
+    args = build_parser().parse_args(argv)
+    args.argv = None if argv is None else list(argv)
+    threads = torch.get_num_threads()
+    torch.set_num_threads(1)  # tiny matrices: one thread is fastest (see README)
+    try:
+        return args.func(args)
+    except (DatasetError, CheckpointError, OSError, ValueError, TypeError) as exc:
+        print(f"hprnnpb {args.command}: error: {exc}", file=sys.stderr)
+        return 2
+    finally:
+        torch.set_num_threads(threads)
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

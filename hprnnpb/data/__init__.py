@@ -1,0 +1,1 @@
+"""Sequence datasets and files read as plain data. May import: hpcommon (and torch, numpy)."""

@@ -1,0 +1,2 @@
+"""Recognition, prediction, online (streaming) recognition and dwell timing. May import:
+hprnnpb.nn, hprnnpb.data, hprnnpb.paper, hpcommon."""

@@ -1,0 +1,238 @@
+"""``nao-observe``: command-line entry point of the simulated scene.
+
+Commands:
+
+- ``nao-observe record --out FILE.npz``: the paper's data set from the simulator, in the
+  model's ``.npz`` layout (:mod:`hprnnpb.data.dataset`);
+- ``nao-observe pretrain --env-id ID --out MODEL.pt``: a forward model for an env
+  (:mod:`nao_observe_env.training.pretrain`), with resumable training checkpoints;
+- ``nao-observe speed``: env steps per second.
+
+Choices (timings, visions, primitives, colours) come from the package's registries, and the
+training options from :class:`hprnnpb.FitConfig`. Errors print one line and exit with 2.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import shlex
+import sys
+from collections.abc import Sequence
+from pathlib import Path
+
+from hpcommon.options import HelpFormatter, add_config_options, command_parser, config_from_args
+from hprnnpb import FitConfig
+from hprnnpb.data.errors import CheckpointError, DatasetError
+from nao_observe_env.envs.settings import EnvSettings
+
+__all__ = ["main"]
+
+
+def _json_object(text: str) -> dict:
+    try:
+        value = json.loads(text)
+    except json.JSONDecodeError as err:
+        raise argparse.ArgumentTypeError(f"not valid JSON ({err}): {text!r}") from None
+    if not isinstance(value, dict):
+        raise argparse.ArgumentTypeError(f"must be a JSON object, got {text!r}")
+    return value
+
+
+def _parser() -> argparse.ArgumentParser:
+    from nao_observe_env.training.pretrain import LOOPS, PER_CLASS
+
+    parser = command_parser("nao-observe", __doc__)
+    sub = parser.add_subparsers(dest="command", required=True)
+    rec = sub.add_parser(
+        "record",
+        help="record the paper's data set from the simulator",
+        formatter_class=HelpFormatter,
+    )
+    rec.add_argument("--out", required=True, help="output .npz file")
+    rec.add_argument("--per-class", type=int, default=5, help="recordings per class")
+    add_config_options(
+        rec.add_argument_group("the env's settings (EnvSettings)"),
+        EnvSettings,
+        only=("primitives", "colours", "timing", "dt", "loops", "vision", "resolution"),
+    )
+    rec.add_argument("--seed", type=int, default=0, help="seed of the recordings")
+    rec.add_argument("--quiet", action="store_true", help="no progress bar")
+
+    pre = sub.add_parser(
+        "pretrain",
+        help="record an env's episodes and train a forward model for it",
+        description="Record head-still, occlusion-free episodes with the env's settings, "
+        "train an HP-RNNPB on them and save it with metadata (the wrapper checks it).",
+        formatter_class=HelpFormatter,
+    )
+    pre.add_argument("--env-id", default="NaoObserve-v0", help="registered env id")
+    pre.add_argument(
+        "--env-kwargs",
+        type=_json_object,
+        default={},
+        help='env keywords as JSON, e.g. \'{"vision": "analytic"}\'',
+    )
+    pre.add_argument(
+        "--per-class", type=int, default=PER_CLASS, help=f"episodes per class ({PER_CLASS})"
+    )
+    pre.add_argument("--loops", type=int, default=LOOPS, help=f"loops per episode ({LOOPS})")
+    pre.add_argument("--data-seed", type=int, default=0, help="seed of the recordings")
+    pre.add_argument("--out", required=True, help="checkpoint to write (.pt)")
+    pre.add_argument(
+        "--baselines",
+        action="store_true",
+        help="also train the Elman and GRU baselines (same data and settings), beside --out",
+    )
+    pre.add_argument(
+        "--checkpoint-every",
+        type=int,
+        default=None,
+        metavar="N",
+        help="every N epochs write OUT.resume.pt (default: none)",
+    )
+    pre.add_argument("--resume", action="store_true", help="continue from OUT.resume.pt")
+    pre.add_argument(
+        "--event-time",
+        choices=("auto", "on", "off"),
+        default="auto",
+        help="train on the waypoints of a move-then-hold timing learned from the data "
+        "(hprnnpb.inference.timing): auto where the data have a dwell, on (required), off",
+    )
+    pre.add_argument("--quiet", action="store_true", help="no progress bars")
+    add_config_options(
+        pre.add_argument_group("training (FitConfig)"),
+        FitConfig,
+        unset_note="the recipe for the env's timing, nao_observe_env.training.pretrain.RECIPES",
+    )
+
+    tt = sub.add_parser(
+        "train-tracker",
+        help="train a tracking-head policy (SB3) on NaoObserveTracking-v0",
+        description="Stable-Baselines3 with the rl-zoo3 hyperparameters in "
+        "nao_observe_env/hyperparams/ (SubprocVecEnv for several envs, EvalCallback, "
+        "CheckpointCallback). SB3 zips are pickles: load them only from trusted sources.",
+        formatter_class=HelpFormatter,
+    )
+    tt.add_argument("--algo", choices=("ppo", "sac"), default="ppo", help="algorithm")
+    tt.add_argument(
+        "--forward-model",
+        action=argparse.BooleanOptionalAction,
+        default=True,
+        help="observe through ForwardModelObservation (default: with)",
+    )
+    tt.add_argument("--timesteps", type=int, default=None, help="env steps (default: the YAML's)")
+    tt.add_argument("--seed", type=int, default=0, help="seed")
+    tt.add_argument("--n-envs", type=int, default=None, help="parallel envs (default: the YAML's)")
+    tt.add_argument("--out", default=None, help="run folder (default: runs/ALGO[_forward])")
+    tt.add_argument("--resume", action="store_true", help="continue from the last checkpoint")
+    tt.add_argument(
+        "--ship",
+        action="store_true",
+        help="also copy the policy (and its record) into the package's models folder",
+    )
+    tt.add_argument("--quiet", action="store_true", help="no progress bar")
+
+    speed = sub.add_parser(
+        "speed", help="measure env steps per second", formatter_class=HelpFormatter
+    )
+    speed.add_argument("--steps", type=int, default=500, help="rendered steps; analytic x10")
+    return parser
+
+
+def _record(args: argparse.Namespace) -> None:
+    if Path(args.out).suffix != ".npz":
+        raise ValueError(f"--out must end in .npz, got {args.out!r}")
+    from nao_observe_env.training.record import record_dataset
+
+    data = record_dataset(
+        primitives=tuple(args.primitives),
+        colours=tuple(args.colours),
+        per_class=args.per_class,
+        timing=args.timing,
+        dt=args.dt,
+        loops=args.loops,
+        vision=args.vision,
+        resolution=args.resolution,
+        seed=args.seed,
+        progress=not args.quiet,
+    )
+    path = data.save(args.out)
+    print(f"wrote {len(data)} sequences ({int(data.lengths.sum())} samples) to {path}")
+
+
+def _pretrain(args: argparse.Namespace, argv: Sequence[str] | None) -> None:
+    from nao_observe_env.training.pretrain import RECIPES, env_settings, pretrain
+
+    words = sys.argv[1:] if argv is None else list(argv)
+    recipe = RECIPES[env_settings(args.env_id, args.env_kwargs).timing][0]
+    result = pretrain(
+        args.env_id,
+        args.env_kwargs,
+        out=args.out,
+        per_class=args.per_class,
+        loops=args.loops,
+        data_seed=args.data_seed,
+        config=config_from_args(FitConfig, args, base=recipe),
+        baselines=args.baselines,
+        checkpoint_every=args.checkpoint_every,
+        resume=args.resume,
+        progress=not args.quiet,
+        command="nao-observe " + " ".join(shlex.quote(w) for w in words),
+        event_time={"auto": None, "on": True, "off": False}[args.event_time],
+    )
+    r = result.fit_result
+    print(
+        f"trained on {len(result.data)} episodes ({int(result.data.lengths.sum())} steps): "
+        f"{r.epochs} epochs in {r.seconds:.0f} s, final C = {r.final_loss:.4g}; wrote {result.path}"
+    )
+    for kind, path in result.baselines.items():
+        print(f"baseline {kind}: wrote {path}")
+
+
+def _train_tracker(args: argparse.Namespace, argv: Sequence[str] | None) -> None:
+    from nao_observe_env.training.train_tracker import TrainConfig, train_tracker
+
+    name = args.algo + ("_forward" if args.forward_model else "")
+    config = TrainConfig(
+        algo=args.algo,
+        forward_model=args.forward_model,
+        timesteps=args.timesteps,
+        seed=args.seed,
+        n_envs=args.n_envs,
+        out=args.out or f"runs/{name}",
+        resume=args.resume,
+        progress=not args.quiet,
+        ship=args.ship,
+    )
+    words = sys.argv[1:] if argv is None else list(argv)
+    path = train_tracker(config, command="nao-observe " + " ".join(shlex.quote(w) for w in words))
+    print(f"wrote {path}")
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Run the CLI; returns the exit status (2 for a usage error, as argparse's own)."""
+    try:
+        args = _parser().parse_args(argv)
+    except SystemExit as exc:  # --help (0) or a usage error (2), already printed
+        return int(exc.code or 0)
+    try:
+        if args.command == "record":
+            _record(args)
+        elif args.command == "pretrain":
+            _pretrain(args, argv)
+        elif args.command == "train-tracker":
+            _train_tracker(args, argv)
+        else:
+            from nao_observe_env.cli.speed import env_steps_per_s
+
+            for vision, n in (("render", args.steps), ("analytic", 10 * args.steps)):
+                print(f"{vision}: {env_steps_per_s(vision, n):.0f} steps/s")
+    except (ValueError, TypeError, DatasetError, CheckpointError, OSError) as err:
+        print(f"nao-observe {args.command}: error: {err}", file=sys.stderr)
+        return 2
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

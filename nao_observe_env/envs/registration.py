@@ -1,0 +1,58 @@
+"""The registered Gymnasium ids, each with its default settings, and their registration."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import gymnasium
+from gymnasium.envs.registration import WrapperSpec
+
+__all__ = ["ENV_IDS", "ENV_KWARGS", "MAX_EPISODE_STEPS", "TRACKING_KWARGS", "register_envs"]
+
+#: Registered ids, each with its default constructor keywords.
+ENV_KWARGS: dict[str, dict[str, Any]] = {
+    "NaoObserve-v0": {},
+    "NaoObserveOccluded-v0": {"occlusion": "random"},
+    # Predictive tracking (see TRACKING_KWARGS): fast enough that a reactive head lags, and
+    # the screen hides the ball once in every loop.
+    "NaoObserveTracking-v0": {
+        "timing": "smooth",
+        "speed": 3.0,
+        "loops": 4,
+        "occlusion": "per_loop",
+    },
+}
+#: Why ``NaoObserveTracking-v0`` is set as it is (measured, noise-free, head still): at speed
+#: 3 the smooth timing moves the ball by up to 3.4 deg a step (cosine) and 2.1 deg (square)
+#: as seen from the camera, against 1.15 and 0.69 at speed 1, so a head that only reacts to
+#: the last frame lags by at least 2 deg at the fastest point of every curve; a loop lasts
+#: 5.3 s (27 steps), an episode 4 loops (21 s, 107 steps), and ``"per_loop"`` hides the ball
+#: for 20-35 % of every loop (shortened where the ball would leave the screen's cover).
+TRACKING_KWARGS = ENV_KWARGS["NaoObserveTracking-v0"]
+#: Every registered id (tests are parametrised over this).
+ENV_IDS: tuple[str, ...] = tuple(ENV_KWARGS)
+#: Step cap at registration (Gymnasium's ``TimeLimit``), only a backstop: the env truncates
+#: itself when the presenter finishes its loops (399 steps for one "paper" loop at dt 0.2, 79
+#: for one "smooth" loop), and ``loops`` / ``dt`` / ``speed`` change that length, so a cap
+#: tied to one setting would silently cut the others. 100000 steps (250 paper loops) is far
+#: above any setting in use. (The env cannot warn about a shorter cap: ``gym.make`` gives the
+#: unwrapped env a spec without one.)
+MAX_EPISODE_STEPS = 100_000
+
+#: The registered ids' env checker (Gymnasium's, robust to a failed first call; see
+#: :mod:`nao_observe_env.envs.checker`).
+_CHECKER = WrapperSpec("PassiveChecker", "nao_observe_env.envs.checker:PassiveChecker", {})
+
+
+def register_envs() -> None:
+    """Register every id of :data:`ENV_KWARGS` with Gymnasium (once; later calls do nothing)."""
+    for env_id, kwargs in ENV_KWARGS.items():
+        if env_id not in gymnasium.registry:
+            gymnasium.register(
+                id=env_id,
+                entry_point="nao_observe_env.envs.env:NaoObserveEnv",
+                max_episode_steps=MAX_EPISODE_STEPS,
+                kwargs=kwargs,
+                disable_env_checker=True,
+                additional_wrappers=(_CHECKER,),
+            )

@@ -1,0 +1,233 @@
+"""Pretraining a forward model for an env: record its episodes, train, save with metadata.
+
+The data are head-still, occlusion-free episodes of the env's own settings (timing, dt,
+speed, colours, layout, vision), several loops each so that the wrap from one loop to the
+next is learned, recorded at the env's step. With the head still at the reference pose the
+image IS the reference frame the wrapper works in (:mod:`nao_observe_env.geometry.gaze`).
+
+:data:`RECIPES` holds the training recipe of each timing preset (measured on development
+seeds); the same settings train the learned baselines (an Elman network without PB, a GRU)
+when asked, so the benchmarks compare equal budgets.
+"""
+
+from __future__ import annotations
+
+import os
+import shlex
+import sys
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import gymnasium as gym
+import torch
+
+from hprnnpb import HPRNNPB, FitConfig, FitResult, HPConfig, SequenceDataset, fit, save
+from hprnnpb.baselines.files import save_predictor
+from hprnnpb.baselines.fit import fit_predictor
+from hprnnpb.baselines.predictor import PredictorConfig, RecurrentPredictor
+from hprnnpb.inference.timing import METADATA_KEY, DwellTiming, fit_dwell_timing
+from hprnnpb.training.fit import checkpoint_keywords
+from nao_observe_env.envs.env import NaoObserveEnv
+from nao_observe_env.envs.settings import EnvSettings
+from nao_observe_env.training.record import record_dataset
+
+__all__ = [
+    "BASELINE_SIZES",
+    "RECIPES",
+    "PretrainResult",
+    "env_settings",
+    "pretrain",
+    "record_forward_data",
+]
+
+#: The forward models' training recipes, per timing preset: Adam, 3000 full-batch epochs,
+#: teacher forcing, noise 0.05 on the present inputs, the paper's 50 + 50 hidden and 1 + 1 PB
+#: units; the paper timing adds biases and trains in event time (:func:`pretrain`). Fit's
+#: self-organisation defaults (the prior on rho, the restarts, the annealed rates) are off.
+#: How the recipes were chosen: ``docs/results/design_notes.md`` ("Forward-model recipes").
+_FORWARD = FitConfig(
+    epochs=3000,
+    lr=3e-3,
+    pb_lr=0.1,
+    seed=1,
+    pb_decay=0.0,
+    pb_decorrelation=0.0,
+    lr_anneal=0.0,
+    restarts=1,
+    input_noise=0.05,
+)  # every field that differs from fit's defaults is spelled out
+RECIPES: dict[str, tuple[FitConfig, dict[str, Any]]] = {
+    "paper": (_FORWARD, {"bias": True}),
+    "smooth": (_FORWARD, {}),
+}
+#: The learned baselines: an Elman network of the same hidden size as the HP-RNNPB (100
+#: units) and a GRU of about its parameter count (40 units: 5,644 against 5,900).
+BASELINE_SIZES: dict[str, int] = {"elman": 100, "gru": 40}
+#: Episodes recorded per primitive x colour, and loops per episode.
+PER_CLASS, LOOPS = 3, 3
+
+
+def env_settings(env_id: str, env_kwargs: dict[str, Any] | None = None) -> EnvSettings:
+    """The settings of ``gym.make(env_id, **env_kwargs)`` (made, read and closed)."""
+    env = gym.make(env_id, **dict(env_kwargs or {}))
+    try:
+        base = env.unwrapped
+        if not isinstance(base, NaoObserveEnv):
+            raise ValueError(f"{env_id} is not a NaoObserveEnv (got {type(base).__name__})")
+        return base.settings
+    finally:
+        env.close()
+
+
+def record_forward_data(
+    settings: EnvSettings,
+    *,
+    per_class: int = PER_CLASS,
+    loops: int = LOOPS,
+    seed: int = 0,
+    progress: bool = True,
+) -> SequenceDataset:
+    """Head-still, occlusion-free episodes of every primitive x colour of ``settings``."""
+    return record_dataset(
+        primitives=settings.primitives,
+        colours=settings.colours,
+        per_class=per_class,
+        timing=settings.timing,
+        dt=settings.dt,
+        loops=loops,
+        vision=settings.vision,
+        resolution=settings.resolution,
+        seed=seed,
+        progress=progress,
+        env_kwargs={
+            "speed": settings.speed,
+            "noise_std": settings.noise_std,
+            "layout": settings.layout,
+            "presenter": settings.presenter,
+        },
+    )
+
+
+@dataclass(frozen=True)
+class PretrainResult:
+    """What :func:`pretrain` wrote and learned."""
+
+    path: Path
+    model: HPRNNPB
+    fit_result: FitResult
+    data: SequenceDataset
+    baselines: dict[str, Path]
+    #: the data's move-then-hold timing when trained in event time (else ``None``)
+    timing: DwellTiming | None = None
+
+
+def pretrain(
+    env_id: str = "NaoObserve-v0",
+    env_kwargs: dict[str, Any] | None = None,
+    *,
+    out: str | os.PathLike,
+    per_class: int = PER_CLASS,
+    loops: int = LOOPS,
+    data_seed: int = 0,
+    config: FitConfig | None = None,
+    network: dict[str, Any] | None = None,
+    baselines: bool = False,
+    checkpoint_every: int | None = None,
+    resume: bool = False,
+    progress: bool = True,
+    command: str | None = None,
+    event_time: bool | None = None,
+) -> PretrainResult:
+    """Record, train and save a forward model for ``env_id`` (and optionally baselines).
+
+    :param out: the checkpoint (``.pt``); baselines go beside it as ``elman_<timing>.pt``
+        and ``gru_<timing>.pt``; a training checkpoint as ``<out>.resume.pt``.
+    :param config: the :class:`~hprnnpb.FitConfig` (default: the env timing's recipe in
+        :data:`RECIPES`).
+    :param network: :class:`~hprnnpb.HPConfig` fields other than ``n_features`` (default:
+        the recipe's).
+    :param checkpoint_every: write a resumable training checkpoint every N epochs.
+    :param resume: continue an interrupted run from ``<out>.resume.pt``.
+    :param command: the command line recorded in the metadata (default: ``sys.argv``).
+    :param event_time: train in event time (:mod:`hprnnpb.inference.timing`): learn the data's
+        move-then-hold timing, train the network (and the baselines) on the waypoints (the
+        rows where each move starts), and record the timing in the metadata
+        (``"dwell_timing"``) so the recognisers step the network there and follow the move's
+        profile in between. ``None`` (default): wherever the data have
+        a dwell (the ``"paper"`` timing; not ``"smooth"``); ``True`` raises if they have
+        none.
+    """
+    out = Path(out)
+    if out.suffix != ".pt":
+        raise ValueError(f"--out must end in .pt, got {str(out)!r}")
+    settings = env_settings(env_id, env_kwargs)
+    recipe_config, recipe_network = RECIPES[settings.timing]
+    config = recipe_config if config is None else config
+    network = recipe_network if network is None else network
+    data = record_forward_data(
+        settings, per_class=per_class, loops=loops, seed=data_seed, progress=progress
+    )
+    timing = None if event_time is False else fit_dwell_timing(data.sequences)
+    if event_time and timing is None:
+        raise ValueError(
+            f"event_time=True, but the recorded data ({settings.timing!r} timing) have no "
+            "move-then-hold dwell to learn"
+        )
+    train_rows = [s if timing is None else timing.event_rows(s) for s in data.sequences]
+    torch_threads = torch.get_num_threads()
+    torch.set_num_threads(1)
+    try:
+        hp = HPConfig(n_features=data.n_features, **dict(network))
+        model = HPRNNPB(hp, seed=config.seed)
+        result = fit(
+            model,
+            train_rows,
+            list(data.labels),
+            config,
+            progress=progress,
+            **checkpoint_keywords(out, checkpoint_every, resume),
+        )
+        recorded = settings.replace(loops=loops, occlusion=None, violation="none")
+        metadata = {
+            "kind": "forward_model",
+            "env_id": env_id,
+            "env_kwargs": dict(env_kwargs or {}),
+            "env": recorded.metadata(),
+            "features": list(data.features),
+            "data": {
+                "per_class": per_class,
+                "loops": loops,
+                "seed": data_seed,
+                "sequences": len(data),
+                "steps": int(data.lengths.sum()),
+                "trained_rows": sum(len(r) for r in train_rows),
+                "frame": "reference head pose (head still)",
+            },
+            "network": hp.to_dict(),
+            "fit": config.to_dict(),
+            METADATA_KEY: None if timing is None else timing.to_dict(),
+            "command": command or " ".join(shlex.quote(a) for a in sys.argv),
+        }
+        path = save(out, model, result, metadata=metadata)
+        written: dict[str, Path] = {}
+        if baselines:
+            for kind, hidden in BASELINE_SIZES.items():
+                net = RecurrentPredictor(
+                    PredictorConfig(kind, 2 * data.n_features, hidden), seed=config.seed
+                )
+                done = fit_predictor(net, train_rows, config, progress=progress)
+                written[kind] = save_predictor(
+                    out.with_name(f"{kind}_{settings.timing}.pt"),
+                    net,
+                    {
+                        **metadata,
+                        "kind": kind,
+                        "seconds": done.seconds,
+                        "final_loss": done.loss_history[-1],
+                        "parameters": net.config.parameter_count(),
+                    },
+                )
+    finally:
+        torch.set_num_threads(torch_threads)
+    return PretrainResult(path, model, result, data, written, timing)

@@ -1,0 +1,126 @@
+"""The shipped forward models and learned baselines (package data), and their compatibility.
+
+Every file in ``nao_observe_env/models/`` was made by ``nao-observe pretrain`` (its metadata
+holds the command, the env settings and the ``fit`` settings). A forward model only serves
+an env whose episodes look like its training data: the same timing preset, step ``dt``,
+speed, colour order and scene layout, and primitives among the trained ones (``loops`` is
+recorded, not checked: longer episodes repeat the same loop).
+"""
+
+from __future__ import annotations
+
+import math
+import os
+from pathlib import Path
+from typing import Any
+
+from hprnnpb import HPRNNPB, FitResult, load, read_metadata
+from nao_observe_env.envs.settings import EnvSettings
+
+__all__ = [
+    "MODELS_DIR",
+    "baseline_path",
+    "compatibility_errors",
+    "find_forward_model",
+    "load_forward_model",
+    "shipped_models",
+]
+
+#: Folder of the shipped checkpoints.
+MODELS_DIR = Path(__file__).resolve().parents[1] / "models"
+
+
+def shipped_models() -> list[Path]:
+    """The shipped HP-RNNPB forward-model checkpoints."""
+    return sorted(p for p in MODELS_DIR.glob("forward_*.pt") if not p.name.endswith(".resume.pt"))
+
+
+def _close(a: Any, b: Any) -> bool:
+    if isinstance(a, float | int) and isinstance(b, float | int):
+        return math.isclose(float(a), float(b), rel_tol=1e-9, abs_tol=1e-12)
+    if isinstance(a, dict) and isinstance(b, dict):
+        return a.keys() == b.keys() and all(_close(a[k], b[k]) for k in a)
+    if isinstance(a, list | tuple) and isinstance(b, list | tuple):
+        return len(a) == len(b) and all(_close(x, y) for x, y in zip(a, b, strict=True))
+    return a == b
+
+
+def compatibility_errors(trained: dict[str, Any], settings: EnvSettings) -> list[str]:
+    """What differs between a checkpoint's env metadata and ``settings`` (empty: fits)."""
+    env = settings.metadata()
+    errors = []
+    for key in ("timing", "dt", "speed", "colours", "layout"):
+        if key not in trained:
+            errors.append(f"{key}: not recorded in the checkpoint, env {env[key]!r}")
+        elif not _close(trained[key], env[key]):
+            errors.append(f"{key}: checkpoint {trained[key]!r}, env {env[key]!r}")
+    missing = sorted(set(settings.primitives) - set(trained.get("primitives", [])))
+    if missing:
+        errors.append(
+            f"primitives: the env draws {missing}, the checkpoint was trained on "
+            f"{trained.get('primitives')!r}"
+        )
+    return errors
+
+
+def find_forward_model(settings: EnvSettings) -> Path:
+    """The shipped forward model that fits ``settings``.
+
+    :raises ValueError: when none does, naming what each shipped model was made for.
+    """
+    found = []
+    for path in shipped_models():
+        env = read_metadata(path).get("env", {})
+        if not compatibility_errors(env, settings):
+            return path
+        found.append(
+            f"{path.name} (timing {env.get('timing')}, dt {env.get('dt')}, speed "
+            f"{env.get('speed')}, colours {env.get('colours')})"
+        )
+    raise ValueError(
+        f"no shipped forward model fits timing={settings.timing!r}, dt={settings.dt}, "
+        f"speed={settings.speed}, colours={list(settings.colours)}; shipped: "
+        f"{', '.join(found) or 'none'}. Make one with `nao-observe pretrain --env-kwargs ...` "
+        "and pass its path as model="
+    )
+
+
+def load_forward_model(
+    model: HPRNNPB | str | os.PathLike | None, settings: EnvSettings
+) -> tuple[HPRNNPB, FitResult | None, dict[str, Any]]:
+    """The model, its training result and metadata for an env with ``settings``.
+
+    :param model: a network (used as is, unchecked), a checkpoint path (checked), or
+        ``None`` for the shipped one that fits.
+    :raises ValueError: when the checkpoint was made for other settings (naming both sides).
+    """
+    if isinstance(model, HPRNNPB):
+        return model, None, {}
+    path = find_forward_model(settings) if model is None else Path(model)
+    checkpoint = load(path)
+    env = checkpoint.metadata.get("env")
+    if not isinstance(env, dict):
+        raise ValueError(
+            f"{path} records no env settings (metadata['env']); it was not made by "
+            "`nao-observe pretrain`, so the wrapper cannot check that it fits this env"
+        )
+    errors = compatibility_errors(env, settings)
+    if errors:
+        raise ValueError(f"{path} does not fit this env: " + "; ".join(errors))
+    if checkpoint.model.config.n_features != len(settings.colours):
+        raise ValueError(
+            f"{path} has {checkpoint.model.config.n_features} colour layers, the env "
+            f"{len(settings.colours)}"
+        )
+    return checkpoint.model, checkpoint.fit_result, checkpoint.metadata
+
+
+def baseline_path(kind: str, timing: str) -> Path:
+    """The shipped learned baseline ``kind`` ("elman" or "gru") for a timing preset."""
+    path = MODELS_DIR / f"{kind}_{timing}.pt"
+    if not path.exists():
+        raise ValueError(
+            f"no shipped {kind} baseline for timing {timing!r} ({path.name}); make it with "
+            "`nao-observe pretrain --baselines`"
+        )
+    return path
