@@ -3,10 +3,13 @@ PY ?= python3
 VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
+DEMO_STAMP := $(VENV)/.installed-demo
 TORCH := $(VENV)/.torch
 OUT ?= reports
+# Every extra the tests and the docs use (the demo needs none of them).
+EXTRAS := dev,sweep,video,docs
 
-.PHONY: demo test lint venv clean
+.PHONY: demo test docs lint venv clean
 
 $(BIN)/python:
 	$(PY) -m venv $(VENV)
@@ -19,13 +22,22 @@ $(TORCH): $(BIN)/python
 	touch $(TORCH)
 
 $(STAMP): $(TORCH) pyproject.toml
-	$(BIN)/python -m pip install -q -e ".[dev,sweep]"
-	touch $(STAMP)
+	$(BIN)/python -m pip install -q -e ".[$(EXTRAS)]"
+	touch $(STAMP) $(DEMO_STAMP)
+
+# The demo: the package alone, no test, sweep or docs tools.
+$(DEMO_STAMP): $(TORCH) pyproject.toml
+	$(BIN)/python -m pip install -q -e .
+	touch $(DEMO_STAMP)
 
 venv: $(STAMP)
 
-demo: $(STAMP)
+demo: $(DEMO_STAMP)
 	$(BIN)/python -m benchmarks.demo --out $(OUT)
+
+# The documentation site, offline, in strict mode (a broken reference fails); into site/.
+docs: $(STAMP)
+	NO_MKDOCS_2_WARNING=1 $(BIN)/mkdocs build --strict --quiet --site-dir site
 
 lint: $(STAMP)
 	$(BIN)/ruff check .
@@ -34,7 +46,8 @@ lint: $(STAMP)
 test: $(STAMP)
 	$(BIN)/ruff check .
 	$(BIN)/ruff format --check .
+	NO_MKDOCS_2_WARNING=1 $(BIN)/mkdocs build --strict --quiet --site-dir site
 	$(BIN)/python -m pytest -q
 
 clean:
-	rm -rf $(VENV) .pytest_cache .ruff_cache $(OUT)
+	rm -rf $(VENV) .pytest_cache .ruff_cache $(OUT) site

@@ -94,7 +94,7 @@ def run(out: str | Path, occlusion_benchmark: bool = True) -> dict[str, Any]:
     )
     tracking, frames = None, None
     if policy_path("ppo_forward").exists():
-        env = make_tracking_env("ppo_forward", render_mode="rgb_array")
+        env = make_tracking_env("ppo_forward", vision="render", render_mode="rgb_array")
         frames = []
         try:
             episode = run_episode(load_policy("ppo_forward"), env, 30_000, frames)

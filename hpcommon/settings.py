@@ -52,11 +52,12 @@ def setting(
 
 
 def describe(cls: type, indent: str = "    ") -> str:
-    """The fields of a settings class as ``:param name: help (default: value)`` lines."""
+    """The fields of a settings class as a list for a docstring: one ``- ``name`` (default
+    ``value``): help`` line each."""
     lines = []
     for f in fields(cls):
-        default = "" if f.default is MISSING else f" (default: ``{f.default!r}``)"
-        lines.append(f"{indent}:param {f.name}: {f.metadata.get('help', '')}{default}")
+        default = "" if f.default is MISSING else f" (default ``{f.default!r}``)"
+        lines.append(f"{indent}- ``{f.name}``{default}: {f.metadata.get('help', '')}")
     return "\n".join(lines)
 
 

@@ -12,7 +12,7 @@ import torch
 from hpcommon.files import atomic_write
 from hprnnpb.baselines.predictor import PredictorConfig, RecurrentPredictor
 from hprnnpb.data.errors import CheckpointError
-from hprnnpb.data.files import load_torch_file
+from hprnnpb.data.files import check_format, load_torch_file
 
 __all__ = ["FORMAT", "VERSION", "load_predictor", "save_predictor"]
 
@@ -42,10 +42,7 @@ def load_predictor(path: str | os.PathLike) -> tuple[RecurrentPredictor, dict[st
     """Read a file of :func:`save_predictor`: ``(module, metadata)``."""
     what = "hprnnpb baseline predictor"
     payload = load_torch_file(path, what)
-    if not isinstance(payload, dict) or payload.get("format") != FORMAT:
-        raise CheckpointError(f"{path} is not an {what} (no format {FORMAT!r})")
-    if payload.get("version") != VERSION:
-        raise CheckpointError(f"{path} has version {payload.get('version')!r}, need {VERSION}")
+    check_format(payload, path, FORMAT, VERSION)
     try:
         module = RecurrentPredictor(PredictorConfig(**payload["config"]), seed=None)
         module.load_state_dict(payload["state_dict"])

@@ -15,7 +15,9 @@ from hpcommon.progress import progress_bar
 from hprnnpb.baselines.predictor import RecurrentPredictor
 from hprnnpb.data.dataset import pad
 from hprnnpb.nn.cost import energy
+from hprnnpb.nn.threads import with_model_threads
 from hprnnpb.training.config import FitConfig
+from hprnnpb.training.schedules import closed_loop_mask, closed_loop_share, epoch_inputs
 
 __all__ = ["PredictorFit", "fit_predictor"]
 
@@ -29,12 +31,14 @@ class PredictorFit:
     seconds: float
 
 
+@with_model_threads
 def fit_predictor(
     module: RecurrentPredictor,
     sequences: Sequence[np.ndarray | torch.Tensor],
     config: FitConfig | None = None,
     *,
     progress: bool = True,
+    threads: int | None = None,
     **overrides: Any,
 ) -> PredictorFit:
     """Train ``module`` in place like :func:`hprnnpb.fit` trains an HP-RNNPB (no PB).
@@ -42,9 +46,9 @@ def fit_predictor(
     Uses ``epochs``, ``lr``, ``seed``, ``input_noise``, ``input_dropout``, ``closed_loop``
     (and its mode, span and warm-up) and ``grad_clip`` of the :class:`~hprnnpb.FitConfig`;
     one epoch is one full-batch Adam update on Eq. energy. The PB-specific fields are
-    ignored; early stopping and time caps are not offered.
+    ignored; early stopping and time caps are not offered. ``threads``: torch threads, as
+    :func:`hprnnpb.fit` (one for small networks).
     """
-    from hprnnpb.training.schedules import closed_loop_mask, closed_loop_share, epoch_inputs
 
     config = (config or FitConfig()).replace(**overrides) if overrides else config or FitConfig()
     batch = pad(sequences, width=module.config.n_io)
@@ -53,7 +57,9 @@ def fit_predictor(
     history: list[float] = []
     t0 = time.perf_counter()
     module.train()
-    for epoch in progress_bar(range(config.epochs), enabled=progress, desc="fit[baseline]"):
+    for epoch in progress_bar(
+        range(config.epochs), enabled=progress, desc="fit[baseline]", unit="epochs"
+    ):
         inputs = epoch_inputs(batch, config, generator)
         share = closed_loop_share(config, epoch)
         keep = closed_loop_mask(

@@ -20,13 +20,21 @@ import sys
 from collections.abc import Sequence
 
 import numpy as np
-import torch
 
 from hpcommon.files import atomic_write_bytes
-from hpcommon.options import HelpFormatter, add_config_options, command_parser, config_from_args
+from hpcommon.options import (
+    HelpFormatter,
+    add_config_options,
+    command_parser,
+    config_from_args,
+    float_type,
+    int_type,
+)
+from hprnnpb import __version__
 from hprnnpb.data.dataset import SequenceDataset
 from hprnnpb.data.errors import CheckpointError, DatasetError
 from hprnnpb.evaluation.metrics import nearest_centroid, per_unit_mse
+from hprnnpb.evaluation.scores import assignment_rank, block_scores, where_what
 from hprnnpb.inference.prediction import generate
 from hprnnpb.inference.recognition import METHODS, recognize
 from hprnnpb.io.checkpoint import load, save
@@ -35,7 +43,7 @@ from hprnnpb.nn.model import HPRNNPB
 from hprnnpb.training.config import FitConfig
 from hprnnpb.training.fit import checkpoint_keywords, fit
 
-__all__ = ["build_parser", "check_features", "main"]
+__all__ = ["build_parser", "check_features", "main", "pb_summary"]
 
 
 def check_features(data: SequenceDataset, data_path: object, metadata: dict, model_path: object):
@@ -69,11 +77,12 @@ def _recognise_dataset(args: argparse.Namespace, data: SequenceDataset):
 
 
 def cmd_train(args: argparse.Namespace) -> int:
-    data = SequenceDataset.load(args.data)
     if args.n_pb is not None:
         args.n_pb_dorsal = args.n_pb_ventral = args.n_pb
+    fit_config = config_from_args(FitConfig, args)  # every setting checked before any work
+    config_from_args(HPConfig, args, n_features=1)
+    data = SequenceDataset.load(args.data)
     config = config_from_args(HPConfig, args, n_features=data.n_features)
-    fit_config = config_from_args(FitConfig, args)
     model = HPRNNPB(config, seed=args.seed)
     result = fit(
         model,
@@ -94,7 +103,32 @@ def cmd_train(args: argparse.Namespace) -> int:
         f"trained {result.epochs} epochs ({result.optimizer}) in {result.seconds:.1f} s, "
         f"final C = {result.final_loss:.5g}; wrote {args.out}"
     )
+    print(pb_summary(result.pb.numpy(), result.labels, model.config.n_pb_dorsal))
     return 0
+
+
+def pb_summary(pb_values: np.ndarray, labels: Sequence[str] | None, n_dorsal: int) -> str:
+    """What the trained PB self-organised by: for labels ``"where,what"`` (e.g.
+    ``"cosine,yellow"``), each property's separation score on PB^d and PB^v
+    (:func:`hprnnpb.evaluation.scores.block_scores`) and whether "what" went to PB^d and
+    "where" to PB^v, as the architecture means them to."""
+    if where_what(labels) is None:
+        return (
+            "PB: labels do not read 'where,what' with two values each (e.g. 'cosine,yellow'), "
+            "so no assignment of the properties to PB^d / PB^v is reported"
+        )
+    s = block_scores(pb_values, labels, n_dorsal)
+    rank = assignment_rank(pb_values, labels, n_dorsal)
+    verdict = {
+        0: "what (the colour) on PB^d and where (the movement) on PB^v, both scores above 1",
+        1: "what on PB^d and where on PB^v, but a score is at most 1 (weakly separated)",
+        2: "NOT the intended assignment (what on PB^d, where on PB^v); try another --seed",
+    }[rank]
+    return (
+        f"PB separation scores (class gap / spread): what {s['what', 'd']:.2f} on PB^d, "
+        f"{s['what', 'v']:.2f} on PB^v; where {s['where', 'v']:.2f} on PB^v, "
+        f"{s['where', 'd']:.2f} on PB^d: {verdict}"
+    )
 
 
 def cmd_recognize(args: argparse.Namespace) -> int:
@@ -144,7 +178,7 @@ def cmd_predict(args: argparse.Namespace) -> int:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = command_parser("hprnnpb", __doc__)
+    parser = command_parser("hprnnpb", __doc__, version=__version__)
     sub = parser.add_subparsers(dest="command", required=True)
 
     train = sub.add_parser(
@@ -158,13 +192,16 @@ def build_parser() -> argparse.ArgumentParser:
     sizes = train.add_argument_group("network (HPConfig)")
     add_config_options(sizes, HPConfig, skip=("n_features",))
     sizes.add_argument(
-        "--n-pb", type=int, default=None, help="PB units per stream (sets both n-pb options)"
+        "--n-pb",
+        type=int_type(1),
+        default=None,
+        help="PB units per stream (sets both n-pb options)",
     )
     add_config_options(train.add_argument_group("training (FitConfig)"), FitConfig)
     run = train.add_argument_group("run")
     run.add_argument(
         "--checkpoint-every",
-        type=int,
+        type=int_type(1),
         default=None,
         metavar="N",
         help="every N epochs write a training checkpoint beside --out (MODEL.resume.pt)",
@@ -182,15 +219,29 @@ def build_parser() -> argparse.ArgumentParser:
         p = sub.add_parser(name, help=text, formatter_class=HelpFormatter)
         p.add_argument("checkpoint", help="checkpoint written by `hprnnpb train`")
         p.add_argument("data", help="sequences to recognise (.npz)")
-        p.add_argument("--window", type=int, default=None, help="last a targets in the cost (all)")
-        p.add_argument("--iterations", type=int, default=300, help="maximum updates")
-        p.add_argument("--lr", type=float, default=0.05, help="step size of gd / adam")
-        p.add_argument("--method", choices=METHODS, default="lbfgs", help="optimizer")
+        p.add_argument(
+            "--window",
+            type=int_type(2),
+            default=None,
+            metavar="A",
+            help="recognise from the last A targets of each sequence only (default: all of them)",
+        )
+        p.add_argument("--iterations", type=int_type(1), default=300, help="maximum updates")
+        p.add_argument(
+            "--lr", type=float_type(0.0, above=True), default=0.05, help="step size of gd / adam"
+        )
+        p.add_argument(
+            "--method",
+            choices=METHODS,
+            default="adam",
+            help="optimizer (adam: the paper reproduction's recognition, which puts every "
+            "training sequence in its class; lbfgs is faster but can stop in the wrong basin)",
+        )
         p.add_argument("--out", default=None, help="write results here (.json / .npz)")
         p.add_argument("--quiet", action="store_true", help="no progress bar")
         p.set_defaults(func=func)
         if name == "predict":
-            p.add_argument("--prefix", type=int, default=1, help="teacher-forced steps")
+            p.add_argument("--prefix", type=int_type(1), default=1, help="teacher-forced steps")
     return parser
 
 
@@ -198,15 +249,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``hprnnpb`` console script."""
     args = build_parser().parse_args(argv)
     args.argv = None if argv is None else list(argv)
-    threads = torch.get_num_threads()
-    torch.set_num_threads(1)  # tiny matrices: one thread is fastest (see README)
-    try:
+    try:  # the modes set their own torch threads (hprnnpb.nn.threads)
         return args.func(args)
     except (DatasetError, CheckpointError, OSError, ValueError, TypeError) as exc:
         print(f"hprnnpb {args.command}: error: {exc}", file=sys.stderr)
         return 2
-    finally:
-        torch.set_num_threads(threads)
 
 
 if __name__ == "__main__":

@@ -44,6 +44,27 @@ VERSION = 1
 _KEYS = ("sequences", "lengths", "labels", "features", "dt")
 
 
+def _sniff(path: Path) -> None:
+    """Refuse a file that cannot be an ``.npz`` (a zip archive) before numpy reads it."""
+    if not path.is_file():
+        if not path.exists():
+            raise FileNotFoundError(f"{path}: no such file")
+        raise DatasetError(f"{path} is not a file (an .npz dataset was expected)")
+    with path.open("rb") as f:
+        head = f.read(8)
+    if head.startswith(b"PK"):
+        return
+    if head.startswith(b"\x93NUMPY"):
+        raise DatasetError(f"{path} is a single array (.npy), not an .npz dataset")
+    if not head:
+        raise DatasetError(f"{path} is empty (0 bytes), not an .npz dataset")
+    kind = "a text file" if head.isascii() else "another kind of file"
+    raise DatasetError(
+        f"{path} is not an .npz dataset ({kind}, starting {head!r}); write one with "
+        "hprnnpb.SequenceDataset(...).save(path) or `nao-observe record`"
+    )
+
+
 @dataclass(frozen=True)
 class SequenceDataset:
     """Variable-length sequences with labels.
@@ -148,6 +169,7 @@ class SequenceDataset:
     def load(cls, path: str | os.PathLike) -> SequenceDataset:
         """Read and validate a file written by :meth:`save`."""
         path = Path(path)
+        _sniff(path)
         try:
             npz = np.load(path, allow_pickle=False)
         except FileNotFoundError:

@@ -19,7 +19,16 @@ import torch
 from hpcommon.checks import one_line
 from hprnnpb.data.errors import CheckpointError
 
-__all__ = ["load_torch_file"]
+__all__ = ["FORMATS", "check_format", "load_torch_file"]
+
+#: The toolkit's torch files, by their ``format`` key: what each is and what reads it.
+FORMATS: dict[str, str] = {
+    "hprnnpb-checkpoint": "an HP-RNNPB checkpoint (read it with hprnnpb.load)",
+    "hprnnpb-training": "a training checkpoint (continue it with hprnnpb.fit(..., resume=PATH)"
+    " or the CLIs' --resume)",
+    "hprnnpb-predictor": "a learned baseline, Elman or GRU (read it with "
+    "hprnnpb.baselines.load_predictor)",
+}
 
 
 def _unpickler_reason(exc: BaseException) -> str:
@@ -37,6 +46,55 @@ def _unpickler_reason(exc: BaseException) -> str:
     return "not a pickle of plain data"
 
 
+def _sniff(path: Path, what: str) -> None:
+    """Refuse, before torch reads it, a file that cannot be a torch file or is cut short."""
+    size = path.stat().st_size
+    with path.open("rb") as f:
+        head = f.read(8)
+    if size == 0:
+        raise CheckpointError(f"{path} is truncated: it is empty (0 bytes), not a {what}")
+    if head.startswith(b"PK"):  # torch's zip format
+        try:
+            with zipfile.ZipFile(path) as archive:
+                bad = archive.testzip()
+        except (zipfile.BadZipFile, OSError, EOFError) as exc:
+            raise CheckpointError(
+                f"{path} is truncated or damaged: its zip archive is incomplete ({size} "
+                f"bytes; {one_line(exc)}), not a readable {what}"
+            ) from None
+        if bad is not None:
+            raise CheckpointError(f"{path} is damaged: its member {bad!r} fails its checksum")
+        return
+    if head[:1] != b"\x80":  # neither the zip format nor a legacy (pickle) torch file
+        kind = "a text file" if head.isascii() and head.strip() else "another kind of file"
+        raise CheckpointError(
+            f"{path} is not a checkpoint: not a torch file at all ({kind}, starting "
+            f"{head!r}); a {what} was expected"
+        )
+
+
+def check_format(payload: Any, path: str | os.PathLike, expected: str, version: int) -> None:
+    """Check the ``format`` and ``version`` keys of a loaded torch file.
+
+    :raises CheckpointError: "not a checkpoint" (saying what the file is, and what reads it,
+        when it is another of the toolkit's files, :data:`FORMATS`) or "unsupported version".
+    """
+    what = FORMATS.get(expected, expected)
+    found = payload.get("format") if isinstance(payload, dict) else None
+    if found != expected:
+        if found in FORMATS:
+            raise CheckpointError(f"{path} is {FORMATS[found]}; it is not {what}")
+        raise CheckpointError(
+            f"{path} is not a checkpoint of this toolkit: no format {expected!r} in it "
+            f"({what} was expected)"
+        )
+    if payload.get("version") != version:
+        raise CheckpointError(
+            f"{path} has unsupported version {payload.get('version')!r} of {expected!r}; "
+            f"this reader knows version {version}"
+        )
+
+
 def load_torch_file(
     path: str | os.PathLike, what: str, map_location: str | torch.device = "cpu"
 ) -> Any:
@@ -52,6 +110,7 @@ def load_torch_file(
         if not path.exists():
             raise FileNotFoundError(f"{path}: no such file")
         raise CheckpointError(f"{path} is not a file (a {what} was expected)")
+    _sniff(path, what)
     try:
         return torch.load(path, map_location=map_location, weights_only=True)
     except pickle.UnpicklingError as exc:

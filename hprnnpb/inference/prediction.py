@@ -8,12 +8,21 @@ import torch
 from hpcommon.checks import is_int
 from hprnnpb.nn.model import HPRNNPB
 from hprnnpb.nn.pb import PB
+from hprnnpb.nn.threads import with_model_threads
 
 __all__ = ["generate"]
 
 
+@with_model_threads
 @torch.no_grad()
-def generate(model: HPRNNPB, pb: PB, prefix: np.ndarray | torch.Tensor, steps: int) -> np.ndarray:
+def generate(
+    model: HPRNNPB,
+    pb: PB,
+    prefix: np.ndarray | torch.Tensor,
+    steps: int,
+    *,
+    threads: int | None = None,
+) -> np.ndarray:
     """Teacher-force ``prefix``, then feed each output back as the next input.
 
     Row 0 of the result predicts the element right after the prefix. The paper's prediction
@@ -24,6 +33,7 @@ def generate(model: HPRNNPB, pb: PB, prefix: np.ndarray | torch.Tensor, steps: i
     :param pb: N PB rows (N = 1 for one sequence).
     :param prefix: (P, 2k), or (N, P, 2k) for a batch; P >= 1.
     :param steps: number of new rows to generate (>= 1).
+    :param threads: torch threads (default: one for small networks, as :func:`hprnnpb.fit`).
 
     :return: (steps, 2k), or (N, steps, 2k) for a batched prefix, as float64.
 

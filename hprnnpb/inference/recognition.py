@@ -13,6 +13,7 @@ from hprnnpb.data.dataset import pad
 from hprnnpb.nn.cost import energy
 from hprnnpb.nn.model import HPRNNPB
 from hprnnpb.nn.pb import PB
+from hprnnpb.nn.threads import with_model_threads
 
 __all__ = ["METHODS", "recognize"]
 
@@ -28,6 +29,7 @@ def _window_mask(mask: torch.Tensor, lengths: torch.Tensor, window: int | None) 
     return mask * (steps >= first).to(mask.dtype)
 
 
+@with_model_threads
 def recognize(
     model: HPRNNPB,
     sequences: np.ndarray | torch.Tensor | Sequence[np.ndarray | torch.Tensor],
@@ -40,6 +42,7 @@ def recognize(
     tol: float | None = 1e-5,
     return_history: bool = False,
     progress: bool = False,
+    threads: int | None = None,
 ) -> PB | tuple[PB, np.ndarray]:
     """Find the PB that best explains observed sequences (Eq. PB_recognition).
 
@@ -63,7 +66,8 @@ def recognize(
     :param lr: gamma for ``"gd"``, the step size for ``"adam"``.
     :param method: ``"gd"``, ``"adam"`` or ``"lbfgs"``.
     :param tol: stop once no rho moved by more than ``tol`` in an update (``None``: never).
-    :param progress: show a tqdm progress bar over the iterations.
+    :param progress: report progress over the iterations (:func:`hpcommon.progress.progress_bar`).
+    :param threads: torch threads (default: one for small networks, as :func:`hprnnpb.fit`).
     :param return_history: also return rho after every update, shape (updates + 1, N,
         n_pb_d + n_pb_v) starting with ``init``, where updates <= ``iterations`` (fewer
         when ``tol`` stops early).

@@ -33,7 +33,7 @@ import torch
 from hpcommon.checks import ArgumentTypeError
 from hpcommon.files import atomic_write
 from hprnnpb.data.errors import CheckpointError
-from hprnnpb.data.files import load_torch_file
+from hprnnpb.data.files import check_format, load_torch_file
 from hprnnpb.nn.config import HPConfig
 from hprnnpb.nn.model import HPRNNPB
 from hprnnpb.nn.pb import PB
@@ -159,12 +159,7 @@ def save(
 
 def _payload(path: str | os.PathLike, map_location: str | torch.device) -> dict[str, Any]:
     payload = load_torch_file(path, _WHAT, map_location=map_location)
-    if not isinstance(payload, dict) or payload.get("format") != FORMAT:
-        raise CheckpointError(f"{path} is not an {_WHAT} (no format {FORMAT!r})")
-    if payload.get("version") != VERSION:
-        raise CheckpointError(
-            f"{path} has checkpoint version {payload.get('version')!r}, need {VERSION}"
-        )
+    check_format(payload, path, FORMAT, VERSION)
     return payload
 
 

@@ -255,6 +255,8 @@ class FitConfig(Settings):
             raise ValueError(f"optimizer must be one of {OPTIMIZERS}, got {self.optimizer!r}")
         if self.epochs <= 0:
             raise ValueError(f"epochs must be a positive int, got {self.epochs!r}")
+        if self.seed < 0:
+            raise ValueError(f"seed must be an int >= 0, got {self.seed!r}")
         for rate in ("lr", "pb_lr", "ventral_lr_scale"):
             check_positive(rate, getattr(self, rate))
         check_non_negative("input_noise", self.input_noise)
@@ -305,8 +307,12 @@ class FitConfig(Settings):
                 f"got {self.restart_criterion!r}"
             )
         check_early_stop(name, self.target_loss, self.patience, self.min_delta)
-        if self.max_seconds is not None and not self.max_seconds > 0:
-            raise ValueError(f"max_seconds must be positive or None, got {self.max_seconds}")
+        if self.max_seconds is not None and not (
+            math.isfinite(self.max_seconds) and self.max_seconds > 0
+        ):
+            raise ValueError(
+                f"max_seconds must be positive and finite, or None, got {self.max_seconds}"
+            )
 
     def replace(self, **changes: Any) -> FitConfig:
         """A copy with some fields changed (validated like a new config)."""

@@ -22,6 +22,7 @@ from hprnnpb.data.dataset import pad
 from hprnnpb.evaluation.scores import where_what
 from hprnnpb.nn.model import HPRNNPB
 from hprnnpb.nn.pb import PB
+from hprnnpb.nn.threads import with_model_threads
 from hprnnpb.training.config import EarlyStop, FitConfig
 from hprnnpb.training.restarts import Finalists, restart_criterion_of, screen
 from hprnnpb.training.result import FitResult
@@ -76,6 +77,7 @@ def _check_checkpoint_args(
             raise ValueError("checkpoint_every needs checkpoint=PATH")
 
 
+@with_model_threads
 def fit(
     model: HPRNNPB,
     sequences: Sequence[np.ndarray | torch.Tensor],
@@ -88,6 +90,7 @@ def fit(
     checkpoint_every: int | None = None,
     resume: str | os.PathLike | None = None,
     on_finalist: Callable[[int, HPRNNPB, PB, dict[str, Any]], None] | None = None,
+    threads: int | None = None,
     **overrides: Any,
 ) -> FitResult:
     """Train ``model`` in place on sequences of varying length (learning mode).
@@ -115,6 +118,9 @@ def fit(
         ``{"rank", "errors", "closed_loop"}`` (what the choice among finalists compares,
         lowest first) with ``"loss_history"``, ``"seconds"`` and ``"diverged"``. A resumed
         run does not announce the finalists that had finished before.
+    :param threads: torch threads for the run (default: one for a network of at most 256
+        hidden units, where more only contend, else the caller's setting; see
+        :mod:`hprnnpb.nn.threads`); the caller's setting is restored after.
     :param overrides: :class:`~hprnnpb.FitConfig` fields.
 
     :return: A :class:`FitResult`.

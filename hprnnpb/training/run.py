@@ -167,6 +167,7 @@ class Run:
             desc=desc or f"fit[{self.config.optimizer}]",
             initial=self.done,
             total=until,
+            unit="epochs",
         )
         for epoch in bar:
             value = self.epoch(epoch)

@@ -23,7 +23,7 @@ import torch
 from hpcommon.files import atomic_write
 from hprnnpb.data.dataset import Batch
 from hprnnpb.data.errors import CheckpointError
-from hprnnpb.data.files import load_torch_file
+from hprnnpb.data.files import check_format, load_torch_file
 from hprnnpb.nn.config import HPConfig
 from hprnnpb.nn.model import HPRNNPB
 from hprnnpb.training.config import FitConfig
@@ -165,12 +165,7 @@ def load_training_state(
         from ``epochs``) or the training data; or what is wrong with the file.
     """
     payload = load_torch_file(path, _WHAT)
-    if not isinstance(payload, dict) or payload.get("format") != FORMAT:
-        raise CheckpointError(f"{path} is not an {_WHAT} (no format {FORMAT!r})")
-    if payload.get("version") != VERSION:
-        raise CheckpointError(
-            f"{path} has training-checkpoint version {payload.get('version')!r}, need {VERSION}"
-        )
+    check_format(payload, path, FORMAT, VERSION)
     try:
         diff = _differences(payload["hp_config"], hp_config.to_dict(), set())
         if diff:

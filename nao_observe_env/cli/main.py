@@ -21,9 +21,18 @@ import sys
 from collections.abc import Sequence
 from pathlib import Path
 
-from hpcommon.options import HelpFormatter, add_config_options, command_parser, config_from_args
+import gymnasium
+
+from hpcommon.options import (
+    HelpFormatter,
+    add_config_options,
+    command_parser,
+    config_from_args,
+    int_type,
+)
 from hprnnpb import FitConfig
 from hprnnpb.data.errors import CheckpointError, DatasetError
+from nao_observe_env import ENV_IDS, __version__
 from nao_observe_env.envs.settings import EnvSettings
 
 __all__ = ["main"]
@@ -39,10 +48,30 @@ def _json_object(text: str) -> dict:
     return value
 
 
+def _env_id(text: str) -> str:
+    """A registered Gymnasium id (``nao_observe_env``'s ids are registered on import)."""
+    if text not in gymnasium.registry:
+        raise argparse.ArgumentTypeError(
+            f"{text!r} is not a registered env id; this package's ids: {', '.join(ENV_IDS)}"
+        )
+    return text
+
+
+def _recipe_note(name: str) -> str:
+    """A FitConfig field's default in ``nao-observe pretrain``: the recipe's value for the
+    env's timing (nao_observe_env.training.pretrain.RECIPES)."""
+    from nao_observe_env.training.pretrain import RECIPES
+
+    values = {timing: getattr(recipe, name) for timing, (recipe, _) in RECIPES.items()}
+    if len(set(map(repr, values.values()))) == 1:
+        return f"{next(iter(values.values()))}, the recipe's for every timing"
+    return "the recipe's: " + ", ".join(f"{v} ({t} timing)" for t, v in values.items())
+
+
 def _parser() -> argparse.ArgumentParser:
     from nao_observe_env.training.pretrain import LOOPS, PER_CLASS
 
-    parser = command_parser("nao-observe", __doc__)
+    parser = command_parser("nao-observe", __doc__, version=__version__)
     sub = parser.add_subparsers(dest="command", required=True)
     rec = sub.add_parser(
         "record",
@@ -50,13 +79,13 @@ def _parser() -> argparse.ArgumentParser:
         formatter_class=HelpFormatter,
     )
     rec.add_argument("--out", required=True, help="output .npz file")
-    rec.add_argument("--per-class", type=int, default=5, help="recordings per class")
+    rec.add_argument("--per-class", type=int_type(1), default=5, help="recordings per class")
     add_config_options(
         rec.add_argument_group("the env's settings (EnvSettings)"),
         EnvSettings,
         only=("primitives", "colours", "timing", "dt", "loops", "vision", "resolution"),
     )
-    rec.add_argument("--seed", type=int, default=0, help="seed of the recordings")
+    rec.add_argument("--seed", type=int_type(0), default=0, help="seed of the recordings")
     rec.add_argument("--quiet", action="store_true", help="no progress bar")
 
     pre = sub.add_parser(
@@ -66,18 +95,16 @@ def _parser() -> argparse.ArgumentParser:
         "train an HP-RNNPB on them and save it with metadata (the wrapper checks it).",
         formatter_class=HelpFormatter,
     )
-    pre.add_argument("--env-id", default="NaoObserve-v0", help="registered env id")
+    pre.add_argument("--env-id", type=_env_id, default="NaoObserve-v0", help="registered env id")
     pre.add_argument(
         "--env-kwargs",
         type=_json_object,
         default={},
         help='env keywords as JSON, e.g. \'{"vision": "analytic"}\'',
     )
-    pre.add_argument(
-        "--per-class", type=int, default=PER_CLASS, help=f"episodes per class ({PER_CLASS})"
-    )
-    pre.add_argument("--loops", type=int, default=LOOPS, help=f"loops per episode ({LOOPS})")
-    pre.add_argument("--data-seed", type=int, default=0, help="seed of the recordings")
+    pre.add_argument("--per-class", type=int_type(1), default=PER_CLASS, help="episodes per class")
+    pre.add_argument("--loops", type=int_type(1), default=LOOPS, help="loops per episode")
+    pre.add_argument("--data-seed", type=int_type(0), default=0, help="seed of the recordings")
     pre.add_argument("--out", required=True, help="checkpoint to write (.pt)")
     pre.add_argument(
         "--baselines",
@@ -86,7 +113,7 @@ def _parser() -> argparse.ArgumentParser:
     )
     pre.add_argument(
         "--checkpoint-every",
-        type=int,
+        type=int_type(1),
         default=None,
         metavar="N",
         help="every N epochs write OUT.resume.pt (default: none)",
@@ -103,7 +130,7 @@ def _parser() -> argparse.ArgumentParser:
     add_config_options(
         pre.add_argument_group("training (FitConfig)"),
         FitConfig,
-        unset_note="the recipe for the env's timing, nao_observe_env.training.pretrain.RECIPES",
+        unset_note=_recipe_note,
     )
 
     tt = sub.add_parser(
@@ -121,9 +148,13 @@ def _parser() -> argparse.ArgumentParser:
         default=True,
         help="observe through ForwardModelObservation (default: with)",
     )
-    tt.add_argument("--timesteps", type=int, default=None, help="env steps (default: the YAML's)")
-    tt.add_argument("--seed", type=int, default=0, help="seed")
-    tt.add_argument("--n-envs", type=int, default=None, help="parallel envs (default: the YAML's)")
+    tt.add_argument(
+        "--timesteps", type=int_type(1), default=None, help="env steps (default: the YAML's)"
+    )
+    tt.add_argument("--seed", type=int_type(0), default=0, help="seed")
+    tt.add_argument(
+        "--n-envs", type=int_type(1), default=None, help="parallel envs (default: the YAML's)"
+    )
     tt.add_argument("--out", default=None, help="run folder (default: runs/ALGO[_forward])")
     tt.add_argument("--resume", action="store_true", help="continue from the last checkpoint")
     tt.add_argument(
@@ -136,7 +167,9 @@ def _parser() -> argparse.ArgumentParser:
     speed = sub.add_parser(
         "speed", help="measure env steps per second", formatter_class=HelpFormatter
     )
-    speed.add_argument("--steps", type=int, default=500, help="rendered steps; analytic x10")
+    speed.add_argument(
+        "--steps", type=int_type(1), default=500, help="rendered steps; analytic x10"
+    )
     return parser
 
 
@@ -207,6 +240,22 @@ def _train_tracker(args: argparse.Namespace, argv: Sequence[str] | None) -> None
     )
     words = sys.argv[1:] if argv is None else list(argv)
     path = train_tracker(config, command="nao-observe " + " ".join(shlex.quote(w) for w in words))
+    record = json.loads((path.parent / "run.json").read_text())
+    final = record["final_evaluation"]
+    print(
+        f"trained {record['policy']} for {record['timesteps']} env steps in "
+        f"{record['train_minutes']:.1f} min (resumed from step {record['resumed_from_steps']}); "
+        f"final evaluation over {final['episodes']} episodes: mean reward "
+        f"{final['mean_reward']:.2f} +- {final['std_reward']:.2f}, {final['mean_length']:.0f} "
+        "steps each"
+    )
+    curve = record.get("learning_curve")
+    if curve:
+        best = max(range(len(curve["mean_reward"])), key=curve["mean_reward"].__getitem__)
+        print(
+            f"best evaluation during training: {curve['mean_reward'][best]:.2f} at "
+            f"{curve['timesteps'][best]} steps (best_model.zip beside it)"
+        )
     print(f"wrote {path}")
 
 
@@ -228,7 +277,14 @@ def main(argv: Sequence[str] | None = None) -> int:
 
             for vision, n in (("render", args.steps), ("analytic", 10 * args.steps)):
                 print(f"{vision}: {env_steps_per_s(vision, n):.0f} steps/s")
-    except (ValueError, TypeError, DatasetError, CheckpointError, OSError) as err:
+    except (
+        ValueError,
+        TypeError,
+        DatasetError,
+        CheckpointError,
+        OSError,
+        gymnasium.error.Error,
+    ) as err:
         print(f"nao-observe {args.command}: error: {err}", file=sys.stderr)
         return 2
     return 0

@@ -46,127 +46,126 @@ def _action_array(action: object) -> np.ndarray:
         raise ValueError(
             f"action must be 2 finite real numbers, got dtype {raw.dtype} ({action!r})"
         )
-    act = raw.astype(np.float64).reshape(-1)
-    if act.shape != (2,):
+    if raw.shape != (2,):
         raise ValueError(f"action must have shape (2,), got {raw.shape}")
-    return act
+    return raw.astype(np.float64)
 
 
 class NaoObserveEnv(gym.Env[Any, np.ndarray]):
     """The simulated NAO observer watching the presenter NAO move a coloured ball.
 
-        ## Description
+    ## Description
 
-        Two NAO-like robots face each other in the paper's 61.5 cm box. The presenter moves a
-        3.8 cm yellow or green ball along a motion primitive (the paper's cosine, square or
-        circle); the observer sees it through its bottom camera and turns its head. One step is
-        one sampling period of the paper's observer (``dt`` = 0.2 s): the presenter's arm moves
-        on, the head turns by the action, the camera sees (or does not see) the ball. A sliding
-        screen can hide the ball (``occlusion``), and the ball can change colour or jump while it
-        is hidden (``violation``).
+    Two NAO-like robots face each other in the paper's 61.5 cm box. The presenter moves a
+    3.8 cm yellow or green ball along a motion primitive (the paper's cosine, square or
+    circle); the observer sees it through its bottom camera and turns its head. One step is
+    one sampling period of the paper's observer (``dt`` = 0.2 s): the presenter's arm moves
+    on, the head turns by the action, the camera sees (or does not see) the ball. A sliding
+    screen can hide the ball (``occlusion``), and the ball can change colour or jump while it
+    is hidden (``violation``).
 
-        ## Action space
+    ## Action space
 
-        ``Box(-1, 1, (2,), float32)``: (HeadYaw, HeadPitch) velocity as a fraction of
-        ``max_head_speed`` (1 rad/s: at most 0.2 rad a step); positive yaw looks left, positive
-        pitch looks down; the angles are clipped at NAO's joint limits. Actions outside [-1, 1]
-        are clipped; NaN, inf, wrong shapes or non-numbers raise ``ValueError``.
+    ``Box(-1, 1, (2,), float32)``: (HeadYaw, HeadPitch) velocity as a fraction of
+    ``max_head_speed`` (1 rad/s: at most 0.2 rad a step); positive yaw looks left, positive
+    pitch looks down; the angles are clipped at NAO's joint limits. Actions outside [-1, 1]
+    are clipped; NaN, inf, wrong shapes or non-numbers raise ``ValueError``.
 
-        ## Observation space
+    ## Observation space
 
-        ``obs_mode="vector"`` (default): float32, size 3k + 2 for k colours (8 for yellow, green):
+    ``obs_mode="vector"`` (default): float32, size 3k + 2 for k colours (8 for yellow, green):
 
-        ==========  ============  =========================================================
-        index       range         meaning
-        ==========  ============  =========================================================
-        0, 1        [0, 1]        u = x / W, v = y / H of the ball seen in colour layer 0
-        ...         [0, 1]        the same for layers 1 .. k-1 (zeros where not seen)
-        2k .. 3k-1  {0, 1}        seen flag of each colour layer
-        3k          [-1, 1]       head yaw, its joint range mapped onto [-1, 1]
-        3k + 1      [-1, 1]       head pitch, likewise
-        ==========  ============  =========================================================
+    ==========  ============  =========================================================
+    index       range         meaning
+    ==========  ============  =========================================================
+    0, 1        [0, 1]        u = x / W, v = y / H of the ball seen in colour layer 0
+    ...         [0, 1]        the same for layers 1 .. k-1 (zeros where not seen)
+    2k .. 3k-1  {0, 1}        seen flag of each colour layer
+    3k          [-1, 1]       head yaw, its joint range mapped onto [-1, 1]
+    3k + 1      [-1, 1]       head pitch, likewise
+    ==========  ============  =========================================================
 
-        This is the paper's input encoding (one (u, v) layer per colour filter, zeros elsewhere:
-        0 only ever means "absent"). ``"image"``: the uint8 (H, W, 3) camera image; ``"dict"``:
-        ``{"vector": ..., "image": ...}``. ``vision="render"`` renders with PyBullet's
-        TinyRenderer and runs the paper's HSV threshold + image moments (OpenCV);
-        ``"analytic"`` projects the true ball centre and ray-tests its line of sight (the two
-        agree within 0.6 px at 160x120; analytic is 15-20 times faster).
+    This is the paper's input encoding (one (u, v) layer per colour filter, zeros elsewhere:
+    0 only ever means "absent"). ``"image"``: the uint8 (H, W, 3) camera image; ``"dict"``:
+    ``{"vector": ..., "image": ...}``. ``vision="render"`` renders with PyBullet's
+    TinyRenderer and runs the paper's HSV threshold + image moments (OpenCV);
+    ``"analytic"`` projects the true ball centre and ray-tests its line of sight (the two
+    agree within 0.6 px at 160x120; analytic is 15-20 times faster).
 
-        ## Rewards
+    ## Rewards
 
-        With ``e = (2u - 1, 2v - 1)`` of the TRUE projected ball centre (the image border at
-        |e| = 1; computed from the camera-frame direction, so it is defined while the ball is
-        hidden): ``r = -min(|e|, 2)``, minus 1 more while the centre is outside the image or
-        behind the camera.
+    With ``e = (2u - 1, 2v - 1)`` of the TRUE projected ball centre (the image border at
+    |e| = 1; computed from the camera-frame direction, so it is defined while the ball is
+    hidden): ``r = -min(|e|, 2)``, minus 1 more while the centre is outside the image or
+    behind the camera.
 
-        ## Starting state
+    ## Starting state
 
-        The head at the layout's initial pose (yaw 0, pitch -0.45 rad: the curves in view); the
-        primitive and colour drawn from ``primitives`` and ``colours`` with the env's generator
-        unless ``options`` name them; presenter noise, random windows and jump directions drawn
-        from the same generator, so a seeded episode is reproducible.
+    The head at the layout's initial pose (yaw 0, pitch -0.45 rad: the curves in view); the
+    primitive and colour drawn from ``primitives`` and ``colours`` with the env's generator
+    unless ``options`` name them; presenter noise, random windows and jump directions drawn
+    from the same generator, so a seeded episode is reproducible.
 
-        ## Episode end
+    ## Episode end
 
-        ``truncated`` when the presenter has finished its ``loops`` loops: 399 steps after reset
-        for one "paper" loop (400 observations, 80 s), 79 for one "smooth" loop; ``dt``,
-        ``loops`` and ``speed`` change that. ``terminated`` is never set. The registered ids'
-        ``max_episode_steps`` (100000) is only a backstop.
+    ``truncated`` when the presenter has finished its ``loops`` loops: 399 steps after reset
+    for one "paper" loop (400 observations, 80 s), 79 for one "smooth" loop; ``dt``,
+    ``loops`` and ``speed`` change that. ``terminated`` is never set. The registered ids'
+    ``max_episode_steps`` (100000) is only a backstop.
 
-        ## Info
+    ## Info
 
-        The same keys from ``reset`` and ``step``:
+    The same keys from ``reset`` and ``step``:
 
-        ====================  ==================================================================
-        key                   value
-        ====================  ==================================================================
-        ``ball_uv``           (2,) TRUE projection of the ball centre, image units; outside
-                              [0, 1] when the ball is outside the image, NaN behind the camera
-        ``ball_px``           (2,) the same in pixels
-        ``visible``           the centre is in the image and not occluded
-        ``occluded``          the line of sight to the centre is blocked (e.g. by the screen)
-        ``fully_visible``     the whole ball is in the image and unblocked
-        ``primitive``         the episode's motion primitive
-        ``colour``            the ball's colour now (changes with ``violation="colour"``)
-        ``violation``         the episode's violation kind
-        ``violation_active``  the violation has happened
-        ``occluder_in``       the screen is out of its parking place
-        ``t``                 time since reset (s)
-        ``step``              steps since reset
-        ``head``              (2,) head (yaw, pitch) in radians
-        ``ball_world``        (3,) ball centre in the world (m)
-        ====================  ==================================================================
+    ====================  ==================================================================
+    key                   value
+    ====================  ==================================================================
+    ``ball_uv``           (2,) TRUE projection of the ball centre, image units; outside
+                          [0, 1] when the ball is outside the image, NaN behind the camera
+    ``ball_px``           (2,) the same in pixels
+    ``visible``           the centre is in the image and not occluded
+    ``occluded``          the line of sight to the centre is blocked (e.g. by the screen)
+    ``fully_visible``     the whole ball is in the image and unblocked
+    ``primitive``         the episode's motion primitive
+    ``colour``            the ball's colour now (changes with ``violation="colour"``)
+    ``violation``         the episode's violation kind
+    ``violation_active``  the violation has happened
+    ``occluder_in``       the screen is out of its parking place
+    ``t``                 time since reset (s)
+    ``step``              steps since reset
+    ``head``              (2,) head (yaw, pitch) in radians
+    ``ball_world``        (3,) ball centre in the world (m)
+    ====================  ==================================================================
 
-        ## Arguments
+    ## Arguments
 
-        Keyword-only, one per field of :class:`~nao_observe_env.envs.settings.EnvSettings`
-        (defaults, types and help text live there; ``env.settings`` holds them as one value, and
-        each is also a read-only attribute of the env):
+    Keyword-only, one per field of :class:`~nao_observe_env.envs.settings.EnvSettings`
+    (defaults, types and help text live there; ``env.settings`` holds them as one value, and
+    each is also a read-only attribute of the env):
 
     {arguments}
 
-        ``reset(seed=..., options=...)`` takes ``primitive``, ``colour``, ``occlusion`` and
-        ``violation``; a missing key or ``None`` is the default, ``occlusion="none"`` turns the
-        screen off for one episode. A failed ``reset`` or ``step`` (bad options or action)
-        leaves the env as it was. ``env.settings`` holds every setting as one
-        :class:`~nao_observe_env.envs.settings.EnvSettings`.
+    ``reset(seed=..., options=...)`` takes ``primitive``, ``colour``, ``occlusion`` and
+    ``violation``; a missing key or ``None`` is the default, ``occlusion="none"`` turns the
+    screen off for one episode. A failed ``reset`` or ``step`` (bad options or action)
+    leaves the env as it was. ``env.settings`` holds every setting as one
+    :class:`~nao_observe_env.envs.settings.EnvSettings`.
 
-        ## Example
+    ## Example
 
-        >>> import gymnasium as gym
-        >>> import nao_observe_env
-        >>> env = gym.make("NaoObserveOccluded-v0", vision="analytic")
-        >>> obs, info = env.reset(seed=0, options={"primitive": "square", "colour": "green"})
-        >>> obs.shape, info["colour"], info["visible"]
-        ((8,), 'green', True)
-        >>> obs, reward, terminated, truncated, info = env.step(env.action_space.sample())
-        >>> env.close()
+    >>> import gymnasium as gym
+    >>> import nao_observe_env
+    >>> env = gym.make("NaoObserveOccluded-v0", vision="analytic")
+    >>> obs, info = env.reset(seed=0, options={"primitive": "square", "colour": "green"})
+    >>> obs.shape, info["colour"], info["visible"]
+    ((8,), 'green', True)
+    >>> obs, reward, terminated, truncated, info = env.step(env.action_space.sample())
+    >>> env.close()
 
-        ## Version history
+    ## Version history
 
-        - v0: the first version (ids ``NaoObserve-v0``, ``NaoObserveOccluded-v0``,
-          ``NaoObserveTracking-v0``).
+    - v0: the first version (ids ``NaoObserve-v0``, ``NaoObserveOccluded-v0``,
+      ``NaoObserveTracking-v0``).
     """
 
     metadata: ClassVar[dict[str, Any]] = {"render_modes": ["rgb_array"], "render_fps": 5}
@@ -331,6 +330,11 @@ class NaoObserveEnv(gym.Env[Any, np.ndarray]):
         projection) drawn; ``"scene"``: a third-person view of both robots, the ball and the
         screen (for figures), at 4 x the camera's resolution."""
         if self.render_mode is None:
+            gym.logger.warn(
+                "You are calling render method without specifying any render mode. You can "
+                'specify the render_mode at initialization, e.g. gym.make("NaoObserve-v0", '
+                'render_mode="rgb_array")'
+            )
             return None
         self._check_open()
         if self._plan is None:
@@ -469,7 +473,7 @@ def _derive_from_settings() -> None:
         return_annotation=None,
     )
     NaoObserveEnv.__doc__ = (NaoObserveEnv.__doc__ or "").replace(
-        "{arguments}", describe(EnvSettings)
+        "    {arguments}", describe(EnvSettings, indent="    ")
     )
     for f in dataclasses.fields(EnvSettings):
         if f.name == "render_mode":

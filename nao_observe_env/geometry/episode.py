@@ -205,7 +205,13 @@ def parse_occlusion(
         try:
             start, end = (float(v) for v in w)
         except (TypeError, ValueError):
-            raise ValueError(f"occlusion window must be (start_s, end_s), got {w!r}") from None
+            hint = ""
+            if all(isinstance(v, int | float) for v in occlusion):
+                hint = f" (one window is a list of one pair: [{tuple(occlusion)!r}])"
+            raise ValueError(
+                f"occlusion must be a list of (start_s, end_s) windows, e.g. [(30, 33)]; its "
+                f"item {w!r} is not a (start_s, end_s) pair{hint}"
+            ) from None
         windows.append(OcclusionWindow(start, end, min(0.4, (end - start) / 3)))
     windows.sort(key=lambda w: w.start_s)
     for a, b in itertools.pairwise(windows):

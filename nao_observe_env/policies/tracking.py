@@ -28,12 +28,15 @@ from __future__ import annotations
 
 import json
 import math
+import os
+import zipfile
 from pathlib import Path
 from typing import Any
 
 import gymnasium as gym
 import numpy as np
 
+from hpcommon.checks import one_line
 from nao_observe_env.geometry.nao_facts import BOTTOM_CAMERA
 from nao_observe_env.wrappers.pretrained import MODELS_DIR
 
@@ -70,8 +73,10 @@ def uses_forward_model(name: str) -> bool:
 
 def make_tracking_env(name: str, **env_kwargs: Any) -> gym.Env:
     """The ``NaoObserveTracking-v0`` env that policy ``name`` expects (wrapped with the
-    shipped forward model or not). ``env_kwargs`` go to ``gym.make`` (vision defaults to the
-    env's own, the rendered camera; the learned policies were trained on ``"analytic"``)."""
+    shipped forward model or not). ``env_kwargs`` go to ``gym.make``; ``vision`` defaults to
+    ``"analytic"``, what the learned policies were trained on (``vision="render"``: the
+    rendered camera and the OpenCV pipeline, as ``benchmarks.tracking`` evaluates them)."""
+    env_kwargs.setdefault("vision", "analytic")
     env = gym.make(f"nao_observe_env:{ENV_ID}", **env_kwargs)
     if uses_forward_model(name):
         from nao_observe_env.wrappers.forward_model import ForwardModelObservation
@@ -160,14 +165,26 @@ def policy_metadata(name: str) -> dict[str, Any]:
     return json.loads(path.read_text()) if path.exists() else {}
 
 
-def load_policy(name: str, device: str = "cpu") -> Any:
-    """The shipped policy ``name``: an object with SB3's ``predict(obs, deterministic=True)
-    -> (action, state)`` (the SB3 model itself for the learned ones).
+def load_policy(name: str | os.PathLike, device: str = "cpu") -> Any:
+    """A tracking policy: an object with SB3's ``predict(obs, deterministic=True) ->
+    (action, state)`` (the SB3 model itself for the learned ones).
+
+    :param name: a policy name (:data:`POLICIES`: the controllers, or a shipped learned
+        policy), or the path of an SB3 zip of your own, e.g. ``runs/ppo_forward/final_model.zip``
+        from ``nao-observe train-tracker`` (its algorithm is read from the ``run.json``
+        beside it, else from the zip).
+    :param device: torch device of a learned policy.
 
     SB3 zips are pickles: only load them from trusted sources.
 
-    :raises ValueError: for an unknown name, or a learned policy that was not shipped.
+    :raises ValueError: for an unknown name, a learned policy that was not shipped, or a
+        file that is not an SB3 zip of PPO or SAC.
     """
+    if isinstance(name, os.PathLike) or (isinstance(name, str) and name.endswith(".zip")):
+        path = Path(name)
+        if not path.is_file():
+            raise ValueError(f"{path}: no such policy file (an SB3 .zip was expected)")
+        return _sb3_class(path).load(path, device=device)
     _check_name(name)
     if name == "p_centroid":
         return PController("centroid")
@@ -180,7 +197,26 @@ def load_policy(name: str, device: str = "cpu") -> Any:
             f"no shipped policy {name!r} ({path}); train one with `nao-observe train-tracker "
             f"--algo {name.split('_')[0]}{flag}`"
         )
+    return _sb3_class(path).load(path, device=device)
+
+
+def _sb3_class(path: Path) -> Any:
+    """PPO or SAC for an SB3 zip: the ``algo`` of the ``run.json`` (or ``.json``) beside it,
+    else the module of the policy class recorded in the zip's ``data``."""
     from stable_baselines3 import PPO, SAC
 
-    cls = PPO if name.startswith("ppo") else SAC
-    return cls.load(path, device=device)
+    classes = {"ppo": PPO, "sac": SAC}
+    for record in (path.with_suffix(".json"), path.parent / "run.json"):
+        try:
+            algo = json.loads(record.read_text()).get("algo")
+        except (OSError, ValueError, AttributeError):
+            continue
+        if algo in classes:
+            return classes[algo]
+    try:
+        with zipfile.ZipFile(path) as archive:
+            data = json.loads(archive.read("data"))
+    except (OSError, KeyError, ValueError, zipfile.BadZipFile) as err:
+        raise ValueError(f"{path} is not an SB3 policy zip ({one_line(err)})") from None
+    module = str(data.get("policy_class", {}).get("__module__", ""))
+    return SAC if ".sac." in module else PPO

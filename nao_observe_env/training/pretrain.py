@@ -12,6 +12,7 @@ when asked, so the benchmarks compare equal budgets.
 
 from __future__ import annotations
 
+import json
 import os
 import shlex
 import sys
@@ -20,13 +21,14 @@ from pathlib import Path
 from typing import Any
 
 import gymnasium as gym
-import torch
 
+from hpcommon.files import atomic_write_bytes
 from hprnnpb import HPRNNPB, FitConfig, FitResult, HPConfig, SequenceDataset, fit, save
 from hprnnpb.baselines.files import save_predictor
 from hprnnpb.baselines.fit import fit_predictor
 from hprnnpb.baselines.predictor import PredictorConfig, RecurrentPredictor
 from hprnnpb.inference.timing import METADATA_KEY, DwellTiming, fit_dwell_timing
+from hprnnpb.nn.threads import torch_threads
 from hprnnpb.training.fit import checkpoint_keywords
 from nao_observe_env.envs.env import NaoObserveEnv
 from nao_observe_env.envs.settings import EnvSettings
@@ -36,6 +38,7 @@ __all__ = [
     "BASELINE_SIZES",
     "RECIPES",
     "PretrainResult",
+    "data_path",
     "env_settings",
     "pretrain",
     "record_forward_data",
@@ -109,6 +112,46 @@ def record_forward_data(
     )
 
 
+def data_path(out: str | os.PathLike) -> Path:
+    """Where a resumable pretraining keeps its recorded episodes: ``model.pt`` ->
+    ``model.data.npz``, with the settings they were recorded with in ``model.data.json``
+    (beside the training checkpoint, ``model.resume.pt``)."""
+    out = Path(out)
+    return out.with_name(f"{out.stem}.data.npz")
+
+
+def _recorded(
+    settings: EnvSettings,
+    out: Path,
+    per_class: int,
+    loops: int,
+    seed: int,
+    progress: bool,
+    *,
+    keep: bool,
+) -> SequenceDataset:
+    """The pretraining episodes: recorded, or (a resumed run) read back from
+    :func:`data_path` when they were recorded with the same settings; with ``keep``
+    (checkpoints on) they are written there, so a resume does not record them again."""
+    want = {"env": settings.metadata(), "per_class": per_class, "loops": loops, "seed": seed}
+    want = json.loads(json.dumps(want))  # plain JSON types, as read back
+    stored = data_path(out)
+    record = stored.with_suffix(".json")
+    if keep and stored.exists() and record.exists():
+        try:
+            if json.loads(record.read_text()) == want:
+                return SequenceDataset.load(stored)
+        except (OSError, ValueError):
+            pass  # damaged: record again
+    data = record_forward_data(
+        settings, per_class=per_class, loops=loops, seed=seed, progress=progress
+    )
+    if keep:
+        data.save(stored)
+        atomic_write_bytes(record, json.dumps(want, indent=2).encode())
+    return data
+
+
 @dataclass(frozen=True)
 class PretrainResult:
     """What :func:`pretrain` wrote and learned."""
@@ -165,8 +208,8 @@ def pretrain(
     recipe_config, recipe_network = RECIPES[settings.timing]
     config = recipe_config if config is None else config
     network = recipe_network if network is None else network
-    data = record_forward_data(
-        settings, per_class=per_class, loops=loops, seed=data_seed, progress=progress
+    data = _recorded(
+        settings, out, per_class, loops, data_seed, progress, keep=bool(checkpoint_every or resume)
     )
     timing = None if event_time is False else fit_dwell_timing(data.sequences)
     if event_time and timing is None:
@@ -175,9 +218,7 @@ def pretrain(
             "move-then-hold dwell to learn"
         )
     train_rows = [s if timing is None else timing.event_rows(s) for s in data.sequences]
-    torch_threads = torch.get_num_threads()
-    torch.set_num_threads(1)
-    try:
+    with torch_threads(1):  # tiny networks: one thread (hprnnpb.nn.threads), for the baselines too
         hp = HPConfig(n_features=data.n_features, **dict(network))
         model = HPRNNPB(hp, seed=config.seed)
         result = fit(
@@ -228,6 +269,4 @@ def pretrain(
                         "parameters": net.config.parameter_count(),
                     },
                 )
-    finally:
-        torch.set_num_threads(torch_threads)
     return PretrainResult(path, model, result, data, written, timing)

@@ -27,6 +27,7 @@ from typing import Any
 import numpy as np
 import yaml
 
+from hpcommon.checks import check_choice, check_int
 from hpcommon.files import atomic_write_bytes
 from nao_observe_env.policies.tracking import ENV_ID
 from nao_observe_env.wrappers.pretrained import MODELS_DIR
@@ -35,6 +36,8 @@ __all__ = ["HYPERPARAMS_DIR", "TrainConfig", "hyperparams", "train_tracker"]
 
 HYPERPARAMS_DIR = Path(__file__).resolve().parents[1] / "hyperparams"
 ALGOS: tuple[str, ...] = ("ppo", "sac")
+#: Episodes of the evaluation at the end of training (``run.json["final_evaluation"]``).
+FINAL_EPISODES = 10
 
 
 def hyperparams(algo: str, forward_model: bool) -> dict[str, Any]:
@@ -64,6 +67,15 @@ class TrainConfig:
     checkpoint_freq: int = 25_000
     progress: bool = True
     ship: bool = False
+
+    def __post_init__(self) -> None:
+        check_choice("algo", self.algo, ALGOS)
+        for name in ("timesteps", "n_envs"):
+            if getattr(self, name) is not None:
+                check_int(name, getattr(self, name), 1)
+        check_int("seed", self.seed, 0)
+        check_int("eval_freq", self.eval_freq, 1)
+        check_int("checkpoint_freq", self.checkpoint_freq, 1)
 
     @property
     def name(self) -> str:
@@ -101,14 +113,16 @@ def train_tracker(config: TrainConfig, command: str | None = None) -> Path:
     from stable_baselines3 import PPO, SAC
     from stable_baselines3.common.callbacks import CheckpointCallback, EvalCallback
     from stable_baselines3.common.env_util import make_vec_env
+    from stable_baselines3.common.evaluation import evaluate_policy
     from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv
 
+    if config.ship:
+        check_ship_target()
     hp = hyperparams(config.algo, config.forward_model)
     env_kwargs = dict(hp.pop("env_kwargs", {}))
-    n_envs = int(config.n_envs or hp.pop("n_envs", 1))
-    hp.pop("n_envs", None)
-    total = int(config.timesteps or hp.pop("n_timesteps"))
-    hp.pop("n_timesteps", None)
+    yaml_envs, yaml_steps = hp.pop("n_envs", 1), hp.pop("n_timesteps")
+    n_envs = int(yaml_envs if config.n_envs is None else config.n_envs)
+    total = int(yaml_steps if config.timesteps is None else config.timesteps)
     hp.pop("env_wrapper", None)  # the env factory applies the wrapper
     if isinstance(hp.get("policy_kwargs"), str):
         hp["policy_kwargs"] = _policy_kwargs(hp["policy_kwargs"])
@@ -172,10 +186,17 @@ def train_tracker(config: TrainConfig, command: str | None = None) -> Path:
                 reset_num_timesteps=latest is None,
                 progress_bar=config.progress and sys.stderr.isatty(),
             )
+        minutes = (time.perf_counter() - t0) / 60
+        rewards, lengths = evaluate_policy(
+            model,
+            eval_env,
+            n_eval_episodes=FINAL_EPISODES,
+            deterministic=True,
+            return_episode_rewards=True,
+        )
     finally:
         env.close()
         eval_env.close()
-    minutes = (time.perf_counter() - t0) / 60
 
     # -- saving ------------------------------------------------------------------------
     final = out / "final_model.zip"
@@ -193,6 +214,12 @@ def train_tracker(config: TrainConfig, command: str | None = None) -> Path:
         "hyperparams": {k: v for k, v in hyperparams(config.algo, config.forward_model).items()},
         "train_minutes": previous.get("train_minutes", 0.0) + minutes,
         "resumed_from_steps": done,
+        "final_evaluation": {
+            "episodes": FINAL_EPISODES,
+            "mean_reward": float(np.mean(rewards)),
+            "std_reward": float(np.std(rewards)),
+            "mean_length": float(np.mean(lengths)),
+        },
         "command": command or " ".join(shlex.quote(a) for a in sys.argv),
     }
     evaluations = out / "evaluations.npz"
@@ -209,6 +236,21 @@ def train_tracker(config: TrainConfig, command: str | None = None) -> Path:
         atomic_write_bytes(shipped, final.read_bytes())
         atomic_write_bytes(shipped.with_suffix(".json"), text.encode())
     return final
+
+
+def check_ship_target() -> None:
+    """``--ship`` writes into the package's models folder, which belongs to a source checkout
+    (``pyproject.toml`` and ``.git`` beside the package), never to an installed package.
+
+    :raises ValueError: when the package is not a source checkout.
+    """
+    root = MODELS_DIR.parents[1]
+    if not ((root / "pyproject.toml").is_file() and (root / ".git").exists()):
+        raise ValueError(
+            f"--ship writes into the package's models folder ({MODELS_DIR}), which only a "
+            "source checkout may change; this package is installed. Load your policy with "
+            "nao_observe_env.tracking.load_policy('RUN/final_model.zip') instead"
+        )
 
 
 def _policy_kwargs(text: str) -> dict[str, Any]:

@@ -73,8 +73,11 @@ class ForwardModelObservation(
         checkpoint that fits the env's settings (checked: timing, dt, speed, colours,
         layout, primitives).
     :param horizon: steps of the ahead prediction.
-    :param window, updates_per_step, lr, method: of the
-    :class:`~hprnnpb.inference.online.OnlineRecognizer`.
+    :param window: the recogniser's window (:class:`~hprnnpb.inference.online.OnlineRecognizer`).
+    :param updates_per_step: the recogniser's refinement updates per observed step.
+    :param lr: the recogniser's step size (``"gd"``, ``"adam"``).
+    :param method: the recogniser's refinement, ``"ekf"`` (default), ``"gd"``, ``"adam"`` or
+        ``"none"``.
     :param recognizer_kwargs: further recogniser keywords (``memory``, ``ekf_noise``, ...).
 
     Example:

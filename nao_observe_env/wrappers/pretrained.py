@@ -71,17 +71,15 @@ def find_forward_model(settings: EnvSettings) -> Path:
     found = []
     for path in shipped_models():
         env = read_metadata(path).get("env", {})
-        if not compatibility_errors(env, settings):
+        errors = compatibility_errors(env, settings)
+        if not errors:
             return path
-        found.append(
-            f"{path.name} (timing {env.get('timing')}, dt {env.get('dt')}, speed "
-            f"{env.get('speed')}, colours {env.get('colours')})"
-        )
+        found.append(f"{path.name}: {'; '.join(errors)}")
     raise ValueError(
-        f"no shipped forward model fits timing={settings.timing!r}, dt={settings.dt}, "
-        f"speed={settings.speed}, colours={list(settings.colours)}; shipped: "
-        f"{', '.join(found) or 'none'}. Make one with `nao-observe pretrain --env-kwargs ...` "
-        "and pass its path as model="
+        "no shipped forward model fits this env; what differs, model by model: "
+        + (" | ".join(found) or "no models shipped")
+        + ". Make one with `nao-observe pretrain --env-id ID --env-kwargs '{...}'` and pass "
+        "its path as model="
     )
 
 
