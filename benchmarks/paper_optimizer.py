@@ -27,7 +27,7 @@ from typing import Any
 import numpy as np
 import torch
 
-from benchmarks.common.report import Report, machine_meta, md_table, plt
+from benchmarks.common.report import COUNTS, Report, machine_meta, md_table, plt
 from benchmarks.paper.optimizer import VARIANTS, run_variant
 from hpcommon.options import command_parser
 
@@ -55,6 +55,7 @@ def figures(report: Report, payload: dict[str, Any]) -> dict[str, str]:
         cost = np.array(r["cost_every_100"], dtype=float)
         ax.semilogy(np.arange(cost.size) * 100, cost, label=f"{name} ({r['epochs']} epochs)")
     ax.set_xlabel("epoch")
+    ax.xaxis.set_major_formatter(COUNTS)
     ax.set_ylabel("training cost C (Eq. energy)")
     ax.set_title("the paper's optimizer: as printed and with one change each")
     ax.legend(fontsize=8)

@@ -34,7 +34,7 @@ import numpy as np
 import torch
 
 import nao_observe_env  # noqa: F401  (registers the ids)
-from benchmarks.common.report import Report, machine_meta, md_table, plt
+from benchmarks.common.report import COUNTS, Report, machine_meta, md_table, plt
 from hpcommon.options import command_parser
 
 __all__ = ["PHASES", "fd_count", "figures", "main", "markdown", "rss_mb", "run"]
@@ -221,14 +221,21 @@ def run(phases: Sequence[str], scale: float, quick: bool = False) -> dict[str, A
 def figures(report: Report, payload: dict[str, Any]) -> dict[str, str]:
     """``soak_memory.png``: resident memory through each phase."""
     samples = payload["samples"]
-    fig, axes = plt.subplots(1, len(samples), figsize=(4 * len(samples), 3.2))
+    fig, axes = plt.subplots(1, len(samples), figsize=(3.6 * len(samples), 3.2), sharey=True)
     for ax, (name, m) in zip(np.atleast_1d(axes), samples.items(), strict=True):
-        ax.plot(m["steps"], m["rss_mb"], "C0-")
-        ax.axvline(WARMUP * m["steps"][-1], color="0.7", ls=":", label="end of warm-up")
-        ax.set_title(name)
+        steps, rss = np.asarray(m["steps"], float), np.asarray(m["rss_mb"], float)
+        warm = WARMUP * steps[-1]
+        base = rss[np.searchsorted(steps, warm)] if len(rss) else 0.0
+        ax.plot(steps, rss - base, "C0-")
+        ax.axvline(warm, color="0.7", ls=":", label="end of warm-up")
+        ax.axhline(0.0, color="0.85", lw=0.8)
+        ax.set_title(name + (" (all processes)" if name == "subproc" else ""), fontsize=10)
         ax.set_xlabel("cycles" if name == "make_close" else "env steps")
-        ax.set_ylabel("resident memory (MB)" + (", all processes" if name == "subproc" else ""))
-    np.atleast_1d(axes)[0].legend(fontsize=8)
+        ax.xaxis.set_major_formatter(COUNTS)
+    first = np.atleast_1d(axes)[0]
+    first.set_ylabel("memory since warm-up (MB)")
+    first.set_ylim(-5, 5)
+    first.legend(fontsize=8)
     return {"memory": report.figure(fig, "memory")}
 
 

@@ -35,7 +35,7 @@ import numpy as np
 import torch
 
 from benchmarks.common.episodes import metrics, run_episode
-from benchmarks.common.report import Report, machine_meta, md_table, plt, write_gif
+from benchmarks.common.report import COUNTS, Report, machine_meta, md_table, plt, write_gif
 from hpcommon.options import command_parser
 from hpcommon.progress import progress_bar
 from nao_observe_env.policies.tracking import (
@@ -129,6 +129,17 @@ def figures(report: Report, payload: dict[str, Any]) -> dict[str, str]:
     np.atleast_1d(axes)[-1].set_xlabel("time (s); grey: ball hidden")
     fig.suptitle("Gaze and ball direction over one episode (same seed for every policy)")
     names["gaze"] = report.figure(fig, "gaze")
+    names["learning"] = learning_figure(report)
+    if payload["_frames"]:
+        path = report.out / "tracking_ppo_forward.gif"
+        write_gif(path, payload["_frames"])
+        names["ppo_forward"] = path.name
+    return names
+
+
+def learning_figure(report: Report) -> str:
+    """``tracking_learning.png``: every shipped learned policy's evaluation reward during
+    training (from its record)."""
     fig, ax = plt.subplots(figsize=(6, 3.6))
     drawn = False
     for name in LEARNED:
@@ -137,16 +148,12 @@ def figures(report: Report, payload: dict[str, Any]) -> dict[str, str]:
             ax.plot(curve["timesteps"], curve["mean_reward"], label=name)
             drawn = True
     ax.set_xlabel("env steps")
+    ax.xaxis.set_major_formatter(COUNTS)
     ax.set_ylabel("mean episode reward (evaluation)")
     ax.set_title("learning curves (evaluation on the analytic vision)")
     if drawn:
         ax.legend(fontsize=8)
-    names["learning"] = report.figure(fig, "learning")
-    if payload["_frames"]:
-        path = report.out / "tracking_ppo_forward.gif"
-        write_gif(path, payload["_frames"])
-        names["ppo_forward"] = path.name
-    return names
+    return report.figure(fig, "learning")
 
 
 def markdown(payload: dict[str, Any], figs: dict[str, str]) -> str:

@@ -100,7 +100,7 @@ def test_bad_files_give_clear_errors(tmp_path: Path) -> None:
         data.save(tmp_path / "d.txt")
     junk = tmp_path / "junk.npz"
     junk.write_bytes(b"not a zip")
-    with pytest.raises(DatasetError, match="not a readable"):
+    with pytest.raises(DatasetError, match=r"not an \.npz dataset"):
         SequenceDataset.load(junk)
     partial = tmp_path / "partial.npz"
     np.savez(partial, sequences=np.zeros((3, 4), np.float32))
@@ -175,12 +175,20 @@ def test_foreign_and_damaged_checkpoints_are_refused(tmp_path: Path, trained) ->
     model, result, _ = trained
     other = tmp_path / "other.pt"
     torch.save({"weights": torch.zeros(2)}, other)
-    with pytest.raises(CheckpointError, match="not an hprnnpb checkpoint"):
+    with pytest.raises(CheckpointError, match="not a checkpoint of this toolkit"):
         load(other)
     junk = tmp_path / "junk.pt"
     junk.write_bytes(b"\x00" * 64)
-    with pytest.raises(CheckpointError, match="not a readable"):
+    with pytest.raises(CheckpointError, match="not a checkpoint: not a torch file"):
         load(junk)
+    truncated = tmp_path / "truncated.pt"
+    truncated.write_bytes(save(tmp_path / "whole.pt", model, result).read_bytes()[:400])
+    with pytest.raises(CheckpointError, match="truncated"):
+        load(truncated)
+    empty = tmp_path / "empty.pt"
+    empty.write_bytes(b"")
+    with pytest.raises(CheckpointError, match="truncated"):
+        load(empty)
     path = save(tmp_path / "m.pt", model, result)
     payload = torch.load(path, weights_only=True)
     payload["state_dict"].pop("U_v")
@@ -190,8 +198,15 @@ def test_foreign_and_damaged_checkpoints_are_refused(tmp_path: Path, trained) ->
     payload = torch.load(path, weights_only=True)
     payload["version"] = 99
     torch.save(payload, tmp_path / "future.pt")
-    with pytest.raises(CheckpointError, match="version 99"):
+    with pytest.raises(CheckpointError, match="unsupported version 99"):
         load(tmp_path / "future.pt")
+    from hprnnpb.baselines import KINDS, PredictorConfig, RecurrentPredictor, save_predictor
+
+    baseline = save_predictor(
+        tmp_path / "gru.pt", RecurrentPredictor(PredictorConfig(KINDS[1], 4, 3)), {}
+    )
+    with pytest.raises(CheckpointError, match=r"hprnnpb\.baselines\.load_predictor"):
+        load(baseline)
 
 
 def test_checkpoint_with_numpy_labels_round_trips(tmp_path: Path, toy) -> None:

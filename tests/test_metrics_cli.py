@@ -123,6 +123,6 @@ def test_cli_reports_bad_files(tmp_path: Path, capsys: pytest.CaptureFixture) ->
     bad = tmp_path / "bad.npz"
     bad.write_bytes(b"nope")
     assert main(["train", str(bad), "--out", str(tmp_path / "m.pt")]) == 2
-    assert "not a readable" in capsys.readouterr().err
+    assert "not an .npz dataset" in capsys.readouterr().err
     assert main(["recognize", str(bad), str(bad)]) == 2
     assert "hprnnpb recognize: error" in capsys.readouterr().err

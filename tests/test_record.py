@@ -123,7 +123,7 @@ def test_cli_record_writes_a_loadable_file(tmp_path: Path) -> None:
     [
         (["--primitives", "zigzag"], "primitive"),
         (["--colours", "red"], "colour"),
-        (["--per-class", "0"], "per_class"),
+        (["--per-class", "0"], "--per-class"),
         (["--dt", "-1"], "dt"),
     ],
 )

@@ -107,7 +107,7 @@ def test_a_foreign_training_checkpoint_is_refused_naming_what_differs(tmp_path: 
     )  # epochs may change
     junk = tmp_path / "junk.pt"
     junk.write_bytes(b"not a checkpoint")
-    with pytest.raises(CheckpointError, match="not a readable hprnnpb training checkpoint"):
+    with pytest.raises(CheckpointError, match="not a checkpoint: not a torch file"):
         fit(HPRNNPB(SMALL), seqs, labels, progress=False, resume=junk)
 
 

@@ -16,10 +16,18 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 import numpy as np
 import torch
+from matplotlib.ticker import FuncFormatter
 
 from hpcommon.files import atomic_write, atomic_write_bytes
 
+# Every benchmark's figures: panels laid out so that labels do not overlap, and axes that
+# show their values as they are (no "+9.646e2" offset).
+matplotlib.rcParams.update(
+    {"figure.constrained_layout.use": True, "axes.formatter.useoffset": False}
+)
+
 __all__ = [
+    "COUNTS",
     "Report",
     "figure_link",
     "fmt_px",
@@ -27,6 +35,7 @@ __all__ = [
     "machine_meta",
     "md_table",
     "plt",
+    "thousands",
     "unit_score",
     "write_gif",
 ]
@@ -96,6 +105,19 @@ def md_table(header: list[str], rows: list[list[Any]]) -> str:
     lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
     lines += ["| " + " | ".join(str(c) for c in row) + " |" for row in rows]
     return "\n".join(lines)
+
+
+def thousands(value: float, _: object = None) -> str:
+    """A tick label for counts: 20000 -> "20k", 1500000 -> "1.5M" (short enough not to run
+    into its neighbours)."""
+    for size, unit in ((1e6, "M"), (1e3, "k")):
+        if abs(value) >= size:
+            return f"{value / size:g}{unit}"
+    return f"{value:g}"
+
+
+#: :func:`thousands` as a matplotlib formatter: ``ax.xaxis.set_major_formatter(COUNTS)``.
+COUNTS = FuncFormatter(thousands)
 
 
 def figure_link(name: str, file: str) -> str:

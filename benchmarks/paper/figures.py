@@ -8,7 +8,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from benchmarks.common.report import Report, plt
+from benchmarks.common.report import COUNTS, Report, plt
 from benchmarks.paper.experiment import ExperimentData
 from benchmarks.paper.results import IO_UNITS, RunResult
 
@@ -129,6 +129,7 @@ def _loss(run: RunResult) -> plt.Figure:
     fig, ax = plt.subplots(figsize=(5, 3.2))
     ax.semilogy(run.learning.training.loss_history)
     ax.set_xlabel("epoch")
+    ax.xaxis.set_major_formatter(COUNTS)
     ax.set_ylabel("C (Eq. energy)")
     ax.set_title(f"training cost ({run.optimizer})")
     return fig
