@@ -13,6 +13,9 @@
   (160 x 120) and analytic vision, where the simulator package is present;
   ``wrapped_env_steps_per_s``: ``NaoObserveOccluded-v0`` through ``gym.make`` (its checker
   wrappers included), without and with ``ForwardModelObservation``, in the same run.
+* ``fit_defaults_s``: ``fit`` with its defaults (8 restarts screened, 3 finalists) on the
+  reproduction's training data (:mod:`benchmarks.paper.experiment`), with 1 and 2 worker
+  processes in the same run, and their ratio (``--fit-defaults``; minutes).
 * ``online_step_ms``: median and 95th percentile of one
   :meth:`hprnnpb.inference.online.OnlineRecognizer.step` with the shipped paper-timing forward
   model.
@@ -126,11 +129,35 @@ def loop_speed(n_steps: int) -> dict[str, Any] | None:
     return {"online_step_ms": online_step_ms(), "wrapped_env_steps_per_s": wrapped}
 
 
+def fit_defaults_seconds(workers: Sequence[int] = (1, 2)) -> dict[str, Any]:
+    """Wall seconds of ``fit`` with its defaults on the reproduction's training data (the
+    main run's model seed), once per worker count; the results must be bitwise equal."""
+    from benchmarks.paper.experiment import Settings, experiment_data
+
+    s = Settings()
+    data = experiment_data("analytic", s, quiet=True).train
+    seconds, histories = {}, {}
+    for n in workers:
+        model = HPRNNPB(HPConfig(n_features=data.n_features), seed=s.model_seed)
+        t0 = time.perf_counter()
+        result = fit(model, list(data.sequences), list(data.labels), progress=False, workers=n)
+        seconds[str(n)] = time.perf_counter() - t0
+        histories[n] = (result.loss_history, result.restart_chosen)
+    first = histories[workers[0]]
+    return {
+        **seconds,
+        "ratio": seconds[str(workers[-1])] / seconds[str(workers[0])],
+        "sequences": len(data),
+        "bitwise_equal": all(h == first for h in histories.values()),
+    }
+
+
 def run(
     repeats: int = 30,
     env_steps: int = 300,
     no_env: bool = False,
     naive_iterations: int = 300,
+    fit_defaults: bool = False,
 ) -> dict[str, Any]:
     """Every measure, each against its reference: the payload of speed.json.
 
@@ -139,6 +166,7 @@ def run(
     :param no_env: skip the env and in-the-loop measures.
     :param naive_iterations: iterations of the naive recognition actually timed (the time is
         scaled to 300).
+    :param fit_defaults: also time ``fit``'s defaults with 1 and 2 workers.
     """
     seqs = paper_sized_data()
     model = HPRNNPB(HPConfig(), seed=0)
@@ -180,6 +208,7 @@ def run(
 
     envs = None if no_env else env_speed(env_steps)
     loop = None if no_env else loop_speed(env_steps)
+    defaults = fit_defaults_seconds() if fit_defaults else None
 
     payload: dict[str, Any] = {
         "meta": {**machine_meta(), "sequences": N_SEQ, "steps": T_STEPS, "hidden": "50 + 50"},
@@ -196,6 +225,9 @@ def run(
         payload["env_steps_per_s"] = envs
         payload["goals"]["env_render_ge_100"] = envs["render_160x120"] >= 100
         payload["goals"]["env_analytic_ge_2000"] = envs["analytic"] >= 2000
+    if defaults is not None:
+        payload["fit_defaults_s"] = defaults
+        payload["goals"]["fit_defaults_2_workers_le_0.6"] = defaults["ratio"] <= 0.6
     if loop is not None:
         payload.update(loop)
         payload["goals"]["online_step_median_le_1ms"] = loop["online_step_ms"]["median"] <= 1.0
@@ -264,6 +296,15 @@ def markdown(payload: dict[str, Any], figs: dict[str, str]) -> str:
             ),
             "",
         ]
+    if "fit_defaults_s" in payload:
+        d = payload["fit_defaults_s"]
+        lines += [
+            f"`fit` with its defaults on the reproduction's {d['sequences']} training sequences "
+            f"(8 restarts screened, 3 finalists): {d['1']:.1f} s with one worker process, "
+            f"{d['2']:.1f} s with two (ratio {d['ratio']:.2f}; results bitwise equal: "
+            f"{d['bitwise_equal']}).",
+            "",
+        ]
     lines += [md_table(["goal", "met"], [[k, v] for k, v in payload["goals"].items()]), ""]
     return "\n".join(lines)
 
@@ -280,6 +321,12 @@ def _print_summary(payload: dict[str, Any]) -> None:
         f"({recognition['adam_iterations']} iterations); naive 300 Adam iterations on the "
         f"reference: {recognition['naive_300_adam_reference']:.2f} s"
     )
+    if "fit_defaults_s" in payload:
+        d = payload["fit_defaults_s"]
+        print(
+            f"fit_defaults_s: 1 worker {d['1']:.1f}, 2 workers {d['2']:.1f}, ratio "
+            f"{d['ratio']:.2f}, bitwise equal {d['bitwise_equal']}"
+        )
     envs = payload.get("env_steps_per_s")
     if envs is not None:
         print("env_steps_per_s: " + ", ".join(f"{k} {v:.0f}" for k, v in envs.items()))
@@ -304,9 +351,16 @@ def main(argv: Sequence[str] | None = None) -> int:
         default=300,
         help="iterations of the naive recognition",
     )
+    parser.add_argument(
+        "--fit-defaults",
+        action="store_true",
+        help="also time fit's defaults with 1 and 2 worker processes (minutes)",
+    )
     args = parser.parse_args(argv)
     torch.set_num_threads(args.threads)
-    payload = run(args.repeats, args.env_steps, args.no_env, args.naive_iterations)
+    payload = run(
+        args.repeats, args.env_steps, args.no_env, args.naive_iterations, args.fit_defaults
+    )
     _print_summary(payload)
     report = Report("speed", args.out)
     figs = figures(report, payload)

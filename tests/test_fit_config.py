@@ -247,7 +247,8 @@ def test_seconds_count_every_restarts_screening(toy, monkeypatch) -> None:
             return self.now
 
     seqs, labels = toy
-    kw = dict(epochs=6, restart_epochs=3, restart_criterion="cost", progress=False)
+    # in this process (workers=1): the monkeypatched clock counts every epoch
+    kw = dict(epochs=6, restart_epochs=3, restart_criterion="cost", progress=False, workers=1)
     monkeypatch.setattr(learning, "time", Clock())
     screen = fit(HPRNNPB(SMALL, seed=0), seqs, labels, restarts=1, **{**kw, "epochs": 3})
     monkeypatch.setattr(learning, "time", Clock())
@@ -413,8 +414,16 @@ def test_finalists_resume_after_a_crash_like_an_uninterrupted_run(toy, tmp_path,
         if len(calls) == crash_at:  # finalists' epochs 5..14 each (screening: no callback)
             raise KeyboardInterrupt
 
-    with pytest.raises(KeyboardInterrupt):
-        fit(HPRNNPB(SMALL, seed=0), seqs, callback=crash, checkpoint=ck, checkpoint_every=3, **kw)
+    with pytest.raises(KeyboardInterrupt):  # one finalist after the other (in this process)
+        fit(
+            HPRNNPB(SMALL, seed=0),
+            seqs,
+            callback=crash,
+            checkpoint=ck,
+            checkpoint_every=3,
+            workers=1,
+            **kw,
+        )
     m2 = HPRNNPB(SMALL, seed=0)
     r2 = fit(m2, seqs, resume=ck, **kw)
     assert r2.loss_history == r1.loss_history and r2.restart_chosen == r1.restart_chosen

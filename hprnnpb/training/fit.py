@@ -17,14 +17,14 @@ from typing import Any
 import numpy as np
 import torch
 
-from hpcommon.checks import ArgumentTypeError, is_int
+from hpcommon.checks import ArgumentTypeError, check_int, is_int
 from hprnnpb.data.dataset import pad
 from hprnnpb.evaluation.scores import where_what
 from hprnnpb.nn.model import HPRNNPB
 from hprnnpb.nn.pb import PB
 from hprnnpb.nn.threads import with_model_threads
 from hprnnpb.training.config import EarlyStop, FitConfig
-from hprnnpb.training.restarts import Finalists, restart_criterion_of, screen
+from hprnnpb.training.restarts import Restarts, default_workers, restart_criterion_of
 from hprnnpb.training.result import FitResult
 from hprnnpb.training.run import Run
 from hprnnpb.training.schedules import check_schedules
@@ -90,6 +90,7 @@ def fit(
     checkpoint_every: int | None = None,
     resume: str | os.PathLike | None = None,
     on_finalist: Callable[[int, HPRNNPB, PB, dict[str, Any]], None] | None = None,
+    workers: int | None = None,
     threads: int | None = None,
     **overrides: Any,
 ) -> FitResult:
@@ -107,8 +108,10 @@ def fit(
     :param progress: show a progress bar (only on a terminal).
     :param callback: called as ``callback(epoch, loss)`` after every epoch.
     :param checkpoint: where to write training checkpoints (atomically); see
-        :mod:`hprnnpb.training.state`.
-    :param checkpoint_every: write one every this many epochs (and at the end).
+        :mod:`hprnnpb.training.state` (with restarts: every restart's state in one file,
+        :mod:`hprnnpb.training.restarts`).
+    :param checkpoint_every: write one every this many epochs of whatever phase runs
+        (screening, finalists, the final run; and at the end of each run).
     :param resume: a training checkpoint to continue from (the same model config, dataset and
         settings, except that ``epochs`` may differ); its epochs count towards
         ``epochs``.
@@ -118,6 +121,10 @@ def fit(
         ``{"rank", "errors", "closed_loop"}`` (what the choice among finalists compares,
         lowest first) with ``"loss_history"``, ``"seconds"`` and ``"diverged"``. A resumed
         run does not announce the finalists that had finished before.
+    :param workers: with restarts, the processes that train them (one torch thread each;
+        the result is bitwise the same for every count, checkpoints and resume included).
+        Default: the usable cores, capped by ``restarts`` (1 for a single run, and in a
+        daemonic process). See :mod:`hprnnpb.training.restarts`.
     :param threads: torch threads for the run (default: one for a network of at most 256
         hidden units, where more only contend, else the caller's setting; see
         :mod:`hprnnpb.nn.threads`); the caller's setting is restored after.
@@ -144,57 +151,40 @@ def fit(
     if config.restarts > 1 and criterion == "assignment":
         where_what(labels, required=True)  # bad labels fail before any training
 
-    # -- set-up: a resumed state, or the restarts' screening, or a fresh run ------------
+    # -- set-up: one run, or every restart's ------------------------------------------
     batch = pad(sequences, dtype=model.dtype, device=model.device, width=model.config.n_io)
     fingerprint = data_fingerprint(batch)
     scores: tuple[float, ...] = ()
     chosen: int | None = None
-    if resume is not None:
-        state = load_training_state(resume, model.config, config, fingerprint)
-        run = Run(model, batch, config, fingerprint, seed=config.seed)
-        state.restore(model, run.rho_d, run.rho_v, run.opt, run.generator, run.guard, run.rules)
-        run.history, run.done, run.seconds_before = state.history, state.epoch, state.seconds
-        scores = tuple(state.restarts.get("scores", ()))
-        chosen = state.restarts.get("chosen")
-        finals = Finalists.from_state(state.restarts, config)
-        check_schedules(FitConfig.from_dict(state.fit_config), config, state.epoch)
-        if finals is not None:
-            finals.pending[finals.stage] = run
-    elif config.restarts > 1 and config.epochs > config.restart_epochs:
-        runs, scores = screen(model, batch, config, fingerprint, labels, progress, criterion)
-        order = sorted(range(len(runs)), key=lambda i: -scores[i])  # stable: ties keep order
-        chosen = order[0]
-        finals = None
-        going_on = order[: config.restart_finalists]  # (at most ``restarts`` of them)
-        if len(going_on) > 1:
-            start = {k: v.detach().clone() for k, v in model.state_dict().items()}
-            finals = Finalists(going_on, 0, [], start, config.epochs)
-            finals.pending = {k: runs[i] for k, i in enumerate(going_on)}
-        # the screening of the restarts that stop counts (kept through checkpoints)
-        runs[chosen].seconds_before += sum(
-            r.seconds for i, r in enumerate(runs) if i not in going_on
+    train = {"progress": progress, "callback": callback}
+    if config.restarts > 1 and config.epochs > config.restart_epochs:
+        restarts = Restarts(
+            model,
+            batch,
+            config,
+            fingerprint,
+            labels,
+            criterion,
+            workers=default_workers(config) if workers is None else check_int("workers", workers),
+            checkpoint=checkpoint,
+            checkpoint_every=checkpoint_every,
+            on_finalist=on_finalist,
+            **train,
         )
-        run = runs[chosen]
+        if resume is not None:
+            restarts.load(resume)
+        # -- the epoch loops: screening, then the finalists ----------------------------
+        run, scores, chosen = restarts.run()
     else:
         run = Run(model, batch, config, fingerprint, seed=config.seed)
-        finals = None
-
-    # -- the epoch loop (each finalist's, one after the other) ---------------------------
-    train = {
-        "progress": progress,
-        "callback": callback,
-        "checkpoint": checkpoint,
-        "checkpoint_every": checkpoint_every,
-    }
-    if finals is None:
-        run.restarts = {"scores": list(scores), "chosen": chosen}
-        run.train(config.epochs, **train)
-    else:
-        run = finals.train_all(
-            model, batch, config, fingerprint, labels, criterion, scores, train, on_finalist
-        )
-        chosen = finals.indices[finals.best]
-    if run.model is not model:  # the winner of the restarts trained on a copy
+        if resume is not None:
+            state = load_training_state(resume, model.config, config, fingerprint)
+            state.restore(model, run.rho_d, run.rho_v, run.opt, run.generator, run.guard, run.rules)
+            run.history, run.done, run.seconds_before = state.history, state.epoch, state.seconds
+            check_schedules(FitConfig.from_dict(state.fit_config), config, state.epoch)
+        # -- the epoch loop ---------------------------------------------------------
+        run.train(config.epochs, checkpoint=checkpoint, checkpoint_every=checkpoint_every, **train)
+    if run.model is not model:  # the kept restart trained on a copy
         model.load_state_dict(run.model.state_dict())
     model.eval()
 

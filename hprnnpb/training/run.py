@@ -64,6 +64,7 @@ class Run:
         seed: int,
     ) -> None:
         self.model, self.batch, self.config, self.fingerprint = model, batch, config, fingerprint
+        self.seed = seed  # of the run's generator (a restart's: restart_seed)
         self.generator = torch.Generator(device=model.device).manual_seed(seed)
         start = PB.zeros(len(batch.lengths), model.config, dtype=model.dtype).to(model.device)
         self.rho_d = start.rho_d.clone().requires_grad_(True)
@@ -154,11 +155,17 @@ class Run:
         *,
         progress: bool = False,
         callback: Callable[[int, float], None] | None = None,
-        checkpoint: str | os.PathLike | None = None,
+        checkpoint: str | os.PathLike | Callable[[TrainingState], None] | None = None,
         checkpoint_every: int | None = None,
         desc: str | None = None,
     ) -> None:
-        """Run epochs ``done .. until - 1`` (or until a stop rule ends the run)."""
+        """Run epochs ``done .. until - 1`` (or until a stop rule ends the run).
+
+        :param checkpoint: where the training checkpoint goes every ``checkpoint_every``
+            epochs and at the end: a path, or a function that takes the
+            :class:`~hprnnpb.training.state.TrainingState`.
+        """
+        save = _saver(checkpoint)
         self.model.train()
         t0 = time.perf_counter()
         bar = progress_bar(
@@ -182,13 +189,21 @@ class Run:
             verdicts = [rule.on_epoch(epoch, value) for rule in self.rules.values()]
             self.seconds += time.perf_counter() - t0
             t0 = time.perf_counter()
-            if checkpoint is not None and checkpoint_every and self.done % checkpoint_every == 0:
-                self.capture().save(checkpoint)
+            if save is not None and checkpoint_every and self.done % checkpoint_every == 0:
+                save(self.capture())
             if not all(verdicts):
                 self.stopped = True
                 break
         bar.close()
         self.seconds += time.perf_counter() - t0
         self.model.eval()
-        if checkpoint is not None:
-            self.capture().save(checkpoint)
+        if save is not None:
+            save(self.capture())
+
+
+def _saver(
+    checkpoint: str | os.PathLike | Callable[[TrainingState], None] | None,
+) -> Callable[[TrainingState], Any] | None:
+    if checkpoint is None or callable(checkpoint):
+        return checkpoint
+    return lambda state: state.save(checkpoint)

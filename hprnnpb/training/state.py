@@ -29,7 +29,14 @@ from hprnnpb.nn.model import HPRNNPB
 from hprnnpb.training.config import FitConfig
 from hprnnpb.training.stopping import DivergenceGuard, StopRule
 
-__all__ = ["FORMAT", "VERSION", "TrainingState", "data_fingerprint", "load_training_state"]
+__all__ = [
+    "FORMAT",
+    "VERSION",
+    "TrainingState",
+    "check_matches",
+    "data_fingerprint",
+    "load_training_state",
+]
 
 FORMAT = "hprnnpb-training"
 VERSION = 1
@@ -99,9 +106,9 @@ class TrainingState:
             restarts=dict(restarts or {}),
         )
 
-    def save(self, path: str | os.PathLike) -> Path:
-        """Write atomically (a reader never sees half a file; a kill leaves the last one)."""
-        payload = {
+    def payload(self) -> dict[str, Any]:
+        """The plain dict a training checkpoint stores (tensors, numbers, strings)."""
+        return {
             "format": FORMAT,
             "version": VERSION,
             "hp_config": self.hp_config,
@@ -121,6 +128,30 @@ class TrainingState:
             "seconds": self.seconds,
             "restarts": self.restarts,
         }
+
+    @classmethod
+    def from_payload(cls, payload: dict[str, Any]) -> TrainingState:
+        """Inverse of :meth:`payload`."""
+        return cls(
+            hp_config=payload["hp_config"],
+            fit_config=payload["fit_config"],
+            fingerprint=payload["fingerprint"],
+            epoch=int(payload["epoch"]),
+            history=[float(x) for x in payload["history"]],
+            state_dict=payload["state_dict"],
+            rho_d=payload["rho_d"],
+            rho_v=payload["rho_v"],
+            optimizer=payload["optimizer"],
+            generator=payload["generator"],
+            guard=payload["guard"],
+            rules=payload["rules"],
+            seconds=float(payload["seconds"]),
+            restarts=dict(payload.get("restarts") or {}),
+        )
+
+    def save(self, path: str | os.PathLike) -> Path:
+        """Write atomically (a reader never sees half a file; a kill leaves the last one)."""
+        payload = self.payload()
         return atomic_write(path, lambda f: torch.save(payload, f))
 
     def restore(
@@ -165,7 +196,31 @@ def load_training_state(
         from ``epochs``) or the training data; or what is wrong with the file.
     """
     payload = load_torch_file(path, _WHAT)
+    if isinstance(payload, dict) and payload.get("kind") == "restarts":
+        raise CheckpointError(
+            f"{path} is the training checkpoint of a run with restarts "
+            f"(restarts={payload.get('fit_config', {}).get('restarts')}), not of a single run"
+        )
     check_format(payload, path, FORMAT, VERSION)
+    check_matches(payload, path, hp_config, fit_config, fingerprint)
+    try:
+        return TrainingState.from_payload(payload)
+    except (KeyError, TypeError, ValueError, AttributeError) as exc:
+        raise CheckpointError(f"{path} is a damaged {_WHAT}: {type(exc).__name__}: {exc}") from None
+
+
+def check_matches(
+    payload: dict[str, Any],
+    path: str | os.PathLike,
+    hp_config: HPConfig,
+    fit_config: FitConfig,
+    fingerprint: str,
+) -> None:
+    """A training checkpoint belongs to this run: the same model config, fit settings (but
+    ``epochs``) and training data.
+
+    :raises CheckpointError: naming what differs.
+    """
     try:
         diff = _differences(payload["hp_config"], hp_config.to_dict(), set())
         if diff:
@@ -181,22 +236,6 @@ def load_training_state(
                 f"{path} was made on another dataset (data fingerprint "
                 f"{str(payload['fingerprint'])[:12]}..., this data {fingerprint[:12]}...)"
             )
-        return TrainingState(
-            hp_config=payload["hp_config"],
-            fit_config=payload["fit_config"],
-            fingerprint=payload["fingerprint"],
-            epoch=int(payload["epoch"]),
-            history=[float(x) for x in payload["history"]],
-            state_dict=payload["state_dict"],
-            rho_d=payload["rho_d"],
-            rho_v=payload["rho_v"],
-            optimizer=payload["optimizer"],
-            generator=payload["generator"],
-            guard=payload["guard"],
-            rules=payload["rules"],
-            seconds=float(payload["seconds"]),
-            restarts=dict(payload.get("restarts") or {}),
-        )
     except CheckpointError:
         raise
     except (KeyError, TypeError, ValueError, AttributeError) as exc:
