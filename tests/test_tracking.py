@@ -89,9 +89,14 @@ def test_train_tracker_writes_checkpoints_and_resumes(tmp_path: Path) -> None:
     record = json.loads((out / "run.json").read_text())
     assert record["timesteps"] >= 256 and record["command"] == "test"
     assert (out / "final_model.zip").exists() and list((out / "checkpoints").glob("*.zip"))
+    assert record["final_evaluation"]["episodes"] >= 1
+    assert json.loads((out / "progress.json").read_text())["timesteps"] == record["timesteps"]
+    # as if a run had got 44 steps beyond its last checkpoint when it was killed
+    (out / "progress.json").write_text(json.dumps({"timesteps": record["timesteps"] + 44}))
     train_tracker(TrainConfig(**base, timesteps=512, resume=True), command="test")
     again = json.loads((out / "run.json").read_text())
     assert again["resumed_from_steps"] >= 256 and again["timesteps"] >= 512
+    assert again["redone_steps"] == record["timesteps"] + 44 - again["resumed_from_steps"]
     assert again["train_minutes"] >= record["train_minutes"]
     with pytest.raises(ValueError, match="no checkpoint"):
         train_tracker(TrainConfig(**{**base, "out": str(tmp_path / "empty")}, resume=True))

@@ -93,6 +93,7 @@ class Settings:
     paper_gamma_max: float | None = None  # None: the paper's PB rule as printed
     recognition_iterations: int = 300
     recognition_lr: float = 0.05
+    workers: int | None = None  # fit's worker processes (None: its default, the cores)
 
     def fit_config(self, optimizer: str) -> FitConfig:
         """The training settings of one run: Adam for ``epochs``, or the paper's optimizer
@@ -267,7 +268,14 @@ def _train(
     """
     config = fit_config or s.fit_config(optimizer)
     model = HPRNNPB(HPConfig(n_features=data.n_features), seed=config.seed)
-    result = fit(model, list(data.sequences), list(data.labels), config, progress=not quiet)
+    result = fit(
+        model,
+        list(data.sequences),
+        list(data.labels),
+        config,
+        progress=not quiet,
+        workers=s.workers,
+    )
     return model, Training.from_fit(result), result.pb.numpy()
 
 
@@ -448,7 +456,8 @@ def trial(config: dict[str, Any]) -> dict[str, Any]:
     data = _trial_data(int(config.get("per_class", 5)), int(config.get("data_seed", 0)))
     fields = {k: v for k, v in config.items() if k in FitConfig.defaults()}
     seed = int(config.get("seed", Settings.model_seed))
-    s = Settings(model_seed=seed, epochs=config.get("epochs"))
+    # one worker: the sweep runs its trials side by side, one core each
+    s = Settings(model_seed=seed, epochs=config.get("epochs"), workers=1)
     fit_config = s.fit_config("adam").replace(**fields)
     learning = learn_recognise_predict(
         "adam", data.train, data.test, s, quiet=True, fit_config=fit_config

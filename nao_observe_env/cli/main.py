@@ -244,7 +244,8 @@ def _train_tracker(args: argparse.Namespace, argv: Sequence[str] | None) -> None
     final = record["final_evaluation"]
     print(
         f"trained {record['policy']} for {record['timesteps']} env steps in "
-        f"{record['train_minutes']:.1f} min (resumed from step {record['resumed_from_steps']}); "
+        f"{record['train_minutes']:.1f} min (resumed from step {record['resumed_from_steps']}, "
+        f"{record['redone_steps']} steps trained again); "
         f"final evaluation over {final['episodes']} episodes: mean reward "
         f"{final['mean_reward']:.2f} +- {final['std_reward']:.2f}, {final['mean_length']:.0f} "
         "steps each"

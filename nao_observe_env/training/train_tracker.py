@@ -165,6 +165,8 @@ def train_tracker(config: TrainConfig, command: str | None = None) -> Path:
     latest = _latest_checkpoint(checkpoints) if config.resume else None
     if config.resume and latest is None:
         raise ValueError(f"--resume: no checkpoint in {checkpoints} to continue from")
+    reached = int(_read_json(out / "progress.json").get("timesteps", 0)) if latest else 0
+    callbacks.append(_progress_callback(out / "progress.json"))
     if latest is not None:
         path, done = latest
         model = cls.load(path, env=env, device="cpu", tensorboard_log=tensorboard)
@@ -214,6 +216,8 @@ def train_tracker(config: TrainConfig, command: str | None = None) -> Path:
         "hyperparams": {k: v for k, v in hyperparams(config.algo, config.forward_model).items()},
         "train_minutes": previous.get("train_minutes", 0.0) + minutes,
         "resumed_from_steps": done,
+        # what the interrupted run had reached beyond its last checkpoint, trained again
+        "redone_steps": max(0, reached - done),
         "final_evaluation": {
             "episodes": FINAL_EPISODES,
             "mean_reward": float(np.mean(rewards)),
@@ -236,6 +240,29 @@ def train_tracker(config: TrainConfig, command: str | None = None) -> Path:
         atomic_write_bytes(shipped, final.read_bytes())
         atomic_write_bytes(shipped.with_suffix(".json"), text.encode())
     return final
+
+
+def _progress_callback(path: Path) -> Any:
+    """An SB3 callback that records the env steps reached (``{"timesteps": n}``) at most
+    every 5 s and at the end, so a resume can say how much it trained again."""
+    from stable_baselines3.common.callbacks import BaseCallback
+
+    class Progress(BaseCallback):
+        def _write(self) -> None:
+            text = json.dumps({"timesteps": int(self.num_timesteps)})
+            atomic_write_bytes(path, text.encode())
+
+        def _on_step(self) -> bool:
+            now = time.monotonic()
+            if now - getattr(self, "_last", 0.0) >= 5.0:
+                self._last = now
+                self._write()
+            return True
+
+        def _on_training_end(self) -> None:
+            self._write()
+
+    return Progress()
 
 
 def check_ship_target() -> None:
