@@ -112,7 +112,9 @@ def markdown(payload: dict[str, Any], records: Sequence[dict[str, Any]]) -> str:
 
 def main(argv: Sequence[str] | None = None) -> int:
     parser = command_parser("python -m benchmarks.finalists", __doc__)
-    parser.add_argument("--seeds", type=argument_type(parse_seeds), default=parse_seeds("20-29"))
+    parser.add_argument(
+        "--seeds", type=argument_type(parse_seeds), default="20-29", help="model seeds, e.g. 20-29"
+    )
     parser.add_argument(
         "--set", nargs="*", default=[], metavar="KEY=V", help="FitConfig fields (JSON scalars)"
     )

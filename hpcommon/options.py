@@ -83,13 +83,13 @@ def command_parser(
     version: str | None = None,
     **kwargs: Any,
 ) -> Parser:
-    """A command's parser: described by the first line of ``doc``, ``--help`` showing each
+    """A command's parser: described by the first paragraph of ``doc``, ``--help`` showing each
     default once (:class:`HelpFormatter`), errors on one line (:class:`Parser`); with
     ``out``, an ``--out`` folder option defaulting to it (the benchmarks' report folder),
     with ``version``, ``--version``."""
     parser = Parser(
         prog=prog,
-        description=plain((doc or "").strip().split("\n")[0]),
+        description=plain(" ".join((doc or "").strip().split("\n\n")[0].split())),
         formatter_class=HelpFormatter,
         **kwargs,
     )

@@ -48,8 +48,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument(
         "--seeds",
         type=argument_type(parse_seeds),
-        default=parse_seeds("0-9"),
-        help="model seeds, e.g. 0-9 or 1,4,7 (0-9)",
+        default="0-9",  # argparse parses a text default with the type
+        help="model seeds, e.g. 0-9 or 1,4,7",
     )
     parser.add_argument(
         "--grid",
