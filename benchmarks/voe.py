@@ -30,11 +30,11 @@ import torch
 
 from benchmarks.common.report import Report, machine_meta, md_table, plt
 from benchmarks.common.streams import Stream, record_stream
-from benchmarks.common.trackers import KalmanTracker, OnlineHPRNNPB, Tracker
+from benchmarks.common.trackers import KalmanTracker, Tracker
 from hpcommon.options import command_parser
 from hpcommon.progress import progress_bar
 from hprnnpb import load
-from hprnnpb.inference.online import OnlineRecognizer
+from hprnnpb.inference.online import OnlineRecognizer, Prediction
 from nao_observe_env import ENV_KWARGS
 from nao_observe_env.envs.env import NaoObserveEnv
 from nao_observe_env.wrappers.pretrained import find_forward_model
@@ -42,6 +42,8 @@ from nao_observe_env.wrappers.pretrained import find_forward_model
 __all__ = ["KINDS", "auc", "episode_score", "figure", "kalman_setting", "main", "markdown", "run"]
 
 KINDS: tuple[str, ...] = ("colour", "jump_curve", "jump_off")
+#: The recogniser's conditions: as trained, and with one stream lesioned.
+LESIONS: tuple[str, ...] = ("none", "dorsal", "ventral")
 FIRST_SEED = 20_000
 AFTER_STEPS = 5
 ENV_ID = "NaoObserveOccluded-v0"
@@ -81,52 +83,100 @@ def episode_score(values: np.ndarray, stream: Stream) -> float:
     return float(np.max(values[t : t + AFTER_STEPS]))
 
 
-def run(pairs: int, kalman: dict[str, Any], quick: bool = False) -> dict[str, Any]:
-    """Score ``pairs`` episode pairs per kind with both trackers: the payload of voe.json.
+def predictions(recognizer: OnlineRecognizer, stream: Stream) -> list[Prediction]:
+    """The recogniser's prediction at every step of ``stream`` (from a reset)."""
+    recognizer.reset()
+    return [recognizer.step(obs) for obs in stream.observations()]
+
+
+def run(
+    pairs: int, kalman: dict[str, Any], quick: bool = False, first_seed: int = FIRST_SEED
+) -> dict[str, Any]:
+    """Score ``pairs`` episode pairs per kind: the HP-RNNPB's surprise (whole, its "what" and
+    "where" parts, and under each lesion) and the Kalman filter's: the payload of voe.json.
 
     :param pairs: episode pairs per violation kind.
     :param kalman: the CV Kalman filter's ``q``, ``r`` and where they came from (``source``).
     :param quick: recorded as the run's mode.
+    :param first_seed: the first pair's seed (development runs use others than the report's).
 
-    :return: The payload, with ``_example`` (the first pair's streams and surprises, for
-        :func:`figure`; not JSON) that :func:`main` drops before writing.
+    :return: The payload, with ``_example`` (the first pair's streams, surprises and PB
+        traces, for the figures; not JSON) that :func:`main` drops before writing.
     """
     t0 = time.perf_counter()
     env_kwargs = {**ENV_KWARGS[ENV_ID], "vision": "analytic"}
     env = NaoObserveEnv(**env_kwargs)
     fm = load(find_forward_model(env.settings))
-    hp = OnlineHPRNNPB(OnlineRecognizer.from_checkpoint(fm))
-    kf = KalmanTracker(2, kalman["q"], kalman["r"], 2 * len(env.colours))
-    scores: dict[str, dict[str, list[float]]] = {
-        name: {k: [] for k in ("none", *KINDS)} for name in ("hprnnpb", "kalman_cv")
+    recognizers = {
+        lesion: OnlineRecognizer.from_checkpoint(fm, lesion=None if lesion == "none" else lesion)
+        for lesion in LESIONS
     }
-    example: dict[str, Any] = {}
+    kf = KalmanTracker(2, kalman["q"], kalman["r"], 2 * len(env.colours))
+    conditions = ("none", *KINDS)
+    scores: dict[str, dict[str, list[float]]] = {
+        name: {k: [] for k in conditions} for name in ("hprnnpb", "kalman_cv")
+    }
+    parts: dict[str, dict[str, list[float]]] = {
+        part: {k: [] for k in conditions} for part in ("what", "where")
+    }
+    lesioned: dict[str, dict[str, list[float]]] = {
+        lesion: {k: [] for k in conditions} for lesion in LESIONS
+    }
+    example: dict[str, Any] = {"traces": {}}
     try:
-        jobs = [(i, kind) for i in range(pairs) for kind in ("none", *KINDS)]
+        jobs = [(i, kind) for i in range(pairs) for kind in conditions]
         for i, kind in progress_bar(jobs, desc="voe"):
-            seed = FIRST_SEED + i
+            seed = first_seed + i
             options = {
                 "primitive": env.primitives[i % 2],
                 "colour": env.colours[(i // 2) % 2],
                 "violation": kind,
             }
             stream = record_stream(env, seed, options)
-            for name, tracker in (("hprnnpb", hp), ("kalman_cv", kf)):
-                values = surprises(tracker, stream)
-                scores[name][kind].append(episode_score(values, stream))
-                if name == "hprnnpb" and i == 0 and kind in ("none", "jump_curve"):
+            for lesion, recognizer in recognizers.items():
+                preds = predictions(recognizer, stream)
+                values = np.array([p.surprise for p in preds])
+                lesioned[lesion][kind].append(episode_score(values, stream))
+                if lesion != "none":
+                    continue
+                scores["hprnnpb"][kind].append(lesioned["none"][kind][-1])
+                for part in ("what", "where"):
+                    split = np.array([getattr(p, f"surprise_{part}") for p in preds])
+                    parts[part][kind].append(episode_score(split, stream))
+                if i == 0:
                     example[kind] = (stream, values)
+                    example["traces"][kind] = (stream, np.stack([p.pb_values for p in preds]))
+            values = surprises(kf, stream)
+            scores["kalman_cv"][kind].append(episode_score(values, stream))
     finally:
         env.close()
+    dissociation = {
+        "per_stream": {
+            k: {
+                "what_auc": auc(parts["what"][k], parts["what"]["none"]),
+                "where_auc": auc(parts["where"][k], parts["where"]["none"]),
+            }
+            for k in KINDS
+        },
+        "lesion": {
+            lesion: {k: auc(lesioned[lesion][k], lesioned[lesion]["none"]) for k in KINDS}
+            for lesion in LESIONS
+        },
+        "scores": {"parts": parts, "lesion": lesioned},
+        "n_pb_dorsal": fm.model.config.n_pb_dorsal,
+    }
     out = {
         "auc": {k: auc(scores["hprnnpb"][k], scores["hprnnpb"]["none"]) for k in KINDS},
         "kalman_auc": {k: auc(scores["kalman_cv"][k], scores["kalman_cv"]["none"]) for k in KINDS},
         "pairs": pairs,
+        "first_seed": first_seed,
         "scores": scores,
         "forward_model": {"command": fm.metadata.get("command")},
         "kalman": kalman,
+        "dissociation": dissociation,
     }
     out["goals"] = {f"auc_{k}_ge_0.95": out["auc"][k] >= 0.95 for k in KINDS}
+    out["dissociation_goals"] = dissociation_goals(dissociation)
     out["_example"] = example
     out["meta"] = {
         **machine_meta(),
@@ -135,6 +185,24 @@ def run(pairs: int, kalman: dict[str, Any], quick: bool = False) -> dict[str, An
         "env_id": ENV_ID,
     }
     return out
+
+
+def dissociation_goals(d: dict[str, Any]) -> dict[str, bool]:
+    """The what/where goals: each part separates its own violation (AUC >= 0.95) and not
+    the other's (<= 0.65); a lesion of a stream takes its violation's AUC to <= 0.65 and
+    leaves the other's at >= 0.9."""
+    per, les = d["per_stream"], d["lesion"]
+    jumps = ("jump_curve", "jump_off")
+    return {
+        "what_auc_colour_ge_0.95": per["colour"]["what_auc"] >= 0.95,
+        "what_auc_jumps_le_0.65": all(per[k]["what_auc"] <= 0.65 for k in jumps),
+        "where_auc_jumps_ge_0.95": all(per[k]["where_auc"] >= 0.95 for k in jumps),
+        "where_auc_colour_le_0.65": per["colour"]["where_auc"] <= 0.65,
+        "ventral_lesion_colour_le_0.65": les["ventral"]["colour"] <= 0.65,
+        "ventral_lesion_jumps_ge_0.9": all(les["ventral"][k] >= 0.9 for k in jumps),
+        "dorsal_lesion_jumps_le_0.65": all(les["dorsal"][k] <= 0.65 for k in jumps),
+        "dorsal_lesion_colour_ge_0.9": les["dorsal"]["colour"] >= 0.9,
+    }
 
 
 def figure(report: Report, payload: dict[str, Any], dt: float = 0.2) -> str:
@@ -155,8 +223,46 @@ def figure(report: Report, payload: dict[str, Any], dt: float = 0.2) -> str:
     return report.figure(fig, "surprise")
 
 
-def markdown(payload: dict[str, Any], fig: str) -> str:
-    """The text of voe.md; ``fig`` is the file name :func:`figure` returned."""
+def dissociation_figures(
+    report: Report, payload: dict[str, Any], dt: float = 0.2
+) -> dict[str, str]:
+    """``voe_pb_traces.png`` (PB^d and PB^v through the first episode of each kind; needs
+    ``_example``) and ``voe_lesions.png`` (the lesion table as bars)."""
+    traces = payload["_example"]["traces"]
+    n1 = payload["dissociation"]["n_pb_dorsal"]
+    kinds = ("none", *KINDS)
+    fig, axes = plt.subplots(len(kinds), 1, figsize=(9, 1.9 * len(kinds)), sharex=True)
+    for ax, kind in zip(axes, kinds, strict=True):
+        stream, pb = traces[kind]
+        t = np.arange(len(pb)) * dt
+        ax.plot(t, pb[:, :n1], "C1-", lw=1.2, label="PB^d (feeds the ventral, 'what' layer)")
+        ax.plot(t, pb[:, n1:], "C0-", lw=1.2, label="PB^v (feeds the dorsal, 'where' layer)")
+        for start, n in stream.gaps():
+            ax.axvspan(start * dt, (start + n) * dt, color="0.9", zorder=0)
+        ax.set_ylabel(f"{kind}\nPB = f(rho)")
+    axes[0].legend(fontsize=7, loc="upper right")
+    axes[-1].set_xlabel("time (s); grey: ball hidden (the violation happens behind the screen)")
+    fig.suptitle("The working PB through one episode of each kind (seed of the first pair)")
+    names = {"traces": report.figure(fig, "pb_traces")}
+    lesion = payload["dissociation"]["lesion"]
+    fig, ax = plt.subplots(figsize=(7, 3.4))
+    width = 0.26
+    for j, (name, colour) in enumerate((("none", "0.5"), ("dorsal", "C0"), ("ventral", "C1"))):
+        x = np.arange(len(KINDS)) + (j - 1) * width
+        ax.bar(x, [lesion[name][k] for k in KINDS], width, color=colour, label=f"lesion: {name}")
+    ax.axhline(0.5, color="0.3", ls=":", lw=1)
+    ax.set_xticks(np.arange(len(KINDS)), KINDS)
+    ax.set_ylim(0, 1.05)
+    ax.set_ylabel("surprise ROC-AUC (impossible vs possible)")
+    ax.set_title("Surprise under a lesion of each stream")
+    ax.legend(fontsize=8, loc="lower right")
+    names["lesions"] = report.figure(fig, "lesions")
+    return names
+
+
+def markdown(payload: dict[str, Any], fig: str, dissociation: dict[str, str] | None = None) -> str:
+    """The text of voe.md; ``fig`` is the file name :func:`figure` returned, ``dissociation``
+    what :func:`dissociation_figures` returned."""
     rows = [
         [
             k,
@@ -193,8 +299,90 @@ def markdown(payload: dict[str, Any], fig: str) -> str:
             "",
             f"![surprise]({fig})",
             "",
+            *_dissociation_text(payload, dissociation or {}),
         ]
     )
+
+
+def _dissociation_text(payload: dict[str, Any], figs: dict[str, str]) -> list[str]:
+    d = payload["dissociation"]
+    per, les = d["per_stream"], d["lesion"]
+    lines = [
+        "## What and where: per-stream surprise and lesions",
+        "",
+        "The surprise of the newest observation, split: *what*, how differently the "
+        "observation and its prediction spread over the colour layers "
+        "(`Prediction.surprise_what`, in [0, 2]); *where*, the squared distance of the seen "
+        "and predicted (u, v), each in its carrying layer (`surprise_where`). Each is scored "
+        "as the surprise is (the largest in the first steps after the reappearance). A "
+        "lesion holds one stream's output at its mean over the training data while the "
+        "other runs as trained (`OnlineRecognizer(lesion=...)`: x^d or x^v of the "
+        "horizontal product; `hprnnpb.inference.lesion` says what is clamped and why). The "
+        "definition was chosen on development pairs (seeds 21000-21009), never on these.",
+        "",
+        md_table(
+            ["violation", "what AUC", "where AUC"],
+            [[k, f"{per[k]['what_auc']:.3f}", f"{per[k]['where_auc']:.3f}"] for k in KINDS],
+        ),
+        "",
+        md_table(
+            ["lesion", *KINDS],
+            [[name, *(f"{les[name][k]:.3f}" for k in KINDS)] for name in LESIONS],
+        ),
+        "",
+        md_table(["goal", "met"], [[g, v] for g, v in payload["dissociation_goals"].items()]),
+        "",
+    ]
+    for key, alt in (("lesions", "lesions"), ("traces", "PB traces")):
+        if key in figs:
+            lines += [f"![{alt}]({figs[key]})", ""]
+    lines += [_reading(d), ""]
+    return lines
+
+
+def _reading(d: dict[str, Any]) -> str:
+    """What the tables say against the paper's claim (that the ventral stream carries what
+    and the dorsal stream where), in a few sentences."""
+    per, les = d["per_stream"], d["lesion"]
+    jumps = ("jump_curve", "jump_off")
+    parts_ok = per["colour"]["what_auc"] >= 0.95 and all(per[k]["where_auc"] >= 0.95 for k in jumps)
+    colour_survives = min(les["dorsal"]["colour"], les["ventral"]["colour"]) >= 0.9
+    jumps_lost = max(les[n][k] for n in ("dorsal", "ventral") for k in jumps) <= 0.8
+    text = []
+    text.append(
+        "The split of the surprise separates the kinds: a colour change is a *what* surprise, "
+        "a jump a *where* surprise."
+        if parts_ok
+        else "The split of the surprise does not separate the kinds cleanly."
+    )
+    text.append(
+        "That is a property of the observation's error, though, not of the streams; the "
+        "lesions ask the streams."
+    )
+    if colour_survives:
+        text.append(
+            "A lesion of either stream leaves the colour change as surprising as before: "
+            "each stream's output has one (u, v) per colour layer, so which layer carries the "
+            "ball reaches the product through the dorsal stream as well as the ventral one, "
+            "and the horizontal product does not make the ventral stream the only carrier of "
+            "'what'."
+        )
+    if jumps_lost:
+        text.append(
+            "A lesion of either stream costs the jumps most of their surprise: without one "
+            "factor of the product every prediction is off, in possible and impossible "
+            "episodes alike, so the jump no longer stands out. The position is carried by the "
+            "product of both streams, not by the dorsal one alone."
+        )
+    text.append(
+        "So in this network the streams do not dissociate as the paper's ventral 'what' and "
+        "dorsal 'where' reading would have it: the PB units self-organise by colour and by "
+        "movement (PB^d takes the colour, see reproduce_paper.md), but the streams' outputs "
+        "share both properties."
+        if colour_survives or jumps_lost
+        else "The lesions dissociate the streams as the paper's reading would have it."
+    )
+    return " ".join(text)
 
 
 def kalman_setting(out: str, q: float | None, r: float | None) -> dict[str, Any]:
@@ -230,11 +418,14 @@ def main(argv: Sequence[str] | None = None) -> int:
     payload = run(pairs, kalman, quick=args.quick)
     report = Report("voe", args.out)
     fig = figure(report, payload)
+    figs = dissociation_figures(report, payload)
     payload.pop("_example")
     report.write_json(payload)
-    path = report.write_markdown(markdown(payload, fig))
+    path = report.write_markdown(markdown(payload, fig, figs))
     print("auc: " + ", ".join(f"{k} {v:.3f}" for k, v in payload["auc"].items()))
     print("kalman_auc: " + ", ".join(f"{k} {v:.3f}" for k, v in payload["kalman_auc"].items()))
+    for name, aucs in payload["dissociation"]["lesion"].items():
+        print(f"lesion {name}: " + ", ".join(f"{k} {v:.3f}" for k, v in aucs.items()))
     print(f"Report: {path}")
     return 0
 

@@ -44,6 +44,17 @@ def test_voe_quick(tmp_path: Path) -> None:
     assert data["pairs"] == 3 and set(data["auc"]) == set(data["kalman_auc"]) == set(voe.KINDS)
     assert all(0.0 <= v <= 1.0 for v in data["auc"].values())
     assert (tmp_path / "voe_surprise.png").exists()
+    d = data["dissociation"]
+    assert set(d["per_stream"]) == set(voe.KINDS) and set(d["lesion"]) == set(voe.LESIONS)
+    assert all(set(v) == {"what_auc", "where_auc"} for v in d["per_stream"].values())
+    assert all(set(v) == set(voe.KINDS) for v in d["lesion"].values())
+    # the unlesioned recogniser's surprise is the report's own
+    assert d["lesion"]["none"] == data["auc"]
+    # a colour change is a "what" surprise, not a "where" one; a jump the other way round
+    assert d["per_stream"]["colour"]["what_auc"] > d["per_stream"]["jump_off"]["what_auc"]
+    assert d["per_stream"]["jump_off"]["where_auc"] > d["per_stream"]["colour"]["where_auc"]
+    assert (tmp_path / "voe_lesions.png").exists() and (tmp_path / "voe_pb_traces.png").exists()
+    assert "## What and where" in (tmp_path / "voe.md").read_text()
 
 
 def test_auc_is_the_mann_whitney_statistic() -> None:

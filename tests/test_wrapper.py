@@ -118,6 +118,10 @@ def test_observation_layout_and_info(small_model: Path) -> None:
             "estimate_uv_ref",
             "pb",
             "surprise",
+            "surprise_what",
+            "surprise_where",
+            "pb_shift_d",
+            "pb_shift_v",
             "hidden",
         }
         np.testing.assert_allclose(fm["estimate_uv"], info["ball_uv"], atol=1e-6)  # seen

@@ -42,13 +42,17 @@ from __future__ import annotations
 
 import functools
 from collections import deque
+from collections.abc import Mapping
 from dataclasses import dataclass
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import torch
 
 from hpcommon.checks import ArgumentTypeError, check_non_negative, check_positive, is_int
+from hprnnpb.inference.lesion import lesioned
+from hprnnpb.inference.surprise import split_surprise
+from hprnnpb.inference.surprise import surprise as whole_surprise
 from hprnnpb.inference.timing import DwellTiming, dwell_timing_of, phase_tracker_for
 from hprnnpb.nn.folded import FoldedWeights
 from hprnnpb.nn.functional import lecun_tanh, lecun_tanh_derivative, tanh_slope
@@ -80,6 +84,14 @@ class Prediction:
     :ivar hidden: whether this step had no observation.
     :ivar rho: the working PB's internal values, (n_pb_dorsal + n_pb_ventral,), rho^d first.
     :ivar n_pb_dorsal: how many of them are rho^d.
+    :ivar surprise_what: the part of the surprise that is about *what* was seen: how
+        differently the observation and its prediction spread over the colour layers
+        (:func:`hprnnpb.inference.surprise.split_surprise`, in [0, 2]; 0 when hidden).
+    :ivar surprise_where: the part about *where*: the squared distance between the seen
+        (u, v) and the predicted (u, v), each in its carrying layer (0 when hidden).
+    :ivar pb_shift_d: how far PB^d (which feeds the ventral, "what" layer) moved in this step:
+        the norm of the change of its activations f(rho^d).
+    :ivar pb_shift_v: the same for PB^v (which feeds the dorsal, "where" layer).
     :ivar pb: the working PB as a one-row :class:`~hprnnpb.PB` (made on first access).
     :ivar pb_values: its activations f(rho), PB^d then PB^v (Eq. PB-trans).
     """
@@ -91,6 +103,10 @@ class Prediction:
     hidden: bool
     rho: np.ndarray
     n_pb_dorsal: int
+    surprise_what: float = 0.0
+    surprise_where: float = 0.0
+    pb_shift_d: float = 0.0
+    pb_shift_v: float = 0.0
 
     @functools.cached_property
     def pb(self) -> PB:
@@ -146,6 +162,12 @@ class OnlineRecognizer:
         steps at phase 0 (a move's start) to predict the next waypoint, and the estimate, ``next``
         and ``ahead`` move along the timing's profile towards it in between; the PB is scored and
         refined on the waypoints. ``None`` (the default): the network steps every step.
+    :param lesion: ``None``, ``"dorsal"`` or ``"ventral"``: that stream's output held at its
+        mean over the training data while the other runs as trained
+        (:mod:`hprnnpb.inference.lesion`, which says what is clamped and why).
+    :param stream_means: ``{"x_d": ..., "x_v": ...}``, the streams' mean outputs over the
+        training data (:func:`hprnnpb.inference.lesion.stream_means`), which a lesion needs
+        (:meth:`from_checkpoint` reads them from the metadata).
 
     Example:
         >>> import numpy as np
@@ -176,6 +198,8 @@ class OnlineRecognizer:
         ekf_noise: float = 0.01,
         ekf_drift: float = 0.002,
         timing: DwellTiming | None = None,
+        lesion: str | None = None,
+        stream_means: Mapping[str, Any] | None = None,
     ) -> None:
         if not isinstance(model, HPRNNPB):
             raise ArgumentTypeError(f"model must be an HPRNNPB, got {type(model).__name__}")
@@ -211,7 +235,9 @@ class OnlineRecognizer:
         self._phase = phase_tracker_for(timing)
         self.timing = timing
         self.config = model.config
+        self.lesion = lesion
         self._load_weights(model)
+        self._w = lesioned(self._w, lesion, stream_means)
         bank = default_candidates(model) if candidates is None else candidates
         if not isinstance(bank, PB):
             raise ArgumentTypeError(f"candidates must be a PB or None, got {type(bank).__name__}")
@@ -254,6 +280,7 @@ class OnlineRecognizer:
                 f"checkpoint must be what hprnnpb.load returns, got {type(checkpoint).__name__}"
             )
         kwargs.setdefault("timing", dwell_timing_of(metadata))
+        kwargs.setdefault("stream_means", metadata.get("stream_means"))
         return cls.with_table(model, table, **kwargs)
 
     # -- set-up ----------------------------------------------------------------------------
@@ -314,6 +341,7 @@ class OnlineRecognizer:
         self._S = np.zeros((self._H, n_pb))  # d h(t) / d rho of the working row (RTRL)
         self._J = np.zeros((self.config.n_io, n_pb))  # d y(t) / d rho
         self._P = np.eye(n_pb) * self.ekf_prior**2
+        self._pb_before = lecun_tanh(self._rho[0])  # PB activations after the last step
 
     @property
     def pb(self) -> PB:
@@ -358,9 +386,10 @@ class OnlineRecognizer:
                 self.config.n_pb_dorsal,
             )
         current = self._next if hidden else x  # this step's row: seen, or filled in
-        surprise = 0.0
+        surprise = what = where = 0.0
         if not hidden and self._seen:
-            surprise = float(((x - self._next) ** 2).sum())
+            surprise = whole_surprise(x, self._next)
+            what, where = split_surprise(x, self._next)
             if j == 0 and self._stepped:  # the network's prediction of this row: score it
                 errors = ((x - self._y) ** 2).sum(axis=1)
                 decay = 1.0 if self.memory is None else 1.0 - 1.0 / self.memory
@@ -398,6 +427,10 @@ class OnlineRecognizer:
         self._next = self._along(current, j, self._y[0], self._start)
         ahead = self._ahead()
         self._advance()
+        n1 = self.config.n_pb_dorsal
+        pb_now = lecun_tanh(self._rho[0])
+        shift = pb_now - self._pb_before
+        self._pb_before = pb_now
         return Prediction(
             estimate=np.array(current, dtype=np.float64),
             next=self._next.copy(),
@@ -405,7 +438,11 @@ class OnlineRecognizer:
             surprise=surprise,
             hidden=hidden,
             rho=self._rho[0].copy(),
-            n_pb_dorsal=self.config.n_pb_dorsal,
+            n_pb_dorsal=n1,
+            surprise_what=what,
+            surprise_where=where,
+            pb_shift_d=float(np.linalg.norm(shift[:n1])),
+            pb_shift_v=float(np.linalg.norm(shift[n1:])),
         )
 
     # -- internals -------------------------------------------------------------------------
@@ -532,5 +569,5 @@ class OnlineRecognizer:
             f"OnlineRecognizer(window={self.window}, updates_per_step={self.updates_per_step}, "
             f"lr={self.lr}, horizon={self.horizon}, method={self.method!r}, "
             f"candidates={len(self._candidates)}, memory={self.memory}, "
-            f"timing={self.timing!r})"
+            f"timing={self.timing!r}, lesion={self.lesion!r})"
         )

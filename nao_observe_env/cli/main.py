@@ -164,6 +164,17 @@ def _parser() -> argparse.ArgumentParser:
     )
     tt.add_argument("--quiet", action="store_true", help="no progress bar")
 
+    means = sub.add_parser(
+        "add-stream-means",
+        help="record the streams' mean outputs (what a lesion holds) in pretrain's checkpoints",
+        description="Re-record each checkpoint's training data from its metadata and store "
+        "the dorsal and ventral streams' mean outputs over them (metadata['stream_means']), "
+        "the weights unchanged. Checkpoints made by nao-observe pretrain since it records "
+        "them need nothing.",
+        formatter_class=HelpFormatter,
+    )
+    means.add_argument("checkpoints", nargs="+", help="forward-model checkpoints (.pt)")
+
     speed = sub.add_parser(
         "speed", help="measure env steps per second", formatter_class=HelpFormatter
     )
@@ -273,6 +284,14 @@ def main(argv: Sequence[str] | None = None) -> int:
             _pretrain(args, argv)
         elif args.command == "train-tracker":
             _train_tracker(args, argv)
+        elif args.command == "add-stream-means":
+            from nao_observe_env.training.pretrain import add_stream_means
+
+            words = sys.argv[1:] if argv is None else list(argv)
+            command = "nao-observe " + " ".join(shlex.quote(w) for w in words)
+            for path in args.checkpoints:
+                means = add_stream_means(path, command=command)
+                print(f"{path}: stream means recorded ({len(means['x_d'])} outputs each)")
         else:
             from nao_observe_env.cli.speed import env_steps_per_s
 

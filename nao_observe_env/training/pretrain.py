@@ -23,11 +23,12 @@ from typing import Any
 import gymnasium as gym
 
 from hpcommon.files import atomic_write_bytes
-from hprnnpb import HPRNNPB, FitConfig, FitResult, HPConfig, SequenceDataset, fit, save
+from hprnnpb import HPRNNPB, FitConfig, FitResult, HPConfig, SequenceDataset, fit, load, save
 from hprnnpb.baselines.files import save_predictor
 from hprnnpb.baselines.fit import fit_predictor
 from hprnnpb.baselines.predictor import PredictorConfig, RecurrentPredictor
-from hprnnpb.inference.timing import METADATA_KEY, DwellTiming, fit_dwell_timing
+from hprnnpb.inference.lesion import stream_means
+from hprnnpb.inference.timing import METADATA_KEY, DwellTiming, dwell_timing_of, fit_dwell_timing
 from hprnnpb.nn.threads import torch_threads
 from hprnnpb.training.fit import checkpoint_keywords
 from nao_observe_env.envs.env import NaoObserveEnv
@@ -38,6 +39,7 @@ __all__ = [
     "BASELINE_SIZES",
     "RECIPES",
     "PretrainResult",
+    "add_stream_means",
     "data_path",
     "env_settings",
     "pretrain",
@@ -110,6 +112,38 @@ def record_forward_data(
             "presenter": settings.presenter,
         },
     )
+
+
+def add_stream_means(path: str | os.PathLike, command: str | None = None) -> dict[str, Any]:
+    """Record ``stream_means`` in a forward model made by :func:`pretrain` before they were
+    recorded: its training data are recorded again from its metadata (the same settings and
+    seed, so the same episodes), and the streams' mean outputs over them are stored with the
+    weights unchanged. Returns the means.
+
+    :raises ValueError: for a checkpoint that :func:`pretrain` did not make.
+    """
+    checkpoint = load(path)
+    meta = dict(checkpoint.metadata)
+    if meta.get("kind") != "forward_model" or not isinstance(meta.get("data"), dict):
+        raise ValueError(f"{path} was not made by nao-observe pretrain (metadata['kind'])")
+    settings = env_settings(meta["env_id"], meta.get("env_kwargs"))
+    data = record_forward_data(
+        settings,
+        per_class=meta["data"]["per_class"],
+        loops=meta["data"]["loops"],
+        seed=meta["data"]["seed"],
+        progress=False,
+    )
+    timing = dwell_timing_of(meta)
+    rows = [s if timing is None else timing.event_rows(s) for s in data.sequences]
+    expected = meta["data"].get("trained_rows", meta["data"].get("steps"))
+    if sum(len(r) for r in rows) != expected:
+        raise ValueError(f"{path}: its training data could not be recorded again as they were")
+    means = stream_means(checkpoint.model, rows, checkpoint.fit_result.pb)
+    meta["stream_means"] = means
+    meta["stream_means_command"] = command or " ".join(shlex.quote(a) for a in sys.argv)
+    save(path, checkpoint.model, checkpoint.fit_result, metadata=meta)
+    return means
 
 
 def data_path(out: str | os.PathLike) -> Path:
@@ -248,6 +282,8 @@ def pretrain(
             "network": hp.to_dict(),
             "fit": config.to_dict(),
             METADATA_KEY: None if timing is None else timing.to_dict(),
+            # what a lesion of one stream holds its output at (hprnnpb.inference.lesion)
+            "stream_means": stream_means(model, train_rows, result.pb),
             "command": command or " ".join(shlex.quote(a) for a in sys.argv),
         }
         path = save(out, model, result, metadata=metadata)

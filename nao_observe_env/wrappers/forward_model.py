@@ -65,7 +65,20 @@ class ForwardModelObservation(
     ``info["forward_model"]``: ``estimate_uv``, ``next_uv``, ``ahead_uv`` ((2,) in the current
     image, for the layer of the most recent detection; ``ahead_uv`` is the ``horizon``-th row),
     ``estimate_uv_ref`` (the same in the reference image), ``pb`` (activations, PB^d then
-    PB^v), ``surprise`` (as :class:`hprnnpb.inference.online.Prediction`, unscaled) and ``hidden``.
+    PB^v), ``hidden`` and, as :class:`hprnnpb.inference.online.Prediction` gives them:
+
+    ==================  ===================================================================
+    key                 value
+    ==================  ===================================================================
+    ``surprise``        squared error of the newest observation against its prediction,
+                        unscaled (0 while hidden)
+    ``surprise_what``   its "what" part: how differently observation and prediction spread
+                        over the colour layers, in [0, 2]
+    ``surprise_where``  its "where" part: squared distance of the seen and predicted (u, v)
+                        (reference image), each in its carrying layer
+    ``pb_shift_d``      how far PB^d (it feeds the ventral, "what" layer) moved this step
+    ``pb_shift_v``      how far PB^v (it feeds the dorsal, "where" layer) moved this step
+    ==================  ===================================================================
 
     :param env: a :class:`~nao_observe_env.envs.env.NaoObserveEnv` with ``obs_mode`` "vector" or
         "dict", possibly inside ``gym.make``'s wrappers.
@@ -78,6 +91,10 @@ class ForwardModelObservation(
     :param lr: the recogniser's step size (``"gd"``, ``"adam"``).
     :param method: the recogniser's refinement, ``"ekf"`` (default), ``"gd"``, ``"adam"`` or
         ``"none"``.
+    :param lesion: ``None``, ``"dorsal"`` or ``"ventral"``: the recogniser runs with that
+        stream's output held at its mean over the training data
+        (:mod:`hprnnpb.inference.lesion`); the checkpoint's metadata must hold its
+        ``stream_means`` (the shipped models do).
     :param recognizer_kwargs: further recogniser keywords (``memory``, ``ekf_noise``, ...).
 
     Example:
@@ -103,6 +120,7 @@ class ForwardModelObservation(
         updates_per_step: int = 1,
         lr: float = 0.05,
         method: str = "ekf",
+        lesion: str | None = None,
         **recognizer_kwargs: Any,
     ) -> None:
         gym.utils.RecordConstructorArgs.__init__(
@@ -113,6 +131,7 @@ class ForwardModelObservation(
             updates_per_step=updates_per_step,
             lr=lr,
             method=method,
+            lesion=lesion,
             **recognizer_kwargs,
         )
         gym.Wrapper.__init__(self, env)
@@ -131,6 +150,8 @@ class ForwardModelObservation(
         # the bank: a grid over PB space plus the PB learned for every training sequence;
         # a model trained in event time steps at the moves' starts (hprnnpb.inference.timing)
         recognizer_kwargs.setdefault("timing", dwell_timing_of(self.model_metadata))
+        recognizer_kwargs.setdefault("stream_means", self.model_metadata.get("stream_means"))
+        recognizer_kwargs["lesion"] = lesion
         self.recognizer = OnlineRecognizer.with_table(
             self.model,
             fit_result.pb if fit_result is not None else None,
@@ -247,6 +268,10 @@ class ForwardModelObservation(
             "estimate_uv_ref": ref[0].copy(),
             "pb": pb_values,
             "surprise": float(p.surprise),
+            "surprise_what": float(p.surprise_what),
+            "surprise_where": float(p.surprise_where),
+            "pb_shift_d": float(p.pb_shift_d),
+            "pb_shift_v": float(p.pb_shift_v),
             "hidden": bool(p.hidden),
         }
         info = {**info, "forward_model": dict(self._fm_info)}

@@ -1,0 +1,116 @@
+"""Per-stream surprise, PB shifts and lesions of one stream (against literal references)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import torch
+
+from hprnnpb import HPRNNPB, HPConfig
+from hprnnpb.inference.lesion import lesioned, stream_means
+from hprnnpb.inference.online import OnlineRecognizer
+from hprnnpb.inference.surprise import layer_shares, split_surprise, surprise
+from hprnnpb.nn.pb import PB
+
+
+def test_split_surprise_against_hand_computed_values() -> None:
+    seen = np.array([0.0, 0.0, 0.4, 0.5])  # green at (0.4, 0.5)
+    same_place_other_colour = np.array([0.4, 0.5, 0.0, 0.0])
+    what, where = split_surprise(seen, same_place_other_colour)
+    assert what == pytest.approx(2.0) and where == pytest.approx(0.0)
+    moved = np.array([0.0, 0.0, 0.7, 0.1])
+    what, where = split_surprise(seen, moved)
+    assert what == pytest.approx(0.0) and where == pytest.approx(0.3**2 + 0.4**2)
+    spread = np.array([0.3, 0.4, 0.3, 0.4])  # half in each layer, the same place
+    assert layer_shares(spread) == pytest.approx([0.5, 0.5])
+    assert split_surprise(seen, spread)[0] == pytest.approx(0.5)
+    assert surprise(seen, moved) == pytest.approx(((seen - moved) ** 2).sum())
+    assert layer_shares(np.zeros(4)) == pytest.approx([0.5, 0.5])
+
+
+def _toy(bias: bool = False):
+    model = HPRNNPB(HPConfig(n_dorsal=5, n_ventral=4, bias=bias), seed=1)
+    rng = np.random.default_rng(0)
+    seqs = [rng.uniform(0.2, 0.8, (6, 4)) * [1, 1, 0, 0] for _ in range(2)]
+    seqs += [rng.uniform(0.2, 0.8, (4, 4)) * [0, 0, 1, 1]]  # shorter: padding must not count
+    pb = PB(torch.randn(3, 1, dtype=torch.float64), torch.randn(3, 1, dtype=torch.float64))
+    return model, seqs, pb
+
+
+@pytest.mark.parametrize("bias", [False, True])
+def test_stream_means_are_the_literal_means_of_the_step(bias: bool) -> None:
+    model, seqs, pb = _toy(bias)
+    means = stream_means(model, seqs, pb)
+    xd, xv = [], []
+    with torch.no_grad():
+        for i, x in enumerate(seqs):
+            state = model.initial_state(1)
+            for t in range(len(x) - 1):  # the steps that predict a next row
+                _, state = model.step(torch.as_tensor(x[t : t + 1]).float(), pb[i], state)
+                s_d, s_v = state
+                xd.append(torch.nn.functional.linear(s_d, model.U_d, model._bias("c_d"))[0])
+                xv.append(torch.nn.functional.linear(s_v, model.U_v, model._bias("c_v"))[0])
+    np.testing.assert_allclose(means["x_d"], torch.stack(xd).mean(0).numpy(), atol=1e-5)
+    np.testing.assert_allclose(means["x_v"], torch.stack(xv).mean(0).numpy(), atol=1e-5)
+
+
+def test_a_lesion_holds_one_stream_and_leaves_the_other() -> None:
+    model, seqs, pb = _toy()
+    means = stream_means(model, seqs, pb)
+    plain = OnlineRecognizer(model, method="none")
+    for lesion, key in (("ventral", "x_v"), ("dorsal", "x_d")):
+        rec = OnlineRecognizer(model, method="none", lesion=lesion, stream_means=means)
+        row = np.array([0.4, 0.5, 0.0, 0.0])
+        rec.step(row), plain.step(row)
+        # the prediction is the other stream's output times the held mean
+        w = rec._w  # the lesioned folded weights, as the kernels see them
+        h = rec._h[:1]
+        x_d = h[:, : w.n_dorsal] @ w.U_d_t + w.c_d
+        x_v = h[:, w.n_dorsal :] @ w.U_v_t + w.c_v
+        held = x_v if key == "x_v" else x_d
+        np.testing.assert_allclose(held[0], means[key])
+        np.testing.assert_allclose((x_d * x_v)[0], rec._y[0])  # the product, as it predicts
+        plain.reset()
+    with pytest.raises(ValueError, match="needs the stream means"):
+        OnlineRecognizer(model, lesion="ventral")
+    with pytest.raises(ValueError, match="lesion must be one of"):
+        OnlineRecognizer(model, lesion="temporal", stream_means=means)
+    with pytest.raises(ValueError, match="must have 4 values"):
+        lesioned(plain._w, "dorsal", {"x_d": [0.0, 1.0]})
+
+
+def test_predictions_carry_the_split_and_the_pb_shifts() -> None:
+    model, _, _ = _toy()
+    rec = OnlineRecognizer(model, method="ekf")
+    rows = [np.array([0.3 + 0.02 * t, 0.5, 0.0, 0.0]) for t in range(6)]
+    preds = [rec.step(r) for r in rows]
+    before = None
+    for row, p in zip(rows, preds, strict=True):
+        if before is not None:
+            assert p.surprise == pytest.approx(surprise(row, before.next))
+            assert (p.surprise_what, p.surprise_where) == pytest.approx(
+                split_surprise(row, before.next)
+            )
+            d = p.pb_values - before.pb_values
+            assert p.pb_shift_d == pytest.approx(np.linalg.norm(d[:1]))
+            assert p.pb_shift_v == pytest.approx(np.linalg.norm(d[1:]))
+        before = p
+    assert any(p.pb_shift_d > 0 for p in preds[1:])  # the EKF moves the PB
+    hidden = rec.step(None)
+    assert hidden.surprise == hidden.surprise_what == hidden.surprise_where == 0.0
+
+
+def test_the_wrapper_reports_the_split_and_runs_a_lesion() -> None:
+    import gymnasium as gym
+
+    import nao_observe_env  # noqa: F401
+    from nao_observe_env.wrappers import ForwardModelObservation
+
+    env = ForwardModelObservation(gym.make("NaoObserve-v0", vision="analytic"), lesion="ventral")
+    _, info = env.reset(seed=0)
+    for _ in range(3):
+        _, _, _, _, info = env.step(np.zeros(2, dtype=np.float32))
+    fm = info["forward_model"]
+    assert {"surprise_what", "surprise_where", "pb_shift_d", "pb_shift_v"} <= set(fm)
+    assert env.recognizer.lesion == "ventral"
+    env.close()
