@@ -90,6 +90,7 @@ def cmd_train(args: argparse.Namespace) -> int:
         list(data.labels),
         fit_config,
         progress=not args.quiet,
+        workers=args.workers,
         **checkpoint_keywords(args.out, args.checkpoint_every, args.resume),
     )
     metadata = {
@@ -208,6 +209,14 @@ def build_parser() -> argparse.ArgumentParser:
     )
     run.add_argument(
         "--resume", action="store_true", help="continue from MODEL.resume.pt beside --out"
+    )
+    run.add_argument(
+        "--workers",
+        type=int_type(1),
+        default=None,
+        metavar="N",
+        help="processes that train the restarts (default: the usable cores, capped by "
+        "--restarts); the result is the same for any N",
     )
     run.add_argument("--quiet", action="store_true", help="no progress bar")
     train.set_defaults(func=cmd_train)

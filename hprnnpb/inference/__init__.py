@@ -1,2 +1,2 @@
-"""Recognition, prediction, online (streaming) recognition and dwell timing. May import:
-hprnnpb.nn, hprnnpb.data, hprnnpb.paper, hpcommon."""
+"""Recognition, prediction, online (streaming) recognition, its surprise and lesions, and
+dwell timing. May import: hprnnpb.nn, hprnnpb.data, hprnnpb.paper, hpcommon."""

@@ -59,6 +59,7 @@ __all__ = [
     "Restarts",
     "default_workers",
     "finalist_scores",
+    "make_run",
     "restart_criterion_of",
     "restart_seed",
     "run_path",
@@ -134,7 +135,7 @@ def finalist_scores(
 
 
 # ---------------------------------------------------------------------------------- a job
-def _make_run(
+def make_run(
     hp_config: HPConfig,
     initial: dict[str, torch.Tensor],
     batch: Batch,
@@ -164,7 +165,7 @@ def _run_job(
     ``checkpoint_every`` epochs) and score it; returns its final state and scores."""
     r = job["restart"]
     path = job["run_path"]
-    run = _make_run(
+    run = make_run(
         job["hp_config"],
         job["initial"],
         job["batch"],
@@ -316,7 +317,7 @@ class Restarts:
         return run, scores, keep
 
     def _restored(self, r: int) -> Run:
-        return _make_run(
+        return make_run(
             self.hp_config,
             self.initial,
             self.batch,
