@@ -103,7 +103,7 @@ def record_stream(
             want = head_target(info["t"] + env.dt, start)
             action = np.clip((want - head) / (env.dt * env.max_head_speed), -1, 1)
             action = action.astype(np.float32)
-        if info["step"] >= env._plan.n_steps - 1:  # the last observation is recorded
+        if info["step"] >= env.plan.n_steps - 1:  # the last observation is recorded
             break
         obs, _, terminated, _, info = env.step(action)
         done = terminated
@@ -112,6 +112,6 @@ def record_stream(
         "primitive": info["primitive"],
         "colour": env.colours[int(np.argmax(np.abs(truth[0]).reshape(k, 2).sum(1)))],
         "violation": info["violation"],
-        "windows": [(w.start_s, w.end_s) for w in env._plan.windows] if env._plan else [],
+        "windows": [(w.start_s, w.end_s) for w in env.plan.windows] if env.plan else [],
     }
     return Stream(np.array(rows), np.array(truth), np.array(hidden), np.array(heads), meta)

@@ -368,6 +368,12 @@ class NaoObserveEnv(gym.Env[Any, np.ndarray]):
             raise RuntimeError("this NaoObserveEnv is closed; make a new one")
 
     @property
+    def plan(self) -> EpisodePlan | None:
+        """The current episode's plan (every step's arm joints, ball, colour, occluder and
+        the windows; ``None`` before the first ``reset``)."""
+        return self._plan
+
+    @property
     def _colour_index(self) -> int:
         assert self._plan is not None
         return int(self._plan.colour_index[self._k])
