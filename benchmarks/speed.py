@@ -13,9 +13,10 @@
   (160 x 120) and analytic vision, where the simulator package is present;
   ``wrapped_env_steps_per_s``: ``NaoObserveOccluded-v0`` through ``gym.make`` (its checker
   wrappers included), without and with ``ForwardModelObservation``, in the same run.
-* ``fit_defaults_s``: ``fit`` with its defaults (8 restarts screened, 3 finalists) on the
-  reproduction's training data (:mod:`benchmarks.paper.experiment`), with 1 and 2 worker
-  processes in the same run, and their ratio (``--fit-defaults``; minutes).
+* ``fit_defaults_s``: ``fit`` with its defaults (8 restarts screened with halving, 3
+  finalists) on the reproduction's training data (:mod:`benchmarks.paper.experiment`), with
+  1 and 2 worker processes in the same run, and their ratio, and 2 workers without the
+  halving (``--fit-defaults``; minutes).
 * ``online_step_ms``: median and 95th percentile of one
   :meth:`hprnnpb.inference.online.OnlineRecognizer.step` with the shipped paper-timing forward
   model.
@@ -144,11 +145,24 @@ def fit_defaults_seconds(workers: Sequence[int] = (1, 2)) -> dict[str, Any]:
         seconds[str(n)] = time.perf_counter() - t0
         histories[n] = (result.loss_history, result.restart_chosen)
     first = histories[workers[0]]
+    # what the screening's halving buys: the most workers, every restart screened in full
+    model = HPRNNPB(HPConfig(n_features=data.n_features), seed=s.model_seed)
+    t0 = time.perf_counter()
+    full = fit(
+        model,
+        list(data.sequences),
+        list(data.labels),
+        progress=False,
+        workers=workers[-1],
+        restart_halving=False,
+    )
     return {
         **seconds,
         "ratio": seconds[str(workers[-1])] / seconds[str(workers[0])],
         "sequences": len(data),
         "bitwise_equal": all(h == first for h in histories.values()),
+        "no_halving": time.perf_counter() - t0,
+        "halving_keeps_the_result": (full.loss_history, full.restart_chosen) == first,
     }
 
 
@@ -302,7 +316,9 @@ def markdown(payload: dict[str, Any], figs: dict[str, str]) -> str:
             f"`fit` with its defaults on the reproduction's {d['sequences']} training sequences "
             f"(8 restarts screened, 3 finalists): {d['1']:.1f} s with one worker process, "
             f"{d['2']:.1f} s with two (ratio {d['ratio']:.2f}; results bitwise equal: "
-            f"{d['bitwise_equal']}).",
+            f"{d['bitwise_equal']}). Without the screening's halving (every restart screened "
+            f"for 1000 epochs, `restart_halving=False`), two workers took {d['no_halving']:.1f} s "
+            f"(the same result: {d['halving_keeps_the_result']}).",
             "",
         ]
     lines += [md_table(["goal", "met"], [[k, v] for k, v in payload["goals"].items()]), ""]
@@ -325,7 +341,8 @@ def _print_summary(payload: dict[str, Any]) -> None:
         d = payload["fit_defaults_s"]
         print(
             f"fit_defaults_s: 1 worker {d['1']:.1f}, 2 workers {d['2']:.1f}, ratio "
-            f"{d['ratio']:.2f}, bitwise equal {d['bitwise_equal']}"
+            f"{d['ratio']:.2f}, bitwise equal {d['bitwise_equal']}; 2 workers without halving "
+            f"{d['no_halving']:.1f} (same result: {d['halving_keeps_the_result']})"
         )
     envs = payload.get("env_steps_per_s")
     if envs is not None:

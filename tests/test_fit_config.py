@@ -346,7 +346,8 @@ def test_the_cold_start_loss_changes_training_and_is_recorded(toy) -> None:
 
 
 def _finalists_kw(**more):
-    return dict(restarts=3, restart_epochs=5, epochs=15, seed=1, progress=False, **more)
+    kw = dict(restarts=3, restart_epochs=5, epochs=15, seed=1, progress=False)
+    return {**kw, "restart_halving": False, **more}  # every restart screened in full
 
 
 @pytest.mark.parametrize("criterion", ["closed_loop", "recognition"])

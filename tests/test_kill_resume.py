@@ -33,7 +33,8 @@ RECIPE = dict(
     lr_anneal=0.5,
     finalist_criterion="closed_loop",
 )
-# 3 x 6 screening epochs, then 2 finalists x 8 more: 34 epochs in all
+# screening with halving: 3 restarts x 3 epochs, the better 2 x 3 more; then 2 finalists x
+# 8 more: 31 epochs in all
 
 SCRIPT = textwrap.dedent(
     """
@@ -77,7 +78,8 @@ def uninterrupted():
 
 
 @pytest.mark.parametrize("workers", [1, 2])
-@pytest.mark.parametrize("after", [3, 7, 17, 26, 33])  # screening, between restarts, finalists
+# in the first screening round, at its end, in the second, in a finalist, in the last epochs
+@pytest.mark.parametrize("after", [3, 8, 12, 20, 30])
 def test_a_kill_at_any_point_resumes_bitwise(tmp_path: Path, uninterrupted, workers, after):
     ck, log = tmp_path / "run.resume.pt", tmp_path / "epochs.log"
     log.touch()
@@ -168,3 +170,65 @@ def test_a_single_run_checkpoint_is_not_a_restarts_one(tmp_path: Path) -> None:
     )
     with pytest.raises(CheckpointError, match="version 1"):
         fit(HPRNNPB(SMALL, seed=0), seqs, labels, progress=False, resume=ck, workers=1, **RECIPE)
+
+
+def test_halving_keeps_the_result_where_it_keeps_the_finalists(uninterrupted) -> None:
+    seqs, labels = toy_sequences()
+    model = HPRNNPB(SMALL, seed=0)
+    result = fit(model, seqs, labels, progress=False, workers=1, restart_halving=False, **RECIPE)
+    m1, r1 = uninterrupted  # with halving
+    dropped = [r for r in range(3) if r1.restart_scores[r] != result.restart_scores[r]]
+    assert len(dropped) == 1  # halving stopped one restart half-way ...
+    finalists = sorted(range(3), key=lambda r: -result.restart_scores[r])[:2]
+    assert dropped[0] not in finalists  # ... one the full screening would not have kept
+    assert result.loss_history == r1.loss_history and result.restart_chosen == r1.restart_chosen
+    for a, b in zip(m1.state_dict().values(), model.state_dict().values(), strict=True):
+        assert torch.equal(a, b)
+    # the stopped restart's score is its score after half the screening epochs
+    half = fit(
+        HPRNNPB(SMALL, seed=0),
+        seqs,
+        labels,
+        progress=False,
+        workers=1,
+        **{**RECIPE, "restart_epochs": 3, "restart_halving": False},
+    )
+    assert r1.restart_scores[dropped[0]] == half.restart_scores[dropped[0]]
+
+
+def test_more_jobs_than_workers_train_in_chunks_bitwise(tmp_path: Path, monkeypatch) -> None:
+    # 3 restarts screened and 3 finalists on 2 workers: each job trains in 2 chunks
+    from concurrent.futures import ProcessPoolExecutor
+
+    chunks: list[tuple[int, int]] = []
+    submit = ProcessPoolExecutor.submit
+
+    def recording(self, fn, job):
+        chunks.append((job["restart"], job["until"]))
+        return submit(self, fn, job)
+
+    monkeypatch.setattr(ProcessPoolExecutor, "submit", recording)
+    seqs, labels = toy_sequences()
+    recipe = {**RECIPE, "restart_finalists": 3}
+    one, two = HPRNNPB(SMALL, seed=0), HPRNNPB(SMALL, seed=0)
+    r1 = fit(one, seqs, labels, progress=False, workers=1, **recipe)
+    calls: list[int] = []
+    r2 = fit(
+        two,
+        seqs,
+        labels,
+        progress=False,
+        workers=2,
+        checkpoint=tmp_path / "ck.pt",
+        checkpoint_every=5,
+        callback=lambda epoch, loss: calls.append(epoch),
+        **recipe,
+    )
+    assert r2.loss_history == r1.loss_history and r2.restart_scores == r1.restart_scores
+    assert r2.restart_chosen == r1.restart_chosen
+    for a, b in zip(one.state_dict().values(), two.state_dict().values(), strict=True):
+        assert torch.equal(a, b)
+    assert sorted(calls) == sorted(list(range(6, 14)) * 3)  # every finalist epoch, once
+    assert sorted(chunks) == sorted([(r, e) for r in range(3) for e in (3, 6, 10, 14)])
+    for r in range(3):  # each restart's file holds its last epoch
+        assert int(load_torch_file(run_path(tmp_path / "ck.pt", r), "x")["epoch"]) == 14

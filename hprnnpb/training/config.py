@@ -80,7 +80,8 @@ class FitConfig(Settings):
     The defaults are the recipe that self-organises the PB most reliably here: Adam, input
     noise 0.05, a Gaussian prior on rho (``pb_decay=0.01``: recognition and the closed
     loop), a prior against covariance of PB^d and PB^v (``pb_decorrelation=5``), 8 restarts
-    screened for 1000 epochs by the PB assignment (colour on PB^d), the 3 best of them
+    screened for 1000 epochs by the PB assignment (colour on PB^d; the worse 4 stop after
+    500, ``restart_halving``), the 3 best of them
     trained to the end (``restart_finalists=3``) with Adam's rates falling to a tenth over
     the last half of the epochs (``lr_anneal=0.5``), and the training data choosing among
     them (``finalist_criterion="recognition"``).
@@ -163,6 +164,12 @@ class FitConfig(Settings):
         (:func:`hprnnpb.evaluation.scores.closed_loop_worst`), or of the PB re-recognised from it
         (``finalist_criterion``). At most ``restarts`` of them train; 1: the screening's
         best alone. Not in the paper.
+    :param restart_halving: screen in two rounds (successive halving): every restart trains
+        ``restart_epochs // 2`` epochs and is scored, and only the better half (at least
+        ``restart_finalists``) trains on to ``restart_epochs``; the others keep their
+        half-way score. Where the better half holds the full screening's finalists, the
+        result is bitwise that of ``restart_halving=False`` (it did for every development
+        seed measured, see ``docs/results/self_organisation.md``). Not in the paper.
     :param finalist_criterion: how the finished finalists are compared after the
         assignment: ``"recognition"`` recognises every TRAINING sequence afresh (from
         rho = 0, as a new recording would be; :func:`hprnnpb.evaluation.scores.recognised_worst`)
@@ -192,6 +199,7 @@ class FitConfig(Settings):
         "finalist_criterion": "closed_loop",
         "lr_anneal": 0.0,
         "cold_windows": 0.0,
+        "restart_halving": False,
     }
 
     optimizer: str = setting("adam", "optimizer ('paper': the paper's rule exactly)", OPTIMIZERS)
@@ -229,6 +237,9 @@ class FitConfig(Settings):
     restart_epochs: int = setting(1000, "epochs each restart trains before the choice")
     restart_finalists: int = setting(
         3, "best screened restarts that train to the end; the training data pick one"
+    )
+    restart_halving: bool = setting(
+        True, "screening in two rounds: the worse half of the restarts stops half-way"
     )
     finalist_criterion: str = setting(
         "recognition",

@@ -5,7 +5,10 @@ A run with ``restarts`` > 1 (and more ``epochs`` than ``restart_epochs``) is a s
 independent training runs, one per restart, each deterministic from its seed:
 
 1. **Screening**: every restart trains ``restart_epochs`` epochs and is scored on the
-   training data (:func:`screen_score`).
+   training data (:func:`screen_score`). With ``restart_halving``, in two rounds: every
+   restart trains half of them and is scored, and the better half (at least
+   ``restart_finalists``) trains the rest and is scored again; the others keep the
+   half-way score.
 2. **Finalists**: the ``restart_finalists`` best go on to ``epochs``; with more than one,
    each finished finalist is scored by ``finalist_criterion`` (:func:`finalist_scores`) and
    the lowest (rank, errors, closed loop) is kept.
@@ -13,7 +16,8 @@ independent training runs, one per restart, each deterministic from its seed:
 :class:`Restarts` runs the jobs of each phase in this process or in ``workers`` processes
 (one torch thread each; the results are bitwise the same either way). Its training
 checkpoint is the file ``fit`` was given (:data:`BUNDLE_VERSION` of the training format:
-the screening scores, the scored finalists and restart 0's starting weights) and one
+the screening scores of both rounds, the scored finalists and restart 0's starting
+weights) and one
 training checkpoint per restart beside it (``run.resume.pt`` -> ``run.resume.r3.pt``), which
 whoever trains that restart writes every ``checkpoint_every`` epochs before it goes on. A
 run killed at any point, in any phase, loses at most ``checkpoint_every`` epochs of each
@@ -162,7 +166,9 @@ def _run_job(
     job: dict[str, Any], callback: Callable[[int, float], None] | None, progress: bool
 ) -> dict[str, Any]:
     """Train one restart to its target (writing its training checkpoint, if any, every
-    ``checkpoint_every`` epochs) and score it; returns its final state and scores."""
+    ``checkpoint_every`` epochs) and score it; returns its final state and scores. A job
+    with ``until`` below its target is a chunk: it trains to ``until`` and returns the
+    state alone (``final`` false), unless a stop rule ended the run."""
     r = job["restart"]
     path = job["run_path"]
     run = make_run(
@@ -177,14 +183,18 @@ def _run_job(
     run.restarts = {"restart": r, "initial": job["initial_id"]}  # whose run this file holds
     phase = "finalist" if job["finalist"] else "restart"
     run.train(
-        job["target"],
+        job.get("until", job["target"]),
         progress=progress,
         callback=callback,
         checkpoint=path,
         checkpoint_every=job["checkpoint_every"] if path is not None else None,
         desc=f"{phase} {r}",
     )
-    out: dict[str, Any] = {"restart": r, "state": run.capture()}
+    out: dict[str, Any] = {"restart": r, "state": run.capture(), "half": job["half"]}
+    out["final"] = run.stopped or run.done >= job["target"]  # else a chunk, more to come
+    out["stopped"] = run.stopped
+    if not out["final"]:
+        return out
     if job["finalist"] and job["evaluate"]:
         out["scores"] = finalist_scores(run, job["config"], job["criterion"], job["labels"])
     else:
@@ -278,6 +288,7 @@ class Restarts:
         self.checkpoint_every = checkpoint_every
         self.progress, self.callback, self.on_finalist = progress, callback, on_finalist
         self.states: dict[int, TrainingState] = {}  # each started restart's latest state
+        self.half: dict[int, float] = {}  # restarts' half-way scores (restart_halving)
         self.scores: dict[int, float] = {}  # screened restarts' scores
         self.finals: dict[int, dict[str, Any]] = {}  # scored finalists (more than one)
         self._announce: dict[int, dict[str, Any]] = {}  # finalists scored in this call
@@ -289,16 +300,39 @@ class Restarts:
         return min(self.config.restart_epochs, self.config.epochs)
 
     @property
+    def half_epochs(self) -> int:
+        """The first screening round's epochs (0: one round)."""
+        n = self.config.restarts
+        if not self.config.restart_halving or self.screen_epochs < 2:
+            return 0
+        return self.screen_epochs // 2 if self.n_survivors < n else 0
+
+    @property
+    def n_survivors(self) -> int:
+        """How many restarts the second screening round trains (with halving)."""
+        n = self.config.restarts
+        return min(n, max(self.config.restart_finalists, (n + 1) // 2))
+
+    @property
+    def survivors(self) -> list[int]:
+        """The restarts that train the whole screening (all, without halving)."""
+        if not self.half_epochs:
+            return list(range(self.config.restarts))
+        return sorted(_best(self.half, range(self.config.restarts), self.n_survivors))
+
+    @property
     def finalists(self) -> list[int]:
         """The screened restarts that go on, best first (ties keep their order)."""
-        order = sorted(range(self.config.restarts), key=lambda r: -self.scores[r])
-        return order[: self.config.restart_finalists]
+        return _best(self.scores, self.survivors, self.config.restart_finalists)
 
     def run(self) -> tuple[Run, tuple[float, ...], int]:
         """Train every phase's remaining jobs; returns the kept run, the screening scores
-        and the kept restart."""
+        (a restart halving stopped: its half-way score) and the kept restart."""
         self.save()  # from now on a kill leaves something to resume
-        screening = [r for r in range(self.config.restarts) if r not in self.scores]
+        if self.half_epochs:
+            first = [r for r in range(self.config.restarts) if r not in self.half]
+            self._train(first, self.half_epochs, finalist=False, half=True)
+        screening = [r for r in self.survivors if r not in self.scores]
         self._train(screening, self.screen_epochs, finalist=False)
         finalists = self.finalists
         evaluate = len(finalists) > 1
@@ -313,8 +347,13 @@ class Restarts:
         # the result counts the training time of every restart
         run.seconds_before = sum(s.seconds for s in self.states.values())
         run.seconds = 0.0
-        scores = tuple(self.scores[r] for r in range(self.config.restarts))
+        scores = tuple(self.scores.get(r, self.half.get(r)) for r in range(self.config.restarts))
         return run, scores, keep
+
+    def _epoch(self, r: int) -> int:
+        """Restart ``r``'s epochs trained so far."""
+        state = self.states.get(r)
+        return 0 if state is None else state.epoch
 
     def _restored(self, r: int) -> Run:
         return make_run(
@@ -327,12 +366,15 @@ class Restarts:
             self.states.get(r),
         )
 
-    def _job(self, r: int, target: int, finalist: bool, evaluate: bool) -> dict[str, Any]:
+    def _job(
+        self, r: int, target: int, finalist: bool, evaluate: bool, half: bool
+    ) -> dict[str, Any]:
         return {
             "restart": r,
             "target": target,
             "finalist": finalist,
             "evaluate": evaluate,
+            "half": half,
             "hp_config": self.hp_config,
             "initial": self.initial,
             "batch": self.batch,
@@ -348,9 +390,15 @@ class Restarts:
         }
 
     def _train(
-        self, restarts: list[int], target: int, *, finalist: bool, evaluate: bool = False
+        self,
+        restarts: list[int],
+        target: int,
+        *,
+        finalist: bool,
+        evaluate: bool = False,
+        half: bool = False,
     ) -> None:
-        jobs = [self._job(r, target, finalist, evaluate) for r in restarts]
+        jobs = [self._job(r, target, finalist, evaluate, half) for r in restarts]
         if not jobs:
             return
         if self.workers == 1 or len(jobs) == 1:  # a lone job: a process start buys nothing
@@ -360,14 +408,30 @@ class Restarts:
         self._train_in_workers(jobs, finalist)
 
     def _train_in_workers(self, jobs: list[dict[str, Any]], finalist: bool) -> None:
+        """The jobs in worker processes. With more jobs than workers and not a multiple of
+        them (3 finalists on 2 workers), each job trains in as many chunks as there are
+        workers, the one with the most epochs left first, so the workers finish together
+        (a chunk goes on from the state the one before ended in: bitwise the same)."""
+        n = min(self.workers, len(jobs))
         ctx = _context()
         channel = ctx.Queue()
         pool = ProcessPoolExecutor(
-            max_workers=min(self.workers, len(jobs)),
-            mp_context=ctx,
-            initializer=_worker_init,
-            initargs=(channel,),
+            max_workers=n, mp_context=ctx, initializer=_worker_init, initargs=(channel,)
         )
+        by_restart = {job["restart"]: job for job in jobs}
+        pieces = n if len(jobs) % n else 1
+        chunk = {r: -(-(job["target"] - self._epoch(r)) // pieces) for r, job in by_restart.items()}
+        ready = list(by_restart)  # restarts whose next chunk can start
+        running: dict[Future, int] = {}
+
+        def submit() -> None:
+            while ready and len(running) < n:
+                r = max(ready, key=lambda r: by_restart[r]["target"] - self._epoch(r))
+                ready.remove(r)
+                until = min(by_restart[r]["target"], self._epoch(r) + max(1, chunk[r]))
+                job = {**by_restart[r], "until": until, "state": self.states.get(r)}
+                running[pool.submit(_worker_job, job)] = r
+
         bar = progress_bar(
             range(len(jobs)),
             enabled=self.progress,
@@ -375,14 +439,20 @@ class Restarts:
             unit="runs",
         )
         try:
-            pending: set[Future] = {pool.submit(_worker_job, job) for job in jobs}
-            while pending:
+            submit()
+            while running:
                 self._drain(channel, finalist, wait=0.2)
-                for future in [f for f in pending if f.done()]:
-                    pending.discard(future)
+                for future in [f for f in running if f.done()]:
+                    r = running.pop(future)
                     self._drain(channel, finalist, wait=0.0)
-                    self._finished(future.result())
-                    bar.update()
+                    done = future.result()
+                    if done["final"]:
+                        self._finished(done)
+                        bar.update()
+                    else:
+                        self.states[r] = done["state"]
+                        ready.append(r)
+                submit()
             self._drain(channel, finalist, wait=0.0)
         except BaseException:
             for process in list(getattr(pool, "_processes", {}).values()):
@@ -407,8 +477,10 @@ class Restarts:
     def _finished(self, done: dict[str, Any]) -> None:
         r = done["restart"]
         self.states[r] = done["state"]
-        if "screen" in done and r not in self.scores:
-            self.scores[r] = done["screen"]
+        if "screen" in done:
+            (self.half if done["half"] else self.scores).setdefault(r, done["screen"])
+            if done["half"] and done["stopped"]:  # a stop rule ended it: screened
+                self.scores.setdefault(r, done["screen"])
         if "scores" in done:
             self.finals[r] = {k: done["scores"][k] for k in ("rank", "errors", "closed_loop")}
             self._announce[r] = dict(done["scores"])
@@ -445,6 +517,7 @@ class Restarts:
             "fit_config": _plain_config(self.config),
             "fingerprint": self.fingerprint,
             "initial": self.initial,
+            "half": {str(r): s for r, s in sorted(self.half.items())},
             "scores": {str(r): s for r, s in sorted(self.scores.items())},
             "finals": {str(r): f for r, f in sorted(self.finals.items())},
         }
@@ -468,6 +541,7 @@ class Restarts:
         check_matches(payload, path, self.hp_config, self.config, self.fingerprint)
         try:
             initial = dict(payload["initial"])
+            half = {int(r): float(s) for r, s in payload.get("half", {}).items()}
             scores = {int(r): float(s) for r, s in payload["scores"].items()}
             finals = {int(r): dict(f) for r, f in payload["finals"].items()}
         except (KeyError, TypeError, ValueError, AttributeError) as exc:
@@ -496,6 +570,13 @@ class Restarts:
             check_schedules(stored, self.config, state.epoch)
             states[r] = state
         self.initial, self.scores, self.finals, self.states = initial, scores, finals, states
+        self.half = half
+
+
+def _best(scores: dict[int, float], among: Sequence[int] | range, n: int) -> list[int]:
+    """The ``n`` restarts of ``among`` with the highest scores, best first (ties keep
+    their order)."""
+    return sorted(among, key=lambda r: -scores[r])[:n]
 
 
 def _plain_config(config: FitConfig) -> dict[str, Any]:
