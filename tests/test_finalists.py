@@ -65,3 +65,32 @@ def test_every_finalist_is_scored_and_the_pick_is_what_fit_keeps(tmp_path: Path)
     assert result.restart_chosen == pick(finalists[:2], config.finalist_criterion)["restart"]
     with pytest.raises(SystemExit):
         main(["--seeds", "5", "--set", "restarts=2,3", "--out", str(out)])
+
+
+def test_the_halving_measure_tells_when_fit_keeps_its_result(tmp_path: Path) -> None:
+    from benchmarks.halving import main as halving_main
+    from benchmarks.halving import markdown, run
+
+    s = Settings(model_seed=5)
+    config = s.fit_config("adam").replace(
+        restarts=4, restart_epochs=4, epochs=6, restart_finalists=1
+    )
+    payload = run([5], config)
+    (record,) = payload["records"]
+    assert len(record["survivors"]) == 2 and len(record["finalists"]) == 1
+    assert record["keeps_the_best"] == (record["finalists"][0] in record["survivors"])
+    assert markdown(payload).startswith("# Successive halving")
+    data = experiment_data("analytic", s, quiet=True).train
+    results = []
+    for halving in (True, False):
+        model = HPRNNPB(HPConfig(n_features=data.n_features), seed=5)
+        seqs, labels = list(data.sequences), list(data.labels)
+        cfg = config.replace(seed=5, restart_halving=halving)
+        results.append(fit(model, seqs, labels, cfg, progress=False, workers=1))
+    same = results[0].loss_history == results[1].loss_history
+    assert same == record["keeps_the_finalists"]  # the measure predicts fit's behaviour
+    assert results[0].restart_chosen == results[1].restart_chosen == record["finalists"][0] or (
+        not record["keeps_the_finalists"]
+    )
+    with pytest.raises(SystemExit):
+        halving_main(["--seeds", "x", "--out", str(tmp_path)])
