@@ -15,9 +15,12 @@ Metrics, from the TRUE ball position:
   is visible;
 - ``hidden_deg``: mean angle between the camera's optical axis and the true ball direction
   while the ball is hidden;
+- ``hidden_end_deg``: that angle at the last hidden step of each occlusion;
 - ``reacquire_steps``: steps from the ball's reappearance until it is on target (|e| < 0.1,
   e the ball's offset from the centre in half-image units), averaged over reappearances (an
   episode's end counts as reacquired then);
+- ``anticipation``: the share of reappearances whose first visible step is already on
+  target (von Hofsten's measure of predictive tracking);
 - ``on_target``: share of all steps with |e| < 0.1.
 
 Writes ``tracking.json`` (``{"policies": {name: {...}}, "episodes": n, "train_minutes":
@@ -164,7 +167,9 @@ def markdown(payload: dict[str, Any], figs: dict[str, str]) -> str:
             name,
             f"{r['visible_px']:.2f}",
             f"{r['hidden_deg']:.2f}",
+            f"{r['hidden_end_deg']:.2f}",
             f"{r['reacquire_steps']:.2f}",
+            f"{r['anticipation']:.2f}",
             f"{r['on_target']:.3f}",
             f"{train_minutes.get(name) or 0:.1f}" if name in LEARNED else "-",
         ]
@@ -176,15 +181,19 @@ def markdown(payload: dict[str, Any], figs: dict[str, str]) -> str:
         f"{payload['episodes']} seeded NaoObserveTracking-v0 episodes per policy (seeds from "
         f"{FIRST_SEED}, {payload['meta']['vision']} vision), {payload['meta']['date']}. "
         "*visible*: mean px of the ball from the image centre while seen; *hidden*: mean angle "
-        "(deg) between the optical axis and the true ball while hidden; *reacquire*: steps from "
-        "reappearance to |e| < 0.1; *on target*: share of steps with |e| < 0.1.",
+        "(deg) between the optical axis and the true ball while hidden, and at the last hidden "
+        "step of each occlusion; *reacquire*: steps from reappearance to |e| < 0.1; "
+        "*anticipation*: share of reappearances already at |e| < 0.1; *on target*: share of "
+        "steps with |e| < 0.1.",
         "",
         md_table(
             [
                 "policy",
                 "visible (px)",
                 "hidden (deg)",
+                "last hidden step (deg)",
                 "reacquire (steps)",
+                "anticipation",
                 "on target",
                 "training (min)",
             ],

@@ -83,7 +83,14 @@ def test_tracking_quick(tmp_path: Path) -> None:
     data = json.loads((tmp_path / "tracking.json").read_text())
     assert data["episodes"] == 1 and {"p_centroid", "p_forward"} <= set(data["policies"])
     for metrics in data["policies"].values():
-        assert set(metrics) == {"visible_px", "hidden_deg", "reacquire_steps", "on_target"}
+        assert set(metrics) == {
+            "visible_px",
+            "hidden_deg",
+            "hidden_end_deg",
+            "reacquire_steps",
+            "anticipation",
+            "on_target",
+        }
     assert (tmp_path / "tracking_gaze.png").exists()
 
 
@@ -168,3 +175,26 @@ def test_demo_without_the_occlusion_numbers(tmp_path: Path) -> None:
     assert demo.main(["--no-occlusion-benchmark", "--out", str(tmp_path)]) == 0
     assert (tmp_path / "demo_occluded.gif").stat().st_size > 10_000
     assert "demo_occluded.gif" in (tmp_path / "demo.md").read_text()
+
+
+def test_tracking_metrics_against_a_literal_episode() -> None:
+    import numpy as np
+
+    from benchmarks.common.episodes import metrics
+
+    # 8 steps: hidden at 2-3 and at 6-7 (the episode ends hidden); one reappearance, at 4
+    ep = {
+        "hidden": np.array([0, 0, 1, 1, 0, 0, 1, 1], dtype=bool),
+        "err": np.array([0.05, 0.2, 0.5, 0.3, 0.08, 0.02, 0.4, 0.4]),
+        "px": np.array([1.0, 2.0, 9.0, 9.0, 3.0, 4.0, 9.0, 9.0]),
+        "deg": np.array([0.1, 0.2, 3.0, 2.0, 0.3, 0.4, 5.0, 7.0]),
+    }
+    m = metrics([ep])
+    assert m["visible_px"] == 2.5  # (1 + 2 + 3 + 4) / 4
+    assert m["hidden_deg"] == 4.25  # (3 + 2 + 5 + 7) / 4
+    assert m["hidden_end_deg"] == 4.5  # steps 3 and 7
+    assert m["reacquire_steps"] == 0.0 and m["anticipation"] == 1.0  # step 4: 0.08 < 0.1
+    assert m["on_target"] == 3 / 8
+    late = {**ep, "err": np.array([0.05, 0.2, 0.5, 0.3, 0.3, 0.02, 0.4, 0.4])}
+    m = metrics([late, ep])
+    assert m["reacquire_steps"] == 0.5 and m["anticipation"] == 0.5

@@ -53,19 +53,33 @@ def run_episode(policy: Any, env: Any, seed: int, frames: list | None = None) ->
 
 
 def metrics(episodes: list[dict[str, np.ndarray]]) -> dict[str, float]:
-    visible, hidden, reacquire, on = [], [], [], []
+    """The tracking metrics over episodes of :func:`run_episode` (see
+    :mod:`benchmarks.tracking`): ``visible_px``, ``hidden_deg``, ``hidden_end_deg`` (the
+    gaze error at the last hidden step of each occlusion), ``reacquire_steps``,
+    ``anticipation`` (the share of reappearances whose first visible step is already on
+    target, |e| < 0.1, as infant studies of predictive tracking score it) and
+    ``on_target``."""
+    visible, hidden, hidden_end, reacquire, anticipated, on = [], [], [], [], [], []
     for ep in episodes:
         h, err = ep["hidden"], ep["err"]
         visible += list(ep["px"][~h])
         hidden += list(ep["deg"][h])
         on += list(err < ON_TARGET)
+        ends = np.flatnonzero(h & ~np.append(h[1:], False))  # last step of each occlusion
+        hidden_end += list(ep["deg"][ends])
         for t in np.flatnonzero(h[:-1] & ~h[1:]) + 1:  # first visible step after a hidden one
             later = np.flatnonzero(err[t:] < ON_TARGET)
             reacquire.append(int(later[0]) if later.size else len(err) - t)
-    finite = [v for v in visible if math.isfinite(v)]
+            anticipated.append(bool(err[t] < ON_TARGET))
+
+    def mean(values: list) -> float:
+        return float(np.mean(values)) if values else float("nan")
+
     return {
-        "visible_px": float(np.mean(finite)) if finite else float("nan"),
-        "hidden_deg": float(np.mean(hidden)) if hidden else float("nan"),
-        "reacquire_steps": float(np.mean(reacquire)) if reacquire else float("nan"),
+        "visible_px": mean([v for v in visible if math.isfinite(v)]),
+        "hidden_deg": mean(hidden),
+        "hidden_end_deg": mean(hidden_end),
+        "reacquire_steps": mean(reacquire),
+        "anticipation": mean(anticipated),
         "on_target": float(np.mean(on)),
     }
