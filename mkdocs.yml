@@ -55,6 +55,7 @@ nav:
       - The paper: results/reproduce_paper.md
       - The paper, simulator data: results/sim/reproduce_paper.md
       - How fit's recipe was chosen: results/self_organisation.md
+      - Halving the screening: results/halving.md
       - Sweeps: results/sweep.md
       - Forward-model sweep: results/forward_sweep/sweep.md
       - The paper's optimizer: results/paper_optimizer.md
