@@ -61,6 +61,11 @@ SCRIPT = textwrap.dedent(
 )
 
 
+def _same_weights(a: HPRNNPB, b: HPRNNPB) -> bool:
+    pairs = zip(a.state_dict().values(), b.state_dict().values(), strict=True)
+    return all(torch.equal(x, y) for x, y in pairs)
+
+
 def _epochs_done(log: Path) -> dict[int, int]:
     done: dict[int, int] = {}
     for line in log.read_text().splitlines():
@@ -124,8 +129,7 @@ def test_a_kill_at_any_point_resumes_bitwise(tmp_path: Path, uninterrupted, work
     assert result.loss_history == r1.loss_history
     assert result.restart_scores == r1.restart_scores
     assert result.restart_chosen == r1.restart_chosen
-    for a, b in zip(m1.state_dict().values(), model.state_dict().values(), strict=True):
-        assert torch.equal(a, b)
+    assert _same_weights(m1, model)
     assert torch.equal(result.pb.rho_d, r1.pb.rho_d)
 
 
@@ -146,10 +150,7 @@ def test_workers_give_bitwise_the_same_result(uninterrupted, tmp_path: Path) -> 
     )
     m1, r1 = uninterrupted
     assert result.loss_history == r1.loss_history and result.restart_chosen == r1.restart_chosen
-    assert all(
-        torch.equal(a, b)
-        for a, b in zip(m1.state_dict().values(), model.state_dict().values(), strict=True)
-    )
+    assert _same_weights(m1, model)
     assert sorted(calls) == sorted(list(range(6, 14)) * 2)  # both finalists' epochs, interleaved
 
 
@@ -182,8 +183,7 @@ def test_halving_keeps_the_result_where_it_keeps_the_finalists(uninterrupted) ->
     finalists = sorted(range(3), key=lambda r: -result.restart_scores[r])[:2]
     assert dropped[0] not in finalists  # ... one the full screening would not have kept
     assert result.loss_history == r1.loss_history and result.restart_chosen == r1.restart_chosen
-    for a, b in zip(m1.state_dict().values(), model.state_dict().values(), strict=True):
-        assert torch.equal(a, b)
+    assert _same_weights(m1, model)
     # the stopped restart's score is its score after half the screening epochs
     half = fit(
         HPRNNPB(SMALL, seed=0),
@@ -226,8 +226,7 @@ def test_more_jobs_than_workers_train_in_chunks_bitwise(tmp_path: Path, monkeypa
     )
     assert r2.loss_history == r1.loss_history and r2.restart_scores == r1.restart_scores
     assert r2.restart_chosen == r1.restart_chosen
-    for a, b in zip(one.state_dict().values(), two.state_dict().values(), strict=True):
-        assert torch.equal(a, b)
+    assert _same_weights(one, two)
     assert sorted(calls) == sorted(list(range(6, 14)) * 3)  # every finalist epoch, once
     assert sorted(chunks) == sorted([(r, e) for r in range(3) for e in (3, 6, 10, 14)])
     for r in range(3):  # each restart's file holds its last epoch
