@@ -137,32 +137,26 @@ def fit_defaults_seconds(workers: Sequence[int] = (1, 2)) -> dict[str, Any]:
 
     s = Settings()
     data = experiment_data("analytic", s, quiet=True).train
-    seconds, histories = {}, {}
-    for n in workers:
+    # each worker count with the defaults, then what the screening's halving buys: the
+    # most workers with every restart screened in full
+    variants = [(str(n), n, {}) for n in workers]
+    variants.append(("no_halving", workers[-1], {"restart_halving": False}))
+    seconds, results = {}, {}
+    for key, n, changes in variants:
         model = HPRNNPB(HPConfig(n_features=data.n_features), seed=s.model_seed)
         t0 = time.perf_counter()
-        result = fit(model, list(data.sequences), list(data.labels), progress=False, workers=n)
-        seconds[str(n)] = time.perf_counter() - t0
-        histories[n] = (result.loss_history, result.restart_chosen)
-    first = histories[workers[0]]
-    # what the screening's halving buys: the most workers, every restart screened in full
-    model = HPRNNPB(HPConfig(n_features=data.n_features), seed=s.model_seed)
-    t0 = time.perf_counter()
-    full = fit(
-        model,
-        list(data.sequences),
-        list(data.labels),
-        progress=False,
-        workers=workers[-1],
-        restart_halving=False,
-    )
+        result = fit(
+            model, list(data.sequences), list(data.labels), progress=False, workers=n, **changes
+        )
+        seconds[key] = time.perf_counter() - t0
+        results[key] = (result.loss_history, result.restart_chosen)
+    first = results[str(workers[0])]
     return {
         **seconds,
         "ratio": seconds[str(workers[-1])] / seconds[str(workers[0])],
         "sequences": len(data),
-        "bitwise_equal": all(h == first for h in histories.values()),
-        "no_halving": time.perf_counter() - t0,
-        "halving_keeps_the_result": (full.loss_history, full.restart_chosen) == first,
+        "bitwise_equal": all(results[str(n)] == first for n in workers),
+        "halving_keeps_the_result": results["no_halving"] == first,
     }
 
 

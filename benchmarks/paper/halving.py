@@ -10,13 +10,19 @@ half-way score; it keeps the recipe's choice when every finalist of the full scr
 
 from __future__ import annotations
 
-from collections.abc import Sequence
 from typing import Any
 
 from benchmarks.paper.experiment import Settings, experiment_data
 from hprnnpb import HPRNNPB, FitConfig, HPConfig
 from hprnnpb.data.dataset import pad
-from hprnnpb.training.restarts import make_run, restart_criterion_of, screen_score
+from hprnnpb.training.restarts import (
+    best_restarts,
+    make_run,
+    restart_criterion_of,
+    screen_epochs,
+    screen_score,
+    survivor_count,
+)
 from hprnnpb.training.state import data_fingerprint
 
 __all__ = ["halving_keeps_the_finalists"]
@@ -34,23 +40,20 @@ def halving_keeps_the_finalists(seed: int, config: FitConfig | None = None) -> d
     fingerprint = data_fingerprint(batch)
     criterion = restart_criterion_of(config, labels)
     initial = {k: v.detach().clone() for k, v in model.state_dict().items()}
-    half, full = [], []
+    half, full = {}, {}
     for r in range(config.restarts):
         run = make_run(model.config, initial, batch, config, fingerprint, r, None)
-        run.train(config.restart_epochs // 2)
-        half.append(screen_score(run, criterion, labels))
-        run.train(config.restart_epochs)
-        full.append(screen_score(run, criterion, labels))
-
-    def best(scores: Sequence[float], n: int) -> list[int]:
-        return sorted(range(len(scores)), key=lambda i: -scores[i])[:n]
-
-    finalists = best(full, config.restart_finalists)
-    survivors = best(half, (config.restarts + 1) // 2)
+        run.train(screen_epochs(config) // 2)
+        half[r] = screen_score(run, criterion, labels)
+        run.train(screen_epochs(config))
+        full[r] = screen_score(run, criterion, labels)
+    restarts = range(config.restarts)
+    finalists = best_restarts(full, restarts, config.restart_finalists)
+    survivors = best_restarts(half, restarts, survivor_count(config))
     return {
         "seed": seed,
-        "half_scores": half,
-        "full_scores": full,
+        "half_scores": list(half.values()),
+        "full_scores": list(full.values()),
         "finalists": finalists,
         "survivors": survivors,
         "keeps_the_finalists": set(finalists) <= set(survivors),

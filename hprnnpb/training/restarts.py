@@ -61,13 +61,17 @@ from hprnnpb.training.state import FORMAT, TrainingState, check_matches, load_tr
 __all__ = [
     "BUNDLE_VERSION",
     "Restarts",
+    "best_restarts",
     "default_workers",
     "finalist_scores",
+    "half_epochs",
     "make_run",
     "restart_criterion_of",
     "restart_seed",
     "run_path",
+    "screen_epochs",
     "screen_score",
+    "survivor_count",
 ]
 
 #: The training-checkpoint version of a run with restarts (a single run's is 1).
@@ -112,6 +116,32 @@ def screen_score(run: Run, criterion: str, labels: Sequence[str] | None) -> floa
         pb = PB(run.rho_d, run.rho_v).numpy()
         score = assignment_score(pb, labels, n_dorsal=run.model.config.n_pb_dorsal)
     return float(score) if math.isfinite(score) else -math.inf
+
+
+def screen_epochs(config: FitConfig) -> int:
+    """Epochs of the whole screening."""
+    return min(config.restart_epochs, config.epochs)
+
+
+def survivor_count(config: FitConfig) -> int:
+    """How many restarts the second screening round trains, with ``restart_halving``: the
+    better half, at least ``restart_finalists``."""
+    n = config.restarts
+    return min(n, max(config.restart_finalists, (n + 1) // 2))
+
+
+def half_epochs(config: FitConfig) -> int:
+    """The first screening round's epochs with ``restart_halving`` (0: one round, where
+    halving is off or would keep every restart)."""
+    if not config.restart_halving or screen_epochs(config) < 2:
+        return 0
+    return screen_epochs(config) // 2 if survivor_count(config) < config.restarts else 0
+
+
+def best_restarts(scores: dict[int, float], among: Sequence[int] | range, n: int) -> list[int]:
+    """The ``n`` restarts of ``among`` with the highest scores, best first (ties keep
+    their order)."""
+    return sorted(among, key=lambda r: -scores[r])[:n]
 
 
 def finalist_scores(
@@ -296,44 +326,27 @@ class Restarts:
 
     # -- the phases ----------------------------------------------------------------------
     @property
-    def screen_epochs(self) -> int:
-        return min(self.config.restart_epochs, self.config.epochs)
-
-    @property
-    def half_epochs(self) -> int:
-        """The first screening round's epochs (0: one round)."""
-        n = self.config.restarts
-        if not self.config.restart_halving or self.screen_epochs < 2:
-            return 0
-        return self.screen_epochs // 2 if self.n_survivors < n else 0
-
-    @property
-    def n_survivors(self) -> int:
-        """How many restarts the second screening round trains (with halving)."""
-        n = self.config.restarts
-        return min(n, max(self.config.restart_finalists, (n + 1) // 2))
-
-    @property
     def survivors(self) -> list[int]:
         """The restarts that train the whole screening (all, without halving)."""
-        if not self.half_epochs:
+        if not half_epochs(self.config):
             return list(range(self.config.restarts))
-        return sorted(_best(self.half, range(self.config.restarts), self.n_survivors))
+        n = survivor_count(self.config)
+        return sorted(best_restarts(self.half, range(self.config.restarts), n))
 
     @property
     def finalists(self) -> list[int]:
         """The screened restarts that go on, best first (ties keep their order)."""
-        return _best(self.scores, self.survivors, self.config.restart_finalists)
+        return best_restarts(self.scores, self.survivors, self.config.restart_finalists)
 
     def run(self) -> tuple[Run, tuple[float, ...], int]:
         """Train every phase's remaining jobs; returns the kept run, the screening scores
         (a restart halving stopped: its half-way score) and the kept restart."""
         self.save()  # from now on a kill leaves something to resume
-        if self.half_epochs:
+        if half_epochs(self.config):
             first = [r for r in range(self.config.restarts) if r not in self.half]
-            self._train(first, self.half_epochs, finalist=False, half=True)
+            self._train(first, half_epochs(self.config), finalist=False, half=True)
         screening = [r for r in self.survivors if r not in self.scores]
-        self._train(screening, self.screen_epochs, finalist=False)
+        self._train(screening, screen_epochs(self.config), finalist=False)
         finalists = self.finalists
         evaluate = len(finalists) > 1
         todo = [r for r in finalists if not (evaluate and r in self.finals)]
@@ -571,12 +584,6 @@ class Restarts:
             states[r] = state
         self.initial, self.scores, self.finals, self.states = initial, scores, finals, states
         self.half = half
-
-
-def _best(scores: dict[int, float], among: Sequence[int] | range, n: int) -> list[int]:
-    """The ``n`` restarts of ``among`` with the highest scores, best first (ties keep
-    their order)."""
-    return sorted(among, key=lambda r: -scores[r])[:n]
 
 
 def _plain_config(config: FitConfig) -> dict[str, Any]:
