@@ -34,6 +34,8 @@ from hprnnpb import FitConfig
 from hprnnpb.data.errors import CheckpointError, DatasetError
 from nao_observe_env import ENV_IDS, __version__
 from nao_observe_env.envs.settings import EnvSettings
+from nao_observe_env.policies.tracking import TRACKING_IDS, policy_name
+from nao_observe_env.training.train_tracker import ALGOS
 
 __all__ = ["main"]
 
@@ -135,19 +137,30 @@ def _parser() -> argparse.ArgumentParser:
 
     tt = sub.add_parser(
         "train-tracker",
-        help="train a tracking-head policy (SB3) on NaoObserveTracking-v0",
-        description="Stable-Baselines3 with the rl-zoo3 hyperparameters in "
-        "nao_observe_env/hyperparams/ (SubprocVecEnv for several envs, EvalCallback, "
-        "CheckpointCallback). SB3 zips are pickles: load them only from trusted sources.",
+        help="train a tracking-head policy (SB3) on a tracking id",
+        description="Stable-Baselines3 (and sb3-contrib's RecurrentPPO) with the rl-zoo3 "
+        "hyperparameters in nao_observe_env/hyperparams/ (SubprocVecEnv for several envs, a "
+        "learning curve of tracking metrics on development episodes, CheckpointCallback). "
+        "Policies: ppo / sac [--no-forward-model], recurrent_ppo, ppo --frame-stack K "
+        "(ppo_stack). SB3 zips are pickles: load them only from trusted sources.",
         formatter_class=HelpFormatter,
     )
-    tt.add_argument("--algo", choices=("ppo", "sac"), default="ppo", help="algorithm")
+    tt.add_argument("--algo", choices=ALGOS, default="ppo", help="algorithm")
     tt.add_argument(
         "--forward-model",
         action=argparse.BooleanOptionalAction,
-        default=True,
-        help="observe through ForwardModelObservation (default: with)",
+        default=None,
+        help="observe through ForwardModelObservation (default: with, for ppo and sac "
+        "without --frame-stack; without otherwise)",
     )
+    tt.add_argument(
+        "--frame-stack",
+        type=int_type(2),
+        default=None,
+        metavar="K",
+        help="PPO on the last K plain observations (ppo_stack; its YAML's K is 16)",
+    )
+    tt.add_argument("--env-id", choices=TRACKING_IDS, default=TRACKING_IDS[0], help="tracking id")
     tt.add_argument(
         "--timesteps", type=int_type(1), default=None, help="env steps (default: the YAML's)"
     )
@@ -155,7 +168,7 @@ def _parser() -> argparse.ArgumentParser:
     tt.add_argument(
         "--n-envs", type=int_type(1), default=None, help="parallel envs (default: the YAML's)"
     )
-    tt.add_argument("--out", default=None, help="run folder (default: runs/ALGO[_forward])")
+    tt.add_argument("--out", default=None, help="run folder (default: runs/POLICY)")
     tt.add_argument("--resume", action="store_true", help="continue from the last checkpoint")
     tt.add_argument(
         "--ship",
@@ -237,10 +250,15 @@ def _pretrain(args: argparse.Namespace, argv: Sequence[str] | None) -> None:
 def _train_tracker(args: argparse.Namespace, argv: Sequence[str] | None) -> None:
     from nao_observe_env.training.train_tracker import TrainConfig, train_tracker
 
-    name = args.algo + ("_forward" if args.forward_model else "")
+    forward = args.forward_model
+    if forward is None:
+        forward = args.algo in ("ppo", "sac") and args.frame_stack is None
+    name = policy_name(args.algo, forward, args.frame_stack)
     config = TrainConfig(
         algo=args.algo,
-        forward_model=args.forward_model,
+        forward_model=forward,
+        env_id=args.env_id,
+        frame_stack=args.frame_stack,
         timesteps=args.timesteps,
         seed=args.seed,
         n_envs=args.n_envs,

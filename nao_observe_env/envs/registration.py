@@ -7,7 +7,14 @@ from typing import Any
 import gymnasium
 from gymnasium.envs.registration import WrapperSpec
 
-__all__ = ["ENV_IDS", "ENV_KWARGS", "MAX_EPISODE_STEPS", "TRACKING_KWARGS", "register_envs"]
+__all__ = [
+    "ENV_IDS",
+    "ENV_KWARGS",
+    "MAX_EPISODE_STEPS",
+    "TRACKING_KWARGS",
+    "TRACKING_LONG_KWARGS",
+    "register_envs",
+]
 
 #: Registered ids, each with its default constructor keywords.
 ENV_KWARGS: dict[str, dict[str, Any]] = {
@@ -21,6 +28,15 @@ ENV_KWARGS: dict[str, dict[str, Any]] = {
         "loops": 4,
         "occlusion": "per_loop",
     },
+    # Predictive tracking through long occlusions, on a movement the shipped forward model
+    # never saw (see TRACKING_LONG_KWARGS).
+    "NaoObserveTrackingLong-v0": {
+        "timing": "smooth",
+        "speed": 3.0,
+        "loops": 4,
+        "occlusion": "per_loop_long",
+        "primitives": ("circle",),
+    },
 }
 #: Why ``NaoObserveTracking-v0`` is set as it is (measured, noise-free, head still): at speed
 #: 3 the smooth timing moves the ball by up to 3.4 deg a step (cosine) and 2.1 deg (square)
@@ -29,6 +45,14 @@ ENV_KWARGS: dict[str, dict[str, Any]] = {
 #: 5.3 s (27 steps), an episode 4 loops (21 s, 107 steps), and ``"per_loop"`` hides the ball
 #: for 20-35 % of every loop (shortened where the ball would leave the screen's cover).
 TRACKING_KWARGS = ENV_KWARGS["NaoObserveTracking-v0"]
+#: ``NaoObserveTrackingLong-v0``: the same speed and loops as ``NaoObserveTracking-v0``, but
+#: the screen hides the ball for 2-4 s once in every 5.4 s loop (``"per_loop_long"``: 37-74 %
+#: of a loop, shortened only where the ball would sweep out from behind the screen), and the
+#: presenter draws the paper's circle, which no shipped forward model was trained on (the
+#: tracking forward model knows cosine and square; the wrapper serves it with
+#: ``allow_new_primitives=True``). Until a family of movements is shipped, the circle is the
+#: held-out movement.
+TRACKING_LONG_KWARGS = ENV_KWARGS["NaoObserveTrackingLong-v0"]
 #: Every registered id (tests are parametrised over this).
 ENV_IDS: tuple[str, ...] = tuple(ENV_KWARGS)
 #: Step cap at registration (Gymnasium's ``TimeLimit``), only a backstop: the env truncates

@@ -21,6 +21,7 @@ from hpcommon.settings import setting
 from nao_observe_env.geometry.camera import check_resolution
 from nao_observe_env.geometry.colours import COLOURS, get_colour
 from nao_observe_env.geometry.episode import (
+    DRAWN_OCCLUSIONS,
     VIOLATIONS,
     OcclusionWindow,
     plan_episode,
@@ -109,7 +110,8 @@ class EnvSettings:
     occlusion: object = setting(
         None,
         "the default occlusion: None or 'none', 'random' (one 2-4 s window per started 40 s), "
-        "'per_loop' (one window in every loop), or a list of (start_s, end_s) windows inside "
+        "'per_loop' (one window of 20-35 % of a loop in every loop), 'per_loop_long' (one 2-4 s "
+        "window in every loop), or a list of (start_s, end_s) windows inside "
         "the episode; the screen must be able to hide the ball in each (checked)",
         cli=False,
     )
@@ -181,7 +183,7 @@ class EnvSettings:
         self, occlusion: object, violation: str
     ) -> str | tuple[OcclusionWindow, ...]:
         """Validate an occlusion setting against these episodes; returns it normalised
-        (``"none"``, ``"random"``, ``"per_loop"`` or the windows).
+        (``"none"``, one of :data:`DRAWN_OCCLUSIONS` or the windows).
 
         Checks what does not depend on the random draw (:func:`resolve_occlusion` with a
         fixed generator): windows fit the episode and each hides the ball at some step, a
@@ -191,7 +193,7 @@ class EnvSettings:
         windows, _ = resolve_occlusion(
             occlusion, violation, self.schedule, np.random.default_rng(0), len(self.colours)
         )
-        if isinstance(occlusion, str) and occlusion in ("random", "per_loop"):
+        if isinstance(occlusion, str) and occlusion in DRAWN_OCCLUSIONS:
             return occlusion
         return tuple(windows) if windows else "none"
 

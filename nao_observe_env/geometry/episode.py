@@ -40,7 +40,9 @@ from nao_observe_env.geometry.primitives import (
 )
 
 __all__ = [
+    "DRAWN_OCCLUSIONS",
     "JUMP_OFF_M",
+    "LONG_WINDOW_S",
     "OCCLUDER_HALF_EXTENTS",
     "OCCLUSION_MODES",
     "VIOLATIONS",
@@ -58,8 +60,14 @@ __all__ = [
 #: Violation kinds understood by :func:`plan_episode`.
 VIOLATIONS: tuple[str, ...] = ("none", "colour", "jump_curve", "jump_off")
 #: Named occlusion settings (besides explicit windows): none, one 2-4 s window per started
-#: 40 s (:func:`random_windows`), or one window in every loop (:func:`loop_windows`).
-OCCLUSION_MODES: tuple[str, ...] = ("none", "random", "per_loop")
+#: 40 s (:func:`random_windows`), one window of 20-35 % of a loop in every loop
+#: (:func:`loop_windows`), or one 2-4 s window in every loop (``"per_loop_long"``, the same
+#: function with ``length_s=LONG_WINDOW_S``).
+OCCLUSION_MODES: tuple[str, ...] = ("none", "random", "per_loop", "per_loop_long")
+#: The modes whose windows are drawn (and shortened where the screen cannot hide the ball).
+DRAWN_OCCLUSIONS: tuple[str, ...] = ("random", "per_loop", "per_loop_long")
+#: Window length range (s) of ``"per_loop_long"``.
+LONG_WINDOW_S: tuple[float, float] = (2.0, 4.0)
 #: Size of the off-curve jump (m).
 JUMP_OFF_M = 0.025
 #: Half extents of the occluding screen (m): 8 mm thick, 10 cm wide, 9 cm tall. Wide enough
@@ -140,19 +148,28 @@ def random_windows(
 
 
 def loop_windows(
-    duration_s: float, loop_s: float, rng: np.random.Generator, *, dt: float = 0.2
+    duration_s: float,
+    loop_s: float,
+    rng: np.random.Generator,
+    *,
+    dt: float = 0.2,
+    length_s: tuple[float, float] | None = None,
 ) -> list[OcclusionWindow]:
-    """One occlusion window in every loop (the ``"per_loop"`` setting).
+    """One occlusion window in every loop (the ``"per_loop"`` and ``"per_loop_long"`` settings).
 
-    Each lasts 20-35 % of a loop (at least 3 fully covered steps of ``dt``) and starts at a
-    uniform time between 10 % into its loop and the latest start that ends it 5 % before the
-    loop's end. :func:`plan_episode` may shorten a window further where the ball would sweep
-    out from behind the screen.
+    Each lasts 20-35 % of a loop, or a uniform ``length_s`` = (lo, hi) seconds
+    (``"per_loop_long"``: :data:`LONG_WINDOW_S`), at least 3 fully covered steps of ``dt`` and
+    at most 80 % of a loop. It starts at a uniform time between 10 % into its loop and the
+    latest start that ends it 5 % before the loop's end. :func:`plan_episode` may shorten a
+    window further where the ball would sweep out from behind the screen.
     """
     n = max(1, round(duration_s / loop_s))
     windows = []
     for i in range(n):
-        length = float(rng.uniform(0.2, 0.35)) * loop_s
+        if length_s is None:
+            length = float(rng.uniform(0.2, 0.35)) * loop_s
+        else:
+            length = float(rng.uniform(*length_s))
         slide = min(0.4, length / 3)
         length = min(max(length, 2 * slide + 3 * dt), 0.8 * loop_s)
         lo, hi = i * loop_s + 0.1 * loop_s, (i + 1) * loop_s - 0.05 * loop_s - length
@@ -173,7 +190,8 @@ def parse_occlusion(
     """Turn an ``occlusion`` option into windows that fit an episode of ``duration_s``.
 
     :param occlusion: ``None`` / ``"none"`` (no occlusion), ``"random"``
-        (:func:`random_windows`), ``"per_loop"`` (:func:`loop_windows`, needs ``loop_s``), or
+        (:func:`random_windows`), ``"per_loop"`` or ``"per_loop_long"`` (:func:`loop_windows`,
+        need ``loop_s``), or
         a sequence (or an (N, 2) array) of windows given as :class:`OcclusionWindow` or
         ``(start_s, end_s)`` pairs.
     :param duration_s: the episode's length (number of steps x ``dt``); every window must end
@@ -186,10 +204,11 @@ def parse_occlusion(
         return []
     if isinstance(occlusion, str) and occlusion == "random":
         return random_windows(duration_s, rng, dt=dt)
-    if isinstance(occlusion, str) and occlusion == "per_loop":
+    if isinstance(occlusion, str) and occlusion in ("per_loop", "per_loop_long"):
         if loop_s is None:
-            raise ValueError("occlusion='per_loop' needs the loop duration (loop_s)")
-        return loop_windows(duration_s, loop_s, rng, dt=dt)
+            raise ValueError(f"occlusion={occlusion!r} needs the loop duration (loop_s)")
+        length = LONG_WINDOW_S if occlusion == "per_loop_long" else None
+        return loop_windows(duration_s, loop_s, rng, dt=dt, length_s=length)
     if isinstance(occlusion, np.ndarray):
         occlusion = occlusion.tolist()
     if isinstance(occlusion, str) or not isinstance(occlusion, Sequence):
@@ -468,7 +487,7 @@ def plan_episode(
 
     Guarantees (from the camera at its initial head pose): at every fully covered step of
     every window the whole ball is behind the screen, and a violation happens between two
-    such steps (:func:`violation_step`). Drawn windows (``"random"``, ``"per_loop"``) are
+    such steps (:func:`violation_step`). Drawn windows (:data:`DRAWN_OCCLUSIONS`) are
     shortened where the ball would sweep out from behind the screen; given windows that
     cannot hide it raise.
 
@@ -515,7 +534,7 @@ def plan_episode(
     if violation == "colour":
         colours[v_step:] = (colour_index + 1) % n_colours
     keep = (v_step - 1, v_step) if v_step >= 0 else ()
-    shrink = isinstance(occlusion, str) and occlusion in ("random", "per_loop")
+    shrink = isinstance(occlusion, str) and occlusion in DRAWN_OCCLUSIONS
     occ, out, windows = _occluder_track(times, ball, windows, layout, shrink=shrink, keep=keep)
     return EpisodePlan(
         primitive, times, q, ball, colours, occ, out, violation, v_step, tuple(windows)

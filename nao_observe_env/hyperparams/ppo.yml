@@ -1,10 +1,10 @@
-# rl-zoo3 hyperparameters (one entry per env id): PPO on the plain observation.
+# rl-zoo3 hyperparameters (one entry per tracking id; the long id reuses the first): PPO on the plain observation.
 #   python -m rl_zoo3.train --algo ppo --env NaoObserveTracking-v0 --gym-packages nao_observe_env \
 #       --conf-file nao_observe_env/hyperparams/ppo.yml
 # `nao-observe train-tracker --algo ppo --no-forward-model` reads this same file.
 # No VecNormalize: the observation is already scaled (u, v and flags in [0, 1], head angles in
 # [-1, 1]); a VecNormalize pickle would not travel with the policy.
-NaoObserveTracking-v0:
+NaoObserveTracking-v0: &tracking
   env_kwargs:
     vision: analytic
   n_envs: 2
@@ -19,3 +19,4 @@ NaoObserveTracking-v0:
   learning_rate: !!float 3e-4
   ent_coef: 0.0
   clip_range: 0.2
+NaoObserveTrackingLong-v0: *tracking

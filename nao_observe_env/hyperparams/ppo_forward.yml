@@ -1,10 +1,10 @@
-# rl-zoo3 hyperparameters (one entry per env id): PPO on the observation of ForwardModelObservation (the shipped forward model).
+# rl-zoo3 hyperparameters (one entry per tracking id): PPO on the observation of ForwardModelObservation (the shipped forward model).
 #   python -m rl_zoo3.train --algo ppo --env NaoObserveTracking-v0 --gym-packages nao_observe_env \
 #       --conf-file nao_observe_env/hyperparams/ppo_forward.yml
 # `nao-observe train-tracker --algo ppo` (with the forward model, the default) reads this same file.
 # No VecNormalize: the observation is already scaled (u, v and flags in [0, 1], head angles in
 # [-1, 1]); a VecNormalize pickle would not travel with the policy.
-NaoObserveTracking-v0:
+NaoObserveTracking-v0: &tracking
   env_kwargs:
     vision: analytic
   n_envs: 2
@@ -20,3 +20,9 @@ NaoObserveTracking-v0:
   ent_coef: 0.0
   clip_range: 0.2
   env_wrapper: nao_observe_env.wrappers.ForwardModelObservation
+# The long id draws the circle, which the forward model never saw: the wrapper must allow it.
+NaoObserveTrackingLong-v0:
+  <<: *tracking
+  env_wrapper:
+    - nao_observe_env.wrappers.ForwardModelObservation:
+        allow_new_primitives: true

@@ -1,8 +1,8 @@
-# rl-zoo3 hyperparameters (one entry per env id): SAC on the plain observation.
+# rl-zoo3 hyperparameters (one entry per tracking id; the long id reuses the first): SAC on the plain observation.
 #   python -m rl_zoo3.train --algo sac --env NaoObserveTracking-v0 --gym-packages nao_observe_env \
 #       --conf-file nao_observe_env/hyperparams/sac.yml
 # `nao-observe train-tracker --algo sac --no-forward-model` reads this same file.
-NaoObserveTracking-v0:
+NaoObserveTracking-v0: &tracking
   env_kwargs:
     vision: analytic
   n_envs: 1
@@ -17,3 +17,4 @@ NaoObserveTracking-v0:
   train_freq: 1
   gradient_steps: 1
   learning_rate: !!float 3e-4
+NaoObserveTrackingLong-v0: *tracking

@@ -1,8 +1,8 @@
-# rl-zoo3 hyperparameters (one entry per env id): SAC on the observation of ForwardModelObservation (the shipped forward model).
+# rl-zoo3 hyperparameters (one entry per tracking id): SAC on the observation of ForwardModelObservation (the shipped forward model).
 #   python -m rl_zoo3.train --algo sac --env NaoObserveTracking-v0 --gym-packages nao_observe_env \
 #       --conf-file nao_observe_env/hyperparams/sac_forward.yml
 # `nao-observe train-tracker --algo sac` (with the forward model, the default) reads this same file.
-NaoObserveTracking-v0:
+NaoObserveTracking-v0: &tracking
   env_kwargs:
     vision: analytic
   n_envs: 1
@@ -18,3 +18,9 @@ NaoObserveTracking-v0:
   gradient_steps: 1
   learning_rate: !!float 3e-4
   env_wrapper: nao_observe_env.wrappers.ForwardModelObservation
+# The long id draws the circle, which the forward model never saw: the wrapper must allow it.
+NaoObserveTrackingLong-v0:
+  <<: *tracking
+  env_wrapper:
+    - nao_observe_env.wrappers.ForwardModelObservation:
+        allow_new_primitives: true

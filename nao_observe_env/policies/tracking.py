@@ -1,4 +1,4 @@
-"""Tracking-head policies for ``NaoObserveTracking-v0`` and the envs they expect.
+"""Tracking-head policies for the tracking ids and the envs they expect.
 
 ========================  =========================================================  ==========
 name                      policy                                                     env
@@ -10,18 +10,28 @@ name                      policy                                                
 ``ppo`` / ``sac``         Stable-Baselines3 on the plain observation                 plain
 ``ppo_forward`` /         the same on the observation of                             wrapped
 ``sac_forward``           :class:`~nao_observe_env.wrappers.ForwardModelObservation`
+``recurrent_ppo``         sb3-contrib ``RecurrentPPO`` (``MlpLstmPolicy``): memory   plain
+                          in an LSTM
+``ppo_stack``             PPO on the last K plain observations                       stacked
+                          (``FrameStackObservation``, K = :data:`FRAME_STACK`)
 ========================  =========================================================  ==========
 
-Three lines run any of them::
+Tracking ids (:data:`TRACKING_IDS`): ``NaoObserveTracking-v0`` (occlusions of 20-35 % of a
+loop, the forward model's trained movements) and ``NaoObserveTrackingLong-v0`` (2-4 s once a
+loop, on the paper's circle, which the forward model never saw).
 
-    env = make_tracking_env("ppo_forward")
-    policy = load_policy("ppo_forward")
-    action, _ = policy.predict(env.reset(seed=0)[0], deterministic=True)
+Four lines run any of them, recurrent or not::
 
-The learned policies are SB3 zips shipped in ``nao_observe_env/models/`` (made by
+    env = make_tracking_env("recurrent_ppo", env_id=ENV_ID)
+    policy = load_policy("recurrent_ppo", env_id=ENV_ID)
+    obs, state = env.reset(seed=0)[0], None
+    action, state = policy.predict(obs, state=state, episode_start=[True], deterministic=True)
+
+The learned policies are SB3 zips shipped in ``nao_observe_env/models/`` (those of
+``NaoObserveTracking-v0`` at the top, those of another id in a folder named by it), made by
 ``nao-observe train-tracker``; each has a ``.json`` beside it with the command, the
-hyperparameters and the training time). **SB3 zips are pickles: load them only from trusted
-sources** (these are made by the project's own command).
+hyperparameters, the seed and the training time. **SB3 zips are pickles: load them only
+from trusted sources** (these are made by the project's own command).
 """
 
 from __future__ import annotations
@@ -42,20 +52,48 @@ from nao_observe_env.wrappers.pretrained import MODELS_DIR
 
 __all__ = [
     "ENV_ID",
+    "FRAME_STACK",
     "LEARNED",
+    "LONG_ENV_ID",
     "POLICIES",
+    "TRACKING_IDS",
     "PController",
+    "frame_stack_of",
     "load_policy",
     "make_tracking_env",
     "policy_metadata",
+    "policy_name",
+    "policy_path",
     "uses_forward_model",
 ]
 
 ENV_ID = "NaoObserveTracking-v0"
+LONG_ENV_ID = "NaoObserveTrackingLong-v0"
+#: The tracking ids every policy serves.
+TRACKING_IDS: tuple[str, ...] = (ENV_ID, LONG_ENV_ID)
 #: Every policy name (the keys of ``tracking.json``).
-POLICIES: tuple[str, ...] = ("p_centroid", "p_forward", "ppo", "ppo_forward", "sac", "sac_forward")
-#: The learned ones (SB3 zips).
-LEARNED: tuple[str, ...] = ("ppo", "ppo_forward", "sac", "sac_forward")
+POLICIES: tuple[str, ...] = (
+    "p_centroid",
+    "p_forward",
+    "ppo",
+    "ppo_forward",
+    "ppo_stack",
+    "recurrent_ppo",
+    "sac",
+    "sac_forward",
+)
+#: The learned ones (SB3 zips), each made by ``train-tracker --algo A [--frame-stack K]
+#: [--no-forward-model]`` (see :func:`policy_name`).
+LEARNED: tuple[str, ...] = (
+    "ppo",
+    "ppo_forward",
+    "ppo_stack",
+    "recurrent_ppo",
+    "sac",
+    "sac_forward",
+)
+#: K, the observations ``ppo_stack`` sees (the newest last), unless its record says another.
+FRAME_STACK = 16
 _TAN_H = math.tan(BOTTOM_CAMERA.hfov / 2)
 _TAN_V = math.tan(BOTTOM_CAMERA.vfov / 2)
 
@@ -66,22 +104,74 @@ def _check_name(name: str) -> str:
     return name
 
 
+def _check_env_id(env_id: str) -> str:
+    if not isinstance(env_id, str) or env_id not in TRACKING_IDS:
+        raise ValueError(f"env_id must be one of {TRACKING_IDS}, got {env_id!r}")
+    return env_id
+
+
+def policy_name(algo: str, forward_model: bool, frame_stack: int | None = None) -> str:
+    """The name of what ``train-tracker --algo ALGO [--frame-stack K]`` trains.
+
+    :raises ValueError: for a combination that is not one of :data:`LEARNED`.
+    """
+    name = algo + ("_forward" if forward_model else "") + ("_stack" if frame_stack else "")
+    if name not in LEARNED:
+        raise ValueError(
+            f"--algo {algo} with{'' if forward_model else 'out'} the forward model"
+            f"{f' and --frame-stack {frame_stack}' if frame_stack else ''} is no policy of "
+            f"{LEARNED} (ppo_stack: --algo ppo --frame-stack K --no-forward-model; "
+            "recurrent_ppo: --algo recurrent_ppo --no-forward-model)"
+        )
+    return name
+
+
 def uses_forward_model(name: str) -> bool:
     """Whether the policy ``name`` observes through the forward-model wrapper."""
     return _check_name(name) in ("p_forward", "ppo_forward", "sac_forward")
 
 
-def make_tracking_env(name: str, **env_kwargs: Any) -> gym.Env:
-    """The ``NaoObserveTracking-v0`` env that policy ``name`` expects (wrapped with the
-    shipped forward model or not). ``env_kwargs`` go to ``gym.make``; ``vision`` defaults to
-    ``"analytic"``, what the learned policies were trained on (``vision="render"``: the
-    rendered camera and the OpenCV pipeline, as ``benchmarks.tracking`` evaluates them)."""
+def frame_stack_of(name: str, env_id: str = ENV_ID) -> int | None:
+    """K for a frame-stacking policy (its shipped record's ``frame_stack``, else
+    :data:`FRAME_STACK`); ``None`` for the others."""
+    if _check_name(name) != "ppo_stack":
+        return None
+    return int(policy_metadata(name, env_id).get("frame_stack") or FRAME_STACK)
+
+
+def make_tracking_env(
+    name: str, env_id: str = ENV_ID, *, frame_stack: int | None = None, **env_kwargs: Any
+) -> gym.Env:
+    """The tracking env that policy ``name`` expects on ``env_id``: wrapped with the shipped
+    forward model (``*_forward``, ``p_forward``), stacked over K observations and flattened
+    (``ppo_stack``), or plain.
+
+    :param name: a policy of :data:`POLICIES`.
+    :param env_id: one of :data:`TRACKING_IDS`. On ``NaoObserveTrackingLong-v0`` the forward
+        model serves the circle it never saw (``allow_new_primitives=True``).
+    :param frame_stack: K for ``ppo_stack`` (default :func:`frame_stack_of`); refused for
+        the others.
+    :param env_kwargs: go to ``gym.make``; ``vision`` defaults to ``"analytic"``, what the
+        learned policies were trained on (``vision="render"``: the rendered camera and the
+        OpenCV pipeline, as ``benchmarks.tracking`` evaluates them).
+    """
+    _check_name(name)
+    _check_env_id(env_id)
+    if frame_stack is not None and name != "ppo_stack":
+        raise ValueError(f"frame_stack is for ppo_stack, not {name!r}")
     env_kwargs.setdefault("vision", "analytic")
-    env = gym.make(f"nao_observe_env:{ENV_ID}", **env_kwargs)
+    env = gym.make(f"nao_observe_env:{env_id}", **env_kwargs)
     if uses_forward_model(name):
         from nao_observe_env.wrappers.forward_model import ForwardModelObservation
 
-        env = ForwardModelObservation(env)
+        env = ForwardModelObservation(env, allow_new_primitives=env_id == LONG_ENV_ID)
+    if name == "ppo_stack":
+        k = frame_stack_of(name, env_id) if frame_stack is None else frame_stack
+        if not isinstance(k, int) or isinstance(k, bool) or k < 2:
+            raise ValueError(f"frame_stack must be an int >= 2, got {k!r}")
+        env = gym.wrappers.FlattenObservation(
+            gym.wrappers.FrameStackObservation(env, k, padding_type="zero")
+        )
     return env
 
 
@@ -154,31 +244,36 @@ class PController:
         return self.action(obs), state
 
 
-def policy_path(name: str) -> Path:
-    """The shipped zip of a learned policy."""
-    return MODELS_DIR / f"{_check_name(name)}.zip"
+def policy_path(name: str, env_id: str = ENV_ID) -> Path:
+    """The shipped zip of a learned policy for ``env_id`` (``models/NAME.zip`` for
+    ``NaoObserveTracking-v0``, ``models/ENV_ID/NAME.zip`` for another id)."""
+    _check_name(name)
+    folder = MODELS_DIR if _check_env_id(env_id) == ENV_ID else MODELS_DIR / env_id
+    return folder / f"{name}.zip"
 
 
-def policy_metadata(name: str) -> dict[str, Any]:
-    """How a shipped learned policy was made (the ``.json`` beside its zip)."""
-    path = policy_path(name).with_suffix(".json")
+def policy_metadata(name: str, env_id: str = ENV_ID) -> dict[str, Any]:
+    """How a shipped learned policy was made (the ``.json`` beside its zip; ``{}`` if none)."""
+    path = policy_path(name, env_id).with_suffix(".json")
     return json.loads(path.read_text()) if path.exists() else {}
 
 
-def load_policy(name: str | os.PathLike, device: str = "cpu") -> Any:
-    """A tracking policy: an object with SB3's ``predict(obs, deterministic=True) ->
-    (action, state)`` (the SB3 model itself for the learned ones).
+def load_policy(name: str | os.PathLike, env_id: str = ENV_ID, device: str = "cpu") -> Any:
+    """A tracking policy: an object with SB3's ``predict(obs, state=None, episode_start=None,
+    deterministic=True) -> (action, state)`` (the SB3 model itself for the learned ones;
+    ``recurrent_ppo`` returns its LSTM state, the others ``None``).
 
     :param name: a policy name (:data:`POLICIES`: the controllers, or a shipped learned
         policy), or the path of an SB3 zip of your own, e.g. ``runs/ppo_forward/final_model.zip``
         from ``nao-observe train-tracker`` (its algorithm is read from the ``run.json``
         beside it, else from the zip).
+    :param env_id: the tracking id whose shipped policy to load (:data:`TRACKING_IDS`).
     :param device: torch device of a learned policy.
 
     SB3 zips are pickles: only load them from trusted sources.
 
-    :raises ValueError: for an unknown name, a learned policy that was not shipped, or a
-        file that is not an SB3 zip of PPO or SAC.
+    :raises ValueError: for an unknown name or id, a learned policy that was not shipped,
+        or a file that is not an SB3 zip of PPO, SAC or RecurrentPPO.
     """
     if isinstance(name, os.PathLike) or (isinstance(name, str) and name.endswith(".zip")):
         path = Path(name)
@@ -190,22 +285,28 @@ def load_policy(name: str | os.PathLike, device: str = "cpu") -> Any:
         return PController("centroid")
     if name == "p_forward":
         return PController("forward")
-    path = policy_path(name)
+    path = policy_path(name, env_id)
     if not path.exists():
-        flag = "" if uses_forward_model(name) else " --no-forward-model"
+        plain = "" if uses_forward_model(name) else " --no-forward-model"
+        flags = {
+            "ppo_stack": f"ppo --frame-stack {FRAME_STACK} --no-forward-model",
+            "recurrent_ppo": "recurrent_ppo --no-forward-model",
+        }.get(name, name.split("_")[0] + plain)
         raise ValueError(
-            f"no shipped policy {name!r} ({path}); train one with `nao-observe train-tracker "
-            f"--algo {name.split('_')[0]}{flag}`"
+            f"no shipped policy {name!r} for {env_id} ({path}); train one with `nao-observe "
+            f"train-tracker --algo {flags} --env-id {env_id}`"
         )
     return _sb3_class(path).load(path, device=device)
 
 
 def _sb3_class(path: Path) -> Any:
-    """PPO or SAC for an SB3 zip: the ``algo`` of the ``run.json`` (or ``.json``) beside it,
-    else the module of the policy class recorded in the zip's ``data``."""
+    """PPO, SAC or RecurrentPPO for an SB3 zip: the ``algo`` of the ``run.json`` (or
+    ``.json``) beside it, else the module of the policy class recorded in the zip's
+    ``data``."""
+    from sb3_contrib import RecurrentPPO
     from stable_baselines3 import PPO, SAC
 
-    classes = {"ppo": PPO, "sac": SAC}
+    classes = {"ppo": PPO, "sac": SAC, "recurrent_ppo": RecurrentPPO}
     for record in (path.with_suffix(".json"), path.parent / "run.json"):
         try:
             algo = json.loads(record.read_text()).get("algo")
@@ -219,4 +320,6 @@ def _sb3_class(path: Path) -> Any:
     except (OSError, KeyError, ValueError, zipfile.BadZipFile) as err:
         raise ValueError(f"{path} is not an SB3 policy zip ({one_line(err)})") from None
     module = str(data.get("policy_class", {}).get("__module__", ""))
+    if "sb3_contrib" in module:
+        return RecurrentPPO
     return SAC if ".sac." in module else PPO

@@ -5,11 +5,17 @@ options), the set-up (vectorised envs, callbacks, the model or the checkpoint to
 the training, the saving. The hyperparameters live in ``nao_observe_env/hyperparams/`` in
 rl-zoo3's format, so ``python -m rl_zoo3.train --conf-file ...`` trains with the same ones.
 
+Variants (:data:`~nao_observe_env.policies.tracking.LEARNED`): ``--algo ppo|sac`` with or
+without the forward model, ``--algo recurrent_ppo`` (sb3-contrib's LSTM PPO) and
+``--algo ppo --frame-stack K`` (``ppo_stack``), on either tracking id (``--env-id``).
+
 A run folder (``--out``) holds ``checkpoints/`` (policy, optimizer, timestep count; SAC's
-replay buffer too), ``best_model.zip`` and ``evaluations.npz`` from the evaluation callback,
-``final_model.zip``, ``run.json`` (command, hyperparameters, minutes) and, when TensorBoard
-is installed, ``tb/``. ``--resume`` continues an interrupted run from its last checkpoint.
-SB3 zips are pickles: load them only from trusted sources.
+replay buffer too), ``best_model.zip`` (best evaluation reward), ``learning_curve.json``
+(every ``eval_freq`` env steps: reward and tracking metrics on the same
+:data:`EVAL_EPISODES` development episodes, seeds from :data:`EVAL_SEED`),
+``final_model.zip``, ``run.json`` (command, hyperparameters, minutes, learning curve) and,
+when TensorBoard is installed, ``tb/``. ``--resume`` continues an interrupted run from its
+last checkpoint. SB3 zips are pickles: load them only from trusted sources.
 """
 
 from __future__ import annotations
@@ -29,27 +35,53 @@ import yaml
 
 from hpcommon.checks import check_choice, check_int
 from hpcommon.files import atomic_write_bytes
-from nao_observe_env.policies.tracking import ENV_ID
+from nao_observe_env.policies.episodes import metrics, run_episode
+from nao_observe_env.policies.tracking import (
+    ENV_ID,
+    TRACKING_IDS,
+    make_tracking_env,
+    policy_name,
+    policy_path,
+)
 from nao_observe_env.wrappers.pretrained import MODELS_DIR
 
-__all__ = ["HYPERPARAMS_DIR", "TrainConfig", "hyperparams", "train_tracker"]
+__all__ = [
+    "ALGOS",
+    "EVAL_EPISODES",
+    "EVAL_SEED",
+    "HYPERPARAMS_DIR",
+    "TrainConfig",
+    "hyperparams",
+    "train_tracker",
+]
 
 HYPERPARAMS_DIR = Path(__file__).resolve().parents[1] / "hyperparams"
-ALGOS: tuple[str, ...] = ("ppo", "sac")
+ALGOS: tuple[str, ...] = ("ppo", "sac", "recurrent_ppo")
 #: Episodes of the evaluation at the end of training (``run.json["final_evaluation"]``).
 FINAL_EPISODES = 10
+#: The learning curve's development episodes: seeds ``EVAL_SEED + i``, i < ``EVAL_EPISODES``,
+#: the same at every evaluation and for every run (never the benchmark's, from 30000).
+EVAL_SEED, EVAL_EPISODES = 20_000, 5
 
 
-def hyperparams(algo: str, forward_model: bool) -> dict[str, Any]:
-    """The rl-zoo3 entry for ``NaoObserveTracking-v0`` of one variant (a fresh dict)."""
-    if algo not in ALGOS:
-        raise ValueError(f"algo must be one of {ALGOS}, got {algo!r}")
-    path = HYPERPARAMS_DIR / f"{algo}{'_forward' if forward_model else ''}.yml"
+def hyperparams(name: str, forward_model: bool | None = None, env_id: str = ENV_ID) -> dict:
+    """The rl-zoo3 entry for ``env_id`` of one policy (a fresh dict).
+
+    :param name: a learned policy's name (``ppo_stack``, ``recurrent_ppo``, ...), or an
+        algorithm with ``forward_model`` given (``hyperparams("ppo", True)`` is
+        ``ppo_forward``'s).
+    """
+    if forward_model is not None:
+        check_choice("algo", name, ALGOS)
+        name = policy_name(name, forward_model)
+    path = HYPERPARAMS_DIR / f"{name}.yml"
+    if not path.is_file():
+        raise ValueError(f"no hyperparameters for {name!r} ({path})")
     with path.open() as f:
         data = yaml.safe_load(f)
-    if ENV_ID not in data:
-        raise ValueError(f"{path} has no entry for {ENV_ID}")
-    return dict(data[ENV_ID])
+    if env_id not in data:
+        raise ValueError(f"{path} has no entry for {env_id}")
+    return dict(data[env_id])
 
 
 @dataclass(frozen=True)
@@ -58,6 +90,10 @@ class TrainConfig:
 
     algo: str = "ppo"
     forward_model: bool = True
+    env_id: str = ENV_ID
+    #: K observations for ``ppo_stack`` (``None``: no stacking; the YAML's K is
+    #: ``frame_stack`` of ``ppo_stack.yml``, which ``--frame-stack`` overrides).
+    frame_stack: int | None = None
     timesteps: int | None = None
     seed: int = 0
     n_envs: int | None = None
@@ -70,6 +106,10 @@ class TrainConfig:
 
     def __post_init__(self) -> None:
         check_choice("algo", self.algo, ALGOS)
+        check_choice("env_id", self.env_id, TRACKING_IDS)
+        if self.frame_stack is not None:
+            check_int("frame_stack", self.frame_stack, 2)
+        policy_name(self.algo, self.forward_model, self.frame_stack)  # a known variant
         for name in ("timesteps", "n_envs"):
             if getattr(self, name) is not None:
                 check_int(name, getattr(self, name), 1)
@@ -79,18 +119,16 @@ class TrainConfig:
 
     @property
     def name(self) -> str:
-        """The policy name (``ppo``, ``ppo_forward``, ...)."""
-        return self.algo + ("_forward" if self.forward_model else "")
+        """The policy name (``ppo``, ``ppo_forward``, ``ppo_stack``, ...)."""
+        return policy_name(self.algo, self.forward_model, self.frame_stack)
 
 
-def _env_factory(forward_model: bool, env_kwargs: dict[str, Any], seed: int):
+def _env_factory(name: str, env_id: str, frame_stack: int | None, env_kwargs: dict[str, Any]):
     def make() -> Any:
         import torch
 
         torch.set_num_threads(1)  # workers: tiny networks, many processes
-        from nao_observe_env.policies.tracking import make_tracking_env
-
-        return make_tracking_env("ppo_forward" if forward_model else "ppo", **env_kwargs)
+        return make_tracking_env(name, env_id, frame_stack=frame_stack, **env_kwargs)
 
     return make
 
@@ -110,15 +148,19 @@ def _latest_checkpoint(folder: Path) -> tuple[Path, int] | None:
 def train_tracker(config: TrainConfig, command: str | None = None) -> Path:
     """Train (or resume) one variant; returns the final model's path."""
     # -- configuration -----------------------------------------------------------------
+    from sb3_contrib import RecurrentPPO
     from stable_baselines3 import PPO, SAC
-    from stable_baselines3.common.callbacks import CheckpointCallback, EvalCallback
+    from stable_baselines3.common.callbacks import CheckpointCallback
     from stable_baselines3.common.env_util import make_vec_env
     from stable_baselines3.common.evaluation import evaluate_policy
     from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv
 
     if config.ship:
         check_ship_target()
-    hp = hyperparams(config.algo, config.forward_model)
+    name = config.name
+    hp = hyperparams(name, env_id=config.env_id)
+    yaml_stack = hp.pop("frame_stack", None)
+    stack = config.frame_stack or (int(yaml_stack) if yaml_stack else None)
     env_kwargs = dict(hp.pop("env_kwargs", {}))
     yaml_envs, yaml_steps = hp.pop("n_envs", 1), hp.pop("n_timesteps")
     n_envs = int(yaml_envs if config.n_envs is None else config.n_envs)
@@ -129,32 +171,17 @@ def train_tracker(config: TrainConfig, command: str | None = None) -> Path:
     out = Path(config.out)
     checkpoints = out / "checkpoints"
     checkpoints.mkdir(parents=True, exist_ok=True)
-    cls = PPO if config.algo == "ppo" else SAC
+    cls = {"ppo": PPO, "sac": SAC, "recurrent_ppo": RecurrentPPO}[config.algo]
 
     # -- set-up ------------------------------------------------------------------------
     vec_cls = SubprocVecEnv if n_envs > 1 else DummyVecEnv
-    env = make_vec_env(
-        _env_factory(config.forward_model, env_kwargs, config.seed),
-        n_envs=n_envs,
-        seed=config.seed,
-        vec_env_cls=vec_cls,
-    )
-    eval_env = make_vec_env(
-        _env_factory(config.forward_model, env_kwargs, config.seed + 1000),
-        n_envs=1,
-        seed=config.seed + 1000,
-    )
+    factory = _env_factory(name, config.env_id, stack, env_kwargs)
+    env = make_vec_env(factory, n_envs=n_envs, seed=config.seed, vec_env_cls=vec_cls)
+    eval_env = make_vec_env(factory, n_envs=1, seed=config.seed + 1000)
     tensorboard = str(out / "tb") if _has_tensorboard() else None
+    curve_env = factory()
     callbacks = [
-        EvalCallback(
-            eval_env,
-            best_model_save_path=str(out),
-            log_path=str(out),
-            eval_freq=max(1, config.eval_freq // n_envs),
-            n_eval_episodes=5,
-            deterministic=True,
-            verbose=0,
-        ),
+        _curve_callback(out, curve_env, max(1, config.eval_freq // n_envs)),
         CheckpointCallback(
             save_freq=max(1, config.checkpoint_freq // n_envs),
             save_path=str(checkpoints),
@@ -199,21 +226,23 @@ def train_tracker(config: TrainConfig, command: str | None = None) -> Path:
     finally:
         env.close()
         eval_env.close()
+        curve_env.close()
 
     # -- saving ------------------------------------------------------------------------
     final = out / "final_model.zip"
     model.save(final)
     previous = _read_json(out / "run.json")
     record = {
-        "policy": config.name,
-        "env_id": ENV_ID,
+        "policy": name,
+        "env_id": config.env_id,
         "env_kwargs": env_kwargs,
         "algo": config.algo,
         "forward_model": config.forward_model,
+        "frame_stack": stack,
         "timesteps": int(model.num_timesteps),
         "n_envs": n_envs,
         "seed": config.seed,
-        "hyperparams": {k: v for k, v in hyperparams(config.algo, config.forward_model).items()},
+        "hyperparams": hyperparams(name, env_id=config.env_id),
         "train_minutes": previous.get("train_minutes", 0.0) + minutes,
         "resumed_from_steps": done,
         # what the interrupted run had reached beyond its last checkpoint, trained again
@@ -226,20 +255,76 @@ def train_tracker(config: TrainConfig, command: str | None = None) -> Path:
         },
         "command": command or " ".join(shlex.quote(a) for a in sys.argv),
     }
-    evaluations = out / "evaluations.npz"
-    if evaluations.exists():
-        with np.load(evaluations, allow_pickle=False) as ev:
-            record["learning_curve"] = {
-                "timesteps": ev["timesteps"].tolist(),
-                "mean_reward": ev["results"].mean(axis=1).tolist(),
-            }
+    curve = _read_json(out / "learning_curve.json")
+    if curve:
+        record["learning_curve"] = curve
     text = json.dumps(record, indent=2, default=str)
     atomic_write_bytes(out / "run.json", text.encode())
     if config.ship:  # the package's copy: what load_policy() and the benchmarks use
-        shipped = MODELS_DIR / f"{config.name}.zip"
-        atomic_write_bytes(shipped, final.read_bytes())
-        atomic_write_bytes(shipped.with_suffix(".json"), text.encode())
+        ship_run(out)
     return final
+
+
+def ship_run(run: str | Path) -> Path:
+    """Copy a finished run's ``final_model.zip`` and ``run.json`` into the package's models
+    folder, where :func:`~nao_observe_env.policies.tracking.load_policy` finds them (the
+    policy name and id come from the run's record); returns the shipped zip's path.
+
+    :raises ValueError: outside a source checkout, or for a run folder without a finished
+        run.
+    """
+    check_ship_target()
+    run = Path(run)
+    record = _read_json(run / "run.json")
+    final = run / "final_model.zip"
+    if not record.get("policy") or not final.is_file():
+        raise ValueError(f"{run}: no finished run (final_model.zip and run.json) to ship")
+    shipped = policy_path(record["policy"], record.get("env_id", ENV_ID))
+    shipped.parent.mkdir(parents=True, exist_ok=True)
+    atomic_write_bytes(shipped, final.read_bytes())
+    atomic_write_bytes(shipped.with_suffix(".json"), (run / "run.json").read_bytes())
+    return shipped
+
+
+#: The tracking metrics in the learning curve (besides ``mean_reward``).
+CURVE_METRICS: tuple[str, ...] = ("visible_px", "hidden_deg", "anticipation")
+
+
+def _curve_callback(out: Path, env: Any, every: int) -> Any:
+    """An SB3 callback that, every ``every`` calls (``eval_freq`` env steps), runs the
+    policy on the :data:`EVAL_EPISODES` development episodes and appends the mean reward and
+    :data:`CURVE_METRICS` to ``learning_curve.json`` (kept across a resume), saving
+    ``best_model.zip`` at the best mean reward."""
+    from stable_baselines3.common.callbacks import BaseCallback
+
+    path = out / "learning_curve.json"
+
+    class Curve(BaseCallback):
+        def _on_training_start(self) -> None:
+            self.curve = _read_json(path) or {k: [] for k in ("timesteps", "mean_reward")}
+            for key in CURVE_METRICS:
+                self.curve.setdefault(key, [])
+            # a resumed run re-trains from its checkpoint: drop the points past it
+            keep = sum(t <= self.num_timesteps for t in self.curve["timesteps"])
+            self.curve = {k: v[:keep] for k, v in self.curve.items()}
+
+        def _on_step(self) -> bool:
+            if self.n_calls % every:
+                return True
+            episodes = [run_episode(self.model, env, EVAL_SEED + i) for i in range(EVAL_EPISODES)]
+            reward = float(np.mean([float(ep["reward"]) for ep in episodes]))
+            found = metrics(episodes)
+            best = max(self.curve["mean_reward"], default=-np.inf)
+            self.curve["timesteps"].append(int(self.num_timesteps))
+            self.curve["mean_reward"].append(reward)
+            for key in CURVE_METRICS:
+                self.curve[key].append(found[key])
+            atomic_write_bytes(path, json.dumps(self.curve).encode())
+            if reward > best:
+                self.model.save(out / "best_model.zip")
+            return True
+
+    return Curve()
 
 
 def _progress_callback(path: Path) -> Any:

@@ -85,6 +85,9 @@ class ForwardModelObservation(
     :param model: an :class:`hprnnpb.HPRNNPB`, a checkpoint path, or ``None`` for the shipped
         checkpoint that fits the env's settings (checked: timing, dt, speed, colours,
         layout, primitives).
+    :param allow_new_primitives: serve an env whose primitives the model was not trained on
+        (the other settings are still checked); the recogniser then finds the PB values
+        that explain the new movement best. ``NaoObserveTrackingLong-v0`` needs it.
     :param horizon: steps of the ahead prediction.
     :param window: the recogniser's window (:class:`~hprnnpb.inference.online.OnlineRecognizer`).
     :param updates_per_step: the recogniser's refinement updates per observed step.
@@ -121,11 +124,13 @@ class ForwardModelObservation(
         lr: float = 0.05,
         method: str = "ekf",
         lesion: str | None = None,
+        allow_new_primitives: bool = False,
         **recognizer_kwargs: Any,
     ) -> None:
         gym.utils.RecordConstructorArgs.__init__(
             self,
             model=model,
+            allow_new_primitives=allow_new_primitives,
             horizon=horizon,
             window=window,
             updates_per_step=updates_per_step,
@@ -146,7 +151,9 @@ class ForwardModelObservation(
             )
         self._base = base
         settings = base.settings
-        self.model, fit_result, self.model_metadata = load_forward_model(model, settings)
+        self.model, fit_result, self.model_metadata = load_forward_model(
+            model, settings, allow_new_primitives=bool(allow_new_primitives)
+        )
         # the bank: a grid over PB space plus the PB learned for every training sequence;
         # a model trained in event time steps at the moves' starts (hprnnpb.inference.timing)
         recognizer_kwargs.setdefault("timing", dwell_timing_of(self.model_metadata))

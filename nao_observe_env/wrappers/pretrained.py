@@ -4,7 +4,10 @@ Every file in ``nao_observe_env/models/`` was made by ``nao-observe pretrain`` (
 holds the command, the env settings and the ``fit`` settings). A forward model only serves
 an env whose episodes look like its training data: the same timing preset, step ``dt``,
 speed, colour order and scene layout, and primitives among the trained ones (``loops`` is
-recorded, not checked: longer episodes repeat the same loop).
+recorded, not checked: longer episodes repeat the same loop). ``allow_new_primitives=True``
+drops the last check, for experiments on movements the model never saw (such as
+``NaoObserveTrackingLong-v0``'s circle): the online recogniser then looks for the PB values
+that explain the new movement best, which may still predict it poorly.
 """
 
 from __future__ import annotations
@@ -45,8 +48,13 @@ def _close(a: Any, b: Any) -> bool:
     return a == b
 
 
-def compatibility_errors(trained: dict[str, Any], settings: EnvSettings) -> list[str]:
-    """What differs between a checkpoint's env metadata and ``settings`` (empty: fits)."""
+def compatibility_errors(
+    trained: dict[str, Any], settings: EnvSettings, *, allow_new_primitives: bool = False
+) -> list[str]:
+    """What differs between a checkpoint's env metadata and ``settings`` (empty: fits).
+
+    :param allow_new_primitives: do not require the env's primitives to be trained ones.
+    """
     env = settings.metadata()
     errors = []
     for key in ("timing", "dt", "speed", "colours", "layout"):
@@ -55,23 +63,23 @@ def compatibility_errors(trained: dict[str, Any], settings: EnvSettings) -> list
         elif not _close(trained[key], env[key]):
             errors.append(f"{key}: checkpoint {trained[key]!r}, env {env[key]!r}")
     missing = sorted(set(settings.primitives) - set(trained.get("primitives", [])))
-    if missing:
+    if missing and not allow_new_primitives:
         errors.append(
             f"primitives: the env draws {missing}, the checkpoint was trained on "
-            f"{trained.get('primitives')!r}"
+            f"{trained.get('primitives')!r} (allow_new_primitives=True serves new ones)"
         )
     return errors
 
 
-def find_forward_model(settings: EnvSettings) -> Path:
-    """The shipped forward model that fits ``settings``.
+def find_forward_model(settings: EnvSettings, *, allow_new_primitives: bool = False) -> Path:
+    """The shipped forward model that fits ``settings`` (see :func:`compatibility_errors`).
 
     :raises ValueError: when none does, naming what each shipped model was made for.
     """
     found = []
     for path in shipped_models():
         env = read_metadata(path).get("env", {})
-        errors = compatibility_errors(env, settings)
+        errors = compatibility_errors(env, settings, allow_new_primitives=allow_new_primitives)
         if not errors:
             return path
         found.append(f"{path.name}: {'; '.join(errors)}")
@@ -84,17 +92,22 @@ def find_forward_model(settings: EnvSettings) -> Path:
 
 
 def load_forward_model(
-    model: HPRNNPB | str | os.PathLike | None, settings: EnvSettings
+    model: HPRNNPB | str | os.PathLike | None,
+    settings: EnvSettings,
+    *,
+    allow_new_primitives: bool = False,
 ) -> tuple[HPRNNPB, FitResult | None, dict[str, Any]]:
     """The model, its training result and metadata for an env with ``settings``.
 
     :param model: a network (used as is, unchecked), a checkpoint path (checked), or
         ``None`` for the shipped one that fits.
+    :param allow_new_primitives: see :func:`compatibility_errors`.
     :raises ValueError: when the checkpoint was made for other settings (naming both sides).
     """
     if isinstance(model, HPRNNPB):
         return model, None, {}
-    path = find_forward_model(settings) if model is None else Path(model)
+    new = allow_new_primitives
+    path = find_forward_model(settings, allow_new_primitives=new) if model is None else Path(model)
     checkpoint = load(path)
     env = checkpoint.metadata.get("env")
     if not isinstance(env, dict):
@@ -102,7 +115,7 @@ def load_forward_model(
             f"{path} records no env settings (metadata['env']); it was not made by "
             "`nao-observe pretrain`, so the wrapper cannot check that it fits this env"
         )
-    errors = compatibility_errors(env, settings)
+    errors = compatibility_errors(env, settings, allow_new_primitives=new)
     if errors:
         raise ValueError(f"{path} does not fit this env: " + "; ".join(errors))
     if checkpoint.model.config.n_features != len(settings.colours):
