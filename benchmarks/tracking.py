@@ -1,13 +1,17 @@
-"""Predictive tracking: every head policy on the same seeded ``NaoObserveTracking-v0`` episodes.
+"""Predictive tracking: every head policy, every trained seed, on the same seeded episodes of
+each tracking id.
 
-    python -m benchmarks.tracking [--quick] [--out reports/] [--episodes N] [--vision render]
+    python -m benchmarks.tracking [--quick] [--out reports/] [--episodes N]
+        [--vision render|analytic] [--runs runs/tracking] [--ids ID ...] [--ship]
 
-Policies (:mod:`nao_observe_env.policies.tracking`): ``p_centroid`` (proportional control on the
-detected centroid), ``p_forward`` (the same on the forward model's next-step prediction),
-``ppo`` / ``ppo_forward`` (and ``sac`` / ``sac_forward`` where shipped): plain vs
-forward-model observation. Seeds start at 30000 (never used in training); vision is the
-rendered camera with the OpenCV pipeline (the learned policies were trained on the analytic
-vision).
+Policies (:mod:`nao_observe_env.policies.tracking`): ``p_centroid`` (proportional control on
+the detected centroid), ``p_forward`` (the same on the forward model's next-step
+prediction), ``ppo`` / ``ppo_forward`` / ``sac`` / ``sac_forward`` (plain vs forward-model
+observation), and the memory baselines ``recurrent_ppo`` (an LSTM) and ``ppo_stack`` (the
+last K observations). With ``--runs`` (the folder of ``python -m benchmarks.tracking_train``)
+every seed found there is evaluated; otherwise each shipped policy (one seed). ``--ship``
+copies each policy's median seed (by hidden error) into the package. Episode seeds start at
+30000 (never used in training or in choosing anything).
 
 Metrics, from the TRUE ball position:
 
@@ -23,15 +27,23 @@ Metrics, from the TRUE ball position:
   target (von Hofsten's measure of predictive tracking);
 - ``on_target``: share of all steps with |e| < 0.1.
 
-Writes ``tracking.json`` (``{"policies": {name: {...}}, "episodes": n, "train_minutes":
-{name: m}}``), ``tracking.md``, ``tracking_gaze.png``, ``tracking_learning.png`` and
-``tracking_ppo_forward.gif``.
+Each is also given as the IQM over seeds x episodes with a 95 % stratified bootstrap
+interval (:mod:`benchmarks.common.rl_stats`).
+
+Writes ``tracking.json``: ``{"ids": {ID: {"policies": {name: {metrics..., "train_minutes",
+"env_steps", "seeds": [...], "iqm": {...}, "ci95": {...}}}, "episodes": n, "goals": {...}}},
+"policies", "episodes", "train_minutes", "goals", "meta"}`` (the top-level ``policies`` ...
+``goals`` are ``NaoObserveTracking-v0``'s, as before), ``tracking.md``, and per id (prefix
+``tracking_`` for ``NaoObserveTracking-v0``, ``tracking_long_`` for the long id)
+``gaze.png``, ``learning.png`` and ``ppo_forward.gif``, and ``tracking_iqm.png``.
 """
 
 from __future__ import annotations
 
+import json
 import time
 from collections.abc import Sequence
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -39,87 +51,226 @@ import torch
 
 from benchmarks.common.episodes import metrics, run_episode
 from benchmarks.common.report import COUNTS, Report, machine_meta, md_table, plt, write_gif
+from benchmarks.common.rl_stats import iqm_ci
 from hpcommon.options import command_parser
 from hpcommon.progress import progress_bar
 from nao_observe_env.policies.tracking import (
+    ENV_ID,
     LEARNED,
+    LONG_ENV_ID,
     POLICIES,
+    TRACKING_IDS,
     load_policy,
     make_tracking_env,
     policy_metadata,
     policy_path,
 )
 
-__all__ = ["FIRST_SEED", "available_policies", "figures", "main", "markdown", "run"]
+__all__ = [
+    "FIRST_SEED",
+    "METRICS",
+    "evaluate",
+    "figures",
+    "goals",
+    "main",
+    "markdown",
+    "run",
+    "sources",
+]
 
 FIRST_SEED = 30_000
+#: The per-episode metrics (keys of every result).
+METRICS: tuple[str, ...] = (
+    "visible_px",
+    "hidden_deg",
+    "hidden_end_deg",
+    "reacquire_steps",
+    "anticipation",
+    "on_target",
+)
+#: The memory baselines the forward-model policy is judged against.
+MEMORY_BASELINES: tuple[str, ...] = ("recurrent_ppo", "ppo_stack")
+_PREFIX = {ENV_ID: "", LONG_ENV_ID: "long_"}
 
 
-def available_policies() -> list[str]:
-    """The controllers and every learned policy that is shipped."""
-    return [p for p in POLICIES if p not in LEARNED or policy_path(p).exists()]
+def sources(env_id: str, runs: str | Path | None = None) -> dict[str, list[dict[str, Any]]]:
+    """What to evaluate for each policy on ``env_id``: ``{name: [{"seed", "path", "record",
+    "folder"}]}``. A controller has one entry without a path; a learned policy has every
+    finished seed under ``runs/ENV_ID/NAME/seed*/`` or, when there are none, its shipped
+    policy (left out when neither exists)."""
+    found: dict[str, list[dict[str, Any]]] = {}
+    for name in POLICIES:
+        if name not in LEARNED:
+            found[name] = [{"seed": None, "path": None, "record": {}, "folder": None}]
+            continue
+        entries = []
+        if runs is not None:
+            for folder in sorted(Path(runs, env_id, name).glob("seed*")):
+                zip_path, record = folder / "final_model.zip", folder / "run.json"
+                if zip_path.is_file() and record.is_file():
+                    data = json.loads(record.read_text())
+                    seed = data.get("seed")
+                    entries.append(
+                        {"seed": seed, "path": zip_path, "record": data, "folder": folder}
+                    )
+        if not entries and policy_path(name, env_id).exists():
+            data = policy_metadata(name, env_id)
+            entries.append({"seed": data.get("seed"), "path": None, "record": data, "folder": None})
+        if entries:
+            found[name] = entries
+    return found
 
 
-def run(n: int, vision: str = "render", quick: bool = False) -> dict[str, Any]:
-    """Every available policy on ``n`` seeded episodes: the payload of tracking.json.
+def evaluate(
+    name: str,
+    entry: dict[str, Any],
+    env_id: str,
+    n: int,
+    vision: str,
+    frames: list | None = None,
+) -> list[dict[str, np.ndarray]]:
+    """``n`` seeded episodes (from :data:`FIRST_SEED`) of one policy seed."""
+    if entry["path"] is not None:
+        policy = load_policy(entry["path"])
+    else:
+        policy = load_policy(name, env_id)
+    stack = entry["record"].get("frame_stack") if name == "ppo_stack" else None
+    env = make_tracking_env(name, env_id, frame_stack=stack, vision=vision, render_mode="rgb_array")
+    try:
+        return [
+            run_episode(policy, env, FIRST_SEED + i, frames if i == 0 else None) for i in range(n)
+        ]
+    finally:
+        env.close()
 
-    :param n: episodes per policy (seeds from :data:`FIRST_SEED`).
-    :param vision: the env's vision.
-    :param quick: recorded as the run's mode.
 
-    :return: The payload, with ``_examples`` (each policy's first episode) and ``_frames``
-        (the first ``ppo_forward`` episode's frames) for :func:`figures`; not JSON,
-        :func:`main` drops them before writing.
+def _summary(name: str, entries: list[dict[str, Any]], per_seed: list[list[dict]]) -> dict:
+    """One policy's result: pooled metrics, per-seed metrics, IQM and 95 % intervals."""
+    seeds = []
+    for entry, episodes in zip(entries, per_seed, strict=True):
+        record = entry["record"]
+        seeds.append(
+            {
+                "seed": entry["seed"],
+                **metrics(episodes),
+                "train_minutes": float(record.get("train_minutes") or 0.0),
+                "env_steps": int(record.get("timesteps") or 0),
+            }
+        )
+    pooled = metrics([ep for episodes in per_seed for ep in episodes])
+    scores = {
+        key: np.array([[metrics([ep])[key] for ep in episodes] for episodes in per_seed])
+        for key in METRICS
+    }
+    iqm, ci = {}, {}
+    for key, matrix in scores.items():
+        point, (lo, hi) = iqm_ci(matrix)
+        iqm[key], ci[key] = point, [lo, hi]
+    order = np.argsort([s["hidden_deg"] for s in seeds], kind="stable")
+    median = int(order[(len(order) - 1) // 2])
+    return {
+        **pooled,
+        "train_minutes": float(np.mean([s["train_minutes"] for s in seeds])),
+        "env_steps": int(np.mean([s["env_steps"] for s in seeds])),
+        "seeds": seeds,
+        "iqm": iqm,
+        "ci95": ci,
+        "median_seed": seeds[median]["seed"],
+        "_median_index": median,
+    }
+
+
+def goals(env_id: str, results: dict[str, dict[str, Any]]) -> dict[str, bool]:
+    """The issue's goals for one id, where the policies they compare were evaluated:
+    ``ppo_forward``'s hidden IQM at most half the better memory baseline's with the 95 %
+    intervals apart, its visible IQM at most 1.1x the better baseline's, and (long id) its
+    anticipation at least 0.9."""
+    if "ppo_forward" not in results:
+        return {}
+    f = results["ppo_forward"]
+    found = {}
+    baselines = [results[b] for b in MEMORY_BASELINES if b in results]
+    if baselines:
+        best_hidden = min(baselines, key=lambda r: r["iqm"]["hidden_deg"])
+        best_visible = min(r["iqm"]["visible_px"] for r in baselines)
+        found["hidden_iqm_le_half_memory"] = (
+            f["iqm"]["hidden_deg"] <= 0.5 * best_hidden["iqm"]["hidden_deg"]
+        )
+        found["hidden_ci_apart"] = f["ci95"]["hidden_deg"][1] < best_hidden["ci95"]["hidden_deg"][0]
+        found["visible_le_1.1_memory"] = f["iqm"]["visible_px"] <= 1.1 * best_visible
+    if env_id == LONG_ENV_ID:
+        found["anticipation_ge_0.9"] = f["iqm"]["anticipation"] >= 0.9
+    return found
+
+
+def run(
+    n: int,
+    vision: str = "render",
+    quick: bool = False,
+    *,
+    runs: str | Path | None = None,
+    ids: Sequence[str] = TRACKING_IDS,
+) -> dict[str, Any]:
+    """Every policy (and seed) on ``n`` seeded episodes of each id: the payload of
+    tracking.json.
+
+    :return: The payload, with ``_examples`` (per id, each policy's first episode of its
+        median seed), ``_frames`` (per id, that episode of ``ppo_forward``) and
+        ``_sources`` (per id, what :func:`sources` found) for :func:`figures` and
+        ``--ship``; not JSON, :func:`main` drops them before writing.
     """
     t0 = time.perf_counter()
-    results, examples, frames = {}, {}, []
-    for name in progress_bar(available_policies(), desc="tracking"):
-        policy = load_policy(name)
-        env = make_tracking_env(name, vision=vision, render_mode="rgb_array")
-        try:
-            episodes = []
-            for i in range(n):
-                record_frames = frames if name == "ppo_forward" and i == 0 else None
-                episodes.append(run_episode(policy, env, FIRST_SEED + i, record_frames))
-        finally:
-            env.close()
-        results[name] = metrics(episodes)
-        examples[name] = episodes[0]
-    train_minutes = {
-        name: policy_metadata(name).get("train_minutes") for name in results if name in LEARNED
-    }
-    goals = {}
-    if "ppo_forward" in results and "ppo" in results:
-        f, p, c = results["ppo_forward"], results["ppo"], results["p_centroid"]
-        goals = {
-            "hidden_le_half_ppo": f["hidden_deg"] <= 0.5 * p["hidden_deg"],
-            "hidden_le_half_p_centroid": f["hidden_deg"] <= 0.5 * c["hidden_deg"],
-            "visible_le_1.1_ppo": f["visible_px"] <= 1.1 * p["visible_px"],
-        }
+    out: dict[str, Any] = {}
+    examples: dict[str, dict] = {}
+    frames: dict[str, list] = {}
+    found_all: dict[str, dict] = {}
+    for env_id in ids:
+        found = sources(env_id, runs)
+        found_all[env_id] = found
+        results: dict[str, dict[str, Any]] = {}
+        examples[env_id], frames[env_id] = {}, []
+        jobs = [(name, i) for name, entries in found.items() for i in range(len(entries))]
+        per_seed: dict[str, list] = {name: [] for name in found}
+        first_frames: dict[tuple[str, int], list] = {}
+        for name, i in progress_bar(jobs, desc=f"tracking {env_id}"):
+            record = [] if name == "ppo_forward" else None
+            per_seed[name].append(evaluate(name, found[name][i], env_id, n, vision, record))
+            if record is not None:
+                first_frames[(name, i)] = record
+        for name, entries in found.items():
+            results[name] = _summary(name, entries, per_seed[name])
+            median = results[name].pop("_median_index")
+            examples[env_id][name] = per_seed[name][median][0]
+            if (name, median) in first_frames:
+                frames[env_id] = first_frames[(name, median)]
+        out[env_id] = {"policies": results, "episodes": n, "goals": goals(env_id, results)}
+    main_id = out.get(ENV_ID, {"policies": {}, "goals": {}})
     return {
-        "policies": results,
+        "ids": out,
+        "policies": main_id["policies"],
         "episodes": n,
-        "train_minutes": train_minutes,
-        "goals": goals,
+        "train_minutes": {
+            name: r["train_minutes"] for name, r in main_id["policies"].items() if name in LEARNED
+        },
+        "goals": main_id["goals"],
         "meta": {
             **machine_meta(),
             "vision": vision,
             "first_seed": FIRST_SEED,
+            "runs": None if runs is None else str(runs),
             "seconds": time.perf_counter() - t0,
             "mode": "quick" if quick else "full",
         },
         "_examples": examples,
         "_frames": frames,
+        "_sources": found_all,
     }
 
 
-def figures(report: Report, payload: dict[str, Any]) -> dict[str, str]:
-    """``tracking_gaze.png``, ``tracking_learning.png`` and, where ``ppo_forward`` ran,
-    ``tracking_ppo_forward.gif`` (key ``"ppo_forward"``); needs ``_examples`` and ``_frames``."""
-    examples: dict[str, dict[str, np.ndarray]] = payload["_examples"]
-    names = {}
+def _gaze_figure(report: Report, env_id: str, examples: dict[str, dict[str, np.ndarray]]) -> str:
     fig, axes = plt.subplots(len(examples), 1, figsize=(10, 2.1 * len(examples)), sharex=True)
-    for ax, (name, ep) in zip(np.atleast_1d(axes), examples.items(), strict=True):
+    axes = np.atleast_1d(axes)
+    for ax, (name, ep) in zip(axes, examples.items(), strict=True):
         t = np.arange(len(ep["gaze"])) * 0.2
         ax.plot(t, ep["ball"], "k-", lw=1, label="ball direction")
         ax.plot(t, ep["gaze"], "C0-", lw=1.2, label="gaze (optical axis)")
@@ -128,107 +279,202 @@ def figures(report: Report, payload: dict[str, Any]) -> dict[str, str]:
             end = start + int(np.argmax(~h[start:])) if (~h[start:]).any() else len(h)
             ax.axvspan(start * 0.2, end * 0.2, color="0.9", zorder=0)
         ax.set_ylabel(f"{name}\nazimuth (deg, left +)")
-    np.atleast_1d(axes)[0].legend(fontsize=8, loc="upper right")
-    np.atleast_1d(axes)[-1].set_xlabel("time (s); grey: ball hidden")
-    fig.suptitle("Gaze and ball direction over one episode (same seed for every policy)")
-    names["gaze"] = report.figure(fig, "gaze")
-    names["learning"] = learning_figure(report)
-    if payload["_frames"]:
-        path = report.out / "tracking_ppo_forward.gif"
-        write_gif(path, payload["_frames"])
-        names["ppo_forward"] = path.name
+    axes[0].legend(fontsize=8, loc="upper right")
+    axes[-1].set_xlabel("time (s); grey: ball hidden")
+    fig.suptitle(f"{env_id}: gaze and ball direction over one episode (same seed for every policy)")
+    return report.figure(fig, f"{_PREFIX[env_id]}gaze")
+
+
+def _curves(entry: dict[str, Any]) -> dict[str, list] | None:
+    curve = entry["record"].get("learning_curve") or {}
+    return curve if curve.get("hidden_deg") else None
+
+
+def _learning_figure(report: Report, env_id: str, found: dict[str, list[dict]]) -> str:
+    """Hidden-phase error on the development episodes against env steps: the mean over seeds
+    and the band from the best to the worst seed."""
+    fig, ax = plt.subplots(figsize=(6.4, 3.8))
+    drawn = False
+    for k, (name, entries) in enumerate(found.items()):
+        curves = [c for c in (_curves(e) for e in entries) if c]
+        if not curves:
+            continue
+        length = min(len(c["timesteps"]) for c in curves)
+        steps = np.array(curves[0]["timesteps"][:length])
+        values = np.array([c["hidden_deg"][:length] for c in curves], dtype=float)
+        colour = f"C{k % 10}"
+        ax.plot(steps, values.mean(0), color=colour, label=f"{name} ({len(curves)} seeds)")
+        if len(curves) > 1:
+            ax.fill_between(steps, values.min(0), values.max(0), color=colour, alpha=0.2)
+        drawn = True
+    ax.set_xlabel("env steps")
+    ax.xaxis.set_major_formatter(COUNTS)
+    ax.set_ylabel("hidden-phase gaze error (deg)")
+    ax.set_title(f"{env_id}: learning (development episodes; band: seeds' range)", fontsize=9)
+    if drawn:
+        ax.legend(fontsize=8)
+    return report.figure(fig, f"{_PREFIX[env_id]}learning")
+
+
+def _iqm_figure(report: Report, payload: dict[str, Any]) -> str:
+    """Hidden-phase error IQM with its 95 % interval, per policy and id."""
+    ids = list(payload["ids"])
+    fig, axes = plt.subplots(1, len(ids), figsize=(5.2 * len(ids), 3.6), squeeze=False)
+    for ax, env_id in zip(axes[0], ids, strict=True):
+        results = payload["ids"][env_id]["policies"]
+        names = list(results)
+        points = np.array([results[n]["iqm"]["hidden_deg"] for n in names])
+        bounds = np.array([results[n]["ci95"]["hidden_deg"] for n in names])
+        err = np.abs(np.stack([points - bounds[:, 0], bounds[:, 1] - points]))
+        colours = ["C3" if n.endswith("_forward") else "C0" for n in names]
+        ax.barh(names, points, xerr=err, color=colours, capsize=3)
+        ax.invert_yaxis()
+        ax.set_xlabel("hidden-phase error, IQM (deg)")
+        ax.set_title(env_id, fontsize=9)
+    fig.suptitle("IQM over seeds x episodes, 95 % stratified bootstrap interval", fontsize=10)
+    return report.figure(fig, "iqm")
+
+
+def figures(report: Report, payload: dict[str, Any]) -> dict[str, str]:
+    """Per id the gaze, learning and (where ``ppo_forward`` ran) GIF files, keyed
+    ``"ID:gaze"``, ``"ID:learning"``, ``"ID:gif"``, and ``"iqm"``; needs the payload's
+    private keys."""
+    names = {}
+    for env_id in payload["ids"]:
+        names[f"{env_id}:gaze"] = _gaze_figure(report, env_id, payload["_examples"][env_id])
+        names[f"{env_id}:learning"] = _learning_figure(report, env_id, payload["_sources"][env_id])
+        if payload["_frames"][env_id]:
+            path = report.out / f"tracking_{_PREFIX[env_id]}ppo_forward.gif"
+            write_gif(path, payload["_frames"][env_id])
+            names[f"{env_id}:gif"] = path.name
+    names["iqm"] = _iqm_figure(report, payload)
     return names
 
 
-def learning_figure(report: Report) -> str:
-    """``tracking_learning.png``: every shipped learned policy's evaluation reward during
-    training (from its record)."""
-    fig, ax = plt.subplots(figsize=(6, 3.6))
-    drawn = False
-    for name in LEARNED:
-        curve = policy_metadata(name).get("learning_curve")
-        if curve:
-            ax.plot(curve["timesteps"], curve["mean_reward"], label=name)
-            drawn = True
-    ax.set_xlabel("env steps")
-    ax.xaxis.set_major_formatter(COUNTS)
-    ax.set_ylabel("mean episode reward (evaluation)")
-    ax.set_title("learning curves (evaluation on the analytic vision)")
-    if drawn:
-        ax.legend(fontsize=8)
-    return report.figure(fig, "learning")
+def _ci(result: dict[str, Any], key: str, digits: int) -> str:
+    lo, hi = result["ci95"][key]
+    return f"{result['iqm'][key]:.{digits}f} [{lo:.{digits}f}, {hi:.{digits}f}]"
 
 
 def markdown(payload: dict[str, Any], figs: dict[str, str]) -> str:
     """The text of tracking.md; ``figs`` as :func:`figures` returns them."""
-    results, train_minutes, goals = payload["policies"], payload["train_minutes"], payload["goals"]
-    rows = [
-        [
-            name,
-            f"{r['visible_px']:.2f}",
-            f"{r['hidden_deg']:.2f}",
-            f"{r['hidden_end_deg']:.2f}",
-            f"{r['reacquire_steps']:.2f}",
-            f"{r['anticipation']:.2f}",
-            f"{r['on_target']:.3f}",
-            f"{train_minutes.get(name) or 0:.1f}" if name in LEARNED else "-",
-        ]
-        for name, r in results.items()
-    ]
+    meta = payload["meta"]
     lines = [
         "# Predictive tracking",
         "",
-        f"{payload['episodes']} seeded NaoObserveTracking-v0 episodes per policy (seeds from "
-        f"{FIRST_SEED}, {payload['meta']['vision']} vision), {payload['meta']['date']}. "
-        "*visible*: mean px of the ball from the image centre while seen; *hidden*: mean angle "
-        "(deg) between the optical axis and the true ball while hidden, and at the last hidden "
-        "step of each occlusion; *reacquire*: steps from reappearance to |e| < 0.1; "
-        "*anticipation*: share of reappearances already at |e| < 0.1; *on target*: share of "
-        "steps with |e| < 0.1.",
-        "",
-        md_table(
-            [
-                "policy",
-                "visible (px)",
-                "hidden (deg)",
-                "last hidden step (deg)",
-                "reacquire (steps)",
-                "anticipation",
-                "on target",
-                "training (min)",
-            ],
-            rows,
-        ),
-        "",
-        md_table(["goal", "met"], [[g, v] for g, v in goals.items()]) if goals else "",
-        "",
-        f"![gaze]({figs['gaze']})",
-        "",
-        f"![learning]({figs['learning']})",
+        f"{payload['episodes']} seeded episodes per policy and seed (seeds from {FIRST_SEED}, "
+        f"{meta['vision']} vision), {meta['date']}. *visible*: px of the ball from the image "
+        "centre while seen; *hidden*: angle (deg) between the optical axis and the true ball "
+        "while hidden, and at the last hidden step of each occlusion; *reacquire*: steps from "
+        "reappearance to |e| < 0.1; *anticipation*: share of reappearances already at "
+        "|e| < 0.1; *on target*: share of steps with |e| < 0.1. IQM over seeds x episodes "
+        "with its 95 % stratified bootstrap interval (a single seed has no interval).",
         "",
     ]
-    if "ppo_forward" in figs:
-        lines += [f"![ppo_forward]({figs['ppo_forward']})", ""]
+    for env_id, part in payload["ids"].items():
+        results = part["policies"]
+        rows = [
+            [
+                name,
+                len(r["seeds"]),
+                _ci(r, "hidden_deg", 2),
+                _ci(r, "visible_px", 2),
+                f"{r['iqm']['hidden_end_deg']:.2f}",
+                f"{r['iqm']['reacquire_steps']:.2f}",
+                _ci(r, "anticipation", 2),
+                f"{r['iqm']['on_target']:.3f}",
+                f"{r['env_steps'] / 1000:.0f}k" if name in LEARNED else "-",
+                f"{r['train_minutes']:.1f}" if name in LEARNED else "-",
+            ]
+            for name, r in results.items()
+        ]
+        lines += [
+            f"## {env_id}",
+            "",
+            md_table(
+                [
+                    "policy",
+                    "seeds",
+                    "hidden (deg)",
+                    "visible (px)",
+                    "last hidden step (deg)",
+                    "reacquire (steps)",
+                    "anticipation",
+                    "on target",
+                    "env steps",
+                    "training (min)",
+                ],
+                rows,
+            ),
+            "",
+        ]
+        per_seed = [
+            [name, s["seed"], f"{s['hidden_deg']:.2f}", f"{s['visible_px']:.2f}",
+             f"{s['anticipation']:.2f}", f"{s['train_minutes']:.1f}"]
+            for name, r in results.items()
+            if name in LEARNED
+            for s in r["seeds"]
+        ]  # fmt: skip
+        if per_seed:
+            lines += [
+                "Per seed (means over the episodes):",
+                "",
+                md_table(
+                    ["policy", "seed", "hidden (deg)", "visible (px)", "anticipation", "min"],
+                    per_seed,
+                ),
+                "",
+            ]
+        if part["goals"]:
+            lines += [md_table(["goal", "met"], [[g, v] for g, v in part["goals"].items()]), ""]
+        lines += [f"![gaze]({figs[f'{env_id}:gaze']})", ""]
+        lines += [f"![learning]({figs[f'{env_id}:learning']})", ""]
+        if f"{env_id}:gif" in figs:
+            lines += [f"![ppo_forward]({figs[f'{env_id}:gif']})", ""]
+    lines += [f"![iqm]({figs['iqm']})", ""]
     return "\n".join(lines)
 
 
 def main(argv: Sequence[str] | None = None) -> int:
     parser = command_parser("python -m benchmarks.tracking", __doc__, out="reports")
-    parser.add_argument("--quick", action="store_true", help="6 episodes per policy")
-    parser.add_argument("--episodes", type=int, default=None, help="per policy (20; quick 6)")
-    parser.add_argument("--vision", default="render", help="env vision")
+    parser.add_argument("--quick", action="store_true", help="3 episodes per policy and seed")
+    parser.add_argument(
+        "--episodes", type=int, default=None, help="per policy and seed (20; quick 3)"
+    )
+    parser.add_argument("--vision", choices=("render", "analytic"), default="render")
+    parser.add_argument("--runs", default=None, help="runs of benchmarks.tracking_train")
+    parser.add_argument("--ids", nargs="+", choices=TRACKING_IDS, default=list(TRACKING_IDS))
+    parser.add_argument(
+        "--ship", action="store_true", help="ship each policy's median seed from --runs"
+    )
     args = parser.parse_args(argv)
+    if args.episodes is not None and args.episodes < 1:
+        parser.error(f"--episodes must be at least 1, got {args.episodes}")
+    if args.ship and args.runs is None:
+        parser.error("--ship needs --runs (the seeds to choose the median from)")
     torch.set_num_threads(1)
-    n = args.episodes or (6 if args.quick else 20)
+    n = args.episodes or (3 if args.quick else 20)
     report = Report("tracking", args.out)
-    payload = run(n, args.vision, quick=args.quick)
+    payload = run(n, args.vision, quick=args.quick, runs=args.runs, ids=args.ids)
     figs = figures(report, payload)
+    found = payload.pop("_sources")
     payload.pop("_examples")
     payload.pop("_frames")
     report.write_json(payload)
     md = report.write_markdown(markdown(payload, figs))
-    for name, r in payload["policies"].items():
-        print(f"{name:>12}: " + ", ".join(f"{k} {v:.3f}" for k, v in r.items()))
+    for env_id, part in payload["ids"].items():
+        for name, r in part["policies"].items():
+            print(
+                f"{env_id} {name:>13}: "
+                + ", ".join(f"{k} {r['iqm'][k]:.3f}" for k in METRICS)
+                + f" ({len(r['seeds'])} seeds)"
+            )
+            if args.ship and name in LEARNED:
+                median = next(e for e in found[env_id][name] if e["seed"] == r["median_seed"])
+                if median["folder"] is not None:
+                    from nao_observe_env.training.train_tracker import ship_run
+
+                    print(f"  shipped seed {median['seed']}: {ship_run(median['folder'])}")
     print(f"Report: {md}")
     return 0
 
