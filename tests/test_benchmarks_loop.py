@@ -82,16 +82,19 @@ def test_tracking_quick(tmp_path: Path) -> None:
     assert tracking.main(args) == 0
     data = json.loads((tmp_path / "tracking.json").read_text())
     assert data["episodes"] == 1 and {"p_centroid", "p_forward"} <= set(data["policies"])
-    for metrics in data["policies"].values():
-        assert set(metrics) == {
-            "visible_px",
-            "hidden_deg",
-            "hidden_end_deg",
-            "reacquire_steps",
-            "anticipation",
-            "on_target",
-        }
-    assert (tmp_path / "tracking_gaze.png").exists()
+    assert set(data["ids"]) == {"NaoObserveTracking-v0", "NaoObserveTrackingLong-v0"}
+    assert data["policies"] == data["ids"]["NaoObserveTracking-v0"]["policies"]
+    keys = set(tracking.METRICS)
+    for part in data["ids"].values():
+        assert part["episodes"] == 1
+        for result in part["policies"].values():
+            assert keys | {"train_minutes", "env_steps", "seeds", "iqm", "ci95"} <= set(result)
+            assert set(result["iqm"]) == set(result["ci95"]) == keys
+            assert all(keys <= set(seed) for seed in result["seeds"])
+    for name in ("tracking_gaze.png", "tracking_long_gaze.png", "tracking_iqm.png"):
+        assert (tmp_path / name).exists()
+    with pytest.raises(SystemExit):
+        tracking.main(["--ship", "--out", str(tmp_path)])  # the median of what seeds?
 
 
 def test_soak_tiny(tmp_path: Path) -> None:

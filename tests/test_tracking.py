@@ -8,12 +8,16 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from nao_observe_env.policies.episodes import run_episode
 from nao_observe_env.policies.tracking import (
+    FRAME_STACK,
     LEARNED,
+    LONG_ENV_ID,
     POLICIES,
     PController,
     load_policy,
     make_tracking_env,
+    policy_name,
     policy_path,
     uses_forward_model,
 )
@@ -69,6 +73,22 @@ def test_hyperparameter_files_follow_rl_zoo3() -> None:
         assert forward.pop("env_wrapper") == "nao_observe_env.wrappers.ForwardModelObservation"
         assert plain == forward  # the same hyperparameters, only the observation differs
         assert plain["env_kwargs"] == {"vision": "analytic"} and "normalize" not in plain
+        # the long id: the same, with the wrapper told to serve the circle it never saw
+        long = hyperparams(algo, True, env_id=LONG_ENV_ID)
+        wrapper = long.pop("env_wrapper")
+        assert wrapper == [
+            {"nao_observe_env.wrappers.ForwardModelObservation": {"allow_new_primitives": True}}
+        ]
+        assert long == plain == hyperparams(algo, False, env_id=LONG_ENV_ID)
+    # the memory baselines: PPO's settings, with a stack or an LSTM
+    ppo, stack, lstm = (hyperparams(n) for n in ("ppo", "ppo_stack", "recurrent_ppo"))
+    assert stack.pop("frame_stack") == FRAME_STACK and stack == ppo
+    assert lstm.pop("policy") == "MlpLstmPolicy" and lstm.pop("batch_size") == 1024
+    assert "lstm_hidden_size=64" in lstm.pop("policy_kwargs")
+    changed = ("policy", "batch_size", "policy_kwargs")
+    assert {k: v for k, v in ppo.items() if k not in changed} == lstm
+    with pytest.raises(ValueError, match="no hyperparameters"):
+        hyperparams("dqn")
     assert _policy_kwargs("dict(net_arch=[64, 64])") == {"net_arch": [64, 64]}
     with pytest.raises(ValueError, match="dict"):
         _policy_kwargs("[64]")
@@ -88,6 +108,10 @@ def test_train_tracker_writes_checkpoints_and_resumes(tmp_path: Path) -> None:
     train_tracker(TrainConfig(**base, timesteps=256), command="test")
     record = json.loads((out / "run.json").read_text())
     assert record["timesteps"] >= 256 and record["command"] == "test"
+    curve = record["learning_curve"]  # tracking metrics on the development episodes
+    assert curve["timesteps"] == list(range(256, record["timesteps"] + 1, 256))
+    assert len(curve["hidden_deg"]) == len(curve["timesteps"]) == len(curve["mean_reward"])
+    assert (out / "best_model.zip").exists()
     assert (out / "final_model.zip").exists() and list((out / "checkpoints").glob("*.zip"))
     assert record["final_evaluation"]["episodes"] >= 1
     assert json.loads((out / "progress.json").read_text())["timesteps"] == record["timesteps"]
@@ -98,8 +122,68 @@ def test_train_tracker_writes_checkpoints_and_resumes(tmp_path: Path) -> None:
     assert again["resumed_from_steps"] >= 256 and again["timesteps"] >= 512
     assert again["redone_steps"] == record["timesteps"] + 44 - again["resumed_from_steps"]
     assert again["train_minutes"] >= record["train_minutes"]
+    # kept across the resume, and the points past the checkpoint not repeated
+    assert again["learning_curve"]["timesteps"] == list(range(256, again["timesteps"] + 1, 256))
     with pytest.raises(ValueError, match="no checkpoint"):
         train_tracker(TrainConfig(**{**base, "out": str(tmp_path / "empty")}, resume=True))
+
+
+def test_policy_names_ids_and_their_envs() -> None:
+    assert policy_name("ppo", False, 8) == "ppo_stack"
+    assert policy_name("recurrent_ppo", False) == "recurrent_ppo"
+    with pytest.raises(ValueError, match="no policy of"):
+        policy_name("recurrent_ppo", True)
+    with pytest.raises(ValueError, match="no policy of"):
+        policy_name("sac", False, 4)
+    with pytest.raises(ValueError, match="env_id must be one of"):
+        make_tracking_env("ppo", "NaoObserve-v0")
+    with pytest.raises(ValueError, match="frame_stack is for ppo_stack"):
+        make_tracking_env("ppo", frame_stack=4)
+    assert policy_path("ppo", LONG_ENV_ID).parent.name == LONG_ENV_ID
+    assert policy_path("ppo").parent == policy_path("ppo", LONG_ENV_ID).parent.parent
+    env = make_tracking_env("ppo_stack", frame_stack=3)
+    obs, _ = env.reset(seed=0)
+    assert obs.shape == (3 * 8,)
+    np.testing.assert_array_equal(obs[:16], 0.0)  # zero-padded, the newest last
+    first = obs[16:]
+    obs, *_ = env.step(np.zeros(2, dtype=np.float32))
+    np.testing.assert_array_equal(obs[8:16], first)
+    env.close()
+    # the long id: the circle, 2-4 s windows, and the forward model allowed on it
+    env = make_tracking_env("p_forward", LONG_ENV_ID)
+    assert env.unwrapped.settings.primitives == ("circle",)
+    assert env.unwrapped.settings.occlusion == "per_loop_long"
+    env.close()
+
+
+def test_a_recurrent_policy_keeps_its_state_through_an_episode(tmp_path: Path) -> None:
+    """run_episode hands the LSTM state back each step: the same episode with the state
+    reset every step acts differently."""
+    out = tmp_path / "lstm"
+    config = TrainConfig(
+        algo="recurrent_ppo",
+        forward_model=False,
+        n_envs=1,
+        timesteps=128,
+        out=str(out),
+        progress=False,
+        eval_freq=10**6,
+    )
+    policy = load_policy(train_tracker(config, command="test"))
+    assert type(policy).__name__ == "RecurrentPPO"
+    record = json.loads((out / "run.json").read_text())
+    assert record["policy"] == "recurrent_ppo" and record["algo"] == "recurrent_ppo"
+    env = make_tracking_env("recurrent_ppo")
+    kept = run_episode(policy, env, 5)
+
+    class Forgetful:
+        def predict(self, obs, state=None, episode_start=None, deterministic=True):
+            return policy.predict(obs, state=None, episode_start=[True], deterministic=True)
+
+    forgot = run_episode(Forgetful(), env, 5)
+    env.close()
+    assert kept["gaze"].shape == forgot["gaze"].shape
+    assert not np.allclose(kept["gaze"], forgot["gaze"])
 
 
 @pytest.mark.slow

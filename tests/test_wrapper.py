@@ -178,7 +178,7 @@ def test_a_model_for_other_settings_is_refused(small_model: Path, tmp_path: Path
         ForwardModelObservation(gym.make("NaoObserve-v0", vision="analytic"), model=small_model)
     with pytest.raises(ValueError, match=r"speed: checkpoint 1\.0, env 2\.0"):
         _wrapped(small_model, speed=2.0)
-    with pytest.raises(ValueError, match="primitives: the env draws"):
+    with pytest.raises(ValueError, match=r"primitives: the env draws.*allow_new_primitives"):
         _wrapped(small_model, primitives=("circle",))
     model, result = load(small_model)
     bare = save(tmp_path / "bare.pt", model, result)
@@ -188,6 +188,22 @@ def test_a_model_for_other_settings_is_refused(small_model: Path, tmp_path: Path
         ForwardModelObservation(gym.make("CartPole-v1"), model=small_model)
     with pytest.raises(ValueError, match="obs_mode"):
         _wrapped(small_model, obs_mode="image")
+
+
+def test_new_primitives_are_served_on_request_and_the_rest_still_checked(
+    small_model: Path,
+) -> None:
+    env = gym.make("NaoObserve-v0", vision="analytic", timing="smooth", primitives=("circle",))
+    wrapped = ForwardModelObservation(env, model=small_model, allow_new_primitives=True)
+    obs, info = wrapped.reset(seed=0)
+    assert wrapped.observation_space.contains(obs) and "estimate_uv" in info["forward_model"]
+    wrapped.close()
+    with pytest.raises(ValueError, match=r"speed: checkpoint 1\.0, env 2\.0"):
+        ForwardModelObservation(
+            gym.make("NaoObserve-v0", vision="analytic", timing="smooth", speed=2.0),
+            model=small_model,
+            allow_new_primitives=True,
+        )
 
 
 def test_render_overlays_the_estimate(small_model: Path) -> None:
