@@ -14,6 +14,7 @@ from nao_observe_env.policies.tracking import LEARNED, LONG_ENV_ID, policy_name
 
 def test_iqm_is_the_mean_of_the_middle_half() -> None:
     assert iqm(np.arange(1, 9)) == pytest.approx(4.5)  # mean of 3, 4, 5, 6
+    assert iqm(np.arange(1, 10)) == pytest.approx(5.0)  # 2 cut from each end of 9: 3..7
     assert iqm([[1.0, 100.0, 2.0, 3.0]]) == pytest.approx(2.5)  # the outlier is cut
     assert iqm([1.0, np.nan, 3.0, 2.0, 4.0]) == pytest.approx(2.5)  # non-finite left out
     assert np.isnan(iqm([np.nan]))

@@ -20,12 +20,20 @@ rliable's bootstrap (``random_state`` must be an array); the method is a dozen l
 from __future__ import annotations
 
 import numpy as np
-from scipy.stats import trim_mean
 
-__all__ = ["BOOTSTRAP_REPS", "iqm", "iqm_ci"]
+__all__ = ["BOOTSTRAP_REPS", "iqm", "iqm_ci", "trim_mean"]
 
 #: Bootstrap resamples of :func:`iqm_ci`.
 BOOTSTRAP_REPS = 2000
+
+
+def trim_mean(values: np.ndarray, cut: float = 0.25, axis: int = -1) -> np.ndarray:
+    """The mean along ``axis`` after cutting ``int(cut * n)`` entries from each end of the
+    sorted values (``scipy.stats.trim_mean``'s definition)."""
+    values = np.sort(np.asarray(values, dtype=float), axis=axis)
+    n = values.shape[axis]
+    k = int(cut * n)
+    return np.take(values, np.arange(k, n - k), axis=axis).mean(axis=axis)
 
 
 def iqm(scores: np.ndarray) -> float:
