@@ -435,6 +435,21 @@ def markdown(payload: dict[str, Any], figs: dict[str, str]) -> str:
     return "\n".join(lines)
 
 
+def _ship_median(name: str, env_id: str, entries: list[dict], seed: int | None) -> None:
+    """Ship the median seed's run, unless the shipped policy was trained for more env steps
+    (a longer run is not replaced by a shorter one; say so)."""
+    from nao_observe_env.training.train_tracker import ship_run
+
+    median = next(e for e in entries if e["seed"] == seed)
+    if median["folder"] is None:
+        return
+    shipped = policy_metadata(name, env_id).get("timesteps") or 0
+    if shipped > int(median["record"].get("timesteps") or 0):
+        print(f"  kept the shipped {name} ({shipped} env steps) over seed {seed}'s shorter run")
+        return
+    print(f"  shipped seed {seed}: {ship_run(median['folder'])}")
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     parser = command_parser("python -m benchmarks.tracking", __doc__, out="reports")
     parser.add_argument("--quick", action="store_true", help="3 episodes per policy and seed")
@@ -470,11 +485,7 @@ def main(argv: Sequence[str] | None = None) -> int:
                 + f" ({len(r['seeds'])} seeds)"
             )
             if args.ship and name in LEARNED:
-                median = next(e for e in found[env_id][name] if e["seed"] == r["median_seed"])
-                if median["folder"] is not None:
-                    from nao_observe_env.training.train_tracker import ship_run
-
-                    print(f"  shipped seed {median['seed']}: {ship_run(median['folder'])}")
+                _ship_median(name, env_id, found[env_id][name], r["median_seed"])
     print(f"Report: {md}")
     return 0
 
