@@ -64,6 +64,16 @@ class NaoObserveEnv(gym.Env[Any, np.ndarray]):
     screen can hide the ball (``occlusion``), and the ball can change colour or jump while it
     is hidden (``violation``).
 
+    ## Registered ids
+
+    - ``NaoObserve-v0``: the paper's timing, no screen.
+    - ``NaoObserveOccluded-v0``: the same, one 2-4 s window per started 40 s.
+    - ``NaoObserveTracking-v0``: predictive tracking: smooth timing at speed 3, 4 loops, the
+      screen hides the ball for 20-35 % of every loop (cosine and square).
+    - ``NaoObserveTrackingLong-v0``: the same, but hidden for 2-4 s once in every 5.4 s loop
+      (``occlusion="per_loop_long"``), on the paper's circle, which no shipped forward model
+      was trained on.
+
     ## Action space
 
     ``Box(-1, 1, (2,), float32)``: (HeadYaw, HeadPitch) velocity as a fraction of
@@ -165,7 +175,8 @@ class NaoObserveEnv(gym.Env[Any, np.ndarray]):
     ## Version history
 
     - v0: the first version (ids ``NaoObserve-v0``, ``NaoObserveOccluded-v0``,
-      ``NaoObserveTracking-v0``).
+      ``NaoObserveTracking-v0``; ``NaoObserveTrackingLong-v0`` added later, a new id rather
+      than a change to an existing one).
     """
 
     metadata: ClassVar[dict[str, Any]] = {"render_modes": ["rgb_array"], "render_fps": 5}
