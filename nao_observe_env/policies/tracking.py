@@ -71,18 +71,7 @@ ENV_ID = "NaoObserveTracking-v0"
 LONG_ENV_ID = "NaoObserveTrackingLong-v0"
 #: The tracking ids every policy serves.
 TRACKING_IDS: tuple[str, ...] = (ENV_ID, LONG_ENV_ID)
-#: Every policy name (the keys of ``tracking.json``).
-POLICIES: tuple[str, ...] = (
-    "p_centroid",
-    "p_forward",
-    "ppo",
-    "ppo_forward",
-    "ppo_stack",
-    "recurrent_ppo",
-    "sac",
-    "sac_forward",
-)
-#: The learned ones (SB3 zips), each made by ``train-tracker --algo A [--frame-stack K]
+#: The learned policies (SB3 zips), each made by ``train-tracker --algo A [--frame-stack K]
 #: [--no-forward-model]`` (see :func:`policy_name`).
 LEARNED: tuple[str, ...] = (
     "ppo",
@@ -92,6 +81,8 @@ LEARNED: tuple[str, ...] = (
     "sac",
     "sac_forward",
 )
+#: Every policy name (the keys of ``tracking.json``): the two controllers, then the learned.
+POLICIES: tuple[str, ...] = ("p_centroid", "p_forward", *LEARNED)
 #: K, the observations ``ppo_stack`` sees (the newest last), unless its record says another.
 FRAME_STACK = 16
 _TAN_H = math.tan(BOTTOM_CAMERA.hfov / 2)
