@@ -329,7 +329,7 @@ def _iqm_figure(report: Report, payload: dict[str, Any]) -> str:
         colours = ["C3" if n.endswith("_forward") else "C0" for n in names]
         ax.barh(names, points, xerr=err, color=colours, capsize=3)
         ax.invert_yaxis()
-        ax.set_xlabel("hidden-phase error, IQM (deg)")
+        ax.set_xlabel("hidden-phase error, IQM (deg); red: with the forward model")
         ax.set_title(env_id, fontsize=9)
     fig.suptitle("IQM over seeds x episodes, 95 % stratified bootstrap interval", fontsize=10)
     return report.figure(fig, "iqm")
