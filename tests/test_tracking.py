@@ -128,6 +128,25 @@ def test_train_tracker_writes_checkpoints_and_resumes(tmp_path: Path) -> None:
         train_tracker(TrainConfig(**{**base, "out": str(tmp_path / "empty")}, resume=True))
 
 
+def test_every_shipped_policy_fits_the_env_made_for_it() -> None:
+    """Each shipped zip, on each id, takes the observation make_tracking_env gives it and
+    records how it was made (stack size included)."""
+    from nao_observe_env.policies.tracking import TRACKING_IDS, policy_metadata
+
+    shipped = [(n, i) for i in TRACKING_IDS for n in LEARNED if policy_path(n, i).exists()]
+    assert ("recurrent_ppo", LONG_ENV_ID) in shipped and ("ppo_stack", LONG_ENV_ID) in shipped
+    for name, env_id in shipped:
+        record = policy_metadata(name, env_id)
+        assert record["policy"] == name and record.get("env_id", "NaoObserveTracking-v0") == env_id
+        env = make_tracking_env(name, env_id)
+        policy = load_policy(name, env_id)
+        assert policy.observation_space.shape == env.observation_space.shape, (name, env_id)
+        obs, _ = env.reset(seed=0)
+        action, _ = policy.predict(obs, deterministic=True)
+        assert env.action_space.contains(np.asarray(action, dtype=np.float32))
+        env.close()
+
+
 def test_policy_names_ids_and_their_envs() -> None:
     assert policy_name("ppo", False, 8) == "ppo_stack"
     assert policy_name("recurrent_ppo", False) == "recurrent_ppo"
