@@ -158,10 +158,8 @@ def _summary(name: str, entries: list[dict[str, Any]], per_seed: list[list[dict]
             }
         )
     pooled = metrics([ep for episodes in per_seed for ep in episodes])
-    scores = {
-        key: np.array([[metrics([ep])[key] for ep in episodes] for episodes in per_seed])
-        for key in METRICS
-    }
+    each = [[metrics([ep]) for ep in episodes] for episodes in per_seed]  # once per episode
+    scores = {key: np.array([[m[key] for m in row] for row in each]) for key in METRICS}
     iqm, ci = {}, {}
     for key, matrix in scores.items():
         point, (lo, hi) = iqm_ci(matrix)

@@ -24,25 +24,13 @@ from pathlib import Path
 
 from hpcommon.files import atomic_write_bytes
 from hpcommon.options import command_parser
-from nao_observe_env.policies.tracking import FRAME_STACK, LEARNED, TRACKING_IDS
+from nao_observe_env.policies.tracking import LEARNED, TRACKING_IDS, train_flags
 
-__all__ = ["DEFAULT_POLICIES", "Run", "main", "plan", "train_flags"]
+__all__ = ["DEFAULT_POLICIES", "Run", "main", "plan"]
 
 #: What one job trains by default: the forward-model policy, the two memory baselines and
 #: the memoryless one (SAC is slower per env step; name it with --policies).
 DEFAULT_POLICIES: tuple[str, ...] = ("ppo_forward", "recurrent_ppo", "ppo_stack", "ppo")
-
-
-def train_flags(name: str) -> list[str]:
-    """``train-tracker`` options that train the policy ``name``."""
-    if name not in LEARNED:
-        raise ValueError(f"policy must be one of {LEARNED}, got {name!r}")
-    if name == "ppo_stack":
-        return ["--algo", "ppo", "--no-forward-model", "--frame-stack", str(FRAME_STACK)]
-    if name == "recurrent_ppo":
-        return ["--algo", "recurrent_ppo", "--no-forward-model"]
-    forward = "--forward-model" if name.endswith("_forward") else "--no-forward-model"
-    return ["--algo", name.split("_")[0], forward]
 
 
 class Run:
@@ -97,7 +85,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     if any(s < 0 for s in args.seeds):
         parser.error("--seeds must be at least 0")
     root = Path(args.out)
-    runs = [r for r in plan(root, args.ids, args.policies, args.seeds)]
+    runs = plan(root, args.ids, args.policies, args.seeds)
     todo = [r for r in runs if not r.done(args.timesteps)]
     print(f"{len(runs)} runs, {len(runs) - len(todo)} done, {len(todo)} to train", flush=True)
     env = {**os.environ, "OMP_NUM_THREADS": "1"}  # small networks: one thread per process

@@ -7,9 +7,9 @@ import numpy as np
 import pytest
 
 from benchmarks.common.rl_stats import iqm, iqm_ci
-from benchmarks.tracking_train import DEFAULT_POLICIES, Run, plan, train_flags
+from benchmarks.tracking_train import DEFAULT_POLICIES, Run, plan
 from nao_observe_env.geometry.episode import LONG_WINDOW_S, loop_windows, parse_occlusion
-from nao_observe_env.policies.tracking import LEARNED, LONG_ENV_ID, policy_name
+from nao_observe_env.policies.tracking import LEARNED, LONG_ENV_ID, policy_name, train_flags
 
 
 def test_iqm_is_the_mean_of_the_middle_half() -> None:

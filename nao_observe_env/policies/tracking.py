@@ -64,6 +64,7 @@ __all__ = [
     "policy_metadata",
     "policy_name",
     "policy_path",
+    "train_flags",
     "uses_forward_model",
 ]
 
@@ -115,6 +116,19 @@ def policy_name(algo: str, forward_model: bool, frame_stack: int | None = None) 
             "recurrent_ppo: --algo recurrent_ppo --no-forward-model)"
         )
     return name
+
+
+def train_flags(name: str) -> list[str]:
+    """The ``nao-observe train-tracker`` options that train the learned policy ``name`` (the
+    inverse of :func:`policy_name`)."""
+    if name not in LEARNED:
+        raise ValueError(f"policy must be one of {LEARNED}, got {name!r}")
+    if name == "ppo_stack":
+        return ["--algo", "ppo", "--no-forward-model", "--frame-stack", str(FRAME_STACK)]
+    if name == "recurrent_ppo":
+        return ["--algo", "recurrent_ppo", "--no-forward-model"]
+    forward = "--forward-model" if name.endswith("_forward") else "--no-forward-model"
+    return ["--algo", name.split("_")[0], forward]
 
 
 def uses_forward_model(name: str) -> bool:
@@ -278,14 +292,9 @@ def load_policy(name: str | os.PathLike, env_id: str = ENV_ID, device: str = "cp
         return PController("forward")
     path = policy_path(name, env_id)
     if not path.exists():
-        plain = "" if uses_forward_model(name) else " --no-forward-model"
-        flags = {
-            "ppo_stack": f"ppo --frame-stack {FRAME_STACK} --no-forward-model",
-            "recurrent_ppo": "recurrent_ppo --no-forward-model",
-        }.get(name, name.split("_")[0] + plain)
         raise ValueError(
             f"no shipped policy {name!r} for {env_id} ({path}); train one with `nao-observe "
-            f"train-tracker --algo {flags} --env-id {env_id}`"
+            f"train-tracker {' '.join(train_flags(name))} --env-id {env_id}`"
         )
     return _sb3_class(path).load(path, device=device)
 
