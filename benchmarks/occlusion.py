@@ -29,8 +29,11 @@ Writes ``occlusion.json``, ``occlusion.md`` and ``occlusion_*.png``.
 
 from __future__ import annotations
 
+import argparse
+import os
 import time
 from collections.abc import Sequence
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -40,23 +43,28 @@ from benchmarks.common.fill_in import WINDOWS_S, Scores, draw_episode, rmse, sco
 from benchmarks.common.report import Report, machine_meta, md_table, plt
 from benchmarks.common.streams import PX, Stream, head_sinusoid, record_stream
 from benchmarks.common.trackers import (
+    EVENT_METHODS,
     EXTRA_METHODS,
     METHODS,
+    EventTime,
     HoldLast,
     KalmanTracker,
     OnlineHPRNNPB,
     RNNTracker,
+    TemplateTracker,
     Tracker,
+    tune_event_kalman,
     tune_kalman,
 )
-from hpcommon.options import command_parser
+from hpcommon.options import command_parser, int_type
 from hpcommon.progress import progress_bar
-from hprnnpb import load
+from hprnnpb import load, read_metadata
 from hprnnpb.baselines.files import load_predictor
 from hprnnpb.inference.online import OnlineRecognizer
+from hprnnpb.inference.timing import dwell_timing_of
 from nao_observe_env.envs.env import NaoObserveEnv
 from nao_observe_env.envs.settings import EnvSettings
-from nao_observe_env.training.pretrain import record_forward_data
+from nao_observe_env.training.pretrain import family_of, record_forward_data
 from nao_observe_env.wrappers.pretrained import baseline_path, find_forward_model
 
 __all__ = [
@@ -71,30 +79,71 @@ __all__ = [
 #: Loops per evaluation episode (80 s either way).
 EPISODE_LOOPS = {"paper": 1, "smooth": 5}
 FIRST_SEED = 10_000
+#: The Kalman variants the headline compares with (the best of them, column by column).
+KALMANS: tuple[str, ...] = (
+    "kalman_cv",
+    "kalman_ca",
+    "kalman_cv_ml",
+    "kalman_ca_ml",
+    "kalman_cv_event",
+)
+#: Every method, in report order.
+ALL_METHODS: tuple[str, ...] = (*METHODS, *EXTRA_METHODS, *EVENT_METHODS)
+#: Rows of history the template baseline aligns (smooth: 8 s; paper: 6 waypoints, 24 s).
+TEMPLATE_HISTORY = {"smooth": 40, "paper": 6}
+#: Held-out members of the forward model's movement family in the novel part.
+NOVEL_MEMBERS = 3
 
 
-def methods_for(timing: str, models: dict[str, Any], kalman: dict[str, dict]) -> dict[str, Tracker]:
+def held_out_movements(family: str, use: str = "test", members: int = NOVEL_MEMBERS) -> list[str]:
+    """The movements of the novel part: with ``use="test"`` the paper's circle, the figure
+    eight and triangle of :mod:`benchmarks.paper.novel` and ``members`` held-out members of
+    ``family`` (seeds from 2000); with ``use="dev"`` development members only (seeds from
+    1000, what recipes are chosen on). Registers the figure eight and triangle."""
+    from benchmarks.paper.novel import NOVEL_PRIMITIVES
+    from nao_observe_env.geometry.family import member_names
+    from nao_observe_env.geometry.primitives import PRIMITIVES, register_primitive
+
+    for name, fn in NOVEL_PRIMITIVES.items():
+        if name not in PRIMITIVES:
+            register_primitive(name, fn)
+    own = list(member_names(family, members, use=use))
+    return ["circle", *NOVEL_PRIMITIVES, *own] if use == "test" else own
+
+
+def methods_for(
+    timing: str, models: dict[str, Any], kalman: dict[str, dict], recordings: list[np.ndarray]
+) -> dict[str, Tracker]:
     """Fresh trackers of every method for one timing preset."""
     fm = models["hprnnpb"]
+    event = dwell_timing_of(fm.metadata)
+    # rows after which the recordings repeat: two loops (an open curve, such as the cosine,
+    # sweeps back on every second loop); a loop is 20 waypoints or 80 smooth steps
+    period = 2 * (20 if event is not None else round(16.0 / 0.2))
+
+    def kf(name: str) -> KalmanTracker:
+        order = 3 if "ca" in name else 2
+        return KalmanTracker(order, kalman[name]["q"], kalman[name]["r"])
+
     return {
         "hprnnpb": OnlineHPRNNPB(OnlineRecognizer.from_checkpoint(fm)),
-        "kalman_cv": KalmanTracker(2, kalman["kalman_cv"]["q"], kalman["kalman_cv"]["r"]),
-        "kalman_ca": KalmanTracker(3, kalman["kalman_ca"]["q"], kalman["kalman_ca"]["r"]),
-        **{
-            name: KalmanTracker(2 if "cv" in name else 3, kalman[name]["q"], kalman[name]["r"])
-            for name in EXTRA_METHODS
-        },
+        **{name: kf(name) for name in ("kalman_cv", "kalman_ca", *EXTRA_METHODS)},
         "hold_last": HoldLast(),
         "elman": RNNTracker(*models["elman"], "elman"),
         "gru": RNNTracker(*models["gru"], "gru"),
+        "kalman_cv_event": EventTime(kf("kalman_cv_event"), event, "kalman_cv_event"),
+        "template": EventTime(
+            TemplateTracker(recordings, TEMPLATE_HISTORY[timing], period), event, "template"
+        ),
     }
 
 
-def _tuning_streams(
+def _pretraining_data(
     timing: str, meta: dict[str, Any], quick: bool
-) -> list[tuple[np.ndarray, np.ndarray]]:
-    """Pretraining episodes (re-recorded with their seed, analytic vision) with simulated
-    gaps of 5, 10, 20 and 40 steps: what the Kalman filters are tuned on."""
+) -> tuple[list[np.ndarray], list[tuple[np.ndarray, np.ndarray]]]:
+    """The forward model's pretraining episodes (re-recorded with their seed, analytic
+    vision): as the template baseline's recordings (event rows in event time), and with
+    simulated gaps of 5, 10, 20 and 40 steps, what the Kalman filters are tuned on."""
     settings = EnvSettings(vision="analytic", timing=timing)
     data_meta = meta["data"]
     data = record_forward_data(
@@ -103,7 +152,10 @@ def _tuning_streams(
         loops=data_meta["loops"],
         seed=data_meta["seed"],
         progress=False,
+        family=family_of(meta),
     )
+    event = dwell_timing_of(meta)
+    recordings = [s if event is None else event.event_rows(s) for s in data.sequences]
     rng = np.random.default_rng(0)
     streams = []
     for seq in data.sequences:
@@ -116,26 +168,72 @@ def _tuning_streams(
             hidden[t : t + gap] = True
             t += gap
         streams.append((seq.astype(float), hidden))
-    return streams
+    return [np.asarray(r, float) for r in recordings], streams
 
 
-def run_timing(timing: str, seeds: Sequence[int], quick: bool) -> dict[str, Any]:
-    """Every method on every episode of one timing preset, head still and moving."""
-    settings = EnvSettings(vision="analytic", timing=timing)
-    fm = load(find_forward_model(settings))
+def model_paths(timing: str, folder: str | os.PathLike | None = None) -> dict[str, Path]:
+    """The forward model and the learned baselines for ``timing``: the shipped ones that fit
+    (``folder=None``), or ``forward_<timing>.pt``, ``elman_<timing>.pt`` and
+    ``gru_<timing>.pt`` in ``folder`` (what ``nao-observe pretrain --baselines`` writes)."""
+    if folder is None:
+        settings = EnvSettings(vision="analytic", timing=timing)
+        return {
+            "hprnnpb": find_forward_model(settings),
+            "elman": baseline_path("elman", timing),
+            "gru": baseline_path("gru", timing),
+        }
+    folder = Path(folder)
+    paths = {"hprnnpb": folder / f"forward_{timing}.pt"}
+    paths |= {kind: folder / f"{kind}_{timing}.pt" for kind in ("elman", "gru")}
+    for path in paths.values():
+        if not path.exists():
+            raise ValueError(
+                f"{path} does not exist (make it with nao-observe pretrain --baselines)"
+            )
+    return paths
+
+
+def run_timing(
+    timing: str,
+    seeds: Sequence[int],
+    quick: bool,
+    *,
+    primitives: Sequence[str] | None = None,
+    paths: dict[str, Path] | None = None,
+    moving_vision: str = "analytic",
+) -> dict[str, Any]:
+    """Every method on every episode of one timing preset, head still and moving.
+
+    :param primitives: the movements (default: the env's, the paper's cosine and square).
+    :param paths: the models (:func:`model_paths`; default: the shipped ones).
+    :param moving_vision: the head-moving condition's vision: ``"render"`` (the rendered
+        camera and colour detection, so detection and the gaze transform are exercised) or
+        ``"analytic"`` (the exact projection).
+    """
+    paths = model_paths(timing) if paths is None else paths
+    fm = load(paths["hprnnpb"])
     models = {
         "hprnnpb": fm,
-        "elman": load_predictor(baseline_path("elman", timing)),
-        "gru": load_predictor(baseline_path("gru", timing)),
+        "elman": load_predictor(paths["elman"]),
+        "gru": load_predictor(paths["gru"]),
     }
-    kalman = tune_kalman(
-        _tuning_streams(timing, fm.metadata, quick),
-        PX.repeat(1),
-        2 * len(settings.colours),
-        qs=(1e-5, 1e-3, 1e-2) if quick else (1e-6, 1e-5, 1e-4, 3e-4, 1e-3, 3e-3, 1e-2, 3e-2),
-        rs=(3e-3, 3e-2) if quick else (1e-3, 3e-3, 1e-2, 3e-2, 1e-1),
+    recordings, tuning = _pretraining_data(timing, fm.metadata, quick)
+    grid = {
+        "qs": (1e-5, 1e-3, 1e-2) if quick else (1e-6, 1e-5, 1e-4, 3e-4, 1e-3, 3e-3, 1e-2, 3e-2),
+        "rs": (3e-3, 3e-2) if quick else (1e-3, 3e-3, 1e-2, 3e-2, 1e-1),
+    }
+    kalman = tune_kalman(tuning, PX.repeat(1), 2 * fm.model.config.n_features, **grid)
+    kalman |= tune_event_kalman(
+        tuning, PX.repeat(1), 2 * fm.model.config.n_features, dwell_timing_of(fm.metadata), **grid
     )
-    env = NaoObserveEnv(vision="analytic", timing=timing, loops=EPISODE_LOOPS[timing])
+    extra = {} if primitives is None else {"primitives": tuple(primitives)}
+    loops = EPISODE_LOOPS[timing]
+    env = NaoObserveEnv(vision="analytic", timing=timing, loops=loops, **extra)
+    moving_env = (
+        env
+        if moving_vision == "analytic"
+        else NaoObserveEnv(vision=moving_vision, timing=timing, loops=loops, **extra)
+    )
     results: dict[str, dict[str, Scores]] = {"still": {}, "moving": {}}
     example: dict[str, Any] = {}
     episodes = 0
@@ -144,10 +242,13 @@ def run_timing(timing: str, seeds: Sequence[int], quick: bool) -> dict[str, Any]
         for seed, prim, colour in progress_bar(jobs, desc=f"occlusion[{timing}]"):
             options = draw_episode(env, seed, prim, colour)
             windows = options["occlusion"]
-            for head, target in (("still", None), ("moving", head_sinusoid())):
-                stream = record_stream(env, seed, options, target)
+            for head, target, where in (
+                ("still", None, env),
+                ("moving", head_sinusoid(), moving_env),
+            ):
+                stream = record_stream(where, seed, options, target)
                 stream.meta["occlusion"] = windows
-                for name, tracker in methods_for(timing, models, kalman).items():
+                for name, tracker in methods_for(timing, models, kalman, recordings).items():
                     sc = results[head].setdefault(name, Scores.empty())
                     est = score(tracker, stream, env.dt, sc)
                     if head == "still" and not example:
@@ -157,9 +258,11 @@ def run_timing(timing: str, seeds: Sequence[int], quick: bool) -> dict[str, Any]
                 episodes += 1
     finally:
         env.close()
+        if moving_env is not env:
+            moving_env.close()
     still, moving = results["still"], results["moving"]
-    longest = round(max(WINDOWS_S) / settings.dt)
-    every = (*METHODS, *EXTRA_METHODS)
+    longest = round(max(WINDOWS_S) / env.dt)
+    every = ALL_METHODS
     out = {
         "rmse_hidden_px": {m: rmse(still[m].hidden) for m in every},
         "rmse_visible_px": {m: rmse(still[m].visible) for m in every},
@@ -170,22 +273,67 @@ def run_timing(timing: str, seeds: Sequence[int], quick: bool) -> dict[str, Any]
         "head_moving": {
             "rmse_hidden_px": {m: rmse(moving[m].hidden) for m in every},
             "rmse_visible_px": {m: rmse(moving[m].visible) for m in every},
+            "vision": moving_vision,
         },
         "episodes": episodes,
         "hidden_steps": len(still["hprnnpb"].hidden),
         "kalman": kalman,
-        "forward_model": {"epochs": fm.fit_result.epochs, "command": fm.metadata.get("command")},
+        "parameters": {
+            "hprnnpb": sum(p.numel() for p in fm.model.parameters()),
+            "elman": models["elman"][0].config.parameter_count(),
+            "gru": models["gru"][0].config.parameter_count(),
+        },
+        "forward_model": {
+            "epochs": fm.fit_result.epochs,
+            "command": fm.metadata.get("command"),
+            "file": Path(paths["hprnnpb"]).name,
+            "family": (fm.metadata.get("data") or {}).get("family"),
+        },
     }
-    h, hm = out["rmse_hidden_px"], out["head_moving"]["rmse_hidden_px"]
-    out["goals"] = {
-        "hidden_le_half_kalman_cv": h["hprnnpb"] <= 0.5 * h["kalman_cv"],
-        "hidden_below_hold_last": h["hprnnpb"] < h["hold_last"],
-        "moving_le_half_kalman_cv": hm["hprnnpb"] <= 0.5 * hm["kalman_cv"],
-        "moving_below_hold_last": hm["hprnnpb"] < hm["hold_last"],
-        "moving_le_1.3_still": hm["hprnnpb"] <= 1.3 * h["hprnnpb"],
-    }
+    out["best_kalman"] = best_kalman(out)
+    out["goals"] = _goals(out, novel=primitives is not None)
     out["_example"] = example
     return out
+
+
+def best_kalman(T: dict[str, Any]) -> dict[str, Any]:
+    """The best Kalman variant (:data:`KALMANS`) for each column, chosen on these episodes:
+    the choice favours the baseline, so a goal met against it is met against every variant."""
+
+    def best(values: dict[str, float]) -> dict[str, Any]:
+        name = min(KALMANS, key=lambda m: values[m])
+        return {"method": name, "rmse_px": values[name]}
+
+    return {
+        "hidden": best(T["rmse_hidden_px"]),
+        "visible": best(T["rmse_visible_px"]),
+        "hidden_moving": best(T["head_moving"]["rmse_hidden_px"]),
+        "by_window_s": {
+            w: best({m: T["by_window_s"][m][w] for m in KALMANS})
+            for w in T["by_window_s"]["hprnnpb"]
+        },
+    }
+
+
+def _goals(T: dict[str, Any], *, novel: bool) -> dict[str, bool]:
+    h, hm = T["rmse_hidden_px"], T["head_moving"]["rmse_hidden_px"]
+    v, bk = T["rmse_visible_px"], T["best_kalman"]
+    if novel:
+        return {
+            "hidden_le_0.8_gru": h["hprnnpb"] <= 0.8 * h["gru"],
+            "hidden_le_half_best_kalman": h["hprnnpb"] <= 0.5 * bk["hidden"]["rmse_px"],
+            "moving_le_0.8_gru": hm["hprnnpb"] <= 0.8 * hm["gru"],
+            "moving_le_half_best_kalman": hm["hprnnpb"] <= 0.5 * bk["hidden_moving"]["rmse_px"],
+        }
+    return {
+        "hidden_le_half_best_kalman": h["hprnnpb"] <= 0.5 * bk["hidden"]["rmse_px"],
+        "hidden_below_hold_last": h["hprnnpb"] < h["hold_last"],
+        "moving_le_half_best_kalman": hm["hprnnpb"] <= 0.5 * bk["hidden_moving"]["rmse_px"],
+        "moving_below_hold_last": hm["hprnnpb"] < hm["hold_last"],
+        "moving_le_1.3_still": hm["hprnnpb"] <= 1.3 * h["hprnnpb"],
+        "hidden_le_gru": h["hprnnpb"] <= h["gru"],
+        "visible_le_1.2_gru": v["hprnnpb"] <= 1.2 * v["gru"],
+    }
 
 
 STYLE = {
@@ -195,7 +343,37 @@ STYLE = {
     "hold_last": ("0.5", ":"),
     "elman": ("C4", "-."),
     "gru": ("C2", "-."),
+    "kalman_cv_event": ("C5", "--"),
+    "template": ("C8", ":"),
 }
+
+
+def _episode_figure(
+    report: Report, T: dict[str, Any], dt: float, title: str, name: str, methods: Sequence[str]
+) -> str:
+    """The example episode's true path and each method's fill-in while the ball is hidden."""
+    ex = T["_example"]
+    stream: Stream = ex["stream"]
+    layer = int(np.argmax(np.abs(stream.truth[0]).reshape(-1, 2).sum(1)))
+    t = np.arange(len(stream.hidden)) * dt
+    fig, axes = plt.subplots(2, 1, figsize=(11, 5.5), sharex=True)
+    for j, (ax, axis) in enumerate(zip(axes, ("u", "v"), strict=True)):
+        ax.plot(t, stream.truth[:, 2 * layer + j] * PX[j], "k.", ms=2, label="true")
+        for m in methods:
+            c, ls = STYLE[m]
+            est = np.where(stream.hidden, ex[m][:, 2 * layer + j] * PX[j], np.nan)
+            ax.plot(t, est, color=c, ls=ls, label=m)
+        for start, n in stream.gaps():
+            ax.axvspan(start * dt, (start + n) * dt, color="0.9", zorder=0)
+        ax.set_ylabel(f"{axis} (px, reference image)")
+    axes[0].legend(fontsize=8, ncol=len(methods) + 1)
+    axes[-1].set_xlabel("time (s); grey: ball hidden")
+    meta = stream.meta
+    axes[0].set_title(
+        f"{title}: {meta['primitive']}, {meta['colour']}, seed {meta['seed']}: "
+        "true path and fill-ins while hidden"
+    )
+    return report.figure(fig, name)
 
 
 def figures(report: Report, timings: dict[str, dict[str, Any]], dt: float) -> dict[str, str]:
@@ -213,29 +391,93 @@ def figures(report: Report, timings: dict[str, dict[str, Any]], dt: float) -> di
     np.atleast_1d(axes)[0].legend(fontsize=8)
     names["error"] = report.figure(fig, "error_vs_steps")
     for timing, T in timings.items():
-        ex = T["_example"]
-        stream: Stream = ex["stream"]
-        layer = int(np.argmax(np.abs(stream.truth[0]).reshape(-1, 2).sum(1)))
-        t = np.arange(len(stream.hidden)) * dt
-        fig, axes = plt.subplots(2, 1, figsize=(11, 5.5), sharex=True)
-        for j, (ax, axis) in enumerate(zip(axes, ("u", "v"), strict=True)):
-            ax.plot(t, stream.truth[:, 2 * layer + j] * PX[j], "k.", ms=2, label="true")
-            for m in ("hprnnpb", "gru", "kalman_cv", "hold_last"):
-                c, ls = STYLE[m]
-                est = np.where(stream.hidden, ex[m][:, 2 * layer + j] * PX[j], np.nan)
-                ax.plot(t, est, color=c, ls=ls, label=m)
-            for start, n in stream.gaps():
-                ax.axvspan(start * dt, (start + n) * dt, color="0.9", zorder=0)
-            ax.set_ylabel(f"{axis} (px, reference image)")
-        axes[0].legend(fontsize=8, ncol=5)
-        axes[-1].set_xlabel("time (s); grey: ball hidden")
-        meta = stream.meta
-        axes[0].set_title(
-            f"{timing} timing: {meta['primitive']}, {meta['colour']}, seed {meta['seed']}: "
-            "true path and fill-ins while hidden"
+        names[f"episode_{timing}"] = _episode_figure(
+            report,
+            T,
+            dt,
+            f"{timing} timing",
+            f"episode_{timing}",
+            ("hprnnpb", "gru", "kalman_cv", "hold_last"),
         )
-        names[f"episode_{timing}"] = report.figure(fig, f"episode_{timing}")
     return names
+
+
+def novel_figures(report: Report, timings: dict[str, dict[str, Any]], dt: float) -> dict[str, str]:
+    """One held-out movement filled in by each method, per timing."""
+    return {
+        f"novel_episode_{timing}": _episode_figure(
+            report,
+            T,
+            dt,
+            f"{timing} timing, held out",
+            f"novel_episode_{timing}",
+            ("hprnnpb", "gru", "elman", "kalman_cv_event", "template", "hold_last"),
+        )
+        for timing, T in timings.items()
+    }
+
+
+def _section(title: str, T: dict[str, Any]) -> list[str]:
+    """One timing's tables: every method, the best Kalman filter, the goals."""
+    rows = []
+    for m in ALL_METHODS:
+        w = T["by_window_s"][m]
+        rows.append(
+            [
+                m,
+                f"{T['rmse_hidden_px'][m]:.2f}",
+                f"{T['head_moving']['rmse_hidden_px'][m]:.2f}",
+                f"{T['rmse_visible_px'][m]:.2f}",
+            ]
+            + [f"{w[k]:.2f}" for k in w]
+        )
+    bk = T["best_kalman"]
+    rows.append(
+        [
+            "*best Kalman*",
+            f"{bk['hidden']['rmse_px']:.2f} ({bk['hidden']['method']})",
+            f"{bk['hidden_moving']['rmse_px']:.2f} ({bk['hidden_moving']['method']})",
+            f"{bk['visible']['rmse_px']:.2f} ({bk['visible']['method']})",
+        ]
+        + [f"{b['rmse_px']:.2f} ({b['method']})" for b in bk["by_window_s"].values()]
+    )
+    k = T["kalman"]
+    noise = "; ".join(f"{name}: q = {k[name]['q']:g}, r = {k[name]['r']:g}" for name in KALMANS)
+    params = ", ".join(f"{m} {n:,}" for m, n in T["parameters"].items())
+    vision = T["head_moving"]["vision"]
+    return [
+        f"## {title} ({T['episodes']} episodes, {T['hidden_steps']} hidden steps head still)",
+        "",
+        f"Forward model `{T['forward_model']['file']}`; parameters: {params}. Head moving: "
+        + (
+            "the rendered camera and colour detection, mapped into the reference frame."
+            if vision == "render"
+            else "analytic vision (the exact projection: the gaze transform is exact, so "
+            "this column repeats the still one up to the head's effect on visibility)."
+        ),
+        "",
+        md_table(
+            [
+                "method",
+                "hidden, still",
+                "hidden, head moving",
+                "visible (1 step)",
+                "1 s window",
+                "2 s",
+                "4 s",
+                "8 s",
+            ],
+            rows,
+        ),
+        "",
+        "Kalman noise, set on the pretraining episodes (fill-in error, or for `_ml` the "
+        f"likelihood of the innovations), image units: {noise}. *best Kalman*: the best "
+        "variant for each column, chosen on these episodes (in the baseline's favour); the "
+        "goals compare with it.",
+        "",
+        md_table(["goal", "met"], [[g, v] for g, v in T["goals"].items()]),
+        "",
+    ]
 
 
 def markdown(payload: dict[str, Any], figs: dict[str, str]) -> str:
@@ -249,57 +491,29 @@ def markdown(payload: dict[str, Any], figs: dict[str, str]) -> str:
         " pose). *hidden*: the estimate while the env reports the ball not visible; *visible*:"
         " the one-step prediction for each visible step. *hprnnpb*: the shipped forward model"
         ' through `OnlineRecognizer` with its default recognition (`method="ekf"`, as in the'
-        " env wrapper) and the training PB table as its bank of hypotheses. Paper timing: the"
-        " HP-RNNPB, Elman and GRU were trained on the waypoints and run in event time with the"
-        " dwell timing their checkpoints record (`hprnnpb.inference.timing`); smooth timing:"
-        " every step.",
+        " env wrapper). Paper timing: the HP-RNNPB, Elman, GRU, `kalman_cv_event` and"
+        " `template` step on the waypoints, in event time with the dwell timing the forward"
+        " model's checkpoint records (`hprnnpb.inference.timing`); smooth timing: every step.",
         "",
     ]
     for timing, T in payload["timings"].items():
-        rows = []
-        for m in (*METHODS, *EXTRA_METHODS):
-            w = T["by_window_s"][m]
-            rows.append(
-                [
-                    m,
-                    f"{T['rmse_hidden_px'][m]:.2f}",
-                    f"{T['head_moving']['rmse_hidden_px'][m]:.2f}",
-                    f"{T['rmse_visible_px'][m]:.2f}",
-                ]
-                + [f"{w[k]:.2f}" for k in w]
-            )
-        k = T["kalman"]
+        lines += _section(f"{timing} timing", T)
+        lines += [f"![episode]({figs[f'episode_{timing}']})", ""]
+    novel = payload.get("novel")
+    if novel:
         lines += [
-            f"## {timing} timing ({T['episodes']} episodes, {T['hidden_steps']} hidden steps"
-            " head still)",
+            "# Movements the models never saw",
             "",
-            md_table(
-                [
-                    "method",
-                    "hidden, still",
-                    "hidden, head moving",
-                    "visible (1 step)",
-                    "1 s window",
-                    "2 s",
-                    "4 s",
-                    "8 s",
-                ],
-                rows,
-            ),
-            "",
-            "Kalman noise, set on the pretraining episodes: for the lowest fill-in error "
-            f"(kalman_cv: q = {k['kalman_cv']['q']:g}, r = {k['kalman_cv']['r']:g}; kalman_ca: "
-            f"q = {k['kalman_ca']['q']:g}, r = {k['kalman_ca']['r']:g}) and by maximum "
-            f"likelihood of the innovations (kalman_cv_ml: q = {k['kalman_cv_ml']['q']:g}, "
-            f"r = {k['kalman_cv_ml']['r']:g}; kalman_ca_ml: q = {k['kalman_ca_ml']['q']:g}, "
-            f"r = {k['kalman_ca_ml']['r']:g}), image units. The goals compare with the "
-            "fill-in-tuned filter, the stronger one here.",
-            "",
-            md_table(["goal", "met"], [[g, v] for g, v in T["goals"].items()]),
-            "",
-            f"![episode]({figs[f'episode_{timing}']})",
+            "The same methods, models and Kalman noise on held-out movements: "
+            + ", ".join(f"`{m}`" for m in novel["movements"])
+            + ". None of them is in any model's training data.",
             "",
         ]
+        for timing, T in novel["timings"].items():
+            lines += _section(f"{timing} timing, held-out movements", T)
+            key = f"novel_episode_{timing}"
+            if key in figs:
+                lines += [f"![episode]({figs[key]})", ""]
     lines += [f"![error vs steps]({figs['error']})", ""]
     return "\n".join(lines)
 
@@ -307,7 +521,9 @@ def markdown(payload: dict[str, Any], figs: dict[str, str]) -> str:
 def main(argv: Sequence[str] | None = None) -> int:
     parser = command_parser("python -m benchmarks.occlusion", __doc__, out="reports")
     parser.add_argument("--quick", action="store_true", help="1 seed, smaller Kalman grid")
-    parser.add_argument("--seeds", type=int, default=None, help="seeds per class (5; quick 1)")
+    parser.add_argument(
+        "--seeds", type=int_type(1), default=None, help="seeds per class (5; quick 1)"
+    )
     parser.add_argument(
         "--timings",
         nargs="+",
@@ -315,19 +531,78 @@ def main(argv: Sequence[str] | None = None) -> int:
         default=["paper", "smooth"],
         help="timing presets (paper smooth)",
     )
+    parser.add_argument(
+        "--novel",
+        choices=("test", "dev", "off"),
+        default="test",
+        help="the held-out part: test movements (the circle, figure eight, triangle and "
+        "held-out family members), dev (development family members only: for choosing a "
+        "recipe), off",
+    )
+    parser.add_argument(
+        "--models-dir",
+        default=None,
+        help="use forward_/elman_/gru_<timing>.pt from this folder (default: the shipped)",
+    )
+    parser.add_argument(
+        "--moving-vision",
+        choices=("render", "analytic"),
+        default=None,
+        help="vision of the head-moving condition (default: render; quick: analytic)",
+    )
+    parser.add_argument(
+        "--paper-movements",
+        action=argparse.BooleanOptionalAction,
+        default=True,
+        help="run the part on the paper's movements",
+    )
     args = parser.parse_args(argv)
     torch.set_num_threads(1)
     n_seeds = args.seeds or (1 if args.quick else 5)
     seeds = [FIRST_SEED + i for i in range(n_seeds)]
+    vision = args.moving_vision or ("analytic" if args.quick else "render")
     t0 = time.perf_counter()
-    timings = {t: run_timing(t, seeds, args.quick) for t in args.timings}
+    paths = {t: model_paths(t, args.models_dir) for t in args.timings}
+    common = {"moving_vision": vision}
+    timings = (
+        {t: run_timing(t, seeds, args.quick, paths=paths[t], **common) for t in args.timings}
+        if args.paper_movements
+        else {}
+    )
+    novel: dict[str, Any] | None = None
+    if args.novel != "off":
+        family = "mixed"
+        for t in args.timings:
+            spec = (read_metadata(paths[t]["hprnnpb"]).get("data") or {}).get("family")
+            family = spec["name"] if spec else family
+        movements = held_out_movements(family, args.novel, 1 if args.quick else NOVEL_MEMBERS)
+        if args.quick:
+            movements = movements[:2]
+        novel = {
+            "movements": movements,
+            "use": args.novel,
+            "timings": {
+                t: run_timing(
+                    t,
+                    seeds[:1] if args.quick else seeds[:2],
+                    args.quick,
+                    primitives=movements,
+                    paths=paths[t],
+                    **common,
+                )
+                for t in args.timings
+            },
+        }
     report = Report("occlusion", args.out)
-    figs = figures(report, timings, 0.2)
-    for T in timings.values():
+    figs = figures(report, timings, 0.2) if timings else {}
+    if novel:
+        figs |= novel_figures(report, novel["timings"], 0.2)
+    for T in [*timings.values(), *(novel["timings"].values() if novel else [])]:
         T.pop("_example")
     payload = {
         "timings": timings,
         "episodes": sum(T["episodes"] for T in timings.values()),
+        "novel": novel,
         "meta": {
             **machine_meta(),
             "mode": "quick" if args.quick else "full",
@@ -337,10 +612,15 @@ def main(argv: Sequence[str] | None = None) -> int:
     }
     report.write_json(payload)
     md = report.write_markdown(markdown(payload, figs))
-    for timing, T in timings.items():
-        h = T["rmse_hidden_px"]
-        print(f"[{timing}] hidden RMSE px: " + ", ".join(f"{m} {h[m]:.2f}" for m in METHODS))
-        print(f"[{timing}] goals: {T['goals']}")
+    parts = [("", timings)] + ([("novel ", novel["timings"])] if novel else [])
+    for label, part in parts:
+        for timing, T in part.items():
+            h = T["rmse_hidden_px"]
+            print(
+                f"[{label}{timing}] hidden RMSE px: "
+                + ", ".join(f"{m} {h[m]:.2f}" for m in ALL_METHODS)
+            )
+            print(f"[{label}{timing}] goals: {T['goals']}")
     print(f"Report: {md}")
     return 0
 

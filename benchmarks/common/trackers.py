@@ -12,6 +12,11 @@ kalman_ca  ``cv2.KalmanFilter``, constant acceleration; surprise as above
 hold_last  the last seen position, held
 elman      an Elman RNN without PB (100 units), trained on the same data and budget
 gru        a GRU of about the HP-RNNPB's parameter count (40 units), same data and budget
+kalman_cv_ constant velocity on the waypoints in event time (:class:`EventTime` around a
+event      ``kalman_cv``): it steps when the network steps and moves along the learned profile
+           in between (the paper timing; on the smooth one it steps every step)
+template   the nearest training recording, time-aligned to the visible history
+           (:class:`TemplateTracker`), in event time on the paper timing
 ========== ===================================================================================
 
 The Kalman filters track the position of the colour layer last seen (a colour change alone
@@ -24,6 +29,7 @@ error (``kalman_cv``, ``kalman_ca``) and by maximum likelihood (``kalman_cv_ml``
 from __future__ import annotations
 
 import itertools
+from collections import deque
 from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
@@ -34,17 +40,21 @@ import numpy as np
 from hprnnpb.baselines.predictor import RecurrentPredictor
 from hprnnpb.baselines.streaming import StreamingPredictor
 from hprnnpb.inference.online import OnlineRecognizer
-from hprnnpb.inference.timing import dwell_timing_of
+from hprnnpb.inference.timing import DwellTiming, dwell_timing_of, phase_tracker_for
 
 __all__ = [
+    "EVENT_METHODS",
     "EXTRA_METHODS",
     "METHODS",
+    "EventTime",
     "HoldLast",
     "KalmanTracker",
     "OnlineHPRNNPB",
     "RNNTracker",
     "Step",
+    "TemplateTracker",
     "Tracker",
+    "tune_event_kalman",
     "tune_kalman",
 ]
 
@@ -52,6 +62,8 @@ __all__ = [
 METHODS: tuple[str, ...] = ("hprnnpb", "kalman_cv", "kalman_ca", "hold_last", "elman", "gru")
 #: The Kalman filters again with their noise set by maximum likelihood (see tune_kalman).
 EXTRA_METHODS: tuple[str, ...] = ("kalman_cv_ml", "kalman_ca_ml")
+#: Methods that run in the forward model's event time where it has one.
+EVENT_METHODS: tuple[str, ...] = ("kalman_cv_event", "template")
 
 
 @dataclass(frozen=True)
@@ -217,6 +229,118 @@ class RNNTracker(Tracker):
         return Step(estimate, nxt, surprise)
 
 
+class EventTime(Tracker):
+    """Run ``inner`` in event time: it sees one row a cycle, at the stream's phase 0 (a move's
+    start, found by a :class:`~hprnnpb.inference.timing.PhaseTracker`), and its prediction of
+    the next such row is the next waypoint; the rows in between move along the timing's
+    profile towards it, as :class:`~hprnnpb.baselines.streaming.StreamingPredictor` moves a
+    network's. While the ball is hidden, ``inner`` is given ``None`` (it extrapolates) and the
+    estimate follows the profile. ``timing=None``: ``inner`` steps every step.
+
+    :param surprise: the squared error of each seen row against the prediction made for it.
+    """
+
+    def __init__(self, inner: Tracker, timing: DwellTiming | None, name: str) -> None:
+        self.inner, self.timing, self.name = inner, timing, name
+        self._phase = phase_tracker_for(timing)
+
+    def reset(self) -> None:
+        self.inner.reset()
+        if self._phase is not None:
+            self._phase.reset()
+        self._next: np.ndarray | None = None
+        self._waypoint = self._start = None
+
+    def step(self, row: np.ndarray | None) -> Step:
+        if self.timing is None or self._phase is None:
+            return self.inner.step(row)
+        self._phase.observe(row)
+        j = self._phase.phase
+        self._phase.advance()
+        if row is None and self._next is None:
+            return self.inner.step(None)
+        surprise = 0.0
+        if row is not None and self._next is not None:
+            surprise = float(((np.asarray(row, float) - self._next) ** 2).sum())
+        estimate = np.array(self._next if row is None else row, dtype=float)
+        if j == 0 or self._waypoint is None:
+            self._waypoint = self.inner.step(row).next
+            self._start = estimate
+        self._next = self.timing.along(estimate, j, self._waypoint, self._start)
+        return Step(estimate, self._next.copy(), surprise)
+
+
+class TemplateTracker(Tracker):
+    """The nearest training recording, time-aligned to the visible history.
+
+    At each seen step every window of ``history`` consecutive rows of every recording is
+    compared with the last ``history`` steps of the stream (the seen ones only; squared
+    error); the best (recording, time) is the alignment. The estimate and the next row are that
+    recording's rows from there on, one row a step (a hidden stretch advances the alignment,
+    wrapping back ``period`` rows at a recording's end).
+
+    :param recordings: the training recordings, (T_i, 2k) rows each (event rows in event
+        time).
+    :param history: rows compared (including hidden steps, which count for nothing).
+    :param period: rows after which the recordings repeat (two loops, where an open curve
+        sweeps back on every second loop).
+    """
+
+    name = "template"
+
+    def __init__(self, recordings: Sequence[np.ndarray], history: int, period: int) -> None:
+        self.history, self.period = int(history), int(period)
+        self._recordings = [np.asarray(r, float) for r in recordings]
+        windows, where = [], []
+        for i, rec in enumerate(self._recordings):
+            if len(rec) < self.history + 1:
+                continue
+            view = np.lib.stride_tricks.sliding_window_view(rec, self.history, axis=0)
+            windows.append(view.transpose(0, 2, 1))  # (n, history, 2k): window ending at t
+            where += [(i, t) for t in range(self.history - 1, len(rec))]
+        if not windows:
+            raise ValueError(f"no recording is longer than history={history} rows")
+        self._windows = np.concatenate(windows)
+        self._where = where
+        self.width = self._windows.shape[-1]
+        self.reset()
+
+    def reset(self) -> None:
+        self._seen: deque[np.ndarray | None] = deque(maxlen=self.history)
+        self._at: tuple[int, int] | None = None
+
+    def _row(self, k: int) -> np.ndarray:
+        i, t = self._at  # type: ignore[misc]
+        rec = self._recordings[i]
+        t += k
+        while t >= len(rec):
+            t -= self.period
+        return rec[max(t, 0)]
+
+    def _align(self) -> None:
+        rows = list(self._seen)
+        n = len(rows)
+        mask = np.array([r is not None for r in rows], dtype=float)
+        hist = np.stack([np.zeros(self.width) if r is None else r for r in rows])
+        diff = self._windows[:, self.history - n :, :] - hist
+        cost = np.einsum("wtk,t->w", diff**2, mask)
+        self._at = self._where[int(np.argmin(cost))]
+        self._k = 0
+
+    def step(self, row: np.ndarray | None) -> Step:
+        self._seen.append(None if row is None else np.asarray(row, float))
+        if row is not None:
+            surprise = (
+                0.0 if self._at is None else float(((row - self._row(self._k + 1)) ** 2).sum())
+            )
+            self._align()
+            return Step(np.asarray(row, float), self._row(1), surprise)
+        if self._at is None:
+            return Step(np.zeros(self.width), np.zeros(self.width), 0.0)
+        self._k += 1
+        return Step(self._row(self._k), self._row(self._k + 1), 0.0)
+
+
 def fill_in_rmse(
     tracker: Tracker,
     streams: Sequence[tuple[np.ndarray, np.ndarray]],
@@ -287,3 +411,22 @@ def tune_kalman(
             "fill_in_rmse_px": fill_in_rmse(KalmanTracker(order, q, r, width), streams, scale),
         }
     return best
+
+
+def tune_event_kalman(
+    streams: Sequence[tuple[np.ndarray, np.ndarray]],
+    scale: np.ndarray,
+    width: int,
+    timing: DwellTiming | None,
+    qs: Sequence[float] = (1e-6, 1e-5, 1e-4, 1e-3, 1e-2, 3e-2),
+    rs: Sequence[float] = (1e-3, 3e-3, 1e-2, 3e-2, 1e-1),
+) -> dict[str, dict[str, float]]:
+    """``kalman_cv_event``'s noise: the lowest fill-in RMSE on the gaps cut into the
+    pretraining episodes, with the filter stepping on the waypoints (:class:`EventTime`;
+    every step where ``timing`` is ``None``, where it is ``kalman_cv`` again)."""
+    fill = []
+    for q, r in itertools.product(qs, rs):
+        tracker = EventTime(KalmanTracker(2, q, r, width), timing, "kalman_cv_event")
+        fill.append((fill_in_rmse(tracker, streams, scale), q, r))
+    rmse, q, r = min(fill)
+    return {"kalman_cv_event": {"q": q, "r": r, "tuning": "fill-in", "fill_in_rmse_px": rmse}}

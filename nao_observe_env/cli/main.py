@@ -71,7 +71,8 @@ def _recipe_note(name: str) -> str:
 
 
 def _parser() -> argparse.ArgumentParser:
-    from nao_observe_env.training.pretrain import LOOPS, PER_CLASS
+    from nao_observe_env.geometry.family import FAMILIES
+    from nao_observe_env.training.pretrain import FAMILY_MOVEMENTS, LOOPS, PER_CLASS
 
     parser = command_parser("nao-observe", __doc__, version=__version__)
     sub = parser.add_subparsers(dest="command", required=True)
@@ -127,6 +128,31 @@ def _parser() -> argparse.ArgumentParser:
         default="auto",
         help="train on the waypoints of a move-then-hold timing learned from the data "
         "(hprnnpb.inference.timing): auto where the data have a dwell, on (required), off",
+    )
+    pre.add_argument(
+        "--family",
+        choices=FAMILIES,
+        default=None,
+        help="also train on members of this movement family (nao_observe_env.geometry.family); "
+        "the model then serves envs with any primitive",
+    )
+    pre.add_argument(
+        "--movements",
+        type=int_type(1),
+        default=FAMILY_MOVEMENTS,
+        help="--family: training members (seeds 0..N-1)",
+    )
+    pre.add_argument(
+        "--family-per-class",
+        type=int_type(1),
+        default=1,
+        help="--family: episodes per member x colour",
+    )
+    pre.add_argument(
+        "--network",
+        type=_json_object,
+        default=None,
+        help="HPConfig fields as JSON, e.g. '{\"n_pb_ventral\": 3}' (default: the recipe's)",
     )
     pre.add_argument("--quiet", action="store_true", help="no progress bars")
     add_config_options(
@@ -219,7 +245,7 @@ def _record(args: argparse.Namespace) -> None:
 
 
 def _pretrain(args: argparse.Namespace, argv: Sequence[str] | None) -> None:
-    from nao_observe_env.training.pretrain import RECIPES, env_settings, pretrain
+    from nao_observe_env.training.pretrain import RECIPES, FamilySpec, env_settings, pretrain
 
     words = sys.argv[1:] if argv is None else list(argv)
     recipe = RECIPES[env_settings(args.env_id, args.env_kwargs).timing][0]
@@ -237,6 +263,10 @@ def _pretrain(args: argparse.Namespace, argv: Sequence[str] | None) -> None:
         progress=not args.quiet,
         command="nao-observe " + " ".join(shlex.quote(w) for w in words),
         event_time={"auto": None, "on": True, "off": False}[args.event_time],
+        network=args.network,
+        family=None
+        if args.family is None
+        else FamilySpec(args.family, args.movements, args.family_per_class),
     )
     r = result.fit_result
     print(

@@ -20,7 +20,7 @@ from nao_observe_env.envs.settings import OBS_MODES, PRESENTERS, VISIONS, EnvSet
 from nao_observe_env.geometry.colours import get_colour
 from nao_observe_env.geometry.episode import VIOLATIONS, EpisodePlan, plan_episode
 from nao_observe_env.geometry.nao_facts import BOTTOM_CAMERA
-from nao_observe_env.geometry.primitives import PRIMITIVES
+from nao_observe_env.geometry.primitives import get_primitive
 from nao_observe_env.sim.scene import BallView, NaoScene
 from nao_observe_env.vision.detector import Detection, detect, draw_detections, encode
 
@@ -272,7 +272,10 @@ class NaoObserveEnv(gym.Env[Any, np.ndarray]):
         if primitive is None:
             primitive = self.primitives[int(rng.integers(len(self.primitives)))]
         else:
-            check_choice("options['primitive']", primitive, sorted(PRIMITIVES))
+            try:
+                primitive = get_primitive(primitive).name
+            except ValueError as err:
+                raise ValueError(f"options['primitive']: {err}") from None
         colour = options.get("colour")
         if colour is None:
             colour = self.colours[int(rng.integers(len(self.colours)))]

@@ -149,12 +149,22 @@ def register_primitive(
 
 
 def get_primitive(name: str) -> Primitive:
-    """Look up a primitive; a ``ValueError`` lists the known names if ``name`` is unknown."""
+    """Look up a primitive; a ``ValueError`` lists the known names if ``name`` is unknown.
+
+    A member of a movement family (``"mixed-7"``, :mod:`nao_observe_env.geometry.family`)
+    is made and registered the first time it is asked for.
+    """
     try:
         return PRIMITIVES[name]
     except (KeyError, TypeError):
+        from nao_observe_env.geometry.family import member, parse_member  # family uses this module
+
+        parsed = parse_member(name)
+        if parsed is not None:
+            return register_primitive(name, member(*parsed))
         raise ValueError(
-            f"unknown primitive {name!r}; known primitives: {sorted(PRIMITIVES)}"
+            f"unknown primitive {name!r}; known primitives: {sorted(PRIMITIVES)} and the "
+            "members of a movement family, such as 'mixed-0' (nao_observe_env.geometry.family)"
         ) from None
 
 

@@ -22,6 +22,7 @@ from typing import Any
 
 import gymnasium as gym
 
+from hpcommon.checks import check_choice, check_int
 from hpcommon.files import atomic_write_bytes
 from hprnnpb import HPRNNPB, FitConfig, FitResult, HPConfig, SequenceDataset, fit, load, save
 from hprnnpb.baselines.files import save_predictor
@@ -33,15 +34,20 @@ from hprnnpb.nn.threads import torch_threads
 from hprnnpb.training.fit import checkpoint_keywords
 from nao_observe_env.envs.env import NaoObserveEnv
 from nao_observe_env.envs.settings import EnvSettings
+from nao_observe_env.geometry.family import FAMILIES, member_names
 from nao_observe_env.training.record import record_dataset
 
 __all__ = [
     "BASELINE_SIZES",
+    "FAMILY_MOVEMENTS",
     "RECIPES",
+    "FamilySpec",
     "PretrainResult",
     "add_stream_means",
+    "baseline_out",
     "data_path",
     "env_settings",
+    "family_of",
     "pretrain",
     "record_forward_data",
 ]
@@ -71,6 +77,8 @@ RECIPES: dict[str, tuple[FitConfig, dict[str, Any]]] = {
 BASELINE_SIZES: dict[str, int] = {"elman": 100, "gru": 40}
 #: Episodes recorded per primitive x colour, and loops per episode.
 PER_CLASS, LOOPS = 3, 3
+#: Training members of a movement family in ``nao-observe pretrain --family`` by default.
+FAMILY_MOVEMENTS = 24
 
 
 def env_settings(env_id: str, env_kwargs: dict[str, Any] | None = None) -> EnvSettings:
@@ -85,6 +93,35 @@ def env_settings(env_id: str, env_kwargs: dict[str, Any] | None = None) -> EnvSe
         env.close()
 
 
+@dataclass(frozen=True)
+class FamilySpec:
+    """Pretraining on a movement family (:mod:`nao_observe_env.geometry.family`).
+
+    :param name: one of :data:`~nao_observe_env.geometry.family.FAMILIES`.
+    :param movements: how many training members (seeds 0..movements-1) join the env's own
+        primitives (the paper's cosine and square by default).
+    :param per_class: episodes recorded per member x colour.
+    """
+
+    name: str
+    movements: int = FAMILY_MOVEMENTS
+    per_class: int = 1
+
+    def __post_init__(self) -> None:
+        check_choice("family", self.name, FAMILIES)
+        check_int("movements", self.movements, 1)
+        check_int("family per_class", self.per_class, 1)
+
+    @property
+    def members(self) -> tuple[str, ...]:
+        """The training members' primitive names."""
+        return member_names(self.name, self.movements, use="train")
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON form, as recorded in a checkpoint's ``metadata["data"]["family"]``."""
+        return {"name": self.name, "movements": self.movements, "per_class": self.per_class}
+
+
 def record_forward_data(
     settings: EnvSettings,
     *,
@@ -92,26 +129,36 @@ def record_forward_data(
     loops: int = LOOPS,
     seed: int = 0,
     progress: bool = True,
+    family: FamilySpec | None = None,
 ) -> SequenceDataset:
-    """Head-still, occlusion-free episodes of every primitive x colour of ``settings``."""
-    return record_dataset(
-        primitives=settings.primitives,
-        colours=settings.colours,
-        per_class=per_class,
-        timing=settings.timing,
-        dt=settings.dt,
-        loops=loops,
-        vision=settings.vision,
-        resolution=settings.resolution,
-        seed=seed,
-        progress=progress,
-        env_kwargs={
-            "speed": settings.speed,
-            "noise_std": settings.noise_std,
-            "layout": settings.layout,
-            "presenter": settings.presenter,
-        },
-    )
+    """Head-still, occlusion-free episodes of every primitive x colour of ``settings``, and
+    with ``family`` also ``family.per_class`` of every training member x colour (seeded by
+    ``seed + 1``)."""
+
+    def record(primitives: tuple[str, ...], count: int, data_seed: int) -> SequenceDataset:
+        return record_dataset(
+            primitives=primitives,
+            colours=settings.colours,
+            per_class=count,
+            timing=settings.timing,
+            dt=settings.dt,
+            loops=loops,
+            vision=settings.vision,
+            resolution=settings.resolution,
+            seed=data_seed,
+            progress=progress,
+            env_kwargs={
+                "speed": settings.speed,
+                "noise_std": settings.noise_std,
+                "layout": settings.layout,
+                "presenter": settings.presenter,
+            },
+        )
+
+    data = record(settings.primitives, per_class, seed)
+    if family is not None:
+        data = data.concat(record(family.members, family.per_class, seed + 1))
+    return data
 
 
 def add_stream_means(path: str | os.PathLike, command: str | None = None) -> dict[str, Any]:
@@ -133,6 +180,7 @@ def add_stream_means(path: str | os.PathLike, command: str | None = None) -> dic
         loops=meta["data"]["loops"],
         seed=meta["data"]["seed"],
         progress=False,
+        family=family_of(meta),
     )
     timing = dwell_timing_of(meta)
     rows = [s if timing is None else timing.event_rows(s) for s in data.sequences]
@@ -144,6 +192,22 @@ def add_stream_means(path: str | os.PathLike, command: str | None = None) -> dic
     meta["stream_means_command"] = command or " ".join(shlex.quote(a) for a in sys.argv)
     save(path, checkpoint.model, checkpoint.fit_result, metadata=meta)
     return means
+
+
+def family_of(meta: dict[str, Any]) -> FamilySpec | None:
+    """The movement family a checkpoint made by :func:`pretrain` was trained on (its
+    metadata), or ``None``."""
+    spec = meta.get("data", {}).get("family")
+    return None if spec is None else FamilySpec(**spec)
+
+
+def baseline_out(out: str | os.PathLike, kind: str, timing: str) -> Path:
+    """Where :func:`pretrain` writes baseline ``kind`` beside the forward model ``out``:
+    ``forward_<suffix>.pt`` -> ``<kind>_<suffix>.pt``, any other name ->
+    ``<kind>_<timing>.pt``."""
+    out = Path(out)
+    suffix = out.stem[len("forward_") :] if out.stem.startswith("forward_") else timing
+    return out.with_name(f"{kind}_{suffix}.pt")
 
 
 def data_path(out: str | os.PathLike) -> Path:
@@ -163,11 +227,14 @@ def _recorded(
     progress: bool,
     *,
     keep: bool,
+    family: FamilySpec | None,
 ) -> SequenceDataset:
     """The pretraining episodes: recorded, or (a resumed run) read back from
     :func:`data_path` when they were recorded with the same settings; with ``keep``
     (checkpoints on) they are written there, so a resume does not record them again."""
     want = {"env": settings.metadata(), "per_class": per_class, "loops": loops, "seed": seed}
+    if family is not None:
+        want["family"] = family.to_dict()
     want = json.loads(json.dumps(want))  # plain JSON types, as read back
     stored = data_path(out)
     record = stored.with_suffix(".json")
@@ -178,7 +245,7 @@ def _recorded(
         except (OSError, ValueError):
             pass  # damaged: record again
     data = record_forward_data(
-        settings, per_class=per_class, loops=loops, seed=seed, progress=progress
+        settings, per_class=per_class, loops=loops, seed=seed, progress=progress, family=family
     )
     if keep:
         data.save(stored)
@@ -215,15 +282,17 @@ def pretrain(
     progress: bool = True,
     command: str | None = None,
     event_time: bool | None = None,
+    family: FamilySpec | None = None,
 ) -> PretrainResult:
     """Record, train and save a forward model for ``env_id`` (and optionally baselines).
 
-    :param out: the checkpoint (``.pt``); baselines go beside it as ``elman_<timing>.pt``
-        and ``gru_<timing>.pt``; a training checkpoint as ``<out>.resume.pt``.
+    :param out: the checkpoint (``.pt``); baselines go beside it (:func:`baseline_out`:
+        ``forward_smooth.pt`` -> ``elman_smooth.pt``, ``gru_smooth.pt``); a training
+        checkpoint as ``<out>.resume.pt``.
     :param config: the :class:`~hprnnpb.FitConfig` (default: the env timing's recipe in
         :data:`RECIPES`).
-    :param network: :class:`~hprnnpb.HPConfig` fields other than ``n_features`` (default:
-        the recipe's).
+    :param network: :class:`~hprnnpb.HPConfig` fields other than ``n_features``, over the
+        recipe's (for example ``{"n_pb_ventral": 3}``).
     :param checkpoint_every: write a resumable training checkpoint every N epochs.
     :param resume: continue an interrupted run from ``<out>.resume.pt``.
     :param command: the command line recorded in the metadata (default: ``sys.argv``).
@@ -234,6 +303,10 @@ def pretrain(
         profile in between. ``None`` (default): wherever the data have
         a dwell (the ``"paper"`` timing; not ``"smooth"``); ``True`` raises if they have
         none.
+    :param family: also train on the members of a movement family (:class:`FamilySpec`).
+        The model then serves envs with any primitive (the wrapper's compatibility check
+        skips the primitives for it), and its metadata records the family under
+        ``metadata["data"]["family"]`` and ``metadata["env"]["family"]``.
     """
     out = Path(out)
     if out.suffix != ".pt":
@@ -241,10 +314,12 @@ def pretrain(
     settings = env_settings(env_id, env_kwargs)
     recipe_config, recipe_network = RECIPES[settings.timing]
     config = recipe_config if config is None else config
-    network = recipe_network if network is None else network
-    data = _recorded(
-        settings, out, per_class, loops, data_seed, progress, keep=bool(checkpoint_every or resume)
+    # checked before anything is recorded
+    hp = HPConfig.from_dict(
+        {**recipe_network, **dict(network or {}), "n_features": len(settings.colours)}
     )
+    keep = bool(checkpoint_every or resume)
+    data = _recorded(settings, out, per_class, loops, data_seed, progress, keep=keep, family=family)
     timing = None if event_time is False else fit_dwell_timing(data.sequences)
     if event_time and timing is None:
         raise ValueError(
@@ -253,7 +328,6 @@ def pretrain(
         )
     train_rows = [s if timing is None else timing.event_rows(s) for s in data.sequences]
     with torch_threads(1):  # tiny networks: one thread (hprnnpb.nn.threads), for the baselines too
-        hp = HPConfig(n_features=data.n_features, **dict(network))
         model = HPRNNPB(hp, seed=config.seed)
         result = fit(
             model,
@@ -264,11 +338,15 @@ def pretrain(
             **checkpoint_keywords(out, checkpoint_every, resume),
         )
         recorded = settings.replace(loops=loops, occlusion=None, violation="none")
+        env_meta = recorded.metadata()
+        if family is not None:
+            env_meta["primitives"] = [*env_meta["primitives"], *family.members]
+            env_meta["family"] = family.name
         metadata = {
             "kind": "forward_model",
             "env_id": env_id,
             "env_kwargs": dict(env_kwargs or {}),
-            "env": recorded.metadata(),
+            "env": env_meta,
             "features": list(data.features),
             "data": {
                 "per_class": per_class,
@@ -278,6 +356,7 @@ def pretrain(
                 "steps": int(data.lengths.sum()),
                 "trained_rows": sum(len(r) for r in train_rows),
                 "frame": "reference head pose (head still)",
+                "family": None if family is None else family.to_dict(),
             },
             "network": hp.to_dict(),
             "fit": config.to_dict(),
@@ -295,7 +374,7 @@ def pretrain(
                 )
                 done = fit_predictor(net, train_rows, config, progress=progress)
                 written[kind] = save_predictor(
-                    out.with_name(f"{kind}_{settings.timing}.pt"),
+                    baseline_out(out, kind, settings.timing),
                     net,
                     {
                         **metadata,

@@ -7,7 +7,9 @@ speed, colour order and scene layout, and primitives among the trained ones (``l
 recorded, not checked: longer episodes repeat the same loop). ``allow_new_primitives=True``
 drops the last check, for experiments on movements the model never saw (such as
 ``NaoObserveTrackingLong-v0``'s circle): the online recogniser then looks for the PB values
-that explain the new movement best, which may still predict it poorly.
+that explain the new movement best, which may still predict it poorly. A model pretrained on
+a movement family (``nao-observe pretrain --family NAME``) serves any primitive without it:
+it was made for movements it never saw; every other setting is still checked.
 """
 
 from __future__ import annotations
@@ -54,6 +56,8 @@ def compatibility_errors(
     """What differs between a checkpoint's env metadata and ``settings`` (empty: fits).
 
     :param allow_new_primitives: do not require the env's primitives to be trained ones.
+        A model pretrained on a movement family (``trained["family"]``, ``nao-observe
+        pretrain --family``) never requires it: it exists to serve new movements.
     """
     env = settings.metadata()
     errors = []
@@ -63,7 +67,7 @@ def compatibility_errors(
         elif not _close(trained[key], env[key]):
             errors.append(f"{key}: checkpoint {trained[key]!r}, env {env[key]!r}")
     missing = sorted(set(settings.primitives) - set(trained.get("primitives", [])))
-    if missing and not allow_new_primitives:
+    if missing and not allow_new_primitives and not trained.get("family"):
         errors.append(
             f"primitives: the env draws {missing}, the checkpoint was trained on "
             f"{trained.get('primitives')!r} (allow_new_primitives=True serves new ones)"
