@@ -105,7 +105,15 @@ def run(out: str | Path, occlusion_benchmark: bool = True) -> dict[str, Any]:
     occlusion = None
     if occlusion_benchmark:
         # another benchmark: run as its own command, read from its JSON
-        command = [sys.executable, "-m", "benchmarks.occlusion", "--quick", "--novel", "off", "--out"]
+        command = [
+            sys.executable,
+            "-m",
+            "benchmarks.occlusion",
+            "--quick",
+            "--novel",
+            "off",
+            "--out",
+        ]
         subprocess.run([*command, str(out)], check=True)
         data = json.loads((Path(out) / "occlusion.json").read_text())
         occlusion = {

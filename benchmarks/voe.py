@@ -20,6 +20,7 @@ Writes ``voe.json`` (``{"auc": {kind: x}, "kalman_auc": {kind: x}, "pairs": n}``
 
 from __future__ import annotations
 
+import argparse
 import json
 import time
 from collections.abc import Sequence
@@ -31,6 +32,7 @@ import torch
 from benchmarks.common.report import Report, machine_meta, md_table, plt
 from benchmarks.common.streams import Stream, record_stream
 from benchmarks.common.trackers import KalmanTracker, Tracker
+from benchmarks.occlusion import held_out_movements
 from hpcommon.options import command_parser
 from hpcommon.progress import progress_bar
 from hprnnpb import load
@@ -90,7 +92,11 @@ def predictions(recognizer: OnlineRecognizer, stream: Stream) -> list[Prediction
 
 
 def run(
-    pairs: int, kalman: dict[str, Any], quick: bool = False, first_seed: int = FIRST_SEED
+    pairs: int,
+    kalman: dict[str, Any],
+    quick: bool = False,
+    first_seed: int = FIRST_SEED,
+    primitives: Sequence[str] | None = None,
 ) -> dict[str, Any]:
     """Score ``pairs`` episode pairs per kind: the HP-RNNPB's surprise (whole, its "what" and
     "where" parts, and under each lesion) and the Kalman filter's: the payload of voe.json.
@@ -99,14 +105,19 @@ def run(
     :param kalman: the CV Kalman filter's ``q``, ``r`` and where they came from (``source``).
     :param quick: recorded as the run's mode.
     :param first_seed: the first pair's seed (development runs use others than the report's).
+    :param primitives: the movements (default: the env id's); with others, the shipped model
+        that fits the rest of the settings serves them (``allow_new_primitives``), and both
+        episodes of a pair show the same new movement.
 
     :return: The payload, with ``_example`` (the first pair's streams, surprises and PB
         traces, for the figures; not JSON) that :func:`main` drops before writing.
     """
     t0 = time.perf_counter()
     env_kwargs = {**ENV_KWARGS[ENV_ID], "vision": "analytic"}
+    if primitives is not None:
+        env_kwargs["primitives"] = tuple(primitives)
     env = NaoObserveEnv(**env_kwargs)
-    fm = load(find_forward_model(env.settings))
+    fm = load(find_forward_model(env.settings, allow_new_primitives=primitives is not None))
     recognizers = {
         lesion: OnlineRecognizer.from_checkpoint(fm, lesion=None if lesion == "none" else lesion)
         for lesion in LESIONS
@@ -128,7 +139,7 @@ def run(
         for i, kind in progress_bar(jobs, desc="voe"):
             seed = first_seed + i
             options = {
-                "primitive": env.primitives[i % 2],
+                "primitive": env.primitives[i % len(env.primitives)],
                 "colour": env.colours[(i // 2) % 2],
                 "violation": kind,
             }
@@ -171,7 +182,11 @@ def run(
         "pairs": pairs,
         "first_seed": first_seed,
         "scores": scores,
-        "forward_model": {"command": fm.metadata.get("command")},
+        "forward_model": {
+            "command": fm.metadata.get("command"),
+            "family": (fm.metadata.get("data") or {}).get("family"),
+        },
+        "movements": list(env.primitives),
         "kalman": kalman,
         "dissociation": dissociation,
     }
@@ -299,9 +314,30 @@ def markdown(payload: dict[str, Any], fig: str, dissociation: dict[str, str] | N
             "",
             f"![surprise]({fig})",
             "",
+            *_novel_text(payload),
             *_dissociation_text(payload, dissociation or {}),
         ]
     )
+
+
+def _novel_text(payload: dict[str, Any]) -> list[str]:
+    novel = payload.get("novel")
+    if not novel:
+        return []
+    rows = [[k, f"{novel['auc'][k]:.3f}", f"{novel['kalman_auc'][k]:.3f}"] for k in KINDS]
+    return [
+        "## Held-out movements",
+        "",
+        f"{novel['pairs']} pairs per kind again, on movements no model was trained on ("
+        + ", ".join(f"`{m}`" for m in novel["movements"])
+        + "). Both episodes of a pair show the same new movement, so a high AUC means the "
+        "violation surprised the model, not the movement's being new.",
+        "",
+        md_table(["violation", "HP-RNNPB AUC", "Kalman CV AUC"], rows),
+        "",
+        md_table(["goal", "met"], [[g, v] for g, v in novel["goals"].items()]),
+        "",
+    ]
 
 
 def _dissociation_text(payload: dict[str, Any], figs: dict[str, str]) -> list[str]:
@@ -411,11 +447,28 @@ def main(argv: Sequence[str] | None = None) -> int:
         help="CV Kalman q (default: the tuned value in OUT/occlusion.json, else 1e-3)",
     )
     parser.add_argument("--kalman-r", type=float, default=None, help="CV Kalman r (see --kalman-q)")
+    parser.add_argument(
+        "--novel",
+        action=argparse.BooleanOptionalAction,
+        default=True,
+        help="also score pairs on held-out movements (benchmarks.occlusion.held_out_movements)",
+    )
     args = parser.parse_args(argv)
     torch.set_num_threads(1)
     pairs = args.pairs or (10 if args.quick else 40)
     kalman = kalman_setting(args.out, args.kalman_q, args.kalman_r)
     payload = run(pairs, kalman, quick=args.quick)
+    if args.novel:
+        family = (payload["forward_model"]["family"] or {}).get("name", "mixed")
+        movements = held_out_movements(family)
+        new = run(pairs, kalman, quick=args.quick, primitives=movements)
+        payload["novel"] = {
+            "auc": new["auc"],
+            "kalman_auc": new["kalman_auc"],
+            "movements": movements,
+            "pairs": pairs,
+            "goals": {f"auc_{k}_ge_0.95": new["auc"][k] >= 0.95 for k in KINDS},
+        }
     report = Report("voe", args.out)
     fig = figure(report, payload)
     figs = dissociation_figures(report, payload)
@@ -426,6 +479,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     print("kalman_auc: " + ", ".join(f"{k} {v:.3f}" for k, v in payload["kalman_auc"].items()))
     for name, aucs in payload["dissociation"]["lesion"].items():
         print(f"lesion {name}: " + ", ".join(f"{k} {v:.3f}" for k, v in aucs.items()))
+    if "novel" in payload:
+        novel = payload["novel"]["auc"]
+        print("novel auc: " + ", ".join(f"{k} {v:.3f}" for k, v in novel.items()))
     print(f"Report: {path}")
     return 0
 

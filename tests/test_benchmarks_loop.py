@@ -3,6 +3,7 @@ variants) and write their reports with the JSON keys other tools read."""
 
 from __future__ import annotations
 
+import itertools
 import json
 from pathlib import Path
 
@@ -10,7 +11,13 @@ import numpy as np
 import pytest
 
 from benchmarks import demo, occlusion, soak, tracking, voe
-from benchmarks.common.trackers import METHODS, HoldLast, KalmanTracker
+from benchmarks.common.trackers import (
+    METHODS,
+    EventTime,
+    HoldLast,
+    KalmanTracker,
+    TemplateTracker,
+)
 from benchmarks.sweep import main as sweep
 
 
@@ -20,7 +27,24 @@ def test_occlusion_quick(tmp_path: Path) -> None:
     T = data["timings"]["smooth"]
     assert data["episodes"] == T["episodes"] == 8  # 4 classes x 2 head conditions
     for key in ("rmse_hidden_px", "rmse_visible_px", "by_window_s", "error_vs_steps"):
-        assert set(T[key]) >= set(METHODS)
+        assert set(T[key]) == set(occlusion.ALL_METHODS)
+    # the best Kalman filter of each column is the lowest of the variants
+    bk = T["best_kalman"]["hidden"]
+    assert bk["rmse_px"] == min(T["rmse_hidden_px"][m] for m in occlusion.KALMANS)
+    assert T["rmse_hidden_px"][bk["method"]] == bk["rmse_px"]
+    # the novel part: held-out movements, the same keys
+    novel = data["novel"]
+    assert novel["movements"] == ["circle", "figure_eight"] and novel["use"] == "test"
+    N = novel["timings"]["smooth"]
+    assert set(N) >= set(T) - {"goals"} and set(N["goals"]) == {
+        "hidden_le_0.8_gru",
+        "hidden_le_half_best_kalman",
+        "moving_le_0.8_gru",
+        "moving_le_half_best_kalman",
+    }
+    assert N["episodes"] == 8  # 2 movements x 2 colours x 2 head conditions
+    assert (tmp_path / "occlusion_novel_episode_smooth.png").exists()
+    assert "# Movements the models never saw" in (tmp_path / "occlusion.md").read_text()
     assert set(T["by_window_s"]["hprnnpb"]) == {"1", "2", "4", "8"}
     assert len(T["error_vs_steps"]["gru"]) == 40
     assert set(T["head_moving"]["rmse_hidden_px"]) >= set(METHODS)
@@ -31,11 +55,14 @@ def test_occlusion_quick(tmp_path: Path) -> None:
 def test_occlusion_quick_paper_timing_meets_its_goals(tmp_path: Path) -> None:
     """The shipped paper-timing model runs in event time (hprnnpb.inference.timing): it fills in at
     under half the constant-velocity Kalman filter's error (every step, it held still)."""
-    assert occlusion.main(["--quick", "--timings", "paper", "--out", str(tmp_path)]) == 0
+    args = ["--quick", "--timings", "paper", "--novel", "off", "--out", str(tmp_path)]
+    assert occlusion.main(args) == 0
     T = json.loads((tmp_path / "occlusion.json").read_text())["timings"]["paper"]
     hidden = T["rmse_hidden_px"]
     assert hidden["hprnnpb"] <= 0.5 * hidden["kalman_cv"], hidden
-    assert all(T["goals"].values()), T["goals"]
+    goals = T["goals"]
+    against_kalman = ("hidden_le_half_best_kalman", "moving_le_half_best_kalman")
+    assert all(goals[g] for g in against_kalman), goals
 
 
 def test_voe_quick(tmp_path: Path) -> None:
@@ -75,6 +102,54 @@ def test_kalman_filters_predict_constant_motion() -> None:
     hold.reset()
     hold.step(np.array([0.3, 0.4, 0, 0]))
     assert hold.step(None).estimate[0] == 0.3
+
+
+def test_template_fills_in_a_recording_it_holds() -> None:
+    t = np.arange(200)
+    rec = np.stack([0.5 + 0.2 * np.sin(t / 7), 0.5 + 0.1 * np.cos(t / 5), 0 * t, 0 * t], 1)
+    other = rec[:, [2, 3, 0, 1]]  # the same path in the other colour layer
+    tracker = TemplateTracker([other, rec], history=12, period=70)
+    tracker.reset()
+    for row in rec[30:60]:
+        tracker.step(row)
+    hidden = [tracker.step(None) for _ in range(20)]
+    np.testing.assert_allclose([h.estimate for h in hidden], rec[60:80])
+    assert np.allclose(hidden[-1].next, rec[80])
+    # past a recording's end it wraps back one period
+    tracker.reset()
+    for row in rec[170:200]:
+        tracker.step(row)
+    np.testing.assert_allclose(tracker.step(None).estimate, rec[200 - 70])
+    with pytest.raises(ValueError, match="longer than history"):
+        TemplateTracker([rec[:5]], history=12, period=70)
+
+
+def test_event_time_steps_the_filter_on_the_waypoints() -> None:
+    from hprnnpb.inference.timing import DwellTiming
+
+    period = 5
+    profile = (0.0, 0.5, 1.0, 1.0, 1.0, 1.0)  # move in two steps, hold for three
+    timing = DwellTiming(period, profile, (1.0, 1.0, 0.0, 0.0, 0.0))
+    waypoints = np.stack([0.2 + 0.02 * np.arange(12), np.full(12, 0.5)], 1)
+    rows = []
+    for a, b in itertools.pairwise(waypoints):
+        for j in range(period):
+            uv = a + (b - a) * profile[j]
+            rows.append(np.r_[uv, 0.0, 0.0])
+    tracker = EventTime(KalmanTracker(2, q=1e-6, r=1e-4), timing, "kalman_cv_event")
+    tracker.reset()
+    for row in rows[:40]:
+        tracker.step(row)
+    # hidden: the filter extrapolates the waypoints' constant velocity and the rows follow
+    # the profile between them
+    est = [tracker.step(None).estimate[0] for _ in range(10)]
+    np.testing.assert_allclose(est, [r[0] for r in rows[40:50]], atol=2e-3)
+    plain = EventTime(KalmanTracker(2, q=1e-6, r=1e-4), None, "kalman_cv")
+    plain.reset()
+    kf = KalmanTracker(2, q=1e-6, r=1e-4)
+    kf.reset()
+    for row in rows[:10]:
+        np.testing.assert_array_equal(plain.step(row).next, kf.step(row).next)
 
 
 def test_tracking_quick(tmp_path: Path) -> None:

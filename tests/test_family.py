@@ -163,7 +163,9 @@ def test_a_family_model_serves_new_movements(family_model: Path) -> None:
         vision="analytic", timing="smooth", colours=("yellow",), primitives=("circle",)
     )
     assert compatibility_errors(meta["env"], new) == []
-    assert any("timing" in e for e in compatibility_errors(meta["env"], new.replace(timing="paper")))
+    assert any(
+        "timing" in e for e in compatibility_errors(meta["env"], new.replace(timing="paper"))
+    )
     paper_data = {k: v for k, v in meta["env"].items() if k != "family"}
     assert any("primitives" in e for e in compatibility_errors(paper_data, new))
     env = ForwardModelObservation(

@@ -7,6 +7,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from torch import no_grad as torch_no_grad
 
 from nao_observe_env.policies.episodes import run_episode
 from nao_observe_env.policies.tracking import (
@@ -145,6 +146,45 @@ def test_every_shipped_policy_fits_the_env_made_for_it() -> None:
         action, _ = policy.predict(obs, deterministic=True)
         assert env.action_space.contains(np.asarray(action, dtype=np.float32))
         env.close()
+
+
+def test_a_forward_policy_runs_with_the_model_it_was_trained_with(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """The shipped ``*_forward`` records name their forward model and its weights; the env
+    made for them uses that file, and a changed file is refused."""
+    import nao_observe_env.policies.tracking as tracking
+    from hprnnpb import load, save
+    from hprnnpb.io.checkpoint import weights_digest
+    from nao_observe_env.policies.tracking import forward_model_for, policy_metadata
+
+    for env_id in tracking.TRACKING_IDS:
+        record = policy_metadata("ppo_forward", env_id)
+        path = forward_model_for("ppo_forward", env_id)
+        assert path is not None and path.name == record["forward_model_file"]
+        assert weights_digest(load(path).model) == record["forward_model_weights"]
+        env = make_tracking_env("ppo_forward", env_id)
+        assert weights_digest(env.model) == record["forward_model_weights"]  # type: ignore[attr-defined]
+        env.close()
+    assert forward_model_for("ppo") is None and forward_model_for("recurrent_ppo") is None
+    # the same file name holding other weights (a models folder with the record copied)
+    env_id = tracking.ENV_ID
+    record = policy_metadata("ppo_forward", env_id)
+    path = forward_model_for("ppo_forward", env_id)
+    (tmp_path / "ppo_forward.json").write_text(json.dumps(record))
+    changed = tmp_path / record["forward_model_file"]
+    checkpoint = load(path)
+    with torch_no_grad():
+        next(checkpoint.model.parameters()).add_(1e-3)
+    save(changed, checkpoint.model, checkpoint.fit_result, metadata=checkpoint.metadata)
+    monkeypatch.setattr(tracking, "MODELS_DIR", tmp_path)
+    with pytest.raises(ValueError, match="other weights"):
+        forward_model_for("ppo_forward", env_id)
+    changed.unlink()
+    with pytest.raises(ValueError, match="not in"):
+        forward_model_for("ppo_forward", env_id)
+    with pytest.raises(ValueError, match="forward_model is for"):
+        make_tracking_env("ppo", forward_model=path)
 
 
 def test_policy_names_ids_and_their_envs() -> None:

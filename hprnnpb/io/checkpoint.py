@@ -23,6 +23,7 @@ key                 content
 
 from __future__ import annotations
 
+import hashlib
 import math
 import os
 from pathlib import Path
@@ -40,7 +41,16 @@ from hprnnpb.nn.pb import PB
 from hprnnpb.training.config import FitConfig
 from hprnnpb.training.result import FitResult
 
-__all__ = ["FORMAT", "VERSION", "Checkpoint", "CheckpointError", "load", "read_metadata", "save"]
+__all__ = [
+    "FORMAT",
+    "VERSION",
+    "Checkpoint",
+    "CheckpointError",
+    "load",
+    "read_metadata",
+    "save",
+    "weights_digest",
+]
 
 FORMAT = "hprnnpb-checkpoint"
 VERSION = 1
@@ -220,3 +230,14 @@ def load(path: str | os.PathLike, map_location: str | torch.device = "cpu") -> C
         raise CheckpointError(f"{path} is a damaged {_WHAT}: {type(exc).__name__}: {msg}") from None
     model.eval()
     return Checkpoint(model.to(map_location), result, meta)
+
+
+def weights_digest(model: HPRNNPB) -> str:
+    """SHA-256 of a network's weights (every tensor of its state dict, by name, as float64
+    bytes): the same for the same weights whatever the checkpoint's metadata, so a record can
+    say which network it was made with."""
+    h = hashlib.sha256()
+    for name, tensor in sorted(model.state_dict().items()):
+        h.update(name.encode())
+        h.update(tensor.detach().cpu().double().contiguous().numpy().tobytes())
+    return h.hexdigest()

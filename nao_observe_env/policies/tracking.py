@@ -58,6 +58,7 @@ __all__ = [
     "POLICIES",
     "TRACKING_IDS",
     "PController",
+    "forward_model_for",
     "frame_stack_of",
     "load_policy",
     "make_tracking_env",
@@ -144,8 +145,44 @@ def frame_stack_of(name: str, env_id: str = ENV_ID) -> int | None:
     return int(policy_metadata(name, env_id).get("frame_stack") or FRAME_STACK)
 
 
+def forward_model_for(name: str, env_id: str = ENV_ID) -> Path | None:
+    """The forward model the shipped policy ``name`` was trained with: the file its record
+    names (``forward_model_file``, in the package's models folder), checked against the
+    weights digest it records (``forward_model_weights``, :func:`hprnnpb.io.checkpoint.
+    weights_digest`). ``None`` for a policy without a forward model, or one whose record names
+    none (the wrapper's default then serves it).
+
+    :raises ValueError: when the named file is missing or holds other weights.
+    """
+    record = policy_metadata(name, env_id) if uses_forward_model(name) else {}
+    file = record.get("forward_model_file")
+    if not file:
+        return None
+    from hprnnpb.io.checkpoint import load, weights_digest
+
+    path = MODELS_DIR / str(file)
+    if not path.is_file():
+        raise ValueError(
+            f"the shipped policy {name!r} ({env_id}) was trained with the forward model "
+            f"{file}, which is not in {MODELS_DIR}"
+        )
+    want = record.get("forward_model_weights")
+    if want and weights_digest(load(path).model) != want:
+        raise ValueError(
+            f"the shipped policy {name!r} ({env_id}) was trained with other weights than "
+            f"{path.name} holds now (digest {want[:12]}...): retrain it with `nao-observe "
+            f"train-tracker {' '.join(train_flags(name))} --env-id {env_id} --ship`"
+        )
+    return path
+
+
 def make_tracking_env(
-    name: str, env_id: str = ENV_ID, *, frame_stack: int | None = None, **env_kwargs: Any
+    name: str,
+    env_id: str = ENV_ID,
+    *,
+    frame_stack: int | None = None,
+    forward_model: str | os.PathLike | None = None,
+    **env_kwargs: Any,
 ) -> gym.Env:
     """The tracking env that policy ``name`` expects on ``env_id``: wrapped with the shipped
     forward model (``*_forward``, ``p_forward``), stacked over K observations and flattened
@@ -156,6 +193,9 @@ def make_tracking_env(
         model serves the circle it never saw (``allow_new_primitives=True``).
     :param frame_stack: K for ``ppo_stack`` (default :func:`frame_stack_of`); refused for
         the others.
+    :param forward_model: the forward model's checkpoint for a ``*_forward`` policy
+        (default: the one the shipped policy was trained with, :func:`forward_model_for`,
+        else the wrapper's default).
     :param env_kwargs: go to ``gym.make``; ``vision`` defaults to ``"analytic"``, what the
         learned policies were trained on (``vision="render"``: the rendered camera and the
         OpenCV pipeline, as ``benchmarks.tracking`` evaluates them).
@@ -164,12 +204,15 @@ def make_tracking_env(
     _check_env_id(env_id)
     if frame_stack is not None and name != "ppo_stack":
         raise ValueError(f"frame_stack is for ppo_stack, not {name!r}")
+    if forward_model is not None and not uses_forward_model(name):
+        raise ValueError(f"forward_model is for the *_forward policies, not {name!r}")
     env_kwargs.setdefault("vision", "analytic")
     env = gym.make(f"nao_observe_env:{env_id}", **env_kwargs)
     if uses_forward_model(name):
         from nao_observe_env.wrappers.forward_model import ForwardModelObservation
 
-        env = ForwardModelObservation(env, allow_new_primitives=env_id == LONG_ENV_ID)
+        model = forward_model_for(name, env_id) if forward_model is None else forward_model
+        env = ForwardModelObservation(env, model=model, allow_new_primitives=env_id == LONG_ENV_ID)
     if name == "ppo_stack":
         k = frame_stack_of(name, env_id) if frame_stack is None else frame_stack
         if not isinstance(k, int) or isinstance(k, bool) or k < 2:

@@ -38,10 +38,12 @@ from hpcommon.files import atomic_write_bytes
 from nao_observe_env.policies.episodes import metrics, run_episode
 from nao_observe_env.policies.tracking import (
     ENV_ID,
+    LONG_ENV_ID,
     TRACKING_IDS,
     make_tracking_env,
     policy_name,
     policy_path,
+    uses_forward_model,
 )
 from nao_observe_env.wrappers.pretrained import MODELS_DIR
 
@@ -123,14 +125,45 @@ class TrainConfig:
         return policy_name(self.algo, self.forward_model, self.frame_stack)
 
 
-def _env_factory(name: str, env_id: str, frame_stack: int | None, env_kwargs: dict[str, Any]):
+def _env_factory(
+    name: str,
+    env_id: str,
+    frame_stack: int | None,
+    env_kwargs: dict[str, Any],
+    forward_model: Path | None = None,
+):
     def make() -> Any:
         import torch
 
         torch.set_num_threads(1)  # workers: tiny networks, many processes
-        return make_tracking_env(name, env_id, frame_stack=frame_stack, **env_kwargs)
+        extra = {} if forward_model is None else {"forward_model": forward_model}
+        return make_tracking_env(name, env_id, frame_stack=frame_stack, **extra, **env_kwargs)
 
     return make
+
+
+def _forward_record(path: Path | None) -> dict[str, Any]:
+    if path is None:
+        return {}
+    from hprnnpb.io.checkpoint import load, weights_digest
+
+    return {
+        "forward_model_file": path.name,
+        "forward_model_weights": weights_digest(load(path).model),
+    }
+
+
+def _forward_model_file(name: str, env_id: str, env_kwargs: dict[str, Any]) -> Path | None:
+    """The forward model a ``*_forward`` policy trains with: the wrapper's default for the
+    env (recorded in the run's record with its weights digest, so the shipped policy runs
+    with the same network however the defaults change)."""
+    if not uses_forward_model(name):
+        return None
+    from nao_observe_env.training.pretrain import env_settings
+    from nao_observe_env.wrappers.pretrained import find_forward_model
+
+    settings = env_settings(env_id, {"vision": "analytic", **env_kwargs})
+    return find_forward_model(settings, allow_new_primitives=env_id == LONG_ENV_ID)
 
 
 def _latest_checkpoint(folder: Path) -> tuple[Path, int] | None:
@@ -175,7 +208,8 @@ def train_tracker(config: TrainConfig, command: str | None = None) -> Path:
 
     # -- set-up ------------------------------------------------------------------------
     vec_cls = SubprocVecEnv if n_envs > 1 else DummyVecEnv
-    factory = _env_factory(name, config.env_id, stack, env_kwargs)
+    forward_file = _forward_model_file(name, config.env_id, env_kwargs)
+    factory = _env_factory(name, config.env_id, stack, env_kwargs, forward_file)
     env = make_vec_env(factory, n_envs=n_envs, seed=config.seed, vec_env_cls=vec_cls)
     eval_env = make_vec_env(factory, n_envs=1, seed=config.seed + 1000)
     tensorboard = str(out / "tb") if _has_tensorboard() else None
@@ -238,6 +272,7 @@ def train_tracker(config: TrainConfig, command: str | None = None) -> Path:
         "env_kwargs": env_kwargs,
         "algo": config.algo,
         "forward_model": config.forward_model,
+        **_forward_record(forward_file),
         "frame_stack": stack,
         "timesteps": int(model.num_timesteps),
         "n_envs": n_envs,
