@@ -91,6 +91,8 @@ KALMANS: tuple[str, ...] = (
 ALL_METHODS: tuple[str, ...] = (*METHODS, *EXTRA_METHODS, *EVENT_METHODS)
 #: Rows of history the template baseline aligns (smooth: 8 s; paper: 6 waypoints, 24 s).
 TEMPLATE_HISTORY = {"smooth": 40, "paper": 6}
+#: The most pretraining episodes the Kalman filters are tuned on.
+TUNING_EPISODES = 16
 #: Held-out members of the forward model's movement family in the novel part.
 NOVEL_MEMBERS = 3
 
@@ -158,7 +160,9 @@ def _pretraining_data(
     recordings = [s if event is None else event.event_rows(s) for s in data.sequences]
     rng = np.random.default_rng(0)
     streams = []
-    for seq in data.sequences:
+    # at most TUNING_EPISODES of them, spread over the classes (every grid point runs on each)
+    step = max(1, -(-len(data.sequences) // TUNING_EPISODES))
+    for seq in data.sequences[::step]:
         hidden = np.zeros(len(seq), dtype=bool)
         t = 20
         for gap in rng.permutation([5, 10, 20, 40]):
@@ -514,7 +518,8 @@ def markdown(payload: dict[str, Any], figs: dict[str, str]) -> str:
             key = f"novel_episode_{timing}"
             if key in figs:
                 lines += [f"![episode]({figs[key]})", ""]
-    lines += [f"![error vs steps]({figs['error']})", ""]
+    if "error" in figs:
+        lines += [f"![error vs steps]({figs['error']})", ""]
     return "\n".join(lines)
 
 

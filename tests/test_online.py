@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 import torch
 
-from hprnnpb import PB, generate
+from hprnnpb import HPRNNPB, PB, HPConfig, generate
 from hprnnpb.inference.online import OnlineRecognizer, Prediction, default_candidates
 
 
@@ -148,3 +148,28 @@ def test_bad_observations_leave_the_state_alone(rec_and_data) -> None:
         with pytest.raises(ValueError, match="observation"):
             other.step(bad)
     np.testing.assert_array_equal(other.step(seqs[0][1]).next, before)
+
+
+def test_a_long_pb_table_joins_the_bank_spread_out() -> None:
+    from hprnnpb.inference.online import MAX_TABLE, spread_rows
+
+    points = np.random.default_rng(0).normal(size=(100, 3))
+    keep = spread_rows(points, 10)
+    assert len(set(keep)) == 10 and list(keep) == sorted(keep)
+
+    # farthest-point: the kept rows cover the table better than the first ten rows do
+    def cover(idx: np.ndarray) -> float:
+        d = ((points[:, None] - points[idx][None]) ** 2).sum(-1)
+        return float(d.min(1).max())
+
+    assert cover(keep) < cover(np.arange(10))
+    np.testing.assert_array_equal(spread_rows(points[:5], 10), np.arange(5))
+    model = HPRNNPB(HPConfig(n_pb_ventral=2), seed=0)
+    rho = torch.tensor(np.random.default_rng(1).normal(size=(MAX_TABLE + 20, 3)))
+    table = PB(rho[:, :1], rho[:, 1:])
+    rec = OnlineRecognizer.with_table(model, table)
+    grid = len(default_candidates(model))
+    assert len(rec._candidates) == grid + MAX_TABLE
+    np.testing.assert_allclose(rec._initial, rho.mean(0, keepdim=True).numpy())
+    short = OnlineRecognizer.with_table(model, PB(rho[:5, :1], rho[:5, 1:]))
+    assert len(short._candidates) == grid + 5

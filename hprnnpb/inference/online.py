@@ -63,11 +63,20 @@ from hprnnpb.nn.pb import PB
 if TYPE_CHECKING:  # the checkpoint layer sits above this one
     from hprnnpb.io.checkpoint import Checkpoint
 
-__all__ = ["ONLINE_METHODS", "OnlineRecognizer", "Prediction", "default_candidates"]
+__all__ = [
+    "MAX_TABLE",
+    "ONLINE_METHODS",
+    "OnlineRecognizer",
+    "Prediction",
+    "default_candidates",
+    "spread_rows",
+]
 
 #: Refinement methods of :class:`OnlineRecognizer`.
 ONLINE_METHODS: tuple[str, ...] = ("ekf", "gd", "adam", "none")
 _ADAM_BETAS = (0.9, 0.999)
+#: The most rows of a PB table that join the bank (:meth:`OnlineRecognizer.with_table`).
+MAX_TABLE = 40
 
 
 @dataclass(frozen=True)
@@ -118,6 +127,20 @@ class Prediction:
     def pb_values(self) -> np.ndarray:
         """PB activations f(rho), PB^d then PB^v."""
         return lecun_tanh(self.rho)
+
+
+def spread_rows(points: np.ndarray, n: int) -> np.ndarray:
+    """Indices of ``n`` rows of ``points`` (N, d) spread over them: farthest-point sampling
+    from the row nearest the mean (deterministic; all rows, in order, when N <= n)."""
+    points = np.asarray(points, dtype=float)
+    if len(points) <= n:
+        return np.arange(len(points))
+    chosen = [int(np.argmin(((points - points.mean(0)) ** 2).sum(1)))]
+    dist = ((points - points[chosen[0]]) ** 2).sum(1)
+    while len(chosen) < n:
+        chosen.append(int(np.argmax(dist)))
+        dist = np.minimum(dist, ((points - points[chosen[-1]]) ** 2).sum(1))
+    return np.sort(np.array(chosen))
 
 
 def default_candidates(model: HPRNNPB, per_dim: int = 7, limit: float = 2.5) -> PB:
@@ -250,16 +273,28 @@ class OnlineRecognizer:
         self.reset()
 
     @classmethod
-    def with_table(cls, model: HPRNNPB, table: PB | None, **kwargs: object) -> OnlineRecognizer:
+    def with_table(
+        cls, model: HPRNNPB, table: PB | None, *, max_table: int = MAX_TABLE, **kwargs: object
+    ) -> OnlineRecognizer:
         """A recogniser whose bank is the default grid plus a PB table (e.g. the PB learned
         for each training sequence) and whose start is the table's mean rho.
 
         This is how :class:`~nao_observe_env.wrappers.ForwardModelObservation` and the
         benchmarks build it from a checkpoint's ``fit_result.pb``.
+
+        :param max_table: a longer table (a model pretrained on a movement family has one
+            row per sequence) joins the bank as ``max_table`` of its rows, spread over it
+            (:func:`spread_rows`): each bank row costs time at every step, and past about
+            100 rows NumPy's BLAS splits the bank's product over threads, which costs more
+            than it saves on a busy machine. The start is still the whole table's mean.
         """
         if table is not None:
             table = table.to(dtype=torch.float64)
-            kwargs.setdefault("candidates", PB.cat([default_candidates(model), table]))
+            rows = table
+            if len(table) > check_positive("max_table", max_table):
+                keep = spread_rows(torch.cat([table.rho_d, table.rho_v], 1).numpy(), max_table)
+                rows = PB(table.rho_d[keep], table.rho_v[keep])
+            kwargs.setdefault("candidates", PB.cat([default_candidates(model), rows]))
             kwargs.setdefault(
                 "pb", PB(table.rho_d.mean(0, keepdim=True), table.rho_v.mean(0, keepdim=True))
             )
