@@ -40,6 +40,7 @@ import numpy as np
 import torch
 
 from benchmarks.common.fill_in import WINDOWS_S, Scores, draw_episode, rmse, score
+from benchmarks.common.movements import NOVEL_MEMBERS, held_out_movements
 from benchmarks.common.report import Report, machine_meta, md_table, plt
 from benchmarks.common.streams import PX, Stream, head_sinusoid, record_stream
 from benchmarks.common.trackers import (
@@ -93,24 +94,6 @@ ALL_METHODS: tuple[str, ...] = (*METHODS, *EXTRA_METHODS, *EVENT_METHODS)
 TEMPLATE_HISTORY = {"smooth": 40, "paper": 6}
 #: The most pretraining episodes the Kalman filters are tuned on.
 TUNING_EPISODES = 16
-#: Held-out members of the forward model's movement family in the novel part.
-NOVEL_MEMBERS = 3
-
-
-def held_out_movements(family: str, use: str = "test", members: int = NOVEL_MEMBERS) -> list[str]:
-    """The movements of the novel part: with ``use="test"`` the paper's circle, the figure
-    eight and triangle of :mod:`benchmarks.paper.novel` and ``members`` held-out members of
-    ``family`` (seeds from 2000); with ``use="dev"`` development members only (seeds from
-    1000, what recipes are chosen on). Registers the figure eight and triangle."""
-    from benchmarks.paper.novel import NOVEL_PRIMITIVES
-    from nao_observe_env.geometry.family import member_names
-    from nao_observe_env.geometry.primitives import PRIMITIVES, register_primitive
-
-    for name, fn in NOVEL_PRIMITIVES.items():
-        if name not in PRIMITIVES:
-            register_primitive(name, fn)
-    own = list(member_names(family, members, use=use))
-    return ["circle", *NOVEL_PRIMITIVES, *own] if use == "test" else own
 
 
 def methods_for(

@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import time
 from collections.abc import Sequence
 from typing import Any
@@ -29,10 +30,10 @@ from typing import Any
 import numpy as np
 import torch
 
+from benchmarks.common.movements import held_out_movements
 from benchmarks.common.report import Report, machine_meta, md_table, plt
 from benchmarks.common.streams import Stream, record_stream
 from benchmarks.common.trackers import KalmanTracker, Tracker
-from benchmarks.occlusion import held_out_movements
 from hpcommon.options import command_parser
 from hpcommon.progress import progress_bar
 from hprnnpb import load
@@ -97,6 +98,7 @@ def run(
     quick: bool = False,
     first_seed: int = FIRST_SEED,
     primitives: Sequence[str] | None = None,
+    model: str | os.PathLike | None = None,
 ) -> dict[str, Any]:
     """Score ``pairs`` episode pairs per kind: the HP-RNNPB's surprise (whole, its "what" and
     "where" parts, and under each lesion) and the Kalman filter's: the payload of voe.json.
@@ -108,6 +110,7 @@ def run(
     :param primitives: the movements (default: the env id's); with others, the shipped model
         that fits the rest of the settings serves them (``allow_new_primitives``), and both
         episodes of a pair show the same new movement.
+    :param model: the forward model's checkpoint (default: the shipped one that fits).
 
     :return: The payload, with ``_example`` (the first pair's streams, surprises and PB
         traces, for the figures; not JSON) that :func:`main` drops before writing.
@@ -117,7 +120,10 @@ def run(
     if primitives is not None:
         env_kwargs["primitives"] = tuple(primitives)
     env = NaoObserveEnv(**env_kwargs)
-    fm = load(find_forward_model(env.settings, allow_new_primitives=primitives is not None))
+    new = primitives is not None
+    fm = load(
+        find_forward_model(env.settings, allow_new_primitives=new) if model is None else model
+    )
     recognizers = {
         lesion: OnlineRecognizer.from_checkpoint(fm, lesion=None if lesion == "none" else lesion)
         for lesion in LESIONS
@@ -448,20 +454,23 @@ def main(argv: Sequence[str] | None = None) -> int:
     )
     parser.add_argument("--kalman-r", type=float, default=None, help="CV Kalman r (see --kalman-q)")
     parser.add_argument(
+        "--model", default=None, help="forward-model checkpoint (default: the shipped one)"
+    )
+    parser.add_argument(
         "--novel",
         action=argparse.BooleanOptionalAction,
         default=True,
-        help="also score pairs on held-out movements (benchmarks.occlusion.held_out_movements)",
+        help="also score pairs on held-out movements (benchmarks.common.movements)",
     )
     args = parser.parse_args(argv)
     torch.set_num_threads(1)
     pairs = args.pairs or (10 if args.quick else 40)
     kalman = kalman_setting(args.out, args.kalman_q, args.kalman_r)
-    payload = run(pairs, kalman, quick=args.quick)
+    payload = run(pairs, kalman, quick=args.quick, model=args.model)
     if args.novel:
         family = (payload["forward_model"]["family"] or {}).get("name", "mixed")
         movements = held_out_movements(family)
-        new = run(pairs, kalman, quick=args.quick, primitives=movements)
+        new = run(pairs, kalman, quick=args.quick, primitives=movements, model=args.model)
         payload["novel"] = {
             "auc": new["auc"],
             "kalman_auc": new["kalman_auc"],

@@ -82,6 +82,12 @@ def test_voe_quick(tmp_path: Path) -> None:
     assert d["per_stream"]["jump_off"]["where_auc"] > d["per_stream"]["colour"]["where_auc"]
     assert (tmp_path / "voe_lesions.png").exists() and (tmp_path / "voe_pb_traces.png").exists()
     assert "## What and where" in (tmp_path / "voe.md").read_text()
+    # the held-out movements: the same pairs of violations, on movements no model saw
+    novel = data["novel"]
+    assert set(novel["auc"]) == set(novel["kalman_auc"]) == set(voe.KINDS)
+    assert novel["movements"][:3] == ["circle", "figure_eight", "triangle"]
+    assert all(0.0 <= v <= 1.0 for v in novel["auc"].values())
+    assert "## Held-out movements" in (tmp_path / "voe.md").read_text()
 
 
 def test_auc_is_the_mann_whitney_statistic() -> None:

@@ -12,7 +12,6 @@ worst <= 5e-2 on both, for every seed.
 
 from __future__ import annotations
 
-import math
 import time
 from collections.abc import Sequence
 from typing import Any
@@ -20,32 +19,22 @@ from typing import Any
 import numpy as np
 
 from hprnnpb import HPRNNPB, HPConfig, SequenceDataset, encode, fit, generate, recognize
+from nao_observe_env.geometry.family import HELD_OUT_SHAPES, figure_eight, triangle
 
-__all__ = ["NOVEL_COLOURS", "NOVEL_PRIMITIVES", "novel_dataset", "novel_shapes"]
+__all__ = [
+    "NOVEL_COLOURS",
+    "NOVEL_PRIMITIVES",
+    "figure_eight",
+    "novel_dataset",
+    "novel_shapes",
+    "triangle",
+]
 
 NOVEL_COLOURS: tuple[str, ...] = ("red", "blue", "purple")
 MEDIAN_GOAL, WORST_GOAL = 5e-3, 5e-2
 
 
-def figure_eight(t: np.ndarray) -> np.ndarray:
-    """A lemniscate of Gerono in the paper's frame: y = 4 + 6 sin t, z = 10 + 3 sin 2t (cm)."""
-    return (
-        np.stack([np.full_like(t, 12.0), 4.0 + 6.0 * np.sin(t), 10.0 + 3.0 * np.sin(2 * t)], -1)
-        * 0.01
-    )
-
-
-def triangle(t: np.ndarray) -> np.ndarray:
-    """A triangle with corners (y, z) = (-2, 6), (10, 6), (4, 14) cm, run once a loop."""
-    corners = np.array([[-2.0, 6.0], [10.0, 6.0], [4.0, 14.0], [-2.0, 6.0]])
-    s = (np.asarray(t) + math.pi) / (2 * math.pi) * 3  # 0..3 along the three edges
-    i = np.clip(np.floor(s).astype(int), 0, 2)
-    f = (s - i)[..., None]
-    yz = corners[i] + (corners[i + 1] - corners[i]) * f
-    return np.concatenate([np.full((*yz.shape[:-1], 1), 12.0), yz], -1) * 0.01
-
-
-NOVEL_PRIMITIVES = {"figure_eight": figure_eight, "triangle": triangle}
+NOVEL_PRIMITIVES = HELD_OUT_SHAPES  # the figure eight and the triangle
 
 
 def novel_dataset(per_class: int, seed: int) -> SequenceDataset:

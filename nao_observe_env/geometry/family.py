@@ -40,11 +40,14 @@ from hpcommon.checks import check_choice, check_int
 __all__ = [
     "BAND_CM",
     "FAMILIES",
+    "HELD_OUT_SHAPES",
     "SEED_RANGES",
+    "figure_eight",
     "is_member_name",
     "member",
     "member_names",
     "parse_member",
+    "triangle",
 ]
 
 #: The family names.
@@ -164,3 +167,30 @@ def parse_member(name: str) -> tuple[str, int] | None:
 def is_member_name(name: str) -> bool:
     """Whether ``name`` names a family member (registered yet or not)."""
     return parse_member(name) is not None
+
+
+# -- two shapes of our own, in no family's training set ------------------------------------
+def figure_eight(t: np.ndarray) -> np.ndarray:
+    """A lemniscate of Gerono in the paper's frame: y = 4 + 6 sin t, z = 10 + 3 sin 2t (cm)."""
+    return (
+        np.stack([np.full_like(t, 12.0), 4.0 + 6.0 * np.sin(t), 10.0 + 3.0 * np.sin(2 * t)], -1)
+        * 0.01
+    )
+
+
+def triangle(t: np.ndarray) -> np.ndarray:
+    """A triangle with corners (y, z) = (-2, 6), (10, 6), (4, 14) cm, run once a loop."""
+    corners = np.array([[-2.0, 6.0], [10.0, 6.0], [4.0, 14.0], [-2.0, 6.0]])
+    s = (np.asarray(t) + math.pi) / (2 * math.pi) * 3  # 0..3 along the three edges
+    i = np.clip(np.floor(s).astype(int), 0, 2)
+    f = (s - i)[..., None]
+    yz = corners[i] + (corners[i + 1] - corners[i]) * f
+    return np.concatenate([np.full((*yz.shape[:-1], 1), 12.0), yz], -1) * 0.01
+
+
+#: Shapes of our own that no model trains on (not registered: the benchmarks that use them,
+#: ``benchmarks.paper.novel`` and the novel parts, register them).
+HELD_OUT_SHAPES: dict[str, Callable[[np.ndarray], np.ndarray]] = {
+    "figure_eight": figure_eight,
+    "triangle": triangle,
+}

@@ -158,7 +158,7 @@ def forward_model_for(name: str, env_id: str = ENV_ID) -> Path | None:
     file = record.get("forward_model_file")
     if not file:
         return None
-    from hprnnpb.io.checkpoint import load, weights_digest
+    from nao_observe_env.wrappers.pretrained import model_weights
 
     path = MODELS_DIR / str(file)
     if not path.is_file():
@@ -167,7 +167,7 @@ def forward_model_for(name: str, env_id: str = ENV_ID) -> Path | None:
             f"{file}, which is not in {MODELS_DIR}"
         )
     want = record.get("forward_model_weights")
-    if want and weights_digest(load(path).model) != want:
+    if want and model_weights(path) != want:
         raise ValueError(
             f"the shipped policy {name!r} ({env_id}) was trained with other weights than "
             f"{path.name} holds now (digest {want[:12]}...): retrain it with `nao-observe "

@@ -84,10 +84,12 @@ class ForwardModelObservation(
         "dict", possibly inside ``gym.make``'s wrappers.
     :param model: an :class:`hprnnpb.HPRNNPB`, a checkpoint path, or ``None`` for the shipped
         checkpoint that fits the env's settings (checked: timing, dt, speed, colours,
-        layout, primitives).
+        layout, primitives; a model pretrained on a movement family, ``nao-observe pretrain
+        --family``, serves any primitive).
     :param allow_new_primitives: serve an env whose primitives the model was not trained on
         (the other settings are still checked); the recogniser then finds the PB values
-        that explain the new movement best. ``NaoObserveTrackingLong-v0`` needs it.
+        that explain the new movement best. ``NaoObserveTrackingLong-v0`` needs it with a
+        model that was not pretrained on a family.
     :param horizon: steps of the ahead prediction.
     :param window: the recogniser's window (:class:`~hprnnpb.inference.online.OnlineRecognizer`).
     :param updates_per_step: the recogniser's refinement updates per observed step.

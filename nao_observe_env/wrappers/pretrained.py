@@ -20,6 +20,7 @@ from pathlib import Path
 from typing import Any
 
 from hprnnpb import HPRNNPB, FitResult, load, read_metadata
+from hprnnpb.io.checkpoint import weights_digest
 from nao_observe_env.envs.settings import EnvSettings
 
 __all__ = [
@@ -28,6 +29,7 @@ __all__ = [
     "compatibility_errors",
     "find_forward_model",
     "load_forward_model",
+    "model_weights",
     "shipped_models",
 ]
 
@@ -139,3 +141,10 @@ def baseline_path(kind: str, timing: str) -> Path:
             "`nao-observe pretrain --baselines`"
         )
     return path
+
+
+def model_weights(path: str | os.PathLike) -> str:
+    """The weights digest of a forward-model checkpoint
+    (:func:`hprnnpb.io.checkpoint.weights_digest`): what a policy's record says it was
+    trained with."""
+    return weights_digest(load(path).model)
