@@ -66,7 +66,7 @@ from hprnnpb.inference.timing import dwell_timing_of
 from nao_observe_env.envs.env import NaoObserveEnv
 from nao_observe_env.envs.settings import EnvSettings
 from nao_observe_env.training.pretrain import family_of, record_forward_data
-from nao_observe_env.wrappers.pretrained import baseline_path, find_forward_model
+from nao_observe_env.wrappers.pretrained import MODELS_DIR, baseline_path, find_forward_model
 
 __all__ = [
     "WINDOWS_S",
@@ -158,10 +158,20 @@ def _pretraining_data(
     return [np.asarray(r, float) for r in recordings], streams
 
 
-def model_paths(timing: str, folder: str | os.PathLike | None = None) -> dict[str, Path]:
+def model_paths(
+    timing: str, folder: str | os.PathLike | None = None, *, family: bool = False
+) -> dict[str, Path]:
     """The forward model and the learned baselines for ``timing``: the shipped ones that fit
-    (``folder=None``), or ``forward_<timing>.pt``, ``elman_<timing>.pt`` and
-    ``gru_<timing>.pt`` in ``folder`` (what ``nao-observe pretrain --baselines`` writes)."""
+    the paper's movements (``folder=None``), the shipped family models and the baselines
+    trained on their data (``family=True``: ``forward_family_<timing>.pt``,
+    ``elman_family_<timing>.pt``, ``gru_family_<timing>.pt``), or ``forward_<timing>.pt``,
+    ``elman_<timing>.pt`` and ``gru_<timing>.pt`` in ``folder`` (what ``nao-observe
+    pretrain --baselines`` writes)."""
+    if family:
+        folder = MODELS_DIR
+        names = {m: f"{m}_family_{timing}.pt" for m in ("forward", "elman", "gru")}
+    else:
+        names = {m: f"{m}_{timing}.pt" for m in ("forward", "elman", "gru")}
     if folder is None:
         settings = EnvSettings(vision="analytic", timing=timing)
         return {
@@ -170,8 +180,8 @@ def model_paths(timing: str, folder: str | os.PathLike | None = None) -> dict[st
             "gru": baseline_path("gru", timing),
         }
     folder = Path(folder)
-    paths = {"hprnnpb": folder / f"forward_{timing}.pt"}
-    paths |= {kind: folder / f"{kind}_{timing}.pt" for kind in ("elman", "gru")}
+    paths = {"hprnnpb": folder / names["forward"]}
+    paths |= {kind: folder / names[kind] for kind in ("elman", "gru")}
     for path in paths.values():
         if not path.exists():
             raise ValueError(
@@ -482,6 +492,18 @@ def markdown(payload: dict[str, Any], figs: dict[str, str]) -> str:
         " `template` step on the waypoints, in event time with the dwell timing the forward"
         " model's checkpoint records (`hprnnpb.inference.timing`); smooth timing: every step.",
         "",
+        "Models: "
+        + (
+            "**the family models** (`nao-observe pretrain --family mixed`, "
+            "`forward_family_<timing>.pt`) and the Elman and GRU baselines trained on their "
+            "data (`*_family_<timing>.pt`)."
+            if payload["meta"].get("models") == "family"
+            else f"{payload['meta'].get('models', 'paper data')}: the wrapper's default for "
+            "the paper's movements (`forward_<timing>.pt`, trained on the paper's cosine and "
+            "square) and the baselines trained on its data (`elman_<timing>.pt`, "
+            "`gru_<timing>.pt`)."
+        ),
+        "",
     ]
     for timing, T in payload["timings"].items():
         lines += _section(f"{timing} timing", T)
@@ -527,7 +549,14 @@ def main(argv: Sequence[str] | None = None) -> int:
         "held-out family members), dev (development family members only: for choosing a "
         "recipe), off",
     )
-    parser.add_argument(
+    models = parser.add_mutually_exclusive_group()
+    models.add_argument(
+        "--family-models",
+        action="store_true",
+        help="the shipped family models and the baselines trained on their data "
+        "(forward_/elman_/gru_family_<timing>.pt) instead of the paper-data ones",
+    )
+    models.add_argument(
         "--models-dir",
         default=None,
         help="use forward_/elman_/gru_<timing>.pt from this folder (default: the shipped)",
@@ -550,7 +579,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     seeds = [FIRST_SEED + i for i in range(n_seeds)]
     vision = args.moving_vision or ("analytic" if args.quick else "render")
     t0 = time.perf_counter()
-    paths = {t: model_paths(t, args.models_dir) for t in args.timings}
+    paths = {t: model_paths(t, args.models_dir, family=args.family_models) for t in args.timings}
     common = {"moving_vision": vision}
     timings = (
         {t: run_timing(t, seeds, args.quick, paths=paths[t], **common) for t in args.timings}
@@ -596,6 +625,9 @@ def main(argv: Sequence[str] | None = None) -> int:
             "mode": "quick" if args.quick else "full",
             "seeds": seeds,
             "seconds": time.perf_counter() - t0,
+            "models": "family"
+            if args.family_models
+            else (str(args.models_dir) if args.models_dir else "paper data"),
         },
     }
     report.write_json(payload)

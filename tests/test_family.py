@@ -195,3 +195,25 @@ def test_pretrain_cli_validates_the_family(capsys: pytest.CaptureFixture[str]) -
     assert "--movements" in capsys.readouterr().err
     assert main(["pretrain", "--out", "x.pt", "--network", '{"n_pb": 3}']) != 0
     assert "unknown HPConfig keys ['n_pb']" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("timing", ["paper", "smooth"])
+def test_the_shipped_family_models_and_the_default(timing: str) -> None:
+    """Each timing ships a family model (with the command that made it) and the baselines
+    trained on its data; the wrapper's default is the paper-data model for the paper's
+    movements and the family model for any other."""
+    from nao_observe_env.wrappers.pretrained import MODELS_DIR, find_forward_model
+
+    path = MODELS_DIR / f"forward_family_{timing}.pt"
+    meta = read_metadata(path)
+    assert meta["data"]["family"]["name"] == "mixed" and "--family mixed" in meta["command"]
+    assert meta["env"]["timing"] == timing and meta["env"]["family"] == "mixed"
+    from hprnnpb.baselines.files import load_predictor
+
+    for kind in ("elman", "gru"):
+        _, base = load_predictor(MODELS_DIR / f"{kind}_family_{timing}.pt")
+        assert base["kind"] == kind and base["data"] == meta["data"]
+    settings = EnvSettings(vision="analytic", timing=timing)
+    assert find_forward_model(settings).name == f"forward_{timing}.pt"
+    new = settings.replace(primitives=("circle", "mixed-2000"))
+    assert find_forward_model(new) == path

@@ -10,6 +10,13 @@ drops the last check, for experiments on movements the model never saw (such as
 that explain the new movement best, which may still predict it poorly. A model pretrained on
 a movement family (``nao-observe pretrain --family NAME``) serves any primitive without it:
 it was made for movements it never saw; every other setting is still checked.
+
+The default (``model=None``) is the first shipped model that fits (:func:`shipped_models`):
+for the paper's movements the model of the paper's data (it fills them in better than the
+family model, ``docs/results/occlusion.md``), for any other movement the family model of
+the env's timing (``forward_family_paper.pt``, ``forward_family_smooth.pt``). The learned
+baselines trained with each: ``gru_<timing>.pt`` / ``elman_<timing>.pt`` (paper data) and
+``gru_family_<timing>.pt`` / ``elman_family_<timing>.pt``.
 """
 
 from __future__ import annotations
@@ -38,8 +45,12 @@ MODELS_DIR = Path(__file__).resolve().parents[1] / "models"
 
 
 def shipped_models() -> list[Path]:
-    """The shipped HP-RNNPB forward-model checkpoints."""
-    return sorted(p for p in MODELS_DIR.glob("forward_*.pt") if not p.name.endswith(".resume.pt"))
+    """The shipped HP-RNNPB forward-model checkpoints, in the order
+    :func:`find_forward_model` tries them: the models of the paper's data first, then those
+    pretrained on a movement family (``forward_family_*.pt``), which serve what the others
+    cannot (movements they were not trained on); by name within each."""
+    paths = [p for p in MODELS_DIR.glob("forward_*.pt") if not p.name.endswith(".resume.pt")]
+    return sorted(paths, key=lambda p: (p.name.startswith("forward_family_"), p.name))
 
 
 def _close(a: Any, b: Any) -> bool:
