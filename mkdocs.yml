@@ -60,7 +60,9 @@ nav:
       - Forward-model sweep: results/forward_sweep/sweep.md
       - The paper's optimizer: results/paper_optimizer.md
       - Object permanence: results/occlusion.md
+      - Object permanence, family models: results/family/occlusion.md
       - Violation of expectation: results/voe.md
+      - Violation of expectation, family model: results/family/voe.md
       - Predictive tracking: results/tracking.md
       - Speed: results/speed.md
       - Soak: results/soak.md
