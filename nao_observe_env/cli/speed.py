@@ -3,6 +3,7 @@
 
 from __future__ import annotations
 
+import os
 import statistics
 import time
 from typing import Any
@@ -63,16 +64,18 @@ def env_steps_per_s(
     return n_steps / elapsed
 
 
-def online_step_ms(n_steps: int = 2000, timing: str = "paper") -> dict[str, float]:
+def online_step_ms(
+    n_steps: int = 2000, timing: str = "paper", model: str | os.PathLike | None = None
+) -> dict[str, float]:
     """Latency of :meth:`hprnnpb.inference.online.OnlineRecognizer.step` with the shipped forward
-    model of ``timing``, on an occluded analytic episode (seen and hidden steps): median and
-    95th percentile in milliseconds."""
+    model of ``timing`` (or the checkpoint ``model``, e.g. a family model), on an occluded
+    analytic episode (seen and hidden steps): median and 95th percentile in milliseconds."""
     from hprnnpb import load
     from hprnnpb.inference.online import OnlineRecognizer
     from nao_observe_env.wrappers.pretrained import find_forward_model
 
     env = NaoObserveEnv(vision="analytic", timing=timing, occlusion="random", loops=3)
-    ckpt = load(find_forward_model(env.settings))
+    ckpt = load(find_forward_model(env.settings) if model is None else model)
     rec = OnlineRecognizer.from_checkpoint(ckpt)
     k = len(env.colours)
     rows: list[np.ndarray | None] = []
