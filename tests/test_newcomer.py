@@ -122,10 +122,14 @@ def test_the_wrapper_names_the_fields_that_differ() -> None:
     import nao_observe_env  # noqa: F401
     from nao_observe_env.wrappers import ForwardModelObservation
 
-    with pytest.raises(
-        ValueError, match=r"forward_paper\.pt: primitives: the env draws \['circle'\]"
-    ):
-        ForwardModelObservation(gym.make("NaoObserve-v0", primitives=("circle",)))
+    with pytest.raises(ValueError, match=r"forward_paper\.pt: speed: checkpoint 1\.0, env 2\.0"):
+        ForwardModelObservation(gym.make("NaoObserve-v0", speed=2.0))
+    with pytest.raises(ValueError, match=r"forward_family_paper\.pt: speed"):
+        ForwardModelObservation(gym.make("NaoObserve-v0", speed=2.0))
+    # a movement no paper-data model was trained on: the family model serves it
+    env = ForwardModelObservation(gym.make("NaoObserve-v0", primitives=("circle",)))
+    assert env.model_metadata["data"]["family"]["name"] == "mixed"
+    env.close()
 
 
 def test_tracking_envs_default_to_the_policies_vision_and_zips_load_by_path(tmp_path) -> None:

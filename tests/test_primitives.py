@@ -50,7 +50,7 @@ def test_waypoints_grid() -> None:
 
 def test_registry_errors_and_extension() -> None:
     with pytest.raises(ValueError, match=r"known primitives: .*cosine"):
-        get_primitive("triangle")
+        get_primitive("no_such_curve")
     with pytest.raises(ValueError, match="already registered"):
         register_primitive("square", square)
     with pytest.raises(ValueError, match="callable"):
