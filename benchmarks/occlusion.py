@@ -30,6 +30,8 @@ Writes ``occlusion.json``, ``occlusion.md`` and ``occlusion_*.png``.
 from __future__ import annotations
 
 import argparse
+import copy
+import functools
 import os
 import time
 from collections.abc import Sequence
@@ -97,14 +99,12 @@ TUNING_EPISODES = 16
 
 
 def methods_for(
-    timing: str, models: dict[str, Any], kalman: dict[str, dict], recordings: list[np.ndarray]
+    timing: str, models: dict[str, Any], kalman: dict[str, dict], template: TemplateTracker
 ) -> dict[str, Tracker]:
-    """Fresh trackers of every method for one timing preset."""
+    """Fresh trackers of every method for one timing preset (``template``, whose bank of
+    windows is built once per run, is shared: :func:`score` resets every tracker)."""
     fm = models["hprnnpb"]
     event = dwell_timing_of(fm.metadata)
-    # rows after which the recordings repeat: two loops (an open curve, such as the cosine,
-    # sweeps back on every second loop); a loop is 20 waypoints or 80 smooth steps
-    period = 2 * (20 if event is not None else round(16.0 / 0.2))
 
     def kf(name: str) -> KalmanTracker:
         order = 3 if "ca" in name else 2
@@ -117,10 +117,35 @@ def methods_for(
         "elman": RNNTracker(*models["elman"], "elman"),
         "gru": RNNTracker(*models["gru"], "gru"),
         "kalman_cv_event": EventTime(kf("kalman_cv_event"), event, "kalman_cv_event"),
-        "template": EventTime(
-            TemplateTracker(recordings, TEMPLATE_HISTORY[timing], period), event, "template"
-        ),
+        "template": EventTime(template, event, "template"),
     }
+
+
+def template_tracker(
+    timing: str, meta: dict[str, Any], recordings: list[np.ndarray]
+) -> TemplateTracker:
+    """The template baseline over the pretraining recordings. They repeat after two loops
+    (an open curve, such as the cosine, sweeps back on every second loop); a loop is the
+    schedule's steps, or its waypoints in event time."""
+    event = dwell_timing_of(meta)
+    loop = EnvSettings(timing=timing).schedule.loop_steps // (1 if event is None else event.period)
+    return TemplateTracker(recordings, TEMPLATE_HISTORY[timing], 2 * loop)
+
+
+@functools.cache
+def _tuned(timing: str, path: Path, quick: bool) -> tuple[list[np.ndarray], dict[str, dict]]:
+    """The pretraining recordings of the model at ``path`` and the Kalman filters' noise
+    tuned on them: once per model in a run (the paper part and the novel part share them)."""
+    fm = load(path)
+    recordings, tuning = _pretraining_data(timing, fm.metadata, quick)
+    grid = {
+        "qs": (1e-5, 1e-3, 1e-2) if quick else (1e-6, 1e-5, 1e-4, 3e-4, 1e-3, 3e-3, 1e-2, 3e-2),
+        "rs": (3e-3, 3e-2) if quick else (1e-3, 3e-3, 1e-2, 3e-2, 1e-1),
+    }
+    width = 2 * fm.model.config.n_features
+    kalman = tune_kalman(tuning, PX.repeat(1), width, **grid)
+    kalman |= tune_event_kalman(tuning, PX.repeat(1), width, dwell_timing_of(fm.metadata), **grid)
+    return recordings, kalman
 
 
 def _pretraining_data(
@@ -214,15 +239,9 @@ def run_timing(
         "elman": load_predictor(paths["elman"]),
         "gru": load_predictor(paths["gru"]),
     }
-    recordings, tuning = _pretraining_data(timing, fm.metadata, quick)
-    grid = {
-        "qs": (1e-5, 1e-3, 1e-2) if quick else (1e-6, 1e-5, 1e-4, 3e-4, 1e-3, 3e-3, 1e-2, 3e-2),
-        "rs": (3e-3, 3e-2) if quick else (1e-3, 3e-3, 1e-2, 3e-2, 1e-1),
-    }
-    kalman = tune_kalman(tuning, PX.repeat(1), 2 * fm.model.config.n_features, **grid)
-    kalman |= tune_event_kalman(
-        tuning, PX.repeat(1), 2 * fm.model.config.n_features, dwell_timing_of(fm.metadata), **grid
-    )
+    recordings, tuned = _tuned(timing, Path(paths["hprnnpb"]).resolve(), quick)
+    kalman = copy.deepcopy(tuned)  # the payload's own copy
+    template = template_tracker(timing, fm.metadata, recordings)
     extra = {} if primitives is None else {"primitives": tuple(primitives)}
     loops = EPISODE_LOOPS[timing]
     env = NaoObserveEnv(vision="analytic", timing=timing, loops=loops, **extra)
@@ -245,7 +264,7 @@ def run_timing(
             ):
                 stream = record_stream(where, seed, options, target)
                 stream.meta["occlusion"] = windows
-                for name, tracker in methods_for(timing, models, kalman, recordings).items():
+                for name, tracker in methods_for(timing, models, kalman, template).items():
                     sc = results[head].setdefault(name, Scores.empty())
                     est = score(tracker, stream, env.dt, sc)
                     if head == "still" and not example:
