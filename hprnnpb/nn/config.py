@@ -4,10 +4,14 @@ from __future__ import annotations
 
 from dataclasses import dataclass, fields
 
+from hpcommon.checks import check_choice
 from hpcommon.settings import Settings, setting
 from hprnnpb import paper
 
-__all__ = ["HPConfig"]
+__all__ = ["READOUTS", "HPConfig"]
+
+#: The readouts of Eq. hiddenoutputbetween an :class:`HPConfig` can choose.
+READOUTS: tuple[str, ...] = ("paper", "what_where")
 
 
 @dataclass(frozen=True)
@@ -22,6 +26,14 @@ class HPConfig(Settings):
     :param n_pb_ventral: n_2, size of PB^v, which feeds the *dorsal* layer through Wbar^d.
     :param bias: add hidden biases ``b_d, b_v`` and output biases ``c_d, c_v``. The paper has
         none (``False``).
+    :param readout: how each stream reads out to the horizontal product (Eq.
+        hiddenoutputbetween). ``"paper"``: ``x^d = U^d s^d`` and ``x^v = U^v s^v`` with a
+        free (2k, n) matrix each, as printed. ``"what_where"``: the readouts are tied to the
+        input's layout (k colour layers x one (u, v) pair). The ventral output has one value
+        per colour layer, shared by that layer's u and v (it says *what*: which layer carries
+        the object). The dorsal output has one (u, v) pair, shared by every layer (it says
+        *where*). So ``s^o_{l,c} = x^v_l * x^d_c``. The equations are unchanged; only U^d,
+        U^v (and c^d, c^v) are constrained (:meth:`HPRNNPB.readouts`).
 
     Example:
         >>> from hprnnpb import HPConfig
@@ -35,12 +47,19 @@ class HPConfig(Settings):
     n_pb_dorsal: int = setting(paper.N_PB_1, "PB^d units (feed the ventral layer)")
     n_pb_ventral: int = setting(paper.N_PB_2, "PB^v units (feed the dorsal layer)")
     bias: bool = setting(False, "add hidden and output biases (the paper has none)")
+    readout: str = setting(
+        "paper",
+        "readouts: 'paper' (free U^d, U^v) or 'what_where' (x^v one value per colour "
+        "layer, x^d one (u, v) pair shared by the layers)",
+        READOUTS,
+    )
 
     def __post_init__(self) -> None:
         self._check_types()
+        check_choice("HPConfig.readout", self.readout, READOUTS)
         for f in fields(self):
             value = getattr(self, f.name)
-            if f.name != "bias" and value <= 0:
+            if f.name not in ("bias", "readout") and value <= 0:
                 raise ValueError(f"HPConfig.{f.name} must be positive, got {value}")
 
     @property

@@ -75,15 +75,16 @@ class FoldedWeights:
         zeros_h = model.W_d.new_zeros(c.n_dorsal + c.n_ventral)
         zeros_o = model.W_d.new_zeros(c.n_io)
         bias = torch.cat([model.b_d, model.b_v]) if c.bias else zeros_h
+        u_d, u_v, c_d, c_v = model.readouts()
         return cls(
             W=two_thirds * torch.cat([model.W_d, model.W_v], dim=0),
             A=(two_thirds * scale) * torch.block_diag(model.V_d, model.V_v),
             B=two_thirds * cross_wired(model.Wbar_d, model.Wbar_v),
             b=two_thirds * bias,
-            U_d=scale * model.U_d,
-            U_v=scale * model.U_v,
-            c_d=model.c_d if c.bias else zeros_o,
-            c_v=model.c_v if c.bias else zeros_o,
+            U_d=scale * u_d,
+            U_v=scale * u_v,
+            c_d=zeros_o if c_d is None else c_d,
+            c_v=zeros_o if c_v is None else c_v,
             n_dorsal=c.n_dorsal,
         )
 

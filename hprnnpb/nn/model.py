@@ -20,6 +20,12 @@ name        shape               role                                    equation
 
 With ``bias=True`` the hidden biases ``b_d, b_v`` and output biases ``c_d, c_v`` are added
 (the paper has none).
+
+With ``readout="what_where"`` (:class:`~hprnnpb.nn.config.HPConfig`) the readout parameters
+are smaller and tied to the input's layout: ``U_d`` is (2, n_d), one (u, v) row pair shared
+by every colour layer, and ``U_v`` is (k, n_v), one row per colour layer shared by its u and
+v (``c_d``: (2,), ``c_v``: (k,)). :meth:`HPRNNPB.readouts` expands them to the (2k, n)
+matrices of Eq. hiddenoutputbetween, so every equation and kernel is unchanged.
 """
 
 from __future__ import annotations
@@ -66,8 +72,12 @@ class HPRNNPB(nn.Module):
             "U_d": (k2, nd),
             "U_v": (k2, nv),
         }
+        out_d, out_v = k2, k2
+        if config.readout == "what_where":
+            out_d, out_v = 2, config.n_features
+            shapes.update({"U_d": (out_d, nd), "U_v": (out_v, nv)})
         if config.bias:
-            shapes.update({"b_d": (nd,), "b_v": (nv,), "c_d": (k2,), "c_v": (k2,)})
+            shapes.update({"b_d": (nd,), "b_v": (nv,), "c_d": (out_d,), "c_v": (out_v,)})
         for name, shape in shapes.items():
             self.register_parameter(name, nn.Parameter(torch.empty(shape)))
         self.reset_parameters(seed)
@@ -153,10 +163,30 @@ class HPRNNPB(nn.Module):
         pb_d, pb_v = pb.to(dtype=self.dtype, device=self.device).values
         return pb_d, pb_v
 
+    def readouts(
+        self,
+    ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor | None, torch.Tensor | None]:
+        """``(U^d, U^v, c^d, c^v)`` of Eq. hiddenoutputbetween, shapes (2k, n_d), (2k, n_v)
+        and (2k,) (``None`` without biases), differentiable in the parameters.
+
+        ``readout="paper"``: the parameters themselves. ``readout="what_where"``: the tied
+        expansion over the layout ``(u_1, v_1, ..., u_k, v_k)``. Row ``(l, c)`` of U^d is the
+        dorsal row c for every layer l, and row ``(l, c)`` of U^v is the ventral row l for
+        both coordinates c. The gradient of a shared row is the sum over its copies.
+        """
+        u_d, u_v, c_d, c_v = self.U_d, self.U_v, self._bias("c_d"), self._bias("c_v")
+        if self.config.readout == "what_where":
+            k = self.config.n_features
+            u_d, u_v = u_d.repeat(k, 1), u_v.repeat_interleave(2, dim=0)
+            if c_d is not None and c_v is not None:
+                c_d, c_v = c_d.repeat(k), c_v.repeat_interleave(2)
+        return u_d, u_v, c_d, c_v
+
     def readout(self, s_d: torch.Tensor, s_v: torch.Tensor) -> torch.Tensor:
         """Eqs. hiddenoutputbetween and horizontal: ``s^o = (U^d s^d) * (U^v s^v)``."""
-        x_d = nn.functional.linear(s_d, self.U_d, self._bias("c_d"))
-        x_v = nn.functional.linear(s_v, self.U_v, self._bias("c_v"))
+        u_d, u_v, c_d, c_v = self.readouts()
+        x_d = nn.functional.linear(s_d, u_d, c_d)
+        x_v = nn.functional.linear(s_v, u_v, c_v)
         return horizontal_product(x_d, x_v)
 
     def step(self, s_b: torch.Tensor, pb: PB, state: State) -> tuple[torch.Tensor, State]:
@@ -315,5 +345,6 @@ class HPRNNPB(nn.Module):
         c = self.config
         return (
             f"n_features={c.n_features}, n_dorsal={c.n_dorsal}, n_ventral={c.n_ventral}, "
-            f"n_pb_dorsal={c.n_pb_dorsal}, n_pb_ventral={c.n_pb_ventral}, bias={c.bias}"
+            f"n_pb_dorsal={c.n_pb_dorsal}, n_pb_ventral={c.n_pb_ventral}, bias={c.bias}, "
+            f"readout={c.readout!r}"
         )
