@@ -139,6 +139,10 @@ def run(
     lesioned: dict[str, dict[str, list[float]]] = {
         lesion: {k: [] for k in conditions} for lesion in LESIONS
     }
+    lesioned_parts: dict[str, dict[str, dict[str, list[float]]]] = {
+        lesion: {part: {k: [] for k in conditions} for part in ("what", "where")}
+        for lesion in LESIONS
+    }
     example: dict[str, Any] = {"traces": {}}
     try:
         jobs = [(i, kind) for i in range(pairs) for kind in conditions]
@@ -154,12 +158,14 @@ def run(
                 preds = predictions(recognizer, stream)
                 values = np.array([p.surprise for p in preds])
                 lesioned[lesion][kind].append(episode_score(values, stream))
+                for part in ("what", "where"):
+                    split = np.array([getattr(p, f"surprise_{part}") for p in preds])
+                    lesioned_parts[lesion][part][kind].append(episode_score(split, stream))
                 if lesion != "none":
                     continue
                 scores["hprnnpb"][kind].append(lesioned["none"][kind][-1])
                 for part in ("what", "where"):
-                    split = np.array([getattr(p, f"surprise_{part}") for p in preds])
-                    parts[part][kind].append(episode_score(split, stream))
+                    parts[part][kind].append(lesioned_parts["none"][part][kind][-1])
                 if i == 0:
                     example[kind] = (stream, values)
                     example["traces"][kind] = (stream, np.stack([p.pb_values for p in preds]))
@@ -178,6 +184,15 @@ def run(
         "lesion": {
             lesion: {k: auc(lesioned[lesion][k], lesioned[lesion]["none"]) for k in KINDS}
             for lesion in LESIONS
+        },
+        "lesion_parts": {
+            lesion: {
+                f"{part}_auc": {
+                    k: auc(by_part[part][k], by_part[part]["none"]) for k in KINDS
+                }
+                for part in ("what", "where")
+            }
+            for lesion, by_part in lesioned_parts.items()
         },
         "scores": {"parts": parts, "lesion": lesioned},
         "n_pb_dorsal": fm.model.config.n_pb_dorsal,
@@ -349,6 +364,7 @@ def _novel_text(payload: dict[str, Any]) -> list[str]:
 def _dissociation_text(payload: dict[str, Any], figs: dict[str, str]) -> list[str]:
     d = payload["dissociation"]
     per, les = d["per_stream"], d["lesion"]
+    parts = d.get("lesion_parts", {})
     lines = [
         "## What and where: per-stream surprise and lesions",
         "",
@@ -359,19 +375,45 @@ def _dissociation_text(payload: dict[str, Any], figs: dict[str, str]) -> list[st
         "as the surprise is (the largest in the first steps after the reappearance). A "
         "lesion holds one stream's output at its mean over the training data while the "
         "other runs as trained (`OnlineRecognizer(lesion=...)`: x^d or x^v of the "
-        "horizontal product; `hprnnpb.inference.lesion` says what is clamped and why). The "
-        "definition was chosen on development pairs (seeds 21000-21009), never on these.",
+        "horizontal product). In event time it also holds that stream's factor of the row "
+        "the recogniser carries between waypoints (the last row seen, moved on by the "
+        "network's displacement) at its training mean: the ventral lesion the row's colour "
+        "layers, the dorsal lesion its position (`hprnnpb.inference.lesion` says what is "
+        "clamped and why). The definition was chosen on development pairs (seeds "
+        "21000-21009), never on these.",
         "",
         md_table(
             ["violation", "what AUC", "where AUC"],
             [[k, f"{per[k]['what_auc']:.3f}", f"{per[k]['where_auc']:.3f}"] for k in KINDS],
         ),
         "",
+        "Surprise AUC under each lesion:",
+        "",
         md_table(
             ["lesion", *KINDS],
             [[name, *(f"{les[name][k]:.3f}" for k in KINDS)] for name in LESIONS],
         ),
         "",
+    ]
+    if parts:
+        lines += [
+            "The same, split into the what and where parts of the surprise (a diagnostic: "
+            "what each lesioned recogniser still notices):",
+            "",
+            md_table(
+                ["lesion", *(f"what: {k}" for k in KINDS), *(f"where: {k}" for k in KINDS)],
+                [
+                    [
+                        name,
+                        *(f"{parts[name]['what_auc'][k]:.3f}" for k in KINDS),
+                        *(f"{parts[name]['where_auc'][k]:.3f}" for k in KINDS),
+                    ]
+                    for name in LESIONS
+                ],
+            ),
+            "",
+        ]
+    lines += [
         md_table(["goal", "met"], [[g, v] for g, v in payload["dissociation_goals"].items()]),
         "",
     ]
@@ -386,44 +428,79 @@ def _reading(d: dict[str, Any]) -> str:
     """What the tables say against the paper's claim (that the ventral stream carries what
     and the dorsal stream where), in a few sentences."""
     per, les = d["per_stream"], d["lesion"]
+    parts = d.get("lesion_parts", {})
     jumps = ("jump_curve", "jump_off")
-    parts_ok = per["colour"]["what_auc"] >= 0.95 and all(per[k]["where_auc"] >= 0.95 for k in jumps)
-    colour_survives = min(les["dorsal"]["colour"], les["ventral"]["colour"]) >= 0.9
-    jumps_lost = max(les[n][k] for n in ("dorsal", "ventral") for k in jumps) <= 0.8
+
+    def both(values: dict[str, float]) -> str:
+        return " and ".join(f"{values[k]:.2f}" for k in jumps)
+
     text = []
-    text.append(
-        "The split of the surprise separates the kinds: a colour change is a *what* surprise, "
-        "a jump a *where* surprise."
-        if parts_ok
-        else "The split of the surprise does not separate the kinds cleanly."
-    )
-    text.append(
-        "That is a property of the observation's error, though, not of the streams; the "
-        "lesions ask the streams."
-    )
-    if colour_survives:
+    if per["colour"]["what_auc"] >= 0.95 and all(per[k]["where_auc"] >= 0.95 for k in jumps):
         text.append(
-            "A lesion of either stream leaves the colour change as surprising as before: "
-            "each stream's output has one (u, v) per colour layer, so which layer carries the "
-            "ball reaches the product through the dorsal stream as well as the ventral one, "
-            "and the horizontal product does not make the ventral stream the only carrier of "
-            "'what'."
+            "The split of the surprise separates the kinds: a colour change is a *what* "
+            "surprise, a jump a *where* surprise."
         )
-    if jumps_lost:
+        if per["colour"]["where_auc"] > 0.65:
+            text.append(
+                f"A colour change also raises the where part a little (AUC "
+                f"{per['colour']['where_auc']:.2f}): in some episodes the position is "
+                "predicted worse for a few steps after the colour changed, which the network "
+                "never saw in training."
+            )
+    else:
+        text.append("The split of the surprise does not separate the kinds cleanly.")
+    text.append("That is a property of the observation's error; the lesions ask the streams.")
+    ventral, dorsal = les["ventral"], les["dorsal"]
+    if ventral["colour"] <= 0.65:
+        what = parts.get("ventral", {}).get("what_auc", {}).get("colour")
+        rest = (
+            f" (the what part keeps AUC {what:.2f}: the dorsal factor has a (u, v) per "
+            "colour layer)"
+            if what is not None and what > 0.65
+            else ""
+        )
         text.append(
-            "A lesion of either stream costs the jumps most of their surprise: without one "
-            "factor of the product every prediction is off, in possible and impossible "
-            "episodes alike, so the jump no longer stands out. The position is carried by the "
-            "product of both streams, not by the dorsal one alone."
+            f"A ventral lesion takes the colour surprise away (AUC {ventral['colour']:.2f}): "
+            "with x^v and the held row's colour layers at their means, the prediction keeps "
+            f"only what the dorsal factor says of the colour{rest}."
         )
-    text.append(
-        "So in this network the streams do not dissociate as the paper's ventral 'what' and "
-        "dorsal 'where' reading would have it: the PB units self-organise by colour and by "
-        "movement (PB^d takes the colour, see reproduce_paper.md), but the streams' outputs "
-        "share both properties."
-        if colour_survives or jumps_lost
-        else "The lesions dissociate the streams as the paper's reading would have it."
-    )
+    else:
+        text.append(
+            f"A ventral lesion leaves the colour surprise (AUC {ventral['colour']:.2f}): the "
+            "colour still reaches the prediction through the dorsal factor."
+        )
+    if min(ventral[k] for k in jumps) < 0.9:
+        where = parts.get("ventral", {}).get("where_auc")
+        text.append(f"It costs the jumps their surprise too ({both(ventral)}).")
+        if where and min(where[k] for k in jumps) >= 0.9:
+            text.append(f"The where part still separates them ({both(where)}).")
+        elif where:
+            text.append(
+                f"The where part falls as well ({both(where)}): every output unit is a "
+                "product of both streams, so with x^v at its mean the predicted position is "
+                "off too."
+            )
+        text.append(
+            "Even a position kept intact would not be enough. The whole surprise is the "
+            "squared error over all 2k features, in coordinates where 0 means absent. With "
+            "the colour unknown, the prediction spreads the object over the layers, and the "
+            "spread dominates the error of a one-layer observation. Spread evenly over two "
+            "layers, a jump from p to p' changes the error by p' . (p' - p), which is as "
+            "often negative as positive. So no lesion that takes the colour out of the "
+            "prediction can leave the jumps at 0.9 on this surprise."
+        )
+    if max(dorsal[k] for k in jumps) <= 0.65 and dorsal["colour"] >= 0.9:
+        text.append(
+            f"A dorsal lesion takes the jumps' surprise away ({both(dorsal)}) and leaves the "
+            f"colour's ({dorsal['colour']:.2f}): the position is carried by the dorsal factor "
+            "(and the held row's position), the colour by the ventral factor."
+        )
+    else:
+        text.append(
+            f"Under a dorsal lesion the jumps keep some surprise ({both(dorsal)}; colour "
+            f"{dorsal['colour']:.2f}): the ventral factor scales the product, so it carries "
+            "part of the position too."
+        )
     return " ".join(text)
 
 

@@ -75,6 +75,10 @@ def test_voe_quick(tmp_path: Path) -> None:
     assert set(d["per_stream"]) == set(voe.KINDS) and set(d["lesion"]) == set(voe.LESIONS)
     assert all(set(v) == {"what_auc", "where_auc"} for v in d["per_stream"].values())
     assert all(set(v) == set(voe.KINDS) for v in d["lesion"].values())
+    assert set(d["lesion_parts"]) == set(voe.LESIONS)
+    assert d["lesion_parts"]["none"]["what_auc"] == {
+        k: v["what_auc"] for k, v in d["per_stream"].items()
+    }
     # the unlesioned recogniser's surprise is the report's own
     assert d["lesion"]["none"] == data["auc"]
     # a colour change is a "what" surprise, not a "where" one; a jump the other way round

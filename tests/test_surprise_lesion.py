@@ -114,3 +114,66 @@ def test_the_wrapper_reports_the_split_and_runs_a_lesion() -> None:
     assert {"surprise_what", "surprise_where", "pb_shift_d", "pb_shift_v"} <= set(fm)
     assert env.recognizer.lesion == "ventral"
     env.close()
+
+
+def test_row_factors_and_the_held_row_under_a_lesion() -> None:
+    from hprnnpb.inference.lesion import lesioned_row, row_factors
+
+    seen = np.array([0.0, 0.0, 0.4, 0.5])  # green at (0.4, 0.5)
+    what, where = row_factors(seen)
+    np.testing.assert_allclose(what, [0.0, 1.0])
+    np.testing.assert_allclose(where, [0.4, 0.5])
+    spread = np.array([0.1, 0.125, 0.3, 0.375])  # (0.4, 0.5), a quarter yellow
+    what, where = row_factors(spread)
+    np.testing.assert_allclose(what, [0.25, 0.75])
+    np.testing.assert_allclose(np.kron(what, where), spread)
+    means = {"what": [0.3, 0.7], "where": [0.5, 0.6]}
+    np.testing.assert_allclose(lesioned_row(seen, "ventral", means), [0.12, 0.15, 0.28, 0.35])
+    np.testing.assert_allclose(lesioned_row(seen, "dorsal", means), [0.0, 0.0, 0.5, 0.6])
+    np.testing.assert_allclose(lesioned_row(np.zeros(4), "dorsal", means), np.zeros(4))
+    np.testing.assert_allclose(lesioned_row(seen, None, means), seen)
+
+
+def test_stream_means_hold_the_rows_mean_what_and_where() -> None:
+    model, seqs, pb = _toy()
+    means = stream_means(model, seqs, pb)
+    rows = np.concatenate(seqs)
+    lit_green = rows[:, 2] > 0
+    np.testing.assert_allclose(means["what"], [1 - lit_green.mean(), lit_green.mean()])
+    where = np.where(lit_green[:, None], rows[:, 2:], rows[:, :2])
+    np.testing.assert_allclose(means["where"], where.mean(axis=0))
+
+
+def test_in_event_time_a_ventral_lesion_leaves_no_colour_in_the_prediction() -> None:
+    """With what/where inputs and readouts the lesioned network is blind to colour, and the
+    held row of event time loses its colour too: a history seen in yellow and the same
+    history seen in green give the same prediction. Without the held row's lesion the
+    prediction would keep the colour last seen (the old definition)."""
+    from hprnnpb.inference.timing import DwellTiming
+
+    config = HPConfig(n_dorsal=5, n_ventral=4, bias=True, readout="what_where", inputs="what_where")
+    model = HPRNNPB(config, seed=2)
+    rng = np.random.default_rng(1)
+    seqs = [np.kron([1.0, 0.0], rng.uniform(0.2, 0.8, (8, 2))) for _ in range(2)]
+    seqs += [s[:, [2, 3, 0, 1]] for s in seqs]  # the same movements in green
+    pb = PB(torch.zeros(4, 1), torch.zeros(4, 1))
+    means = stream_means(model, seqs, pb)
+    timing = DwellTiming(4, (0.0, 0.5, 1.0, 1.0, 1.0), (0.1, 0.1, 0.0, 0.0))
+    nexts = {}
+    for colour, swap in (("yellow", [0, 1, 2, 3]), ("green", [2, 3, 0, 1])):
+        rec = OnlineRecognizer(
+            model, method="none", timing=timing, lesion="ventral", stream_means=means
+        )
+        for row in seqs[0][:6]:
+            p = rec.step(row[swap])
+        for _ in range(3):  # hidden: the held row, filled in
+            p = rec.step(None)
+        nexts[colour] = p.next
+    np.testing.assert_allclose(nexts["yellow"], nexts["green"], atol=1e-12)
+    with pytest.raises(ValueError, match="needs stream_means \\['what', 'where'\\]"):
+        OnlineRecognizer(
+            model,
+            timing=timing,
+            lesion="dorsal",
+            stream_means={"x_d": means["x_d"], "x_v": means["x_v"]},
+        )

@@ -13,6 +13,19 @@ stream's hidden state at its mean; clamping the stream's PB instead would leave 
 stream seeing the input, a lesion of its PB units rather than of the pathway. In the
 folded weights (:mod:`hprnnpb.nn.folded`) the lesion is ``U = 0, c = mean``, so every
 kernel (the step, the window BPTT, the EKF's sensitivities) runs it unchanged.
+
+The held row, in event time. A recogniser with a move-then-hold timing
+(:mod:`hprnnpb.inference.timing`) does not predict a row from the network alone: between
+waypoints its prediction is the row it last saw (or filled in) moved on by the network's
+predicted displacement (:meth:`~hprnnpb.inference.timing.DwellTiming.along`). That held row
+is a sensory trace outside both streams, and it carries both what (the lit layer) and where
+(its (u, v)). Left intact it keeps the colour through a ventral lesion, because the held
+row is still in the old colour when the ball comes back (measured on development pairs,
+``docs/results/voe.md``). So a lesion also removes its factor from the held row. The row is
+written as what x where (layer shares x one (u, v) pair, the input encoding's own
+factorisation), and the lesioned factor is held at its mean over the training rows:
+:func:`lesioned_row`, with ``stream_means["what"]`` and ``["where"]``. Without a timing the
+network predicts every row itself and nothing else is held.
 """
 
 from __future__ import annotations
@@ -26,12 +39,13 @@ import torch
 
 from hpcommon.checks import check_choice
 from hprnnpb.data.dataset import pad
+from hprnnpb.inference.surprise import layer_shares
 from hprnnpb.nn.folded import FoldedWeights
 from hprnnpb.nn.kernels import hidden_loop, readout
 from hprnnpb.nn.model import HPRNNPB
 from hprnnpb.nn.pb import PB
 
-__all__ = ["LESIONS", "lesioned", "stream_means"]
+__all__ = ["LESIONS", "lesioned", "lesioned_row", "row_factors", "stream_means"]
 
 #: The streams a lesion can remove.
 LESIONS: tuple[str, ...] = ("dorsal", "ventral")
@@ -44,7 +58,9 @@ def stream_means(
     """The mean of each stream's output over every teacher-forced step of ``sequences``
     (the steps that predict a next row, as in training), each with its own PB row:
     ``{"x_d": (2k,), "x_v": (2k,)}`` as lists (the form a checkpoint's metadata stores, key
-    ``"stream_means"``).
+    ``"stream_means"``). Also the rows' own factors, for the held row of event time
+    (:func:`lesioned_row`): ``"what"``, the mean layer shares (k,), and ``"where"``, the
+    mean (u, v) (2,), over every row that shows the object (:func:`row_factors`).
 
     :param pb: one row per sequence (e.g. the PB ``fit`` learned for them).
     """
@@ -59,10 +75,41 @@ def stream_means(
     x_d, x_v = readout(h, w)  # (T, N, 2k) each
     live = batch.mask.transpose(0, 1).to(h.dtype)[..., None]  # the steps that train (no padding)
     count = live.sum()
+    rows = np.concatenate([np.asarray(s, dtype=np.float64) for s in sequences])
+    rows = rows[np.abs(rows).sum(axis=1) > 0]  # the rows that show the object
+    factors = [row_factors(r) for r in rows]
     return {
         "x_d": ((x_d * live).sum((0, 1)) / count).double().cpu().tolist(),
         "x_v": ((x_v * live).sum((0, 1)) / count).double().cpu().tolist(),
+        "what": np.mean([f[0] for f in factors], axis=0).tolist(),
+        "where": np.mean([f[1] for f in factors], axis=0).tolist(),
     }
+
+
+def row_factors(row: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """A row as what x where: ``(layer_shares(row), sum_l (u_l, v_l))``. For a row that
+    shows the object in one layer that is (one-hot, its (u, v)); a row with one (u, v) spread
+    over the layers with weights summing to 1 gives (the weights, that (u, v)). Then
+    ``np.kron(what, where)`` rebuilds the row."""
+    pairs = np.asarray(row, dtype=np.float64).reshape(-1, 2)
+    return layer_shares(pairs.reshape(-1)), pairs.sum(axis=0)
+
+
+def lesioned_row(row: np.ndarray, lesion: str | None, means: Mapping[str, Any]) -> np.ndarray:
+    """``row`` with the lesioned stream's factor held at its training mean (the held row of
+    event time, see the module docstring): a ventral lesion keeps where and puts the object
+    in the layers as ``means["what"]`` does; a dorsal lesion keeps what and puts it at
+    ``means["where"]``. ``None`` is no lesion."""
+    if lesion is None:
+        return np.asarray(row, dtype=np.float64)
+    what, where = row_factors(row)
+    if not np.abs(where).sum():
+        return np.asarray(row, dtype=np.float64)  # nothing shown: nothing to hold
+    if lesion == "ventral":
+        what = np.asarray(means["what"], dtype=np.float64)
+    else:
+        where = np.asarray(means["where"], dtype=np.float64)
+    return np.kron(what, where)
 
 
 def lesioned(

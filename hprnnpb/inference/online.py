@@ -50,7 +50,7 @@ import numpy as np
 import torch
 
 from hpcommon.checks import ArgumentTypeError, check_non_negative, check_positive, is_int
-from hprnnpb.inference.lesion import lesioned
+from hprnnpb.inference.lesion import lesioned, lesioned_row
 from hprnnpb.inference.surprise import split_surprise
 from hprnnpb.inference.surprise import surprise as whole_surprise
 from hprnnpb.inference.timing import DwellTiming, dwell_timing_of, phase_tracker_for
@@ -186,10 +186,12 @@ class OnlineRecognizer:
         and ``ahead`` move along the timing's profile towards it in between; the PB is scored and
         refined on the waypoints. ``None`` (the default): the network steps every step.
     :param lesion: ``None``, ``"dorsal"`` or ``"ventral"``: that stream's output held at its
-        mean over the training data while the other runs as trained
-        (:mod:`hprnnpb.inference.lesion`, which says what is clamped and why).
+        mean over the training data while the other runs as trained; with a timing, the
+        held row loses that stream's factor too (:mod:`hprnnpb.inference.lesion`, which
+        says what is clamped and why).
     :param stream_means: ``{"x_d": ..., "x_v": ...}``, the streams' mean outputs over the
-        training data (:func:`hprnnpb.inference.lesion.stream_means`), which a lesion needs
+        training data, and with a timing ``"what"`` and ``"where"``
+        (:func:`hprnnpb.inference.lesion.stream_means`), which a lesion needs
         (:meth:`from_checkpoint` reads them from the metadata).
 
     Example:
@@ -261,6 +263,16 @@ class OnlineRecognizer:
         self.lesion = lesion
         self._load_weights(model)
         self._w = lesioned(self._w, lesion, stream_means)
+        self._row_means: Mapping[str, Any] = {}
+        if lesion is not None and timing is not None:
+            missing = [k for k in ("what", "where") if k not in (stream_means or {})]
+            if missing:
+                raise ValueError(
+                    f"lesion={lesion!r} with a timing needs stream_means {missing} (the "
+                    "training rows' mean what and where, for the held row); re-run "
+                    "`nao-observe add-stream-means CHECKPOINT` on a model made before them"
+                )
+            self._row_means = dict(stream_means or {})
         bank = default_candidates(model) if candidates is None else candidates
         if not isinstance(bank, PB):
             raise ArgumentTypeError(f"candidates must be a PB or None, got {type(bank).__name__}")
@@ -581,6 +593,9 @@ class OnlineRecognizer:
         predicted waypoint ``target``."""
         if self.timing is None:
             return target.copy()
+        if self.lesion is not None:  # the held row loses the lesioned stream's factor
+            row = lesioned_row(row, self.lesion, self._row_means)
+            start = lesioned_row(start, self.lesion, self._row_means)
         return self.timing.along(row, j, target, start)
 
     def _ahead(self) -> np.ndarray:

@@ -8,10 +8,12 @@ from hpcommon.checks import check_choice
 from hpcommon.settings import Settings, setting
 from hprnnpb import paper
 
-__all__ = ["READOUTS", "HPConfig"]
+__all__ = ["INPUTS", "READOUTS", "HPConfig"]
 
 #: The readouts of Eq. hiddenoutputbetween an :class:`HPConfig` can choose.
 READOUTS: tuple[str, ...] = ("paper", "what_where")
+#: The input weights of Eq. input an :class:`HPConfig` can choose.
+INPUTS: tuple[str, ...] = ("paper", "what_where")
 
 
 @dataclass(frozen=True)
@@ -34,6 +36,13 @@ class HPConfig(Settings):
         the object). The dorsal output has one (u, v) pair, shared by every layer (it says
         *where*). So ``s^o_{l,c} = x^v_l * x^d_c``. The equations are unchanged; only U^d,
         U^v (and c^d, c^v) are constrained (:meth:`HPRNNPB.readouts`).
+    :param inputs: how each stream reads the input s^b (Eq. input). ``"paper"``: a free
+        (n, 2k) matrix each, as printed. ``"what_where"``: the input weights are tied to the
+        layout the other way round. The dorsal stream has one weight per coordinate, shared
+        by every colour layer, so it sees ``(sum_l u_l, sum_l v_l)``: where, whatever the
+        colour. The ventral stream has one weight per colour layer, shared by its u and v, so
+        it sees ``u_l + v_l`` for each layer l: which layer is lit
+        (:meth:`HPRNNPB.input_weights`).
 
     Example:
         >>> from hprnnpb import HPConfig
@@ -53,13 +62,20 @@ class HPConfig(Settings):
         "layer, x^d one (u, v) pair shared by the layers)",
         READOUTS,
     )
+    inputs: str = setting(
+        "paper",
+        "input weights: 'paper' (free W^d, W^v) or 'what_where' (W^d one weight per "
+        "coordinate shared by the layers, W^v one weight per layer)",
+        INPUTS,
+    )
 
     def __post_init__(self) -> None:
         self._check_types()
         check_choice("HPConfig.readout", self.readout, READOUTS)
+        check_choice("HPConfig.inputs", self.inputs, INPUTS)
         for f in fields(self):
             value = getattr(self, f.name)
-            if f.name not in ("bias", "readout") and value <= 0:
+            if f.name not in ("bias", "readout", "inputs") and value <= 0:
                 raise ValueError(f"HPConfig.{f.name} must be positive, got {value}")
 
     @property

@@ -77,7 +77,7 @@ class FoldedWeights:
         bias = torch.cat([model.b_d, model.b_v]) if c.bias else zeros_h
         u_d, u_v, c_d, c_v = model.readouts()
         return cls(
-            W=two_thirds * torch.cat([model.W_d, model.W_v], dim=0),
+            W=two_thirds * torch.cat(model.input_weights(), dim=0),
             A=(two_thirds * scale) * torch.block_diag(model.V_d, model.V_v),
             B=two_thirds * cross_wired(model.Wbar_d, model.Wbar_v),
             b=two_thirds * bias,

@@ -25,7 +25,10 @@ With ``readout="what_where"`` (:class:`~hprnnpb.nn.config.HPConfig`) the readout
 are smaller and tied to the input's layout: ``U_d`` is (2, n_d), one (u, v) row pair shared
 by every colour layer, and ``U_v`` is (k, n_v), one row per colour layer shared by its u and
 v (``c_d``: (2,), ``c_v``: (k,)). :meth:`HPRNNPB.readouts` expands them to the (2k, n)
-matrices of Eq. hiddenoutputbetween, so every equation and kernel is unchanged.
+matrices of Eq. hiddenoutputbetween, so every equation and kernel is unchanged. With
+``inputs="what_where"`` the input weights are tied the other way round: ``W_d`` is
+(n_d, 2), one column per coordinate shared by every layer, and ``W_v`` is (n_v, k), one
+column per colour layer shared by its u and v; :meth:`HPRNNPB.input_weights` expands them.
 """
 
 from __future__ import annotations
@@ -76,6 +79,8 @@ class HPRNNPB(nn.Module):
         if config.readout == "what_where":
             out_d, out_v = 2, config.n_features
             shapes.update({"U_d": (out_d, nd), "U_v": (out_v, nv)})
+        if config.inputs == "what_where":
+            shapes.update({"W_d": (nd, 2), "W_v": (nv, config.n_features)})
         if config.bias:
             shapes.update({"b_d": (nd,), "b_v": (nv,), "c_d": (out_d,), "c_v": (out_v,)})
         for name, shape in shapes.items():
@@ -163,6 +168,20 @@ class HPRNNPB(nn.Module):
         pb_d, pb_v = pb.to(dtype=self.dtype, device=self.device).values
         return pb_d, pb_v
 
+    def input_weights(self) -> tuple[torch.Tensor, torch.Tensor]:
+        """``(W^d, W^v)`` of Eq. input, shapes (n_d, 2k) and (n_v, 2k), differentiable in the
+        parameters.
+
+        ``inputs="paper"``: the parameters themselves. ``inputs="what_where"``: the tied
+        expansion over the layout ``(u_1, v_1, ..., u_k, v_k)``. Column ``(l, c)`` of W^d is
+        the dorsal column c for every layer l, and column ``(l, c)`` of W^v is the ventral
+        column l for both coordinates c.
+        """
+        if self.config.inputs == "what_where":
+            k = self.config.n_features
+            return self.W_d.repeat(1, k), self.W_v.repeat_interleave(2, dim=1)
+        return self.W_d, self.W_v
+
     def readouts(
         self,
     ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor | None, torch.Tensor | None]:
@@ -208,8 +227,9 @@ class HPRNNPB(nn.Module):
         self._check(s_b.unsqueeze(1), pb, state)
         pb_d, pb_v = self._pb_values(pb)
         s_d_prev, s_v_prev = state
-        y_d = s_b @ self.W_d.T + s_d_prev @ self.V_d.T + pb_v @ self.Wbar_d.T
-        y_v = s_b @ self.W_v.T + s_v_prev @ self.V_v.T + pb_d @ self.Wbar_v.T
+        w_d, w_v = self.input_weights()
+        y_d = s_b @ w_d.T + s_d_prev @ self.V_d.T + pb_v @ self.Wbar_d.T
+        y_v = s_b @ w_v.T + s_v_prev @ self.V_v.T + pb_d @ self.Wbar_v.T
         if self.config.bias:
             y_d = y_d + self.b_d
             y_v = y_v + self.b_v
@@ -346,5 +366,5 @@ class HPRNNPB(nn.Module):
         return (
             f"n_features={c.n_features}, n_dorsal={c.n_dorsal}, n_ventral={c.n_ventral}, "
             f"n_pb_dorsal={c.n_pb_dorsal}, n_pb_ventral={c.n_pb_ventral}, bias={c.bias}, "
-            f"readout={c.readout!r}"
+            f"readout={c.readout!r}, inputs={c.inputs!r}"
         )

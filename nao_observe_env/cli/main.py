@@ -207,9 +207,9 @@ def _parser() -> argparse.ArgumentParser:
         "add-stream-means",
         help="record the streams' mean outputs (what a lesion holds) in pretrain's checkpoints",
         description="Re-record each checkpoint's training data from its metadata and store "
-        "the dorsal and ventral streams' mean outputs over them (metadata['stream_means']), "
-        "the weights unchanged. Checkpoints made by nao-observe pretrain since it records "
-        "them need nothing.",
+        "the dorsal and ventral streams' mean outputs over them, and the rows' mean what and "
+        "where for a lesion in event time (metadata['stream_means']), the weights unchanged. "
+        "Checkpoints made by nao-observe pretrain since it records them need nothing.",
         formatter_class=HelpFormatter,
     )
     means.add_argument("checkpoints", nargs="+", help="forward-model checkpoints (.pt)")

@@ -97,9 +97,9 @@ class ForwardModelObservation(
     :param method: the recogniser's refinement, ``"ekf"`` (default), ``"gd"``, ``"adam"`` or
         ``"none"``.
     :param lesion: ``None``, ``"dorsal"`` or ``"ventral"``: the recogniser runs with that
-        stream's output held at its mean over the training data
-        (:mod:`hprnnpb.inference.lesion`); the checkpoint's metadata must hold its
-        ``stream_means`` (the shipped models do).
+        stream's output held at its mean over the training data, and in event time that
+        stream's factor of the held row too (:mod:`hprnnpb.inference.lesion`); the
+        checkpoint's metadata must hold its ``stream_means`` (the shipped models do).
     :param recognizer_kwargs: further recogniser keywords (``memory``, ``ekf_noise``, ...).
 
     Example:
