@@ -187,9 +187,7 @@ def run(
         },
         "lesion_parts": {
             lesion: {
-                f"{part}_auc": {
-                    k: auc(by_part[part][k], by_part[part]["none"]) for k in KINDS
-                }
+                f"{part}_auc": {k: auc(by_part[part][k], by_part[part]["none"]) for k in KINDS}
                 for part in ("what", "where")
             }
             for lesion, by_part in lesioned_parts.items()
