@@ -197,23 +197,32 @@ def test_pretrain_cli_validates_the_family(capsys: pytest.CaptureFixture[str]) -
     assert "unknown HPConfig keys ['n_pb']" in capsys.readouterr().err
 
 
-@pytest.mark.parametrize("timing", ["paper", "smooth"])
-def test_the_shipped_family_models_and_the_default(timing: str) -> None:
-    """Each timing ships a family model (with the command that made it) and the baselines
-    trained on its data; the wrapper's default is the paper-data model for the paper's
-    movements and the family model for any other."""
+@pytest.mark.parametrize(
+    ("suffix", "env_id", "timing"),
+    [
+        ("paper", "NaoObserve-v0", "paper"),
+        ("smooth", "NaoObserve-v0", "smooth"),
+        ("tracking", "NaoObserveTracking-v0", "smooth"),
+    ],
+)
+def test_the_shipped_family_models_and_the_default(suffix: str, env_id: str, timing: str) -> None:
+    """Each timing and the tracking id ship a family model (with the command that made it)
+    and the baselines trained on its data; the wrapper's default is the paper-data model for
+    the paper's movements and the family model for any other."""
+    from nao_observe_env.training.pretrain import env_settings
     from nao_observe_env.wrappers.pretrained import MODELS_DIR, find_forward_model
 
-    path = MODELS_DIR / f"forward_family_{timing}.pt"
+    path = MODELS_DIR / f"forward_family_{suffix}.pt"
     meta = read_metadata(path)
     assert meta["data"]["family"]["name"] == "mixed" and "--family mixed" in meta["command"]
     assert meta["env"]["timing"] == timing and meta["env"]["family"] == "mixed"
+    assert meta["env_id"] == env_id
     from hprnnpb.baselines.files import load_predictor
 
     for kind in ("elman", "gru"):
-        _, base = load_predictor(MODELS_DIR / f"{kind}_family_{timing}.pt")
+        _, base = load_predictor(MODELS_DIR / f"{kind}_family_{suffix}.pt")
         assert base["kind"] == kind and base["data"] == meta["data"]
-    settings = EnvSettings(vision="analytic", timing=timing)
-    assert find_forward_model(settings).name == f"forward_{timing}.pt"
+    settings = env_settings(env_id, {"vision": "analytic", "timing": timing})
+    assert find_forward_model(settings).name == f"forward_{suffix}.pt"
     new = settings.replace(primitives=("circle", "mixed-2000"))
     assert find_forward_model(new) == path

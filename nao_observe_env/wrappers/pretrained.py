@@ -14,7 +14,11 @@ it was made for movements it never saw; every other setting is still checked.
 The default (``model=None``) is the first shipped model that fits (:func:`shipped_models`):
 for the paper's movements the model of the paper's data (it fills them in better than the
 family model, ``docs/results/occlusion.md``), for any other movement the family model of
-the env's timing (``forward_family_paper.pt``, ``forward_family_smooth.pt``). The learned
+the env's timing (``forward_family_paper.pt``, ``forward_family_smooth.pt``; at the tracking
+ids' speed ``forward_family_tracking.pt``). With ``allow_new_primitives=True`` a paper-data
+model that fits the other settings comes first (it is first in :func:`shipped_models`): on
+``NaoObserveTrackingLong-v0``'s circle that keeps the hidden phase better than the family
+model, ``docs/results/design_notes.md``. The learned
 baselines trained with each: ``gru_<timing>.pt`` / ``elman_<timing>.pt`` (paper data) and
 ``gru_family_<timing>.pt`` / ``elman_family_<timing>.pt``.
 """
