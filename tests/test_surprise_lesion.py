@@ -170,6 +170,10 @@ def test_in_event_time_a_ventral_lesion_leaves_no_colour_in_the_prediction() -> 
             p = rec.step(None)
         nexts[colour] = p.next
     np.testing.assert_allclose(nexts["yellow"], nexts["green"], atol=1e-12)
+    with pytest.raises(ValueError, match=r"stream_means\['where'\] must have 2 values"):
+        OnlineRecognizer(
+            model, timing=timing, lesion="dorsal", stream_means={**means, "where": [0.5]}
+        )
     with pytest.raises(ValueError, match="needs stream_means \\['what', 'where'\\]"):
         OnlineRecognizer(
             model,

@@ -21,7 +21,7 @@ predicted displacement (:meth:`~hprnnpb.inference.timing.DwellTiming.along`). Th
 is a sensory trace outside both streams, and it carries both what (the lit layer) and where
 (its (u, v)). Left intact it keeps the colour through a ventral lesion, because the held
 row is still in the old colour when the ball comes back (measured on development pairs,
-``docs/results/voe.md``). So a lesion also removes its factor from the held row. The row is
+``docs/results/design_notes.md``). So a lesion also removes its factor from the held row. The row is
 written as what x where (layer shares x one (u, v) pair, the input encoding's own
 factorisation), and the lesioned factor is held at its mean over the training rows:
 :func:`lesioned_row`, with ``stream_means["what"]`` and ``["where"]``. Without a timing the

@@ -273,6 +273,10 @@ class OnlineRecognizer:
                     "`nao-observe add-stream-means CHECKPOINT` on a model made before them"
                 )
             self._row_means = dict(stream_means or {})
+            for key, width in (("what", model.config.n_features), ("where", 2)):
+                shape = np.shape(self._row_means[key])
+                if shape != (width,):
+                    raise ValueError(f"stream_means[{key!r}] must have {width} values, got {shape}")
         bank = default_candidates(model) if candidates is None else candidates
         if not isinstance(bank, PB):
             raise ArgumentTypeError(f"candidates must be a PB or None, got {type(bank).__name__}")
