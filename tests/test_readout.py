@@ -16,8 +16,10 @@ from hprnnpb.nn.kernels import readout
 from hprnnpb.nn.reference import reference_forward
 
 
-def tied(k: int = 2, bias: bool = True, seed: int = 0) -> HPRNNPB:
-    config = HPConfig(n_features=k, n_dorsal=5, n_ventral=4, bias=bias, readout="what_where")
+def tied(k: int = 2, bias: bool = True, seed: int = 0, inputs: str = "paper") -> HPRNNPB:
+    config = HPConfig(
+        n_features=k, n_dorsal=5, n_ventral=4, bias=bias, readout="what_where", inputs=inputs
+    )
     model = HPRNNPB(config, seed=seed).double()
     with torch.no_grad():
         for p in model.parameters():
@@ -33,8 +35,13 @@ def literal_outputs(model: HPRNNPB, x: np.ndarray, rho_d: float, rho_v: float) -
     s_d, s_v = np.zeros(p["V_d"].shape[0]), np.zeros(p["V_v"].shape[0])
     out = []
     for row in x:
-        s_d = f(p["W_d"] @ row + p["V_d"] @ s_d + p["Wbar_d"][:, 0] * f(rho_v) + p["b_d"])
-        s_v = f(p["W_v"] @ row + p["V_v"] @ s_v + p["Wbar_v"][:, 0] * f(rho_d) + p["b_v"])
+        seen_d, seen_v = row, row
+        if model.config.inputs == "what_where":
+            pairs = row.reshape(k, 2)
+            seen_d = pairs.sum(axis=0)  # where: (sum_l u_l, sum_l v_l)
+            seen_v = pairs.sum(axis=1)  # what: u_l + v_l for each layer
+        s_d = f(p["W_d"] @ seen_d + p["V_d"] @ s_d + p["Wbar_d"][:, 0] * f(rho_v) + p["b_d"])
+        s_v = f(p["W_v"] @ seen_v + p["V_v"] @ s_v + p["Wbar_v"][:, 0] * f(rho_d) + p["b_v"])
         where = [p["U_d"][c] @ s_d + p["c_d"][c] for c in range(2)]  # one (u, v) pair
         what = [p["U_v"][l] @ s_v + p["c_v"][l] for l in range(k)]  # one value per layer
         out.append([what[l] * where[c] for l in range(k) for c in range(2)])
@@ -52,19 +59,26 @@ def test_parameters_are_tied_to_the_layout() -> None:
     assert torch.equal(c_v[4:6], model.c_v[2].repeat(2))
     paper = HPRNNPB(HPConfig(n_dorsal=5, n_ventral=4))
     assert paper.readouts()[0] is paper.U_d  # the paper's readout is the parameter itself
+    assert paper.input_weights()[1] is paper.W_v
+    both = HPRNNPB(HPConfig(n_features=3, n_dorsal=5, n_ventral=4, inputs="what_where"))
+    assert tuple(both.W_d.shape) == (5, 2) and tuple(both.W_v.shape) == (4, 3)
+    w_d, w_v = both.input_weights()
+    assert torch.equal(w_d[:, 4:6], both.W_d) and torch.equal(w_v[:, 2], w_v[:, 3])
 
 
+@pytest.mark.parametrize("inputs", ["paper", "what_where"])
 @pytest.mark.parametrize("k", [2, 3])
-def test_step_matches_the_literal_equations(k: int) -> None:
-    model = tied(k=k)
+def test_step_matches_the_literal_equations(k: int, inputs: str) -> None:
+    model = tied(k=k, inputs=inputs)
     x = np.random.default_rng(k).random((6, 2 * k))
     want = literal_outputs(model, x, 0.7, -1.2)
     got, _ = reference_forward(model, torch.tensor(x)[None], PB([0.7], [-1.2]))
     np.testing.assert_allclose(got[0].detach().numpy(), want, rtol=0, atol=1e-12)
 
 
-def test_fast_path_matches_the_reference_in_outputs_and_gradients() -> None:
-    model = tied()
+@pytest.mark.parametrize("inputs", ["paper", "what_where"])
+def test_fast_path_matches_the_reference_in_outputs_and_gradients(inputs: str) -> None:
+    model = tied(inputs=inputs)
     x = torch.rand(3, 8, 4, dtype=torch.float64, generator=torch.Generator().manual_seed(1))
     pb = PB(torch.linspace(-1, 1, 3)[:, None], torch.linspace(1, -1, 3)[:, None])
 
