@@ -133,9 +133,6 @@ def run(
     scores: dict[str, dict[str, list[float]]] = {
         name: {k: [] for k in conditions} for name in ("hprnnpb", "kalman_cv")
     }
-    parts: dict[str, dict[str, list[float]]] = {
-        part: {k: [] for k in conditions} for part in ("what", "where")
-    }
     lesioned: dict[str, dict[str, list[float]]] = {
         lesion: {k: [] for k in conditions} for lesion in LESIONS
     }
@@ -164,8 +161,6 @@ def run(
                 if lesion != "none":
                     continue
                 scores["hprnnpb"][kind].append(lesioned["none"][kind][-1])
-                for part in ("what", "where"):
-                    parts[part][kind].append(lesioned_parts["none"][part][kind][-1])
                 if i == 0:
                     example[kind] = (stream, values)
                     example["traces"][kind] = (stream, np.stack([p.pb_values for p in preds]))
@@ -173,26 +168,24 @@ def run(
             scores["kalman_cv"][kind].append(episode_score(values, stream))
     finally:
         env.close()
+    lesion_parts = {
+        lesion: {
+            f"{part}_auc": {k: auc(by_part[part][k], by_part[part]["none"]) for k in KINDS}
+            for part in ("what", "where")
+        }
+        for lesion, by_part in lesioned_parts.items()
+    }
+    plain = lesion_parts["none"]  # the unlesioned recogniser's parts: the per-stream table
     dissociation = {
         "per_stream": {
-            k: {
-                "what_auc": auc(parts["what"][k], parts["what"]["none"]),
-                "where_auc": auc(parts["where"][k], parts["where"]["none"]),
-            }
-            for k in KINDS
+            k: {"what_auc": plain["what_auc"][k], "where_auc": plain["where_auc"][k]} for k in KINDS
         },
         "lesion": {
             lesion: {k: auc(lesioned[lesion][k], lesioned[lesion]["none"]) for k in KINDS}
             for lesion in LESIONS
         },
-        "lesion_parts": {
-            lesion: {
-                f"{part}_auc": {k: auc(by_part[part][k], by_part[part]["none"]) for k in KINDS}
-                for part in ("what", "where")
-            }
-            for lesion, by_part in lesioned_parts.items()
-        },
-        "scores": {"parts": parts, "lesion": lesioned},
+        "lesion_parts": lesion_parts,
+        "scores": {"parts": lesioned_parts["none"], "lesion": lesioned},
         "n_pb_dorsal": fm.model.config.n_pb_dorsal,
     }
     out = {

@@ -75,7 +75,7 @@ class HPConfig(Settings):
         check_choice("HPConfig.inputs", self.inputs, INPUTS)
         for f in fields(self):
             value = getattr(self, f.name)
-            if f.name not in ("bias", "readout", "inputs") and value <= 0:
+            if type(value) is int and value <= 0:  # the sizes (not bias, not the choices)
                 raise ValueError(f"HPConfig.{f.name} must be positive, got {value}")
 
     @property
