@@ -9,6 +9,8 @@ import numpy as np
 import pytest
 from torch import no_grad as torch_no_grad
 
+from nao_observe_env.envs.registration import TRACKING_LONG_MEMBERS
+from nao_observe_env.geometry.family import parse_member
 from nao_observe_env.policies.episodes import run_episode
 from nao_observe_env.policies.tracking import (
     FRAME_STACK,
@@ -74,12 +76,9 @@ def test_hyperparameter_files_follow_rl_zoo3() -> None:
         assert forward.pop("env_wrapper") == "nao_observe_env.wrappers.ForwardModelObservation"
         assert plain == forward  # the same hyperparameters, only the observation differs
         assert plain["env_kwargs"] == {"vision": "analytic"} and "normalize" not in plain
-        # the long id: the same, with the wrapper told to serve the circle it never saw
+        # the long id: the same (its family members need no allow_new_primitives)
         long = hyperparams(algo, True, env_id=LONG_ENV_ID)
-        wrapper = long.pop("env_wrapper")
-        assert wrapper == [
-            {"nao_observe_env.wrappers.ForwardModelObservation": {"allow_new_primitives": True}}
-        ]
+        assert long.pop("env_wrapper") == "nao_observe_env.wrappers.ForwardModelObservation"
         assert long == plain == hyperparams(algo, False, env_id=LONG_ENV_ID)
     # the memory baselines: PPO's settings, with a stack or an LSTM
     ppo, stack, lstm = (hyperparams(n) for n in ("ppo", "ppo_stack", "recurrent_ppo"))
@@ -208,10 +207,13 @@ def test_policy_names_ids_and_their_envs() -> None:
     obs, *_ = env.step(np.zeros(2, dtype=np.float32))
     np.testing.assert_array_equal(obs[8:16], first)
     env.close()
-    # the long id: the circle, 2-4 s windows, and the forward model allowed on it
+    # the long id: held-out family members, 2-4 s windows, served by the family model
     env = make_tracking_env("p_forward", LONG_ENV_ID)
-    assert env.unwrapped.settings.primitives == ("circle",)
-    assert env.unwrapped.settings.occlusion == "per_loop_long"
+    settings = env.unwrapped.settings
+    assert settings.primitives == TRACKING_LONG_MEMBERS and len(set(settings.primitives)) == 100
+    assert all(parse_member(p) == ("mixed", 2000 + i) for i, p in enumerate(settings.primitives))
+    assert settings.occlusion == "per_loop_long"
+    assert env.get_wrapper_attr("model_metadata")["env"]["family"] == "mixed"
     env.close()
 
 

@@ -71,8 +71,8 @@ class NaoObserveEnv(gym.Env[Any, np.ndarray]):
     - ``NaoObserveTracking-v0``: predictive tracking: smooth timing at speed 3, 4 loops, the
       screen hides the ball for 20-35 % of every loop (cosine and square).
     - ``NaoObserveTrackingLong-v0``: the same, but hidden for 2-4 s once in every 5.4 s loop
-      (``occlusion="per_loop_long"``), on the paper's circle, which no shipped forward model
-      was trained on.
+      (``occlusion="per_loop_long"``), on held-out members of the movement family (one per
+      episode, of 100) that no forward model was trained on.
 
     ## Action space
 
@@ -176,7 +176,10 @@ class NaoObserveEnv(gym.Env[Any, np.ndarray]):
 
     - v0: the first version (ids ``NaoObserve-v0``, ``NaoObserveOccluded-v0``,
       ``NaoObserveTracking-v0``; ``NaoObserveTrackingLong-v0`` added later, a new id rather
-      than a change to an existing one).
+      than a change to an existing one). ``NaoObserveTrackingLong-v0`` first drew the paper's
+      circle as a stand-in for held-out movements; since the movement family shipped it
+      draws held-out family members, as its issue specified (results on it from before then
+      are on the circle).
     """
 
     metadata: ClassVar[dict[str, Any]] = {"render_modes": ["rgb_array"], "render_fps": 5}

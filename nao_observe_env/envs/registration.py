@@ -7,14 +7,22 @@ from typing import Any
 import gymnasium
 from gymnasium.envs.registration import WrapperSpec
 
+from nao_observe_env.geometry.family import member_names
+
 __all__ = [
     "ENV_IDS",
     "ENV_KWARGS",
     "MAX_EPISODE_STEPS",
     "TRACKING_KWARGS",
     "TRACKING_LONG_KWARGS",
+    "TRACKING_LONG_MEMBERS",
     "register_envs",
 ]
+
+#: ``NaoObserveTrackingLong-v0``'s movements: 100 held-out members of the ``mixed`` movement
+#: family (seeds 2000-2099, the test range of :data:`~nao_observe_env.geometry.family.
+#: SEED_RANGES`), none of them in any forward model's training data; each episode draws one.
+TRACKING_LONG_MEMBERS: tuple[str, ...] = member_names("mixed", 100, use="test")
 
 #: Registered ids, each with its default constructor keywords.
 ENV_KWARGS: dict[str, dict[str, Any]] = {
@@ -28,14 +36,14 @@ ENV_KWARGS: dict[str, dict[str, Any]] = {
         "loops": 4,
         "occlusion": "per_loop",
     },
-    # Predictive tracking through long occlusions, on a movement the shipped forward model
-    # never saw (see TRACKING_LONG_KWARGS).
+    # Predictive tracking through long occlusions, on movements no forward model was trained
+    # on (see TRACKING_LONG_KWARGS).
     "NaoObserveTrackingLong-v0": {
         "timing": "smooth",
         "speed": 3.0,
         "loops": 4,
         "occlusion": "per_loop_long",
-        "primitives": ("circle",),
+        "primitives": TRACKING_LONG_MEMBERS,
     },
 }
 #: Why ``NaoObserveTracking-v0`` is set as it is (measured, noise-free, head still): at speed
@@ -47,11 +55,12 @@ ENV_KWARGS: dict[str, dict[str, Any]] = {
 TRACKING_KWARGS = ENV_KWARGS["NaoObserveTracking-v0"]
 #: ``NaoObserveTrackingLong-v0``: the same speed and loops as ``NaoObserveTracking-v0``, but
 #: the screen hides the ball for 2-4 s once in every 5.4 s loop (``"per_loop_long"``: 37-74 %
-#: of a loop, shortened only where the ball would sweep out from behind the screen), and the
-#: presenter draws the paper's circle, which no shipped forward model was trained on (the
-#: tracking forward model knows cosine and square; the wrapper serves it with
-#: ``allow_new_primitives=True``). Until a family of movements is shipped, the circle is the
-#: held-out movement.
+#: of a loop, shortened only where the ball would sweep out from behind the screen), and each
+#: episode's movement is one of :data:`TRACKING_LONG_MEMBERS`, held-out members of the movement
+#: family that no forward model was trained on. The wrapper's default forward model for it is
+#: the family model pretrained at the tracking speed (``forward_family_tracking.pt``), which
+#: serves new movements without ``allow_new_primitives``. (Until the family was shipped the
+#: id drew the paper's circle, one movement, which a memory policy can learn by heart.)
 TRACKING_LONG_KWARGS = ENV_KWARGS["NaoObserveTrackingLong-v0"]
 #: Every registered id (tests are parametrised over this).
 ENV_IDS: tuple[str, ...] = tuple(ENV_KWARGS)

@@ -20,9 +20,5 @@ NaoObserveTracking-v0: &tracking
   ent_coef: 0.0
   clip_range: 0.2
   env_wrapper: nao_observe_env.wrappers.ForwardModelObservation
-# The long id draws the circle, which the forward model never saw: the wrapper must allow it.
-NaoObserveTrackingLong-v0:
-  <<: *tracking
-  env_wrapper:
-    - nao_observe_env.wrappers.ForwardModelObservation:
-        allow_new_primitives: true
+# The long id draws held-out family members: the wrapper's default is then the family model.
+NaoObserveTrackingLong-v0: *tracking

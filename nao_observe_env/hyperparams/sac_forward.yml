@@ -18,9 +18,5 @@ NaoObserveTracking-v0: &tracking
   gradient_steps: 1
   learning_rate: !!float 3e-4
   env_wrapper: nao_observe_env.wrappers.ForwardModelObservation
-# The long id draws the circle, which the forward model never saw: the wrapper must allow it.
-NaoObserveTrackingLong-v0:
-  <<: *tracking
-  env_wrapper:
-    - nao_observe_env.wrappers.ForwardModelObservation:
-        allow_new_primitives: true
+# The long id draws held-out family members: the wrapper's default is then the family model.
+NaoObserveTrackingLong-v0: *tracking

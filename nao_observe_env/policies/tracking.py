@@ -18,7 +18,7 @@ name                      policy                                                
 
 Tracking ids (:data:`TRACKING_IDS`): ``NaoObserveTracking-v0`` (occlusions of 20-35 % of a
 loop, the forward model's trained movements) and ``NaoObserveTrackingLong-v0`` (2-4 s once a
-loop, on the paper's circle, which the forward model never saw).
+loop, on held-out members of the movement family, served by the family forward model).
 
 Four lines run any of them, recurrent or not::
 
@@ -189,8 +189,9 @@ def make_tracking_env(
     (``ppo_stack``), or plain.
 
     :param name: a policy of :data:`POLICIES`.
-    :param env_id: one of :data:`TRACKING_IDS`. On ``NaoObserveTrackingLong-v0`` the forward
-        model serves the circle it never saw (``allow_new_primitives=True``).
+    :param env_id: one of :data:`TRACKING_IDS`. On ``NaoObserveTrackingLong-v0`` the default
+        forward model is the family model (``forward_family_tracking.pt``), made for movements
+        it never saw.
     :param frame_stack: K for ``ppo_stack`` (default :func:`frame_stack_of`); refused for
         the others.
     :param forward_model: the forward model's checkpoint for a ``*_forward`` policy
@@ -212,7 +213,7 @@ def make_tracking_env(
         from nao_observe_env.wrappers.forward_model import ForwardModelObservation
 
         model = forward_model_for(name, env_id) if forward_model is None else forward_model
-        env = ForwardModelObservation(env, model=model, allow_new_primitives=env_id == LONG_ENV_ID)
+        env = ForwardModelObservation(env, model=model)
     if name == "ppo_stack":
         k = frame_stack_of(name, env_id) if frame_stack is None else frame_stack
         if not isinstance(k, int) or isinstance(k, bool) or k < 2:

@@ -38,7 +38,6 @@ from hpcommon.files import atomic_write_bytes
 from nao_observe_env.policies.episodes import metrics, run_episode
 from nao_observe_env.policies.tracking import (
     ENV_ID,
-    LONG_ENV_ID,
     TRACKING_IDS,
     make_tracking_env,
     policy_name,
@@ -163,7 +162,7 @@ def _forward_model_file(name: str, env_id: str, env_kwargs: dict[str, Any]) -> P
     from nao_observe_env.wrappers.pretrained import find_forward_model
 
     settings = env_settings(env_id, {"vision": "analytic", **env_kwargs})
-    return find_forward_model(settings, allow_new_primitives=env_id == LONG_ENV_ID)
+    return find_forward_model(settings)
 
 
 def _latest_checkpoint(folder: Path) -> tuple[Path, int] | None:

@@ -5,9 +5,9 @@ holds the command, the env settings and the ``fit`` settings). A forward model o
 an env whose episodes look like its training data: the same timing preset, step ``dt``,
 speed, colour order and scene layout, and primitives among the trained ones (``loops`` is
 recorded, not checked: longer episodes repeat the same loop). ``allow_new_primitives=True``
-drops the last check, for experiments on movements the model never saw (such as
-``NaoObserveTrackingLong-v0``'s circle): the online recogniser then looks for the PB values
-that explain the new movement best, which may still predict it poorly. A model pretrained on
+drops the last check, for experiments on movements the model never saw (such as the paper's
+circle): the online recogniser then looks for the PB values that explain the new movement
+best, which may still predict it poorly. A model pretrained on
 a movement family (``nao-observe pretrain --family NAME``) serves any primitive without it:
 it was made for movements it never saw; every other setting is still checked.
 
@@ -15,10 +15,11 @@ The default (``model=None``) is the first shipped model that fits (:func:`shippe
 for the paper's movements the model of the paper's data (it fills them in better than the
 family model, ``docs/results/occlusion.md``), for any other movement the family model of
 the env's timing (``forward_family_paper.pt``, ``forward_family_smooth.pt``; at the tracking
-ids' speed ``forward_family_tracking.pt``). With ``allow_new_primitives=True`` a paper-data
-model that fits the other settings comes first (it is first in :func:`shipped_models`): on
-``NaoObserveTrackingLong-v0``'s circle that keeps the hidden phase better than the family
-model, ``docs/results/design_notes.md``. The learned
+ids' speed ``forward_family_tracking.pt``, the default of ``NaoObserveTrackingLong-v0``,
+whose movements are held-out family members). With ``allow_new_primitives=True`` a
+paper-data model that fits the other settings comes first (it is first in
+:func:`shipped_models`): on the paper's circle at the tracking speed that keeps the hidden
+phase better than the family model, ``docs/results/design_notes.md``. The learned
 baselines trained with each: ``gru_<timing>.pt`` / ``elman_<timing>.pt`` (paper data) and
 ``gru_family_<timing>.pt`` / ``elman_family_<timing>.pt``.
 """
@@ -86,10 +87,17 @@ def compatibility_errors(
     missing = sorted(set(settings.primitives) - set(trained.get("primitives", [])))
     if missing and not allow_new_primitives and not trained.get("family"):
         errors.append(
-            f"primitives: the env draws {missing}, the checkpoint was trained on "
+            f"primitives: the env draws {_some(missing)}, the checkpoint was trained on "
             f"{trained.get('primitives')!r} (allow_new_primitives=True serves new ones)"
         )
     return errors
+
+
+def _some(names: list[str], shown: int = 4) -> str:
+    """A list of names for a message: whole when short, else its first few and the count."""
+    if len(names) <= shown:
+        return repr(names)
+    return "[" + ", ".join(map(repr, names[:shown])) + f", ... ({len(names)} in all)]"
 
 
 def find_forward_model(settings: EnvSettings, *, allow_new_primitives: bool = False) -> Path:
