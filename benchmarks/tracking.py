@@ -64,7 +64,10 @@ from nao_observe_env.policies.tracking import (
     make_tracking_env,
     policy_metadata,
     policy_path,
+    uses_forward_model,
 )
+from nao_observe_env.training.pretrain import env_settings
+from nao_observe_env.wrappers.pretrained import find_forward_model
 
 __all__ = [
     "FIRST_SEED",
@@ -241,7 +244,12 @@ def run(
             examples[env_id][name] = per_seed[name][median][0]
             if (name, median) in first_frames:
                 frames[env_id] = first_frames[(name, median)]
-        out[env_id] = {"policies": results, "episodes": n, "goals": goals(env_id, results)}
+        out[env_id] = {
+            "policies": results,
+            "episodes": n,
+            "goals": goals(env_id, results),
+            **_setting(env_id, found),
+        }
     main_id = out.get(ENV_ID, {"policies": {}, "goals": {}})
     return {
         "ids": out,
@@ -263,6 +271,28 @@ def run(
         "_frames": frames,
         "_sources": found_all,
     }
+
+
+def _setting(env_id: str, found: dict[str, list[dict[str, Any]]]) -> dict[str, Any]:
+    """What an id's episodes show and which forward models its policies ran with:
+    ``movements`` (the env's primitives) and ``forward_models`` (policy -> the checkpoint
+    files of its seeds; ``p_forward`` the wrapper's default for the id)."""
+    settings = env_settings(env_id, {"vision": "analytic"})
+    models: dict[str, list[str]] = {}
+    for name, entries in found.items():
+        if name == "p_forward":
+            models[name] = [find_forward_model(settings).name]
+        elif name in LEARNED and uses_forward_model(name):
+            files = {str(e["record"].get("forward_model_file") or "default") for e in entries}
+            models[name] = sorted(files)
+    return {"movements": list(settings.primitives), "forward_models": models}
+
+
+def _movements(names: Sequence[str]) -> str:
+    """The movements of an id in a few words: all names when few, else count and range."""
+    if len(names) <= 4:
+        return ", ".join(f"`{n}`" for n in names)
+    return f"{len(names)} movements, `{names[0]}` to `{names[-1]}`"
 
 
 def _gaze_figure(report: Report, env_id: str, examples: dict[str, dict[str, np.ndarray]]) -> str:
@@ -386,9 +416,17 @@ def markdown(payload: dict[str, Any], figs: dict[str, str]) -> str:
             ]
             for name, r in results.items()
         ]
+        lines += [f"## {env_id}", ""]
+        if "movements" in part:
+            models = "; ".join(
+                f"`{name}`: {', '.join(f'`{f}`' for f in files)}"
+                for name, files in part["forward_models"].items()
+            )
+            lines += [
+                f"Movements: {_movements(part['movements'])}. Forward models: {models}.",
+                "",
+            ]
         lines += [
-            f"## {env_id}",
-            "",
             md_table(
                 [
                     "policy",

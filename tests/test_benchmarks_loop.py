@@ -176,6 +176,14 @@ def test_tracking_quick(tmp_path: Path) -> None:
             assert keys | {"train_minutes", "env_steps", "seeds", "iqm", "ci95"} <= set(result)
             assert set(result["iqm"]) == set(result["ci95"]) == keys
             assert all(keys <= set(seed) for seed in result["seeds"])
+    # what each id shows, and which forward model serves it
+    short, long = (data["ids"][i] for i in ("NaoObserveTracking-v0", "NaoObserveTrackingLong-v0"))
+    assert short["movements"] == ["cosine", "square"]
+    assert short["forward_models"]["p_forward"] == ["forward_tracking.pt"]
+    assert len(long["movements"]) == 100 and long["movements"][0] == "mixed-2000"
+    assert long["forward_models"]["p_forward"] == ["forward_family_tracking.pt"]
+    text = (tmp_path / "tracking.md").read_text()
+    assert "100 movements, `mixed-2000` to `mixed-2099`" in text
     for name in ("tracking_gaze.png", "tracking_long_gaze.png", "tracking_iqm.png"):
         assert (tmp_path / name).exists()
     with pytest.raises(SystemExit):
