@@ -60,6 +60,7 @@ from nao_observe_env.policies.tracking import (
     LONG_ENV_ID,
     POLICIES,
     TRACKING_IDS,
+    forward_model_for,
     load_policy,
     make_tracking_env,
     policy_metadata,
@@ -138,7 +139,17 @@ def evaluate(
     else:
         policy = load_policy(name, env_id)
     stack = entry["record"].get("frame_stack") if name == "ppo_stack" else None
-    env = make_tracking_env(name, env_id, frame_stack=stack, vision=vision, render_mode="rgb_array")
+    # a run's seed runs with the forward model its own record names (the shipped one's may
+    # differ), checked against the weights it records
+    model = forward_model_for(name, env_id, entry["record"] if entry["path"] else None)
+    env = make_tracking_env(
+        name,
+        env_id,
+        frame_stack=stack,
+        forward_model=model,
+        vision=vision,
+        render_mode="rgb_array",
+    )
     try:
         return [
             run_episode(policy, env, FIRST_SEED + i, frames if i == 0 else None) for i in range(n)

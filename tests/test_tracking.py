@@ -166,6 +166,18 @@ def test_a_forward_policy_runs_with_the_model_it_was_trained_with(
         assert weights_digest(env.model) == record["forward_model_weights"]  # type: ignore[attr-defined]
         env.close()
     assert forward_model_for("ppo") is None and forward_model_for("recurrent_ppo") is None
+    # a training run's record, not the shipped policy's, names the model of that run's seed
+    family = tracking.MODELS_DIR / "forward_family_tracking.pt"
+    run = {
+        "forward_model_file": family.name,
+        "forward_model_weights": weights_digest(load(family).model),
+    }
+    assert forward_model_for("ppo_forward", tracking.ENV_ID, run) == family
+    with pytest.raises(ValueError, match="the 'ppo_forward' run was trained with other weights"):
+        forward_model_for(
+            "ppo_forward", tracking.ENV_ID, {**run, "forward_model_weights": "0" * 64}
+        )
+    assert forward_model_for("ppo_forward", tracking.ENV_ID, {}) is None
     # the same file name holding other weights (a models folder with the record copied)
     env_id = tracking.ENV_ID
     record = policy_metadata("ppo_forward", env_id)

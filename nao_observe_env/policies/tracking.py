@@ -40,6 +40,7 @@ import json
 import math
 import os
 import zipfile
+from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
@@ -145,16 +146,23 @@ def frame_stack_of(name: str, env_id: str = ENV_ID) -> int | None:
     return int(policy_metadata(name, env_id).get("frame_stack") or FRAME_STACK)
 
 
-def forward_model_for(name: str, env_id: str = ENV_ID) -> Path | None:
+def forward_model_for(
+    name: str, env_id: str = ENV_ID, record: Mapping[str, Any] | None = None
+) -> Path | None:
     """The forward model the shipped policy ``name`` was trained with: the file its record
     names (``forward_model_file``, in the package's models folder), checked against the
     weights digest it records (``forward_model_weights``, :func:`hprnnpb.io.checkpoint.
     weights_digest`). ``None`` for a policy without a forward model, or one whose record names
     none (the wrapper's default then serves it).
 
+    :param record: a training run's record (its ``run.json``) to read instead of the shipped
+        policy's, for a policy file that is not the shipped one.
     :raises ValueError: when the named file is missing or holds other weights.
     """
-    record = policy_metadata(name, env_id) if uses_forward_model(name) else {}
+    if not uses_forward_model(name):
+        return None
+    what = f"the shipped policy {name!r} ({env_id})" if record is None else f"the {name!r} run"
+    record = policy_metadata(name, env_id) if record is None else record
     file = record.get("forward_model_file")
     if not file:
         return None
@@ -163,15 +171,14 @@ def forward_model_for(name: str, env_id: str = ENV_ID) -> Path | None:
     path = MODELS_DIR / str(file)
     if not path.is_file():
         raise ValueError(
-            f"the shipped policy {name!r} ({env_id}) was trained with the forward model "
-            f"{file}, which is not in {MODELS_DIR}"
+            f"{what} was trained with the forward model {file}, which is not in {MODELS_DIR}"
         )
     want = record.get("forward_model_weights")
     if want and model_weights(path) != want:
         raise ValueError(
-            f"the shipped policy {name!r} ({env_id}) was trained with other weights than "
-            f"{path.name} holds now (digest {want[:12]}...): retrain it with `nao-observe "
-            f"train-tracker {' '.join(train_flags(name))} --env-id {env_id} --ship`"
+            f"{what} was trained with other weights than {path.name} holds now (digest "
+            f"{want[:12]}...): retrain it with `nao-observe train-tracker "
+            f"{' '.join(train_flags(name))} --env-id {env_id} --ship`"
         )
     return path
 
