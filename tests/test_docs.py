@@ -54,3 +54,17 @@ def test_the_tracking_guide_runs_a_shipped_policy(tmp_path: Path, monkeypatch) -
     monkeypatch.chdir(tmp_path)
     scope = run(blocks("tracking-policies.md")[0], tmp_path)
     assert scope["obs"].shape == scope["env"].observation_space.shape
+
+
+def id_table(text: str) -> dict[str, str]:
+    """The rows of a page's env-id table: id -> settings."""
+    return dict(re.findall(r"^\| `(NaoObserve\w*-v\d+)` \| (.+?) \|$", text, re.M))
+
+
+def test_the_env_id_tables_agree_and_name_every_registered_id() -> None:
+    from nao_observe_env.envs.registration import ENV_KWARGS
+
+    readme = id_table((DOCS.parent / "README.md").read_text())
+    manual = id_table((DOCS / "env.md").read_text())
+    assert sorted(readme) == sorted(ENV_KWARGS), "the README's id table and the registered ids"
+    assert readme == manual, "README.md and docs/env.md describe the ids differently"
