@@ -50,7 +50,7 @@ class Run:
 
     def command(self, timesteps: int | None) -> list[str]:
         """The ``nao-observe train-tracker`` command line."""
-        words = [sys.executable, "-m", "nao_observe_env.cli.main", "train-tracker"]
+        words = [sys.executable, "-m", "nao_observe_env.cli", "train-tracker"]
         words += [*train_flags(self.name), "--env-id", self.env_id, "--seed", str(self.seed)]
         words += ["--out", str(self.folder), "--quiet"]
         if timesteps is not None:

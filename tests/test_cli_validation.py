@@ -4,6 +4,8 @@ one line that names the option (the parser walk)."""
 from __future__ import annotations
 
 import argparse
+import subprocess
+import sys
 import typing
 from collections.abc import Callable, Iterator
 
@@ -149,3 +151,16 @@ def test_a_text_file_is_not_a_dataset(tmp_path, capsys) -> None:
     assert _run("hprnnpb", ["train", str(data), "--out", str(tmp_path / "m.pt")]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "not an .npz dataset" in err[0] and "pickle" not in err[0]
+
+
+def test_python_m_runs_the_nao_observe_command_without_a_runpy_warning() -> None:
+    """``python -m nao_observe_env.cli`` (what benchmarks.tracking_train starts) is the
+    command, and runpy does not warn that the module was imported twice."""
+    done = subprocess.run(
+        [sys.executable, "-W", "error::RuntimeWarning", "-m", "nao_observe_env.cli", "--version"],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert done.returncode == 0, done.stderr
+    assert "nao-observe" in done.stdout + done.stderr
