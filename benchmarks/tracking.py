@@ -391,8 +391,13 @@ def figures(report: Report, payload: dict[str, Any]) -> dict[str, str]:
 
 
 def _ci(result: dict[str, Any], key: str, digits: int) -> str:
+    """The IQM with its interval; a single seed's interval (resampling one run) is only the
+    point, so it is left out."""
+    point = f"{result['iqm'][key]:.{digits}f}"
+    if len(result["seeds"]) < 2:
+        return point
     lo, hi = result["ci95"][key]
-    return f"{result['iqm'][key]:.{digits}f} [{lo:.{digits}f}, {hi:.{digits}f}]"
+    return f"{point} [{lo:.{digits}f}, {hi:.{digits}f}]"
 
 
 def markdown(payload: dict[str, Any], figs: dict[str, str]) -> str:

@@ -37,6 +37,15 @@ def test_the_stratified_bootstrap_resamples_seeds_per_episode() -> None:
         iqm_ci(np.arange(3.0))
 
 
+def test_the_report_gives_an_interval_only_where_there_are_seeds_to_resample() -> None:
+    from benchmarks.tracking import _ci
+
+    one = {"iqm": {"hidden_deg": 4.951}, "ci95": {"hidden_deg": [4.951, 4.951]}, "seeds": [{}]}
+    assert _ci(one, "hidden_deg", 2) == "4.95"
+    three = {**one, "ci95": {"hidden_deg": [4.5, 5.25]}, "seeds": [{}, {}, {}]}
+    assert _ci(three, "hidden_deg", 2) == "4.95 [4.50, 5.25]"
+
+
 def test_the_training_plan_goes_seed_by_seed_and_names_real_variants(tmp_path) -> None:
     runs = plan(tmp_path, ["a", "b"], ["ppo_forward", "recurrent_ppo"], [0, 1])
     assert [(r.seed, r.env_id, r.name) for r in runs[:3]] == [
