@@ -287,16 +287,24 @@ def run(
 def _setting(env_id: str, found: dict[str, list[dict[str, Any]]]) -> dict[str, Any]:
     """What an id's episodes show and which forward models its policies ran with:
     ``movements`` (the env's primitives) and ``forward_models`` (policy -> the checkpoint
-    files of its seeds; ``p_forward`` the wrapper's default for the id)."""
+    files of its seeds; ``p_forward`` the wrapper's default for the id, which also serves a run
+    whose record names no file)."""
     settings = env_settings(env_id, {"vision": "analytic"})
+    default = find_forward_model(settings).name
     models: dict[str, list[str]] = {}
     for name, entries in found.items():
         if name == "p_forward":
-            models[name] = [find_forward_model(settings).name]
+            models[name] = [default]
         elif name in LEARNED and uses_forward_model(name):
-            files = {str(e["record"].get("forward_model_file") or "default") for e in entries}
+            # a run whose record names no file is evaluated with the id's default
+            unnamed = f"{default} (the default: the record names none)"
+            files = {str(e["record"].get("forward_model_file") or unnamed) for e in entries}
             models[name] = sorted(files)
     return {"movements": list(settings.primitives), "forward_models": models}
+
+
+def _seeds(n: int) -> str:
+    return f"{n} seed" if n == 1 else f"{n} seeds"
 
 
 def _movements(names: Sequence[str]) -> str:
@@ -342,7 +350,7 @@ def _learning_figure(report: Report, env_id: str, found: dict[str, list[dict]]) 
         steps = np.array(curves[0]["timesteps"][:length])
         values = np.array([c["hidden_deg"][:length] for c in curves], dtype=float)
         colour = f"C{k % 10}"
-        ax.plot(steps, values.mean(0), color=colour, label=f"{name} ({len(curves)} seeds)")
+        ax.plot(steps, values.mean(0), color=colour, label=f"{name} ({_seeds(len(curves))})")
         if len(curves) > 1:
             ax.fill_between(steps, values.min(0), values.max(0), color=colour, alpha=0.2)
         drawn = True
@@ -534,7 +542,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             print(
                 f"{env_id} {name:>13}: "
                 + ", ".join(f"{k} {r['iqm'][k]:.3f}" for k in METRICS)
-                + f" ({len(r['seeds'])} seeds)"
+                + f" ({_seeds(len(r['seeds']))})"
             )
             if args.ship and name in LEARNED:
                 _ship_median(name, env_id, found[env_id][name], r["median_seed"])

@@ -46,6 +46,19 @@ def test_the_report_gives_an_interval_only_where_there_are_seeds_to_resample() -
     assert _ci(three, "hidden_deg", 2) == "4.95 [4.50, 5.25]"
 
 
+def test_a_run_without_a_recorded_forward_model_is_said_to_run_with_the_default() -> None:
+    from benchmarks.tracking import _setting
+
+    runs = [{"record": {}}, {"record": {"forward_model_file": "forward_tracking.pt"}}]
+    models = _setting("NaoObserveTracking-v0", {"ppo_forward": runs, "ppo_stack": runs})
+    assert models["forward_models"] == {
+        "ppo_forward": [
+            "forward_tracking.pt",
+            "forward_tracking.pt (the default: the record names none)",
+        ]
+    }
+
+
 def test_the_training_plan_goes_seed_by_seed_and_names_real_variants(tmp_path) -> None:
     runs = plan(tmp_path, ["a", "b"], ["ppo_forward", "recurrent_ppo"], [0, 1])
     assert [(r.seed, r.env_id, r.name) for r in runs[:3]] == [
