@@ -50,6 +50,8 @@ def checkpoint(tmp_path: Path, trained) -> Path:
     return save(tmp_path / "good.pt", model, result, metadata={"features": ["yellow", "green"]})
 
 
+# torch warns that the hostile file's pickle protocol is not its own: expected here
+@pytest.mark.filterwarnings("ignore:Detected pickle protocol:UserWarning")
 def test_a_pickle_payload_in_a_checkpoint_never_runs(tmp_path: Path, checkpoint: Path) -> None:
     marker = tmp_path / "payload_ran"
     evil = tmp_path / "evil.pt"
