@@ -291,13 +291,13 @@ def _setting(env_id: str, found: dict[str, list[dict[str, Any]]]) -> dict[str, A
     whose record names no file)."""
     settings = env_settings(env_id, {"vision": "analytic"})
     default = find_forward_model(settings).name
+    # a run whose record names no file is evaluated with the id's default
+    unnamed = f"{default} (the default: the record names none)"
     models: dict[str, list[str]] = {}
     for name, entries in found.items():
         if name == "p_forward":
             models[name] = [default]
         elif name in LEARNED and uses_forward_model(name):
-            # a run whose record names no file is evaluated with the id's default
-            unnamed = f"{default} (the default: the record names none)"
             files = {str(e["record"].get("forward_model_file") or unnamed) for e in entries}
             models[name] = sorted(files)
     return {"movements": list(settings.primitives), "forward_models": models}
