@@ -38,11 +38,22 @@ from hpcommon.options import command_parser
 from hpcommon.progress import progress_bar
 from hprnnpb import load
 from hprnnpb.inference.online import OnlineRecognizer, Prediction
+from hprnnpb.inference.surprise import colour_free, surprise
 from nao_observe_env import ENV_KWARGS
 from nao_observe_env.envs.env import NaoObserveEnv
 from nao_observe_env.wrappers.pretrained import find_forward_model
 
-__all__ = ["KINDS", "auc", "episode_score", "figure", "kalman_setting", "main", "markdown", "run"]
+__all__ = [
+    "KINDS",
+    "auc",
+    "colour_free_surprises",
+    "episode_score",
+    "figure",
+    "kalman_setting",
+    "main",
+    "markdown",
+    "run",
+]
 
 KINDS: tuple[str, ...] = ("colour", "jump_curve", "jump_off")
 #: The recogniser's conditions: as trained, and with one stream lesioned.
@@ -90,6 +101,17 @@ def predictions(recognizer: OnlineRecognizer, stream: Stream) -> list[Prediction
     """The recogniser's prediction at every step of ``stream`` (from a reset)."""
     recognizer.reset()
     return [recognizer.step(obs) for obs in stream.observations()]
+
+
+def colour_free_surprises(stream: Stream, preds: Sequence[Prediction]) -> np.ndarray:
+    """The surprise of every seen row against the prediction made for it one step earlier
+    with its colour taken out and its position kept (:func:`colour_free`): what a lesion that
+    removed the colour and nothing else would leave (0 at hidden steps and at the first)."""
+    out = np.zeros(len(preds))
+    for t, row in enumerate(stream.observations()):
+        if t and row is not None:
+            out[t] = surprise(row, colour_free(preds[t - 1].next))
+    return out
 
 
 def run(
@@ -140,6 +162,7 @@ def run(
         lesion: {part: {k: [] for k in conditions} for part in ("what", "where")}
         for lesion in LESIONS
     }
+    free: dict[str, list[float]] = {k: [] for k in conditions}
     example: dict[str, Any] = {"traces": {}}
     try:
         jobs = [(i, kind) for i in range(pairs) for kind in conditions]
@@ -161,6 +184,7 @@ def run(
                 if lesion != "none":
                     continue
                 scores["hprnnpb"][kind].append(lesioned["none"][kind][-1])
+                free[kind].append(episode_score(colour_free_surprises(stream, preds), stream))
                 if i == 0:
                     example[kind] = (stream, values)
                     example["traces"][kind] = (stream, np.stack([p.pb_values for p in preds]))
@@ -185,7 +209,8 @@ def run(
             for lesion in LESIONS
         },
         "lesion_parts": lesion_parts,
-        "scores": {"parts": lesioned_parts["none"], "lesion": lesioned},
+        "colour_free": {k: auc(free[k], free["none"]) for k in KINDS},
+        "scores": {"parts": lesioned_parts["none"], "lesion": lesioned, "colour_free": free},
         "n_pb_dorsal": fm.model.config.n_pb_dorsal,
     }
     out = {
@@ -362,7 +387,9 @@ def _dissociation_text(payload: dict[str, Any], figs: dict[str, str]) -> list[st
         "The surprise of the newest observation, split: *what*, how differently the "
         "observation and its prediction spread over the colour layers "
         "(`Prediction.surprise_what`, in [0, 2]); *where*, the squared distance of the seen "
-        "and predicted (u, v), each in its carrying layer (`surprise_where`). Each is scored "
+        "and predicted (u, v), each summed over the layers, so whatever the colour and "
+        "however the prediction spreads over the layers (`surprise_where`; both are the "
+        "row's what x where factors, `hprnnpb.inference.surprise.row_factors`). Each is scored "
         "as the surprise is (the largest in the first steps after the reappearance). A "
         "lesion holds one stream's output at its mean over the training data while the "
         "other runs as trained (`OnlineRecognizer(lesion=...)`: x^d or x^v of the "
@@ -370,8 +397,11 @@ def _dissociation_text(payload: dict[str, Any], figs: dict[str, str]) -> list[st
         "the recogniser carries between waypoints (the last row seen, moved on by the "
         "network's displacement) at its training mean: the ventral lesion the row's colour "
         "layers, the dorsal lesion its position (`hprnnpb.inference.lesion` says what is "
-        "clamped and why). The definition was chosen on development pairs (seeds "
-        "21000-21009), never on these.",
+        "clamped and why). The lesion was chosen on development pairs (seeds "
+        "21000-21009), never on these; so was the where part's sum over the layers (seeds "
+        "21000-21029: colour 0.614 against 0.623 for the pair of each one's carrying "
+        "layer, the jumps 1.00 either way), which does not count a prediction's spread over "
+        "the layers, as a lesion that removes the colour leaves it, as a position error.",
         "",
         md_table(
             ["violation", "what AUC", "where AUC"],
@@ -386,6 +416,16 @@ def _dissociation_text(payload: dict[str, Any], figs: dict[str, str]) -> list[st
         ),
         "",
     ]
+    free = d.get("colour_free")
+    if free:
+        lines += [
+            "A ceiling for a lesion that takes the colour out: the unlesioned recogniser's "
+            "predictions with the colour spread evenly over the layers and the position kept "
+            "(`hprnnpb.inference.surprise.colour_free`), scored with the same surprise: "
+            + ", ".join(f"{k} {free[k]:.3f}" for k in KINDS)
+            + ".",
+            "",
+        ]
     if parts:
         lines += [
             "The same, split into the what and where parts of the surprise (a diagnostic: "
@@ -471,14 +511,21 @@ def _reading(d: dict[str, Any]) -> str:
                 "product of both streams, so with x^v at its mean the predicted position is "
                 "off too."
             )
+        free = d.get("colour_free")
+        measured = (
+            f" Measured: the unlesioned recogniser's own predictions, with only the colour "
+            f"taken out, give the jumps {both(free)}."
+            if free
+            else ""
+        )
         text.append(
             "Even a position kept intact would not be enough. The whole surprise is the "
             "squared error over all 2k features, in coordinates where 0 means absent. With "
             "the colour unknown, the prediction spreads the object over the layers, and the "
             "spread dominates the error of a one-layer observation. Spread evenly over two "
             "layers, a jump from p to p' changes the error by p' . (p' - p), which is as "
-            "often negative as positive. So no lesion that takes the colour out of the "
-            "prediction can leave the jumps at 0.9 on this surprise."
+            f"often negative as positive.{measured} So no lesion that takes the colour out of "
+            "the prediction can leave the jumps at 0.9 on this surprise."
         )
     if max(dorsal[k] for k in jumps) <= 0.65 and dorsal["colour"] >= 0.9:
         text.append(

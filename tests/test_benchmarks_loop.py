@@ -84,8 +84,11 @@ def test_voe_quick(tmp_path: Path) -> None:
     # a colour change is a "what" surprise, not a "where" one; a jump the other way round
     assert d["per_stream"]["colour"]["what_auc"] > d["per_stream"]["jump_off"]["what_auc"]
     assert d["per_stream"]["jump_off"]["where_auc"] > d["per_stream"]["colour"]["where_auc"]
+    assert set(d["colour_free"]) == set(voe.KINDS)
+    assert all(0.0 <= v <= 1.0 for v in d["colour_free"].values())
     assert (tmp_path / "voe_lesions.png").exists() and (tmp_path / "voe_pb_traces.png").exists()
-    assert "## What and where" in (tmp_path / "voe.md").read_text()
+    text = (tmp_path / "voe.md").read_text()
+    assert "## What and where" in text and "A ceiling for a lesion that takes the colour" in text
     # the held-out movements: the same pairs of violations, on movements no model saw
     novel = data["novel"]
     assert set(novel["auc"]) == set(novel["kalman_auc"]) == set(voe.KINDS)
@@ -97,6 +100,24 @@ def test_voe_quick(tmp_path: Path) -> None:
 def test_auc_is_the_mann_whitney_statistic() -> None:
     assert voe.auc([3, 4], [1, 2]) == 1.0 and voe.auc([1], [2]) == 0.0
     assert voe.auc([1, 2], [1, 2]) == 0.5
+
+
+def test_colour_free_surprises_against_literal_rows() -> None:
+    from benchmarks.common.streams import Stream
+    from hprnnpb.inference.online import Prediction
+
+    rows = np.array([[0.0, 0.0, 0.4, 0.5], [0.0, 0.0, 0.0, 0.0], [0.0, 0.0, 0.6, 0.5]])
+    stream = Stream(rows, rows, np.array([False, True, False]), np.zeros((3, 2)))
+
+    def pred(nxt: list[float]) -> Prediction:
+        z = np.zeros(4)
+        return Prediction(z, np.array(nxt), z[None], 0.0, False, np.zeros(2), 1)
+
+    # each row against the one-step-earlier prediction, its colour spread evenly
+    preds = [pred([0.0, 0.0, 0.4, 0.5]), pred([0.0, 0.0, 0.5, 0.5]), pred([0.0] * 4)]
+    out = voe.colour_free_surprises(stream, preds)
+    seen, spread = rows[2], np.array([0.25, 0.25, 0.25, 0.25])  # (0.5, 0.5), half in each
+    np.testing.assert_allclose(out, [0.0, 0.0, ((seen - spread) ** 2).sum()])
 
 
 def test_kalman_filters_predict_constant_motion() -> None:

@@ -9,7 +9,13 @@ import torch
 from hprnnpb import HPRNNPB, HPConfig
 from hprnnpb.inference.lesion import lesioned, stream_means
 from hprnnpb.inference.online import OnlineRecognizer
-from hprnnpb.inference.surprise import layer_shares, split_surprise, surprise
+from hprnnpb.inference.surprise import (
+    colour_free,
+    layer_shares,
+    row_factors,
+    split_surprise,
+    surprise,
+)
 from hprnnpb.nn.pb import PB
 
 
@@ -21,11 +27,19 @@ def test_split_surprise_against_hand_computed_values() -> None:
     moved = np.array([0.0, 0.0, 0.7, 0.1])
     what, where = split_surprise(seen, moved)
     assert what == pytest.approx(0.0) and where == pytest.approx(0.3**2 + 0.4**2)
-    spread = np.array([0.3, 0.4, 0.3, 0.4])  # half in each layer, the same place
+    spread = np.array([0.2, 0.25, 0.2, 0.25])  # half in each layer, the same place
     assert layer_shares(spread) == pytest.approx([0.5, 0.5])
-    assert split_surprise(seen, spread)[0] == pytest.approx(0.5)
+    # where whatever the spread: (0.2 + 0.2, 0.25 + 0.25) is the seen (0.4, 0.5)
+    assert split_surprise(seen, spread) == pytest.approx((0.5, 0.0))
+    quarter = np.array([0.1, 0.125, 0.3, 0.375])  # a quarter yellow, at (0.4, 0.5)
+    assert split_surprise(seen, quarter) == pytest.approx((2 * 0.25**2, 0.0))
+    shrunk = np.array([0.1, 0.125, 0.1, 0.125])  # half the way to the origin, spread
+    assert split_surprise(seen, shrunk) == pytest.approx((0.5, 0.2**2 + 0.25**2))
     assert surprise(seen, moved) == pytest.approx(((seen - moved) ** 2).sum())
     assert layer_shares(np.zeros(4)) == pytest.approx([0.5, 0.5])
+    # the colour taken out, the position kept
+    np.testing.assert_allclose(colour_free(seen), [0.2, 0.25, 0.2, 0.25])
+    np.testing.assert_allclose(colour_free(quarter), [0.2, 0.25, 0.2, 0.25])
 
 
 def _toy(bias: bool = False):
@@ -117,7 +131,7 @@ def test_the_wrapper_reports_the_split_and_runs_a_lesion() -> None:
 
 
 def test_row_factors_and_the_held_row_under_a_lesion() -> None:
-    from hprnnpb.inference.lesion import lesioned_row, row_factors
+    from hprnnpb.inference.lesion import lesioned_row
 
     seen = np.array([0.0, 0.0, 0.4, 0.5])  # green at (0.4, 0.5)
     what, where = row_factors(seen)

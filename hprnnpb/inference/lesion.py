@@ -39,13 +39,13 @@ import torch
 
 from hpcommon.checks import check_choice
 from hprnnpb.data.dataset import pad
-from hprnnpb.inference.surprise import layer_shares
+from hprnnpb.inference.surprise import row_factors
 from hprnnpb.nn.folded import FoldedWeights
 from hprnnpb.nn.kernels import hidden_loop, readout
 from hprnnpb.nn.model import HPRNNPB
 from hprnnpb.nn.pb import PB
 
-__all__ = ["LESIONS", "lesioned", "lesioned_row", "row_factors", "stream_means"]
+__all__ = ["LESIONS", "lesioned", "lesioned_row", "stream_means"]
 
 #: The streams a lesion can remove.
 LESIONS: tuple[str, ...] = ("dorsal", "ventral")
@@ -60,7 +60,8 @@ def stream_means(
     ``{"x_d": (2k,), "x_v": (2k,)}`` as lists (the form a checkpoint's metadata stores, key
     ``"stream_means"``). Also the rows' own factors, for the held row of event time
     (:func:`lesioned_row`): ``"what"``, the mean layer shares (k,), and ``"where"``, the
-    mean (u, v) (2,), over every row that shows the object (:func:`row_factors`).
+    mean (u, v) (2,), over every row that shows the object
+    (:func:`hprnnpb.inference.surprise.row_factors`).
 
     :param pb: one row per sequence (e.g. the PB ``fit`` learned for them).
     """
@@ -84,15 +85,6 @@ def stream_means(
         "what": np.mean([f[0] for f in factors], axis=0).tolist(),
         "where": np.mean([f[1] for f in factors], axis=0).tolist(),
     }
-
-
-def row_factors(row: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """A row as what x where: ``(layer_shares(row), sum_l (u_l, v_l))``. For a row that
-    shows the object in one layer that is (one-hot, its (u, v)); a row with one (u, v) spread
-    over the layers with weights summing to 1 gives (the weights, that (u, v)). Then
-    ``np.kron(what, where)`` rebuilds the row."""
-    pairs = np.asarray(row, dtype=np.float64).reshape(-1, 2)
-    return layer_shares(pairs.reshape(-1)), pairs.sum(axis=0)
 
 
 def lesioned_row(row: np.ndarray, lesion: str | None, means: Mapping[str, Any]) -> np.ndarray:

@@ -97,7 +97,8 @@ class Prediction:
         differently the observation and its prediction spread over the colour layers
         (:func:`hprnnpb.inference.surprise.split_surprise`, in [0, 2]; 0 when hidden).
     :ivar surprise_where: the part about *where*: the squared distance between the seen
-        (u, v) and the predicted (u, v), each in its carrying layer (0 when hidden).
+        (u, v) and the predicted (u, v), each summed over the colour layers, so whatever the
+        colour and however the prediction spreads over the layers (0 when hidden).
     :ivar pb_shift_d: how far PB^d (which feeds the ventral, "what" layer) moved in this step:
         the norm of the change of its activations f(rho^d).
     :ivar pb_shift_v: the same for PB^v (which feeds the dorsal, "where" layer).

@@ -75,7 +75,7 @@ class ForwardModelObservation(
     ``surprise_what``   its "what" part: how differently observation and prediction spread
                         over the colour layers, in [0, 2]
     ``surprise_where``  its "where" part: squared distance of the seen and predicted (u, v)
-                        (reference image), each in its carrying layer
+                        (reference image), each summed over the colour layers
     ``pb_shift_d``      how far PB^d (it feeds the ventral, "what" layer) moved this step
     ``pb_shift_v``      how far PB^v (it feeds the dorsal, "where" layer) moved this step
     ==================  ===================================================================
