@@ -398,10 +398,11 @@ def _dissociation_text(payload: dict[str, Any], figs: dict[str, str]) -> list[st
         "network's displacement) at its training mean: the ventral lesion the row's colour "
         "layers, the dorsal lesion its position (`hprnnpb.inference.lesion` says what is "
         "clamped and why). The lesion was chosen on development pairs (seeds "
-        "21000-21009), never on these; so was the where part's sum over the layers (seeds "
-        "21000-21029: colour 0.614 against 0.623 for the pair of each one's carrying "
-        "layer, the jumps 1.00 either way), which does not count a prediction's spread over "
-        "the layers, as a lesion that removes the colour leaves it, as a position error.",
+        "21000-21009), never on these. The where part sums over the layers so that a "
+        "prediction spread over them, as a lesion that removes the colour leaves it, is not "
+        "counted as a position error; that too was chosen on development pairs (seeds "
+        "21000-21029: colour 0.614 against 0.623 with each row's carrying-layer pair, the "
+        "jumps 1.00 either way).",
         "",
         md_table(
             ["violation", "what AUC", "where AUC"],

@@ -54,8 +54,7 @@ def split_surprise(observation: np.ndarray, predicted: np.ndarray) -> tuple[floa
 
 def colour_free(predicted: np.ndarray) -> np.ndarray:
     """``predicted`` with its colour taken out and its position kept: the (u, v) of
-    :func:`row_factors` spread evenly over the layers. The best a prediction that does not
-    know the colour can say of a one-layer observation's position (a ceiling for a lesion
-    that removes the colour)."""
+    :func:`row_factors` spread evenly over the layers: what a lesion that removed the colour
+    and nothing else would predict (a ceiling for a real lesion, which may lose more)."""
     what, where = row_factors(predicted)
     return np.kron(np.full(what.shape, 1.0 / what.size), where)
