@@ -400,9 +400,9 @@ def _dissociation_text(payload: dict[str, Any], figs: dict[str, str]) -> list[st
         "clamped and why). The lesion was chosen on development pairs (seeds "
         "21000-21009), never on these. The where part sums over the layers so that a "
         "prediction spread over them, as a lesion that removes the colour leaves it, is not "
-        "counted as a position error; that too was chosen on development pairs (seeds "
-        "21000-21029: colour 0.614 against 0.623 with each row's carrying-layer pair, the "
-        "jumps 1.00 either way).",
+        "counted as a position error; that too was chosen on development pairs (the "
+        "shipped paper-timing model, seeds 21000-21029: colour 0.614 against 0.623 with "
+        "each row's carrying-layer pair, the jumps 1.00 either way).",
         "",
         md_table(
             ["violation", "what AUC", "where AUC"],
