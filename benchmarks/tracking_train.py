@@ -51,7 +51,13 @@ class Run:
     def command(self, timesteps: int | None) -> list[str]:
         """The ``nao-observe train-tracker`` command line."""
         words = [sys.executable, "-m", "nao_observe_env.cli", "train-tracker"]
-        words += [*train_flags(self.name), "--env-id", self.env_id, "--seed", str(self.seed)]
+        words += [
+            *train_flags(self.name, self.env_id),
+            "--env-id",
+            self.env_id,
+            "--seed",
+            str(self.seed),
+        ]
         words += ["--out", str(self.folder), "--quiet"]
         if timesteps is not None:
             words += ["--timesteps", str(timesteps)]

@@ -13,7 +13,9 @@ from nao_observe_env.envs.registration import TRACKING_LONG_MEMBERS
 from nao_observe_env.geometry.family import parse_member
 from nao_observe_env.policies.episodes import run_episode
 from nao_observe_env.policies.tracking import (
+    ENV_ID,
     FRAME_STACK,
+    FRAME_STACKS,
     LEARNED,
     LONG_ENV_ID,
     POLICIES,
@@ -82,7 +84,11 @@ def test_hyperparameter_files_follow_rl_zoo3() -> None:
         assert long == plain == hyperparams(algo, False, env_id=LONG_ENV_ID)
     # the memory baselines: PPO's settings, with a stack or an LSTM
     ppo, stack, lstm = (hyperparams(n) for n in ("ppo", "ppo_stack", "recurrent_ppo"))
-    assert stack.pop("frame_stack") == FRAME_STACK and stack == ppo
+    assert stack.pop("frame_stack") == FRAME_STACK == FRAME_STACKS[ENV_ID] and stack == ppo
+    # the long id: its own K (chosen on its development episodes), the rest the same
+    long_stack = hyperparams("ppo_stack", env_id=LONG_ENV_ID)
+    assert long_stack.pop("frame_stack") == FRAME_STACKS[LONG_ENV_ID] != FRAME_STACK
+    assert long_stack == ppo
     assert lstm.pop("policy") == "MlpLstmPolicy" and lstm.pop("batch_size") == 1024
     assert "lstm_hidden_size=64" in lstm.pop("policy_kwargs")
     changed = ("policy", "batch_size", "policy_kwargs")

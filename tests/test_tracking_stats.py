@@ -3,13 +3,22 @@ long id's occlusion windows."""
 
 from __future__ import annotations
 
+import itertools
+
 import numpy as np
 import pytest
 
 from benchmarks.common.rl_stats import iqm, iqm_ci
 from benchmarks.tracking_train import DEFAULT_POLICIES, Run, plan
 from nao_observe_env.geometry.episode import LONG_WINDOW_S, loop_windows, parse_occlusion
-from nao_observe_env.policies.tracking import LEARNED, LONG_ENV_ID, policy_name, train_flags
+from nao_observe_env.policies.tracking import (
+    FRAME_STACKS,
+    LEARNED,
+    LONG_ENV_ID,
+    TRACKING_IDS,
+    policy_name,
+    train_flags,
+)
 
 
 def test_iqm_is_the_mean_of_the_middle_half() -> None:
@@ -66,14 +75,19 @@ def test_the_training_plan_goes_seed_by_seed_and_names_real_variants(tmp_path) -
         (0, "a", "recurrent_ppo"),
         (0, "b", "ppo_forward"),
     ]
-    for name in LEARNED:
-        flags = train_flags(name)
+    for env_id, name in itertools.product(TRACKING_IDS, LEARNED):
+        flags = train_flags(name, env_id)
         algo = flags[flags.index("--algo") + 1]
         stack = int(flags[flags.index("--frame-stack") + 1]) if "--frame-stack" in flags else None
         assert policy_name(algo, "--forward-model" in flags, stack) == name
+        assert stack == (FRAME_STACKS[env_id] if name == "ppo_stack" else None)
+    with pytest.raises(ValueError, match="env_id"):
+        train_flags("ppo_stack", "NaoObserve-v0")
     assert set(DEFAULT_POLICIES) <= set(LEARNED)
     run = Run(tmp_path, LONG_ENV_ID, "ppo_stack", 2)
     assert not run.done(100) and "--resume" not in run.command(100)
+    words = run.command(100)  # the long id's own K
+    assert words[words.index("--frame-stack") + 1] == str(FRAME_STACKS[LONG_ENV_ID])
     (run.folder / "checkpoints").mkdir(parents=True)
     (run.folder / "checkpoints" / "checkpoint_25000_steps.zip").write_bytes(b"")
     assert "--resume" in run.command(100)

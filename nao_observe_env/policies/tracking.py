@@ -13,7 +13,7 @@ name                      policy                                                
 ``recurrent_ppo``         sb3-contrib ``RecurrentPPO`` (``MlpLstmPolicy``): memory   plain
                           in an LSTM
 ``ppo_stack``             PPO on the last K plain observations                       stacked
-                          (``FrameStackObservation``, K = :data:`FRAME_STACK`)
+                          (``FrameStackObservation``, K from :data:`FRAME_STACKS`)
 ========================  =========================================================  ==========
 
 Tracking ids (:data:`TRACKING_IDS`): ``NaoObserveTracking-v0`` (occlusions of 20-35 % of a
@@ -54,6 +54,7 @@ from nao_observe_env.wrappers.pretrained import MODELS_DIR
 __all__ = [
     "ENV_ID",
     "FRAME_STACK",
+    "FRAME_STACKS",
     "LEARNED",
     "LONG_ENV_ID",
     "POLICIES",
@@ -86,8 +87,12 @@ LEARNED: tuple[str, ...] = (
 )
 #: Every policy name (the keys of ``tracking.json``): the two controllers, then the learned.
 POLICIES: tuple[str, ...] = ("p_centroid", "p_forward", *LEARNED)
-#: K, the observations ``ppo_stack`` sees (the newest last), unless its record says another.
+#: K, the observations ``ppo_stack`` sees (the newest last) on ``NaoObserveTracking-v0``,
+#: unless its record says another.
 FRAME_STACK = 16
+#: K for each tracking id: the development choice of ``ppo_stack.yml`` (16 or 8, on each id's
+#: development episodes; ``docs/results/design_notes.md``, "ppo_stack's K").
+FRAME_STACKS: dict[str, int] = {ENV_ID: FRAME_STACK, LONG_ENV_ID: 8}
 _TAN_H = math.tan(BOTTOM_CAMERA.hfov / 2)
 _TAN_V = math.tan(BOTTOM_CAMERA.vfov / 2)
 
@@ -120,13 +125,15 @@ def policy_name(algo: str, forward_model: bool, frame_stack: int | None = None) 
     return name
 
 
-def train_flags(name: str) -> list[str]:
-    """The ``nao-observe train-tracker`` options that train the learned policy ``name`` (the
-    inverse of :func:`policy_name`)."""
+def train_flags(name: str, env_id: str = ENV_ID) -> list[str]:
+    """The ``nao-observe train-tracker`` options that train the learned policy ``name`` for
+    ``env_id`` (the inverse of :func:`policy_name`; ``ppo_stack`` gets that id's K of
+    :data:`FRAME_STACKS`)."""
     if name not in LEARNED:
         raise ValueError(f"policy must be one of {LEARNED}, got {name!r}")
     if name == "ppo_stack":
-        return ["--algo", "ppo", "--no-forward-model", "--frame-stack", str(FRAME_STACK)]
+        k = FRAME_STACKS[_check_env_id(env_id)]
+        return ["--algo", "ppo", "--no-forward-model", "--frame-stack", str(k)]
     if name == "recurrent_ppo":
         return ["--algo", "recurrent_ppo", "--no-forward-model"]
     forward = "--forward-model" if name.endswith("_forward") else "--no-forward-model"
@@ -139,11 +146,12 @@ def uses_forward_model(name: str) -> bool:
 
 
 def frame_stack_of(name: str, env_id: str = ENV_ID) -> int | None:
-    """K for a frame-stacking policy (its shipped record's ``frame_stack``, else
-    :data:`FRAME_STACK`); ``None`` for the others."""
+    """K for a frame-stacking policy (its shipped record's ``frame_stack``, else the id's
+    :data:`FRAME_STACKS`); ``None`` for the others."""
     if _check_name(name) != "ppo_stack":
         return None
-    return int(policy_metadata(name, env_id).get("frame_stack") or FRAME_STACK)
+    default = FRAME_STACKS[_check_env_id(env_id)]
+    return int(policy_metadata(name, env_id).get("frame_stack") or default)
 
 
 def forward_model_for(
@@ -178,7 +186,7 @@ def forward_model_for(
         raise ValueError(
             f"{what} was trained with other weights than {path.name} holds now (digest "
             f"{want[:12]}...): retrain it with `nao-observe train-tracker "
-            f"{' '.join(train_flags(name))} --env-id {env_id} --ship`"
+            f"{' '.join(train_flags(name, env_id))} --env-id {env_id} --ship`"
         )
     return path
 
@@ -345,7 +353,7 @@ def load_policy(name: str | os.PathLike, env_id: str = ENV_ID, device: str = "cp
     if not path.exists():
         raise ValueError(
             f"no shipped policy {name!r} for {env_id} ({path}); train one with `nao-observe "
-            f"train-tracker {' '.join(train_flags(name))} --env-id {env_id}`"
+            f"train-tracker {' '.join(train_flags(name, env_id))} --env-id {env_id}`"
         )
     return _sb3_class(path).load(path, device=device)
 
