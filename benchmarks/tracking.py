@@ -286,9 +286,10 @@ def run(
 
 def _setting(env_id: str, found: dict[str, list[dict[str, Any]]]) -> dict[str, Any]:
     """What an id's episodes show and which forward models its policies ran with:
-    ``movements`` (the env's primitives) and ``forward_models`` (policy -> the checkpoint
+    ``movements`` (the env's primitives), ``forward_models`` (policy -> the checkpoint
     files of its seeds; ``p_forward`` the wrapper's default for the id, which also serves a run
-    whose record names no file)."""
+    whose record names no file) and ``memory`` (the memory baselines' sizes as their seeds'
+    records say: ``ppo_stack``'s K, ``recurrent_ppo``'s minibatch)."""
     settings = env_settings(env_id, {"vision": "analytic"})
     default = find_forward_model(settings).name
     # a run whose record names no file is evaluated with the id's default
@@ -300,7 +301,16 @@ def _setting(env_id: str, found: dict[str, list[dict[str, Any]]]) -> dict[str, A
         elif name in LEARNED and uses_forward_model(name):
             files = {str(e["record"].get("forward_model_file") or unnamed) for e in entries}
             models[name] = sorted(files)
-    return {"movements": list(settings.primitives), "forward_models": models}
+    memory: dict[str, dict[str, list[int]]] = {}
+    for name, key, source in (
+        ("ppo_stack", "frame_stack", None),
+        ("recurrent_ppo", "batch_size", "hyperparams"),
+    ):
+        records = [e["record"] for e in found.get(name, [])]
+        values = {(r.get(source) or {} if source else r).get(key) for r in records}
+        if values - {None}:
+            memory[name] = {key: sorted(int(v) for v in values - {None})}
+    return {"movements": list(settings.primitives), "forward_models": models, "memory": memory}
 
 
 def _seeds(n: int) -> str:
@@ -446,8 +456,15 @@ def markdown(payload: dict[str, Any], figs: dict[str, str]) -> str:
                 f"`{name}`: {', '.join(f'`{f}`' for f in files)}"
                 for name, files in part["forward_models"].items()
             )
+            words = {"frame_stack": "K =", "batch_size": "minibatch"}
+            memory = "; ".join(
+                f"`{name}`: {words[key]} {', '.join(map(str, values))}"
+                for name, sizes in part.get("memory", {}).items()
+                for key, values in sizes.items()
+            )
             lines += [
-                f"Movements: {_movements(part['movements'])}. Forward models: {models}.",
+                f"Movements: {_movements(part['movements'])}. Forward models: {models}."
+                + (f" Memory baselines: {memory}." if memory else ""),
                 "",
             ]
         lines += [

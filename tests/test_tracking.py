@@ -89,10 +89,11 @@ def test_hyperparameter_files_follow_rl_zoo3() -> None:
     long_stack = hyperparams("ppo_stack", env_id=LONG_ENV_ID)
     assert long_stack.pop("frame_stack") == FRAME_STACKS[LONG_ENV_ID] != FRAME_STACK
     assert long_stack == ppo
-    assert lstm.pop("policy") == "MlpLstmPolicy" and lstm.pop("batch_size") == 1024
+    assert lstm.pop("policy") == "MlpLstmPolicy" and lstm["batch_size"] == ppo["batch_size"]
     assert "lstm_hidden_size=64" in lstm.pop("policy_kwargs")
-    changed = ("policy", "batch_size", "policy_kwargs")
+    changed = ("policy", "policy_kwargs")
     assert {k: v for k, v in ppo.items() if k not in changed} == lstm
+    assert hyperparams("recurrent_ppo", env_id=LONG_ENV_ID) == hyperparams("recurrent_ppo")
     with pytest.raises(ValueError, match="no hyperparameters"):
         hyperparams("dqn")
     assert _policy_kwargs("dict(net_arch=[64, 64])") == {"net_arch": [64, 64]}

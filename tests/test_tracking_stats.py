@@ -66,6 +66,11 @@ def test_a_run_without_a_recorded_forward_model_is_said_to_run_with_the_default(
             "forward_tracking.pt (the default: the record names none)",
         ]
     }
+    # the memory baselines' sizes, from their records
+    stack = [{"record": {"frame_stack": 8}}, {"record": {"frame_stack": 16}}]
+    lstm = [{"record": {"hyperparams": {"batch_size": 256}}}, {"record": {}}]
+    memory = _setting(LONG_ENV_ID, {"ppo_stack": stack, "recurrent_ppo": lstm})["memory"]
+    assert memory == {"ppo_stack": {"frame_stack": [8, 16]}, "recurrent_ppo": {"batch_size": [256]}}
 
 
 def test_the_training_plan_goes_seed_by_seed_and_names_real_variants(tmp_path) -> None:

@@ -5,6 +5,8 @@
 # The PPO settings of ppo.yml, the policy with a 64-unit LSTM (shared by actor and critic inputs).
 # No VecNormalize: the observation is already scaled (u, v and flags in [0, 1], head angles in
 # [-1, 1]); a VecNormalize pickle would not travel with the policy.
+# PPO's minibatch of 256 too: chosen against 1024 on each id's development episodes
+# (docs/results/design_notes.md, "recurrent_ppo's batch size").
 NaoObserveTracking-v0: &tracking
   env_kwargs:
     vision: analytic
@@ -13,7 +15,7 @@ NaoObserveTracking-v0: &tracking
   policy: MlpLstmPolicy
   policy_kwargs: "dict(net_arch=[64, 64], lstm_hidden_size=64)"
   n_steps: 1024
-  batch_size: 1024
+  batch_size: 256
   n_epochs: 10
   gamma: 0.95
   gae_lambda: 0.95
