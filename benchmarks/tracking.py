@@ -307,7 +307,7 @@ def _setting(env_id: str, found: dict[str, list[dict[str, Any]]]) -> dict[str, A
         ("recurrent_ppo", "batch_size", "hyperparams"),
     ):
         records = [e["record"] for e in found.get(name, [])]
-        values = {(r.get(source) or {} if source else r).get(key) for r in records}
+        values = {((r.get(source) or {}) if source else r).get(key) for r in records}
         if values - {None}:
             memory[name] = {key: sorted(int(v) for v in values - {None})}
     return {"movements": list(settings.primitives), "forward_models": models, "memory": memory}
