@@ -173,3 +173,24 @@ def test_a_long_pb_table_joins_the_bank_spread_out() -> None:
     np.testing.assert_allclose(rec._initial, rho.mean(0, keepdim=True).numpy())
     short = OnlineRecognizer.with_table(model, PB(rho[:5, :1], rho[:5, 1:]))
     assert len(short._candidates) == grid + 5
+
+
+def test_the_row_is_held_until_a_prediction_has_been_checked(rec_and_data) -> None:
+    """No evidence on the PB before the network's first prediction meets an observation:
+    ``next`` and ``ahead`` hold the row; from then on they are the network's."""
+    model, _, seqs = rec_and_data
+    x = seqs[0]
+    rec = OnlineRecognizer(model, method="none", horizon=3)
+    first = rec.step(x[0])
+    np.testing.assert_array_equal(first.next, x[0])
+    np.testing.assert_array_equal(first.ahead, np.repeat(x[0][None], 3, 0))
+    hidden = rec.step(None)  # still nothing checked: the fill-in holds too
+    np.testing.assert_array_equal(hidden.estimate, x[0])
+    np.testing.assert_array_equal(hidden.next, x[0])
+    rec.reset()
+    rec.step(x[0])
+    second = rec.step(x[1])  # the prediction made at x[0] is scored here
+    want = generate(model.double(), rec.pb, x[:2], 1)[0]
+    model.float()
+    np.testing.assert_allclose(second.next, want, atol=1e-6)
+    assert not np.allclose(second.next, x[1])

@@ -31,6 +31,12 @@ How it works
    the phase a :class:`~hprnnpb.inference.timing.PhaseTracker` finds in the stream, and the
    rows in between follow the move profile learned from the data; the bank and the EKF
    score the network's waypoint predictions.
+4. **No prediction before evidence.** Until one of the network's predictions has been
+   checked against an observation, nothing is known of the PB: the working PB is only the
+   bank's mean, which predicts none of the trained movements (shipped paper-timing model,
+   development episodes: a one-step error of 6.0 px over the first cycle, against 0.9 px for
+   holding the row). So until then ``next`` and ``ahead`` hold the last row. Without a
+   timing that is the first step only; with one, the first cycle.
 
 Every step runs the NumPy kernels of :mod:`hprnnpb.nn.kernels` on float64 copies of the
 folded weights. Why each part is as it is, with the measurements that chose it:
@@ -85,7 +91,8 @@ class Prediction:
 
     :ivar estimate: (2k,) the observation when one was given, the filled-in value when not
         (object permanence); zeros before anything was ever seen.
-    :ivar next: (2k,) the prediction of the next row.
+    :ivar next: (2k,) the prediction of the next row (the last row, held, until one of the
+        network's predictions has been checked against an observation).
     :ivar ahead: (horizon, 2k) rows 1..horizon ahead (``ahead[0]`` is ``next``).
     :ivar surprise: squared error, summed over all 2k features, between the newest observation
         and the ``next`` predicted for it one step earlier (0 when hidden, and at the
@@ -378,6 +385,7 @@ class OnlineRecognizer:
         self._score = np.zeros(k)
         self._seen = False
         self._stepped = False  # whether the network has made a prediction since the reset
+        self._checked = False  # whether one of them has been checked against an observation
         self._next = np.zeros(self.config.n_io)  # the prediction of the next row
         self._start = np.zeros(self.config.n_io)  # the row the network last stepped from
         if self._phase is not None:
@@ -446,6 +454,7 @@ class OnlineRecognizer:
                 errors = ((x - self._y) ** 2).sum(axis=1)
                 decay = 1.0 if self.memory is None else 1.0 - 1.0 / self.memory
                 self._score = decay * self._score + errors
+                self._checked = True
                 if self.method == "ekf":
                     self._ekf_update(x - self._y[0])
         if j == 0:
@@ -476,8 +485,12 @@ class OnlineRecognizer:
             if not hidden:
                 self._maybe_switch()
         self._seen = True
-        self._next = self._along(current, j, self._y[0], self._start)
-        ahead = self._ahead()
+        if self._checked:
+            self._next = self._along(current, j, self._y[0], self._start)
+            ahead = self._ahead()
+        else:  # no evidence on the PB yet (module doc, 4.): hold the row
+            self._next = np.array(current, dtype=np.float64)
+            ahead = np.repeat(self._next[None], self.horizon, axis=0)
         self._advance()
         n1 = self.config.n_pb_dorsal
         pb_now = lecun_tanh(self._rho[0])
