@@ -489,7 +489,7 @@ class OnlineRecognizer:
             self._next = self._along(current, j, self._y[0], self._start)
             ahead = self._ahead()
         else:  # no evidence on the PB yet (module doc, 4.): hold the row
-            self._next = np.array(current, dtype=np.float64)
+            self._next = self._held(current)
             ahead = np.repeat(self._next[None], self.horizon, axis=0)
         self._advance()
         n1 = self.config.n_pb_dorsal
@@ -611,10 +611,14 @@ class OnlineRecognizer:
         predicted waypoint ``target``."""
         if self.timing is None:
             return target.copy()
-        if self.lesion is not None:  # the held row loses the lesioned stream's factor
-            row = lesioned_row(row, self.lesion, self._row_means)
-            start = lesioned_row(start, self.lesion, self._row_means)
-        return self.timing.along(row, j, target, start)
+        return self.timing.along(self._held(row), j, target, self._held(start))
+
+    def _held(self, row: np.ndarray) -> np.ndarray:
+        """``row`` carried on without the network: with a timing and a lesion it loses the
+        lesioned stream's factor (:func:`~hprnnpb.inference.lesion.lesioned_row`)."""
+        if self.lesion is not None and self.timing is not None:
+            return lesioned_row(row, self.lesion, self._row_means)
+        return np.array(row, dtype=np.float64)
 
     def _ahead(self) -> np.ndarray:
         """Rows 1..horizon ahead: the working row's closed loop from its current state (with
