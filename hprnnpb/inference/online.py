@@ -32,11 +32,11 @@ How it works
    rows in between follow the move profile learned from the data; the bank and the EKF
    score the network's waypoint predictions.
 4. **No prediction before evidence.** Until one of the network's predictions has been
-   checked against an observation, nothing is known of the PB: the working PB is only the
-   bank's mean, which predicts none of the trained movements (shipped paper-timing model,
-   development episodes: a one-step error of 6.0 px over the first cycle, against 0.9 px for
-   holding the row). So until then ``next`` and ``ahead`` hold the last row. Without a
-   timing that is the first step only; with one, the first cycle.
+   checked against an observation, nothing is known of the PB: the working PB is only its
+   start (the PB table's mean), which predicts none of the trained movements (shipped
+   paper-timing model, development episodes: a one-step error of 6.0 px over the first
+   cycle, against 0.9 px for holding the row). So until then ``next`` and ``ahead`` hold
+   the last row. Without a timing that is the first step only; with one, the first cycle.
 
 Every step runs the NumPy kernels of :mod:`hprnnpb.nn.kernels` on float64 copies of the
 folded weights. Why each part is as it is, with the measurements that chose it:
