@@ -489,7 +489,7 @@ class OnlineRecognizer:
             self._next = self._along(current, j, self._y[0], self._start)
             ahead = self._ahead()
         else:  # no evidence on the PB yet (module doc, 4.): hold the row
-            self._next = self._held(current)
+            self._next = np.array(self._held(current), dtype=np.float64)
             ahead = np.repeat(self._next[None], self.horizon, axis=0)
         self._advance()
         n1 = self.config.n_pb_dorsal
@@ -615,10 +615,11 @@ class OnlineRecognizer:
 
     def _held(self, row: np.ndarray) -> np.ndarray:
         """``row`` carried on without the network: with a timing and a lesion it loses the
-        lesioned stream's factor (:func:`~hprnnpb.inference.lesion.lesioned_row`)."""
+        lesioned stream's factor (:func:`~hprnnpb.inference.lesion.lesioned_row`); otherwise
+        ``row`` itself (no copy: this runs at every step)."""
         if self.lesion is not None and self.timing is not None:
             return lesioned_row(row, self.lesion, self._row_means)
-        return np.array(row, dtype=np.float64)
+        return row
 
     def _ahead(self) -> np.ndarray:
         """Rows 1..horizon ahead: the working row's closed loop from its current state (with
