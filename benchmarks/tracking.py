@@ -61,6 +61,7 @@ from nao_observe_env.policies.tracking import (
     POLICIES,
     TRACKING_IDS,
     forward_model_for,
+    forward_recognition_for,
     load_policy,
     make_tracking_env,
     policy_metadata,
@@ -141,12 +142,14 @@ def evaluate(
     stack = entry["record"].get("frame_stack") if name == "ppo_stack" else None
     # a run's seed runs with the forward model its own record names (the shipped one's may
     # differ), checked against the weights it records
-    model = forward_model_for(name, env_id, entry["record"] if entry["path"] else None)
+    record = entry["record"] if entry["path"] else None
+    model = forward_model_for(name, env_id, record)
     env = make_tracking_env(
         name,
         env_id,
         frame_stack=stack,
         forward_model=model,
+        recognition=forward_recognition_for(name, env_id, record),
         vision=vision,
         render_mode="rgb_array",
     )

@@ -236,6 +236,46 @@ def test_policy_names_ids_and_their_envs() -> None:
     env.close()
 
 
+def test_a_forward_policy_runs_with_the_recognition_it_was_trained_with(tmp_path: Path) -> None:
+    """A ``*_forward`` record names the recogniser settings it was trained with (a record
+    from before they were recorded: the defaults, which is what it saw); the env made for
+    the policy uses them, whatever the checkpoint now chooses for new users."""
+    import nao_observe_env.policies.tracking as tracking
+    from hprnnpb import load, save
+    from hprnnpb.inference.posterior import recognition_of
+    from nao_observe_env.policies.tracking import forward_recognition_for
+    from nao_observe_env.training.train_tracker import _forward_record
+
+    env_id = tracking.ENV_ID
+    assert forward_recognition_for("p_forward") is None and forward_recognition_for("ppo") is None
+    assert forward_recognition_for("ppo_forward", env_id, {}) is None
+    old = {"forward_model_file": "forward_tracking.pt"}
+    assert forward_recognition_for("ppo_forward", env_id, old) == {"mixture": None}
+    new = {**old, "forward_model_recognition": {"mixture": 4.0}}
+    assert forward_recognition_for("ppo_forward", env_id, new) == {"mixture": 4.0}
+    for env_id in tracking.TRACKING_IDS:
+        want = forward_recognition_for("ppo_forward", env_id)
+        assert want is not None
+        env = make_tracking_env("ppo_forward", env_id)
+        assert env.get_wrapper_attr("recognizer").mixture == want["mixture"]
+        env.close()
+    env = make_tracking_env("sac_forward", env_id, recognition={"mixture": 2.0})
+    assert env.get_wrapper_attr("recognizer").mixture == 2.0
+    env.close()
+    with pytest.raises(ValueError, match=r"recognition is for the \*_forward policies"):
+        make_tracking_env("ppo", recognition={})
+    # what a new run records: every setting the wrapper takes from its checkpoint
+    checkpoint = load(tracking.MODELS_DIR / "forward_tracking.pt")
+    meta = {**checkpoint.metadata, "recognition": {"mixture": 6.0}}
+    path = tmp_path / "forward_tracking.pt"
+    save(path, checkpoint.model, checkpoint.fit_result, metadata=meta)
+    record = _forward_record(path)
+    assert record["forward_model_recognition"] == {"mixture": 6.0}
+    assert _forward_record(tracking.MODELS_DIR / "forward_tracking.pt")[
+        "forward_model_recognition"
+    ] == recognition_of(checkpoint.metadata, complete=True)
+
+
 def test_a_recurrent_policy_keeps_its_state_through_an_episode(tmp_path: Path) -> None:
     """run_episode hands the LSTM state back each step: the same episode with the state
     reset every step acts differently."""

@@ -37,6 +37,13 @@ How it works
    paper-timing model, development episodes: a one-step error of 6.0 px over the first
    cycle, against 0.9 px for holding the row). So until then ``next`` and ``ahead`` hold
    the last row. Without a timing that is the first step only; with one, the first cycle.
+5. **Filling in with the bank's posterior mean** (``mixture``, off by default; a checkpoint
+   may turn it on for its model, :func:`hprnnpb.inference.posterior.recognition_of`). While
+   the object is hidden, the prediction the estimate follows is the mean of every
+   hypothesis's prediction, weighted by how well each explained the history
+   (:func:`hprnnpb.inference.posterior.bank_weights`), instead of the
+   working row's alone. The working row still runs closed loop from the estimate, and
+   ``ahead`` continues from it with the working row.
 
 Every step runs the NumPy kernels of :mod:`hprnnpb.nn.kernels` on float64 copies of the
 folded weights. Why each part is as it is, with the measurements that chose it:
@@ -57,6 +64,7 @@ import torch
 
 from hpcommon.checks import ArgumentTypeError, check_non_negative, check_positive, is_int
 from hprnnpb.inference.lesion import lesioned, lesioned_row
+from hprnnpb.inference.posterior import bank_weights, check_mixture, recognition_of
 from hprnnpb.inference.surprise import split_surprise
 from hprnnpb.inference.surprise import surprise as whole_surprise
 from hprnnpb.inference.timing import DwellTiming, dwell_timing_of, phase_tracker_for
@@ -201,6 +209,10 @@ class OnlineRecognizer:
         training data, and with a timing ``"what"`` and ``"where"``
         (:func:`hprnnpb.inference.lesion.stream_means`), which a lesion needs
         (:meth:`from_checkpoint` reads them from the metadata).
+    :param mixture: ``None`` (default): while hidden, the estimate follows the working row's
+        prediction. A number tau of steps: it follows the bank's posterior mean, the
+        likelihood tempered by tau (:func:`hprnnpb.inference.posterior.bank_weights`; the
+        module doc, 5.). :meth:`from_checkpoint` takes the checkpoint's choice.
 
     Example:
         >>> import numpy as np
@@ -233,6 +245,7 @@ class OnlineRecognizer:
         timing: DwellTiming | None = None,
         lesion: str | None = None,
         stream_means: Mapping[str, Any] | None = None,
+        mixture: float | None = None,
     ) -> None:
         if not isinstance(model, HPRNNPB):
             raise ArgumentTypeError(f"model must be an HPRNNPB, got {type(model).__name__}")
@@ -265,6 +278,7 @@ class OnlineRecognizer:
         self.ekf_prior = check_positive("ekf_prior", ekf_prior)
         self.ekf_noise = check_positive("ekf_noise", ekf_noise)
         self.ekf_drift = check_non_negative("ekf_drift", ekf_drift)
+        self.mixture = check_mixture(mixture)
         self._phase = phase_tracker_for(timing)
         self.timing = timing
         self.config = model.config
@@ -328,7 +342,9 @@ class OnlineRecognizer:
     def from_checkpoint(cls, checkpoint: Checkpoint, **kwargs: object) -> OnlineRecognizer:
         """:meth:`with_table` for a loaded checkpoint (``hprnnpb.load``): its model, its PB
         table, and the dwell timing its metadata records
-        (:func:`hprnnpb.inference.timing.dwell_timing_of`; a ``timing`` keyword overrides it)."""
+        (:func:`hprnnpb.inference.timing.dwell_timing_of`), and the recognition settings it
+        records for its model (:func:`hprnnpb.inference.posterior.recognition_of`); keywords
+        override them."""
         model = getattr(checkpoint, "model", None)
         table = getattr(getattr(checkpoint, "fit_result", None), "pb", None)
         metadata = getattr(checkpoint, "metadata", None)
@@ -340,6 +356,8 @@ class OnlineRecognizer:
             )
         kwargs.setdefault("timing", dwell_timing_of(metadata))
         kwargs.setdefault("stream_means", metadata.get("stream_means"))
+        for key, value in recognition_of(metadata).items():
+            kwargs.setdefault(key, value)
         return cls.with_table(model, table, **kwargs)
 
     # -- set-up ----------------------------------------------------------------------------
@@ -383,6 +401,7 @@ class OnlineRecognizer:
         self._h = np.zeros((k, self._H))
         self._y = np.zeros((k, self.config.n_io))  # each row's prediction of the next input
         self._score = np.zeros(k)
+        self._n_eff = 0.0  # the effective number of scored steps (the scores' forgetting)
         self._seen = False
         self._stepped = False  # whether the network has made a prediction since the reset
         self._checked = False  # whether one of them has been checked against an observation
@@ -454,6 +473,7 @@ class OnlineRecognizer:
                 errors = ((x - self._y) ** 2).sum(axis=1)
                 decay = 1.0 if self.memory is None else 1.0 - 1.0 / self.memory
                 self._score = decay * self._score + errors
+                self._n_eff = decay * self._n_eff + 1.0
                 self._checked = True
                 if self.method == "ekf":
                     self._ekf_update(x - self._y[0])
@@ -486,7 +506,10 @@ class OnlineRecognizer:
                 self._maybe_switch()
         self._seen = True
         if self._checked:
-            self._next = self._along(current, j, self._y[0], self._start)
+            target = self._y[0]
+            if hidden and self.mixture is not None:  # the module doc, 5.
+                target = bank_weights(self._score, self._n_eff, self.mixture) @ self._y
+            self._next = self._along(current, j, target, self._start)
             ahead = self._ahead()
         else:  # no evidence on the PB yet (module doc, 4.): hold the row
             self._next = np.array(self._held(current), dtype=np.float64)
@@ -642,5 +665,5 @@ class OnlineRecognizer:
             f"OnlineRecognizer(window={self.window}, updates_per_step={self.updates_per_step}, "
             f"lr={self.lr}, horizon={self.horizon}, method={self.method!r}, "
             f"candidates={len(self._candidates)}, memory={self.memory}, "
-            f"timing={self.timing!r}, lesion={self.lesion!r})"
+            f"timing={self.timing!r}, lesion={self.lesion!r}, mixture={self.mixture})"
         )

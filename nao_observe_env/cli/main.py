@@ -28,6 +28,7 @@ from hpcommon.options import (
     add_config_options,
     command_parser,
     config_from_args,
+    float_type,
     int_type,
 )
 from hprnnpb import FitConfig
@@ -214,6 +215,23 @@ def _parser() -> argparse.ArgumentParser:
     )
     means.add_argument("checkpoints", nargs="+", help="forward-model checkpoints (.pt)")
 
+    recog = sub.add_parser(
+        "set-recognition",
+        help="record the recogniser settings chosen for pretrain's checkpoints",
+        description="Store in each checkpoint's metadata['recognition'] the online "
+        "recogniser's settings chosen for its model on development episodes; the env wrapper "
+        "and OnlineRecognizer.from_checkpoint take them as defaults. The weights are unchanged.",
+        formatter_class=HelpFormatter,
+    )
+    recog.add_argument("checkpoints", nargs="+", help="forward-model checkpoints (.pt)")
+    recog.add_argument(
+        "--mixture",
+        type=_mixture_type,
+        required=True,
+        help="fill in with the PB bank's posterior mean, its likelihood tempered by this many "
+        "steps (hprnnpb.inference.posterior.bank_weights); 'none' for off",
+    )
+
     speed = sub.add_parser(
         "speed", help="measure env steps per second", formatter_class=HelpFormatter
     )
@@ -221,6 +239,12 @@ def _parser() -> argparse.ArgumentParser:
         "--steps", type=int_type(1), default=500, help="rendered steps; analytic x10"
     )
     return parser
+
+
+def _mixture_type(text: str) -> float | None:
+    if text.lower() == "none":
+        return None
+    return float_type(0.0, above=True)(text)
 
 
 def _record(args: argparse.Namespace) -> None:
@@ -340,6 +364,14 @@ def main(argv: Sequence[str] | None = None) -> int:
             for path in args.checkpoints:
                 means = add_stream_means(path, command=command)
                 print(f"{path}: stream means recorded ({len(means['x_d'])} outputs each)")
+        elif args.command == "set-recognition":
+            from nao_observe_env.training.pretrain import set_recognition
+
+            words = sys.argv[1:] if argv is None else list(argv)
+            command = "nao-observe " + " ".join(shlex.quote(w) for w in words)
+            for path in args.checkpoints:
+                settings = set_recognition(path, mixture=args.mixture, command=command)
+                print(f"{path}: recognition {settings}")
         else:
             from nao_observe_env.cli.speed import env_steps_per_s
 

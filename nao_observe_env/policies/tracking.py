@@ -61,6 +61,7 @@ __all__ = [
     "TRACKING_IDS",
     "PController",
     "forward_model_for",
+    "forward_recognition_for",
     "frame_stack_of",
     "load_policy",
     "make_tracking_env",
@@ -191,12 +192,35 @@ def forward_model_for(
     return path
 
 
+def forward_recognition_for(
+    name: str, env_id: str = ENV_ID, record: Mapping[str, Any] | None = None
+) -> dict[str, Any] | None:
+    """The recogniser settings the learned policy ``name`` was trained with: its record's
+    ``forward_model_recognition``; for a record from before they were recorded, the
+    recogniser's defaults (:func:`~nao_observe_env.wrappers.pretrained.recognition_defaults`),
+    which is what it saw. ``None`` for ``p_forward``, for a policy without a forward model and
+    where no record exists: the checkpoint's own settings then serve.
+
+    :param record: a training run's record to read instead of the shipped policy's.
+    """
+    if name not in LEARNED or not uses_forward_model(name):
+        return None
+    from nao_observe_env.wrappers.pretrained import recognition_defaults
+
+    record = policy_metadata(name, env_id) if record is None else record
+    if not record:
+        return None
+    found = record.get("forward_model_recognition")
+    return recognition_defaults() if found is None else dict(found)
+
+
 def make_tracking_env(
     name: str,
     env_id: str = ENV_ID,
     *,
     frame_stack: int | None = None,
     forward_model: str | os.PathLike | None = None,
+    recognition: Mapping[str, Any] | None = None,
     **env_kwargs: Any,
 ) -> gym.Env:
     """The tracking env that policy ``name`` expects on ``env_id``: wrapped with the shipped
@@ -212,6 +236,9 @@ def make_tracking_env(
     :param forward_model: the forward model's checkpoint for a ``*_forward`` policy
         (default: the one the shipped policy was trained with, :func:`forward_model_for`,
         else the wrapper's default).
+    :param recognition: the recogniser keywords for a ``*_forward`` policy (default: those the
+        shipped policy was trained with, :func:`forward_recognition_for`; ``{}``: the
+        checkpoint's own, :func:`hprnnpb.inference.posterior.recognition_of`).
     :param env_kwargs: go to ``gym.make``; ``vision`` defaults to ``"analytic"``, what the
         learned policies were trained on (``vision="render"``: the rendered camera and the
         OpenCV pipeline, as ``benchmarks.tracking`` evaluates them).
@@ -220,15 +247,17 @@ def make_tracking_env(
     _check_env_id(env_id)
     if frame_stack is not None and name != "ppo_stack":
         raise ValueError(f"frame_stack is for ppo_stack, not {name!r}")
-    if forward_model is not None and not uses_forward_model(name):
-        raise ValueError(f"forward_model is for the *_forward policies, not {name!r}")
+    for key, value in (("forward_model", forward_model), ("recognition", recognition)):
+        if value is not None and not uses_forward_model(name):
+            raise ValueError(f"{key} is for the *_forward policies, not {name!r}")
     env_kwargs.setdefault("vision", "analytic")
     env = gym.make(f"nao_observe_env:{env_id}", **env_kwargs)
     if uses_forward_model(name):
         from nao_observe_env.wrappers.forward_model import ForwardModelObservation
 
         model = forward_model_for(name, env_id) if forward_model is None else forward_model
-        env = ForwardModelObservation(env, model=model)
+        settings = forward_recognition_for(name, env_id) if recognition is None else recognition
+        env = ForwardModelObservation(env, model=model, **dict(settings or {}))
     if name == "ppo_stack":
         k = frame_stack_of(name, env_id) if frame_stack is None else frame_stack
         if not isinstance(k, int) or isinstance(k, bool) or k < 2:

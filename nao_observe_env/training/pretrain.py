@@ -29,6 +29,7 @@ from hprnnpb.baselines.files import save_predictor
 from hprnnpb.baselines.fit import fit_predictor
 from hprnnpb.baselines.predictor import PredictorConfig, RecurrentPredictor
 from hprnnpb.inference.lesion import stream_means
+from hprnnpb.inference.posterior import RECOGNITION_KEY, check_mixture, recognition_of
 from hprnnpb.inference.timing import METADATA_KEY, DwellTiming, dwell_timing_of, fit_dwell_timing
 from hprnnpb.nn.threads import torch_threads
 from hprnnpb.training.fit import checkpoint_keywords
@@ -50,6 +51,7 @@ __all__ = [
     "family_of",
     "pretrain",
     "record_forward_data",
+    "set_recognition",
 ]
 
 #: The forward models' training recipes, per timing preset: Adam, 3000 full-batch epochs,
@@ -192,6 +194,30 @@ def add_stream_means(path: str | os.PathLike, command: str | None = None) -> dic
     meta["stream_means_command"] = command or " ".join(shlex.quote(a) for a in sys.argv)
     save(path, checkpoint.model, checkpoint.fit_result, metadata=meta)
     return means
+
+
+def set_recognition(
+    path: str | os.PathLike, *, mixture: float | None, command: str | None = None
+) -> dict[str, Any]:
+    """Record in a forward model's checkpoint the recogniser settings chosen for it
+    (``metadata["recognition"]``, which :meth:`OnlineRecognizer.from_checkpoint
+    <hprnnpb.inference.online.OnlineRecognizer.from_checkpoint>` and the wrapper take as
+    defaults), with the command that set them; the weights are unchanged and the file is
+    rewritten atomically. Returns the settings now recorded.
+
+    :param mixture: the bank's posterior mean while hidden, tempered by this many steps
+        (:func:`hprnnpb.inference.posterior.bank_weights`), or ``None`` (off).
+    :raises ValueError: for a bad value, or a checkpoint that :func:`pretrain` did not make.
+    """
+    settings = {"mixture": check_mixture(mixture)}
+    checkpoint = load(path)
+    meta = dict(checkpoint.metadata)
+    if meta.get("kind") != "forward_model":
+        raise ValueError(f"{path} was not made by nao-observe pretrain (metadata['kind'])")
+    meta[RECOGNITION_KEY] = recognition_of(meta) | settings
+    meta[f"{RECOGNITION_KEY}_command"] = command or " ".join(shlex.quote(a) for a in sys.argv)
+    save(path, checkpoint.model, checkpoint.fit_result, metadata=meta)
+    return dict(meta[RECOGNITION_KEY])
 
 
 def family_of(meta: dict[str, Any]) -> FamilySpec | None:

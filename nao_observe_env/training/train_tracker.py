@@ -135,7 +135,9 @@ def _env_factory(
         import torch
 
         torch.set_num_threads(1)  # workers: tiny networks, many processes
-        extra = {} if forward_model is None else {"forward_model": forward_model}
+        extra: dict[str, Any] = {}
+        if forward_model is not None:  # with the checkpoint's own recognition settings
+            extra = {"forward_model": forward_model, "recognition": {}}
         return make_tracking_env(name, env_id, frame_stack=frame_stack, **extra, **env_kwargs)
 
     return make
@@ -144,11 +146,15 @@ def _env_factory(
 def _forward_record(path: Path | None) -> dict[str, Any]:
     if path is None:
         return {}
+    from hprnnpb.inference.posterior import recognition_of
     from hprnnpb.io.checkpoint import load, weights_digest
 
+    checkpoint = load(path)
     return {
         "forward_model_file": path.name,
-        "forward_model_weights": weights_digest(load(path).model),
+        "forward_model_weights": weights_digest(checkpoint.model),
+        # the recogniser settings the wrapper takes from the checkpoint, all of them
+        "forward_model_recognition": recognition_of(checkpoint.metadata, complete=True),
     }
 
 

@@ -20,6 +20,7 @@ from gymnasium import spaces
 from hpcommon.checks import ArgumentTypeError
 from hprnnpb import HPRNNPB, paper
 from hprnnpb.inference.online import OnlineRecognizer, Prediction
+from hprnnpb.inference.posterior import recognition_of
 from hprnnpb.inference.timing import dwell_timing_of
 from nao_observe_env.envs.env import NaoObserveEnv
 from nao_observe_env.geometry.gaze import ReferenceFrame
@@ -100,7 +101,10 @@ class ForwardModelObservation(
         stream's output held at its mean over the training data, and in event time that
         stream's factor of the held row too (:mod:`hprnnpb.inference.lesion`); the
         checkpoint's metadata must hold its ``stream_means`` (the shipped models do).
-    :param recognizer_kwargs: further recogniser keywords (``memory``, ``ekf_noise``, ...).
+    :param recognizer_kwargs: further recogniser keywords (``memory``, ``ekf_noise``,
+        ``mixture``, ...). Those the checkpoint records for its model
+        (``metadata["recognition"]``, :func:`hprnnpb.inference.posterior.recognition_of`) are
+        the defaults.
 
     Example:
         >>> import gymnasium as gym
@@ -160,6 +164,8 @@ class ForwardModelObservation(
         # a model trained in event time steps at the moves' starts (hprnnpb.inference.timing)
         recognizer_kwargs.setdefault("timing", dwell_timing_of(self.model_metadata))
         recognizer_kwargs.setdefault("stream_means", self.model_metadata.get("stream_means"))
+        for key, value in recognition_of(self.model_metadata).items():  # chosen for the model
+            recognizer_kwargs.setdefault(key, value)
         recognizer_kwargs["lesion"] = lesion
         self.recognizer = OnlineRecognizer.with_table(
             self.model,

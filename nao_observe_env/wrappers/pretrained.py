@@ -32,6 +32,7 @@ from pathlib import Path
 from typing import Any
 
 from hprnnpb import HPRNNPB, FitResult, load, read_metadata
+from hprnnpb.inference.posterior import RECOGNITION_DEFAULTS
 from hprnnpb.io.checkpoint import weights_digest
 from nao_observe_env.envs.settings import EnvSettings
 
@@ -42,6 +43,7 @@ __all__ = [
     "find_forward_model",
     "load_forward_model",
     "model_weights",
+    "recognition_defaults",
     "shipped_models",
 ]
 
@@ -171,3 +173,10 @@ def model_weights(path: str | os.PathLike) -> str:
     (:func:`hprnnpb.io.checkpoint.weights_digest`): what a policy's record says it was
     trained with."""
     return weights_digest(load(path).model)
+
+
+def recognition_defaults() -> dict[str, Any]:
+    """The recogniser settings a checkpoint may choose for its model, each at the
+    recogniser's default (:data:`hprnnpb.inference.posterior.RECOGNITION_DEFAULTS`): what a
+    policy trained before checkpoints recorded them saw."""
+    return dict(RECOGNITION_DEFAULTS)

@@ -1,0 +1,142 @@
+"""The bank's posterior mean while hidden: weights against a literal reference, the
+recogniser's use of them, and the recognition settings a checkpoint records."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+
+from hprnnpb import HPRNNPB, HPConfig, load, save
+from hprnnpb.inference.online import OnlineRecognizer
+from hprnnpb.inference.posterior import (
+    RECOGNITION_DEFAULTS,
+    bank_weights,
+    check_mixture,
+    recognition_of,
+)
+
+
+def test_bank_weights_match_a_literal_reference() -> None:
+    # S = (1, 2, 4) over n_eff = 2 steps: sigma^2 = 1 / 2; tau = 1: exp(-(0, 1, 3))
+    w = bank_weights(np.array([1.0, 2.0, 4.0]), 2.0, 1.0)
+    ref = np.array([1.0, math.exp(-1.0), math.exp(-3.0)])
+    np.testing.assert_allclose(w, ref / ref.sum(), rtol=1e-12)
+    # tau = 4 flattens it: exp(-(0, 1, 3) / 4)
+    w4 = bank_weights(np.array([1.0, 2.0, 4.0]), 2.0, 4.0)
+    ref4 = np.exp(-np.array([0.0, 1.0, 3.0]) / 4.0)
+    np.testing.assert_allclose(w4, ref4 / ref4.sum(), rtol=1e-12)
+
+
+def test_bank_weights_limits_and_scale_invariance() -> None:
+    s = np.array([3.0, 1.0, 2.0, 1.5])
+    assert bank_weights(s, 10.0, 1e-6).argmax() == 1
+    np.testing.assert_allclose(bank_weights(s, 10.0, 1e-6), [0, 1, 0, 0], atol=1e-12)
+    np.testing.assert_allclose(bank_weights(s, 10.0, 1e9), np.full(4, 0.25), atol=1e-8)
+    # the variance is estimated from the scores: errors in other units give the same weights
+    np.testing.assert_allclose(bank_weights(100.0 * s, 10.0, 3.0), bank_weights(s, 10.0, 3.0))
+    # a perfect hypothesis (score 0) takes all the weight, without dividing by zero
+    w = bank_weights(np.array([0.0, 1e-3, 1.0]), 5.0, 10.0)
+    assert np.isfinite(w).all() and w[0] == pytest.approx(1.0)
+
+
+def test_recognition_settings_are_read_and_checked() -> None:
+    assert recognition_of(None) == {} and recognition_of({"other": 1}) == {}
+    assert recognition_of({}, complete=True) == RECOGNITION_DEFAULTS == {"mixture": None}
+    assert recognition_of({"recognition": {"mixture": 3}}) == {"mixture": 3.0}
+    with pytest.raises(ValueError, match=r"unknown keys \['window'\]"):
+        recognition_of({"recognition": {"window": 3}})
+    with pytest.raises(TypeError, match="must be a mapping"):
+        recognition_of({"recognition": [3]})
+    for bad, kind in ((-1.0, ValueError), (0, ValueError), (math.inf, ValueError)):
+        with pytest.raises(kind, match="positive, finite"):
+            check_mixture(bad)
+    for bad in (True, "3"):
+        with pytest.raises(TypeError, match="number or None"):
+            check_mixture(bad)
+    with pytest.raises(ValueError, match="positive, finite"):
+        OnlineRecognizer(HPRNNPB(HPConfig(n_dorsal=4, n_ventral=4), seed=0), mixture=-2.0)
+
+
+def _rows(n: int = 12) -> list[np.ndarray]:
+    t = np.arange(n)
+    return [np.array([0.5 + 0.2 * np.cos(0.5 * i), 0.5 + 0.2 * np.sin(0.5 * i), 0, 0]) for i in t]
+
+
+def test_hidden_prediction_is_the_posterior_mean_of_the_bank() -> None:
+    model = HPRNNPB(HPConfig(n_dorsal=6, n_ventral=6), seed=3)
+    plain, mixed = OnlineRecognizer(model), OnlineRecognizer(model, mixture=4.0)
+    decay = 1.0 - 1.0 / 400.0
+    for i, row in enumerate(_rows()):
+        a, b = plain.step(row), mixed.step(row)
+        np.testing.assert_array_equal(a.next, b.next)  # seen: the working row's, either way
+        # the weights' step count is the scores' forgetting sum (the first step is unscored)
+        assert mixed._n_eff == pytest.approx((1 - decay**i) / (1 - decay))
+    for _ in range(3):
+        a, b = plain.step(None), mixed.step(None)
+        np.testing.assert_allclose(a.next, plain._y[0])
+        w = bank_weights(mixed._score, mixed._n_eff, 4.0)
+        np.testing.assert_allclose(b.next, w @ mixed._y, rtol=1e-12)
+        assert not np.allclose(b.next, mixed._y[0])  # the bank disagrees on this random model
+        assert w.argmax() == mixed._score.argmin()
+    # the estimate of a hidden step is the prediction made for it
+    np.testing.assert_array_equal(mixed.step(None).estimate, b.next)
+
+
+def test_set_recognition_writes_the_choice_and_the_wrapper_takes_it(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    import gymnasium as gym
+
+    import nao_observe_env  # noqa: F401  (registers the ids)
+    from nao_observe_env.cli.main import main
+    from nao_observe_env.training.pretrain import RECIPES, pretrain
+    from nao_observe_env.wrappers.forward_model import ForwardModelObservation
+
+    torch.set_num_threads(1)
+    out = tmp_path / "forward_smooth.pt"
+    settings = {"vision": "analytic", "timing": "smooth"}
+    config = RECIPES["smooth"][0].replace(epochs=5)
+    pretrain(
+        "NaoObserve-v0",
+        settings,
+        out=out,
+        per_class=1,
+        loops=1,
+        config=config,
+        network={"n_dorsal": 4, "n_ventral": 4},
+        progress=False,
+        command="test",
+    )
+    digest = out.read_bytes()
+    assert main(["set-recognition", str(out), "--mixture", "7.5"]) == 0
+    assert "recognition {'mixture': 7.5}" in capsys.readouterr().out
+    checkpoint = load(out)
+    assert checkpoint.metadata["recognition"] == {"mixture": 7.5}
+    assert checkpoint.metadata["recognition_command"].startswith("nao-observe set-recognition")
+    rec = OnlineRecognizer.from_checkpoint(checkpoint)
+    assert rec.mixture == 7.5 and "mixture=7.5" in repr(rec)
+    assert OnlineRecognizer.from_checkpoint(checkpoint, mixture=None).mixture is None
+    env = ForwardModelObservation(gym.make("NaoObserve-v0", **settings), model=out)
+    assert env.recognizer.mixture == 7.5
+    env.close()
+    env = ForwardModelObservation(gym.make("NaoObserve-v0", **settings), model=out, mixture=2.0)
+    assert env.recognizer.mixture == 2.0
+    env.close()
+    # a bad value is refused before anything is written; "none" turns it off
+    assert main(["set-recognition", str(out), "--mixture", "-1"]) == 2
+    assert "must be a finite number > 0, got '-1'" in capsys.readouterr().err
+    assert load(out).metadata["recognition"] == {"mixture": 7.5}
+    assert main(["set-recognition", str(out), "--mixture", "none"]) == 0
+    assert load(out).metadata["recognition"] == {"mixture": None}
+    assert out.read_bytes() != digest
+    # a checkpoint pretrain did not make is refused, and left as it was
+    other = tmp_path / "other.pt"
+    save(other, checkpoint.model, checkpoint.fit_result, metadata={"kind": "something"})
+    before = other.read_bytes()
+    assert main(["set-recognition", str(other), "--mixture", "3"]) != 0
+    assert "was not made by nao-observe pretrain" in capsys.readouterr().err
+    assert other.read_bytes() == before
