@@ -41,7 +41,7 @@ from typing import Any
 import numpy as np
 import torch
 
-from benchmarks.common.fill_in import WINDOWS_S, Scores, draw_episode, rmse, score
+from benchmarks.common.fill_in import WINDOWS_S, Scores, draw_episode, fill_in_text, rmse, score
 from benchmarks.common.movements import NOVEL_MEMBERS, held_out_movements
 from benchmarks.common.report import Report, machine_meta, md_table, plt
 from benchmarks.common.streams import PX, Stream, head_sinusoid, record_stream
@@ -64,6 +64,7 @@ from hpcommon.progress import progress_bar
 from hprnnpb import load, read_metadata
 from hprnnpb.baselines.files import load_predictor
 from hprnnpb.inference.online import OnlineRecognizer
+from hprnnpb.inference.posterior import recognition_of
 from hprnnpb.inference.timing import dwell_timing_of
 from nao_observe_env.envs.env import NaoObserveEnv
 from nao_observe_env.envs.settings import EnvSettings
@@ -304,6 +305,7 @@ def run_timing(
             "command": fm.metadata.get("command"),
             "file": Path(paths["hprnnpb"]).name,
             "family": (fm.metadata.get("data") or {}).get("family"),
+            "recognition": recognition_of(fm.metadata, complete=True),
         },
     }
     out["best_kalman"] = best_kalman(out)
@@ -464,7 +466,8 @@ def _section(title: str, T: dict[str, Any]) -> list[str]:
     return [
         f"## {title} ({T['episodes']} episodes, {T['hidden_steps']} hidden steps head still)",
         "",
-        f"Forward model `{T['forward_model']['file']}`; parameters: {params}. Head moving: "
+        f"Forward model `{T['forward_model']['file']}` ({fill_in_text(T['forward_model'])}); "
+        f"parameters: {params}. Head moving: "
         + (
             "the rendered camera and colour detection, mapped into the reference frame."
             if vision == "render"
@@ -506,10 +509,11 @@ def markdown(payload: dict[str, Any], figs: dict[str, str]) -> str:
         " per episode. Errors in pixels at 160x120 in the reference image (the head's start"
         " pose). *hidden*: the estimate while the env reports the ball not visible; *visible*:"
         " the one-step prediction for each visible step. *hprnnpb*: the shipped forward model"
-        ' through `OnlineRecognizer` with its default recognition (`method="ekf"`, as in the'
-        " env wrapper). Paper timing: the HP-RNNPB, Elman, GRU, `kalman_cv_event` and"
-        " `template` step on the waypoints, in event time with the dwell timing the forward"
-        " model's checkpoint records (`hprnnpb.inference.timing`); smooth timing: every step.",
+        ' through `OnlineRecognizer` with its default recognition (`method="ekf"`) and the'
+        " settings its checkpoint records, as in the env wrapper. Paper timing: the HP-RNNPB,"
+        " Elman, GRU, `kalman_cv_event` and `template` step on the waypoints, in event time"
+        " with the dwell timing the forward model's checkpoint records"
+        " (`hprnnpb.inference.timing`); smooth timing: every step.",
         "",
         "Models: "
         + (

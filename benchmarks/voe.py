@@ -25,11 +25,13 @@ import json
 import os
 import time
 from collections.abc import Sequence
+from pathlib import Path
 from typing import Any
 
 import numpy as np
 import torch
 
+from benchmarks.common.fill_in import fill_in_text
 from benchmarks.common.movements import held_out_movements
 from benchmarks.common.report import Report, machine_meta, md_table, plt
 from benchmarks.common.streams import Stream, record_stream
@@ -38,6 +40,7 @@ from hpcommon.options import command_parser
 from hpcommon.progress import progress_bar
 from hprnnpb import load
 from hprnnpb.inference.online import OnlineRecognizer, Prediction
+from hprnnpb.inference.posterior import recognition_of
 from hprnnpb.inference.surprise import colour_free, surprise
 from nao_observe_env import ENV_KWARGS
 from nao_observe_env.envs.env import NaoObserveEnv
@@ -143,9 +146,8 @@ def run(
         env_kwargs["primitives"] = tuple(primitives)
     env = NaoObserveEnv(**env_kwargs)
     new = primitives is not None
-    fm = load(
-        find_forward_model(env.settings, allow_new_primitives=new) if model is None else model
-    )
+    path = find_forward_model(env.settings, allow_new_primitives=new) if model is None else model
+    fm = load(path)
     recognizers = {
         lesion: OnlineRecognizer.from_checkpoint(fm, lesion=None if lesion == "none" else lesion)
         for lesion in LESIONS
@@ -220,8 +222,10 @@ def run(
         "first_seed": first_seed,
         "scores": scores,
         "forward_model": {
+            "file": Path(path).name,
             "command": fm.metadata.get("command"),
             "family": (fm.metadata.get("data") or {}).get("family"),
+            "recognition": recognition_of(fm.metadata, complete=True),
         },
         "movements": list(env.primitives),
         "kalman": kalman,
@@ -333,9 +337,11 @@ def markdown(payload: dict[str, Any], fig: str, dissociation: dict[str, str] | N
             f"vision), {payload['meta']['date']}. Score: the largest surprise in the first "
             f"{AFTER_STEPS} steps after the ball reappears from the first window. AUC: impossible "
             "against possible episodes (1 = always more surprised by the impossible). HP-RNNPB: "
-            "the shipped forward model through `OnlineRecognizer` with its default recognition "
-            '(`method="ekf"`, as in the env wrapper); its surprise is the squared error of the '
-            "newest observation against the prediction made for it.",
+            f"the shipped forward model `{payload['forward_model']['file']}` through "
+            '`OnlineRecognizer` with its default recognition (`method="ekf"`) and the settings '
+            f"its checkpoint records ({fill_in_text(payload['forward_model'])}), as in the env "
+            "wrapper; its surprise is the squared error of the newest observation against the "
+            "prediction made for it (while hidden, the one the fill-in follows).",
             "",
             md_table(
                 [

@@ -21,6 +21,7 @@ __all__ = [
     "Scores",
     "draw_episode",
     "evaluation_windows",
+    "fill_in_text",
     "rmse",
     "score",
 ]
@@ -116,3 +117,12 @@ def score(tracker: Tracker, stream: Stream, dt: float, scores: Scores) -> np.nda
                 scores.visible.append(float((((prev_next[sl] - truth[sl]) * PX) ** 2).sum()))
         prev_next = step.next
     return np.array(estimates)
+
+
+def fill_in_text(forward_model: dict[str, Any]) -> str:
+    """How the forward model fills in, in words: its checkpoint's recognition settings
+    (:func:`hprnnpb.inference.posterior.recognition_of`)."""
+    tau = (forward_model.get("recognition") or {}).get("mixture")
+    if tau is None:
+        return "fill-in: the working PB's prediction"
+    return f"fill-in: the PB bank's posterior mean, tau = {tau:g} steps"
