@@ -11,6 +11,7 @@ import numpy as np
 import pytest
 
 from benchmarks import demo, occlusion, soak, tracking, voe
+from benchmarks.common.fill_in import fill_in_text
 from benchmarks.common.trackers import (
     METHODS,
     EventTime,
@@ -19,6 +20,9 @@ from benchmarks.common.trackers import (
     TemplateTracker,
 )
 from benchmarks.sweep import main as sweep
+from hprnnpb import read_metadata
+from hprnnpb.inference.posterior import recognition_of
+from nao_observe_env.wrappers.pretrained import MODELS_DIR
 
 
 def test_occlusion_quick(tmp_path: Path) -> None:
@@ -63,6 +67,19 @@ def test_occlusion_quick_paper_timing_meets_its_goals(tmp_path: Path) -> None:
     goals = T["goals"]
     against_kalman = ("hidden_le_half_best_kalman", "moving_le_half_best_kalman")
     assert all(goals[g] for g in against_kalman), goals
+    # the report says how the model fills in: the recognition its checkpoint records
+    fm = T["forward_model"]
+    meta = read_metadata(MODELS_DIR / fm["file"])
+    assert fm["recognition"] == recognition_of(meta, complete=True)
+    assert fill_in_text(fm) in (tmp_path / "occlusion.md").read_text()
+
+
+def test_fill_in_text_names_the_recognition() -> None:
+    assert fill_in_text({"recognition": {"mixture": None}}) == (
+        "fill-in: the working PB's prediction"
+    )
+    assert fill_in_text({}) == "fill-in: the working PB's prediction"
+    assert fill_in_text({"recognition": {"mixture": 3.0}}).endswith("tau = 3 steps")
 
 
 def test_voe_quick(tmp_path: Path) -> None:
@@ -89,6 +106,8 @@ def test_voe_quick(tmp_path: Path) -> None:
     assert (tmp_path / "voe_lesions.png").exists() and (tmp_path / "voe_pb_traces.png").exists()
     text = (tmp_path / "voe.md").read_text()
     assert "## What and where" in text and "A ceiling for a lesion that takes the colour" in text
+    fm = data["forward_model"]
+    assert fm["file"].endswith(".pt") and fill_in_text(fm) in text
     # the held-out movements: the same pairs of violations, on movements no model saw
     novel = data["novel"]
     assert set(novel["auc"]) == set(novel["kalman_auc"]) == set(voe.KINDS)
