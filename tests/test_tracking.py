@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pytest
@@ -274,6 +275,52 @@ def test_a_forward_policy_runs_with_the_recognition_it_was_trained_with(tmp_path
     assert _forward_record(tracking.MODELS_DIR / "forward_tracking.pt")[
         "forward_model_recognition"
     ] == recognition_of(checkpoint.metadata, complete=True)
+
+
+def test_a_resumed_forward_run_keeps_the_forward_model_it_started_with(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """A ``*_forward`` run writes its forward model (file, weights, recognition) when it
+    starts; a resume builds its envs with that record, not with the defaults of the day,
+    and refuses a file that now holds other weights."""
+    import nao_observe_env.training.train_tracker as tt
+    from hprnnpb import read_metadata
+    from hprnnpb.inference.posterior import recognition_of
+
+    out = tmp_path / "fwd"
+    base = dict(
+        algo="ppo",
+        forward_model=True,
+        n_envs=1,
+        out=str(out),
+        progress=False,
+        eval_freq=10**6,
+        checkpoint_freq=128,
+    )
+    train_tracker(TrainConfig(**base, timesteps=128), command="test")
+    start = json.loads((out / tt.FORWARD_RECORD).read_text())
+    record = json.loads((out / "run.json").read_text())
+    assert {key: record[key] for key in start} == start
+    meta = read_metadata(tt.MODELS_DIR / start["forward_model_file"])
+    assert start["forward_model_recognition"] == recognition_of(meta, complete=True)
+    # the run started with other recognition settings than the checkpoint's of today
+    changed = {**start, "forward_model_recognition": {"mixture": 4.0}}
+    (out / tt.FORWARD_RECORD).write_text(json.dumps(changed))
+    seen: list[Any] = []
+
+    def spy(*args: Any, **kwargs: Any) -> Any:
+        seen.append(kwargs.get("recognition"))
+        return make_tracking_env(*args, **kwargs)
+
+    monkeypatch.setattr(tt, "make_tracking_env", spy)
+    train_tracker(TrainConfig(**base, timesteps=256, resume=True), command="test")
+    assert seen and all(r == {"mixture": 4.0} for r in seen)
+    again = json.loads((out / "run.json").read_text())
+    assert again["forward_model_recognition"] == {"mixture": 4.0}
+    assert again["resumed_from_steps"] >= 128
+    (out / tt.FORWARD_RECORD).write_text(json.dumps({**start, "forward_model_weights": "0" * 64}))
+    with pytest.raises(ValueError, match="trained with other weights"):
+        train_tracker(TrainConfig(**base, timesteps=384, resume=True), command="test")
 
 
 def test_a_recurrent_policy_keeps_its_state_through_an_episode(tmp_path: Path) -> None:

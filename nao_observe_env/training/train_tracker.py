@@ -14,8 +14,10 @@ replay buffer too), ``best_model.zip`` (best evaluation reward), ``learning_curv
 (every ``eval_freq`` env steps: reward and tracking metrics on the same
 :data:`EVAL_EPISODES` development episodes, seeds from :data:`EVAL_SEED`),
 ``final_model.zip``, ``run.json`` (command, hyperparameters, minutes, learning curve) and,
-when TensorBoard is installed, ``tb/``. ``--resume`` continues an interrupted run from its
-last checkpoint. SB3 zips are pickles: load them only from trusted sources.
+when TensorBoard is installed, ``tb/``; a ``*_forward`` run also ``forward_model.json``,
+written when it starts (the forward model's file, weights digest and recognition settings).
+``--resume`` continues an interrupted run from its last checkpoint, with the forward model
+it started with. SB3 zips are pickles: load them only from trusted sources.
 """
 
 from __future__ import annotations
@@ -39,6 +41,7 @@ from nao_observe_env.policies.episodes import metrics, run_episode
 from nao_observe_env.policies.tracking import (
     ENV_ID,
     TRACKING_IDS,
+    forward_model_for,
     make_tracking_env,
     policy_name,
     policy_path,
@@ -129,15 +132,18 @@ def _env_factory(
     env_id: str,
     frame_stack: int | None,
     env_kwargs: dict[str, Any],
-    forward_model: Path | None = None,
+    forward: dict[str, Any] | None = None,
 ):
     def make() -> Any:
         import torch
 
         torch.set_num_threads(1)  # workers: tiny networks, many processes
         extra: dict[str, Any] = {}
-        if forward_model is not None:  # with the checkpoint's own recognition settings
-            extra = {"forward_model": forward_model, "recognition": {}}
+        if forward:  # the run's forward model, with the recognition settings it records
+            extra = {
+                "forward_model": forward_model_for(name, env_id, forward),
+                "recognition": forward["forward_model_recognition"],
+            }
         return make_tracking_env(name, env_id, frame_stack=frame_stack, **extra, **env_kwargs)
 
     return make
@@ -169,6 +175,33 @@ def _forward_model_file(name: str, env_id: str, env_kwargs: dict[str, Any]) -> P
 
     settings = env_settings(env_id, {"vision": "analytic", **env_kwargs})
     return find_forward_model(settings)
+
+
+#: A ``*_forward`` run's forward model, written into its folder when it starts.
+FORWARD_RECORD = "forward_model.json"
+
+
+def _run_forward_model(
+    name: str, env_id: str, env_kwargs: dict[str, Any], out: Path, resume: bool
+) -> dict[str, Any]:
+    """The forward model a run trains with (``{}`` for a policy without one). A fresh run
+    takes the wrapper's default and writes its file, weights digest and recognition settings
+    to ``out/forward_model.json``; a resumed run reads them back, so it continues with what
+    it started with however the defaults changed meanwhile (checked: the file must still
+    hold the same weights). A run started before the file existed gets today's default.
+
+    :raises ValueError: when the recorded file is missing or holds other weights.
+    """
+    if not uses_forward_model(name):
+        return {}
+    path = out / FORWARD_RECORD
+    if resume and path.is_file():
+        record = _read_json(path)
+        forward_model_for(name, env_id, record)  # the same file, the same weights
+        return record
+    record = _forward_record(_forward_model_file(name, env_id, env_kwargs))
+    atomic_write_bytes(path, json.dumps(record, indent=2).encode())
+    return record
 
 
 def _latest_checkpoint(folder: Path) -> tuple[Path, int] | None:
@@ -213,8 +246,8 @@ def train_tracker(config: TrainConfig, command: str | None = None) -> Path:
 
     # -- set-up ------------------------------------------------------------------------
     vec_cls = SubprocVecEnv if n_envs > 1 else DummyVecEnv
-    forward_file = _forward_model_file(name, config.env_id, env_kwargs)
-    factory = _env_factory(name, config.env_id, stack, env_kwargs, forward_file)
+    forward = _run_forward_model(name, config.env_id, env_kwargs, out, config.resume)
+    factory = _env_factory(name, config.env_id, stack, env_kwargs, forward)
     env = make_vec_env(factory, n_envs=n_envs, seed=config.seed, vec_env_cls=vec_cls)
     eval_env = make_vec_env(factory, n_envs=1, seed=config.seed + 1000)
     tensorboard = str(out / "tb") if _has_tensorboard() else None
@@ -277,7 +310,7 @@ def train_tracker(config: TrainConfig, command: str | None = None) -> Path:
         "env_kwargs": env_kwargs,
         "algo": config.algo,
         "forward_model": config.forward_model,
-        **_forward_record(forward_file),
+        **forward,
         "frame_stack": stack,
         "timesteps": int(model.num_timesteps),
         "n_envs": n_envs,
