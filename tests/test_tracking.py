@@ -102,17 +102,14 @@ def test_hyperparameter_files_follow_rl_zoo3() -> None:
         _policy_kwargs("[64]")
 
 
+def _short_run(out: Path, **settings: Any) -> dict[str, Any]:
+    """TrainConfig fields of a short, single-env PPO run into ``out``."""
+    return dict(algo="ppo", n_envs=1, out=str(out), progress=False, **settings)
+
+
 def test_train_tracker_writes_checkpoints_and_resumes(tmp_path: Path) -> None:
     out = tmp_path / "run"
-    base = dict(
-        algo="ppo",
-        forward_model=False,
-        n_envs=1,
-        out=str(out),
-        progress=False,
-        eval_freq=256,
-        checkpoint_freq=256,
-    )
+    base = _short_run(out, forward_model=False, eval_freq=256, checkpoint_freq=256)
     train_tracker(TrainConfig(**base, timesteps=256), command="test")
     record = json.loads((out / "run.json").read_text())
     assert record["timesteps"] >= 256 and record["command"] == "test"
@@ -288,15 +285,7 @@ def test_a_resumed_forward_run_keeps_the_forward_model_it_started_with(
     from hprnnpb.inference.posterior import recognition_of
 
     out = tmp_path / "fwd"
-    base = dict(
-        algo="ppo",
-        forward_model=True,
-        n_envs=1,
-        out=str(out),
-        progress=False,
-        eval_freq=10**6,
-        checkpoint_freq=128,
-    )
+    base = _short_run(out, forward_model=True, eval_freq=10**6, checkpoint_freq=128)
     train_tracker(TrainConfig(**base, timesteps=128), command="test")
     start = json.loads((out / tt.FORWARD_RECORD).read_text())
     record = json.loads((out / "run.json").read_text())
