@@ -82,6 +82,7 @@ __all__ = [
     "ONLINE_METHODS",
     "OnlineRecognizer",
     "Prediction",
+    "checkpoint_defaults",
     "default_candidates",
     "spread_rows",
 ]
@@ -157,6 +158,19 @@ def spread_rows(points: np.ndarray, n: int) -> np.ndarray:
         chosen.append(int(np.argmax(dist)))
         dist = np.minimum(dist, ((points - points[chosen[-1]]) ** 2).sum(1))
     return np.sort(np.array(chosen))
+
+
+def checkpoint_defaults(metadata: Mapping[str, Any]) -> dict[str, Any]:
+    """The :class:`OnlineRecognizer` keywords a checkpoint's metadata sets for its model: the
+    dwell timing (:func:`hprnnpb.inference.timing.dwell_timing_of`), the streams' means (for a
+    lesion) and the recognition settings it records
+    (:func:`hprnnpb.inference.posterior.recognition_of`). :meth:`OnlineRecognizer.from_checkpoint`
+    and the env wrapper take them as defaults."""
+    return {
+        "timing": dwell_timing_of(metadata),
+        "stream_means": metadata.get("stream_means"),
+        **recognition_of(metadata),
+    }
 
 
 def default_candidates(model: HPRNNPB, per_dim: int = 7, limit: float = 2.5) -> PB:
@@ -354,9 +368,7 @@ class OnlineRecognizer:
             raise ArgumentTypeError(
                 f"checkpoint must be what hprnnpb.load returns, got {type(checkpoint).__name__}"
             )
-        kwargs.setdefault("timing", dwell_timing_of(metadata))
-        kwargs.setdefault("stream_means", metadata.get("stream_means"))
-        for key, value in recognition_of(metadata).items():
+        for key, value in checkpoint_defaults(metadata).items():
             kwargs.setdefault(key, value)
         return cls.with_table(model, table, **kwargs)
 

@@ -23,7 +23,6 @@ from hpcommon.checks import ArgumentTypeError
 __all__ = [
     "RECOGNITION_DEFAULTS",
     "RECOGNITION_KEY",
-    "RECOGNITION_SETTINGS",
     "bank_weights",
     "check_mixture",
     "recognition_of",
@@ -33,8 +32,6 @@ __all__ = [
 RECOGNITION_KEY = "recognition"
 #: The recogniser keywords a checkpoint may record, with the recogniser's defaults.
 RECOGNITION_DEFAULTS: dict[str, Any] = {"mixture": None}
-#: Their names.
-RECOGNITION_SETTINGS: tuple[str, ...] = tuple(RECOGNITION_DEFAULTS)
 #: The smallest per-step error variance the weights assume (image units squared).
 _MIN_VARIANCE = 1e-12
 
@@ -72,7 +69,7 @@ def recognition_of(metadata: Mapping[str, Any] | None, *, complete: bool = False
     :param complete: also give the defaults of those it does not record
         (:data:`RECOGNITION_DEFAULTS`): everything a recogniser built from the checkpoint uses.
 
-    :raises ValueError: for a key that is not one of :data:`RECOGNITION_SETTINGS`, or a
+    :raises ValueError: for a key that is not one of :data:`RECOGNITION_DEFAULTS`, or a
         value the recogniser would refuse.
     """
     found = (metadata or {}).get(RECOGNITION_KEY)
@@ -83,11 +80,11 @@ def recognition_of(metadata: Mapping[str, Any] | None, *, complete: bool = False
         raise ArgumentTypeError(
             f"metadata[{RECOGNITION_KEY!r}] must be a mapping, got {type(found).__name__}"
         )
-    unknown = sorted(set(found) - set(RECOGNITION_SETTINGS))
+    unknown = sorted(set(found) - set(RECOGNITION_DEFAULTS))
     if unknown:
         raise ValueError(
             f"metadata[{RECOGNITION_KEY!r}] has unknown keys {unknown}; known: "
-            f"{list(RECOGNITION_SETTINGS)}"
+            f"{list(RECOGNITION_DEFAULTS)}"
         )
     out = base | dict(found)
     if "mixture" in out:

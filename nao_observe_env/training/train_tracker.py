@@ -132,26 +132,22 @@ def _env_factory(
     env_id: str,
     frame_stack: int | None,
     env_kwargs: dict[str, Any],
-    forward: dict[str, Any] | None = None,
+    forward_model: Path | None = None,
+    recognition: dict[str, Any] | None = None,
 ):
     def make() -> Any:
         import torch
 
         torch.set_num_threads(1)  # workers: tiny networks, many processes
         extra: dict[str, Any] = {}
-        if forward:  # the run's forward model, with the recognition settings it records
-            extra = {
-                "forward_model": forward_model_for(name, env_id, forward),
-                "recognition": forward["forward_model_recognition"],
-            }
+        if forward_model is not None:  # the run's forward model and recognition settings
+            extra = {"forward_model": forward_model, "recognition": recognition}
         return make_tracking_env(name, env_id, frame_stack=frame_stack, **extra, **env_kwargs)
 
     return make
 
 
-def _forward_record(path: Path | None) -> dict[str, Any]:
-    if path is None:
-        return {}
+def _forward_record(path: Path) -> dict[str, Any]:
     from hprnnpb.inference.posterior import recognition_of
     from hprnnpb.io.checkpoint import load, weights_digest
 
@@ -164,12 +160,10 @@ def _forward_record(path: Path | None) -> dict[str, Any]:
     }
 
 
-def _forward_model_file(name: str, env_id: str, env_kwargs: dict[str, Any]) -> Path | None:
-    """The forward model a ``*_forward`` policy trains with: the wrapper's default for the
+def _forward_model_file(env_id: str, env_kwargs: dict[str, Any]) -> Path:
+    """The forward model a fresh ``*_forward`` run trains with: the wrapper's default for the
     env (recorded in the run's record with its weights digest, so the shipped policy runs
     with the same network however the defaults change)."""
-    if not uses_forward_model(name):
-        return None
     from nao_observe_env.training.pretrain import env_settings
     from nao_observe_env.wrappers.pretrained import find_forward_model
 
@@ -183,25 +177,28 @@ FORWARD_RECORD = "forward_model.json"
 
 def _run_forward_model(
     name: str, env_id: str, env_kwargs: dict[str, Any], out: Path, resume: bool
-) -> dict[str, Any]:
-    """The forward model a run trains with (``{}`` for a policy without one). A fresh run
-    takes the wrapper's default and writes its file, weights digest and recognition settings
-    to ``out/forward_model.json``; a resumed run reads them back, so it continues with what
-    it started with however the defaults changed meanwhile (checked: the file must still
-    hold the same weights). A run started before the file existed gets today's default.
+) -> tuple[Path | None, dict[str, Any]]:
+    """The forward model a run trains with and its record (``None, {}`` for a policy
+    without one). A fresh run takes the wrapper's default and writes its file, weights
+    digest and recognition settings to ``out/forward_model.json``; a resumed run reads them
+    back, so it continues with what it started with however the defaults changed meanwhile
+    (checked: the file must still hold the same weights). A run started before the file
+    existed gets today's default.
 
     :raises ValueError: when the recorded file is missing or holds other weights.
     """
     if not uses_forward_model(name):
-        return {}
+        return None, {}
     path = out / FORWARD_RECORD
     if resume and path.is_file():
         record = _read_json(path)
-        forward_model_for(name, env_id, record)  # the same file, the same weights
-        return record
-    record = _forward_record(_forward_model_file(name, env_id, env_kwargs))
+        found = forward_model_for(name, env_id, record)  # the same file, the same weights
+        if found is not None:
+            return found, record
+    model = _forward_model_file(env_id, env_kwargs)
+    record = _forward_record(model)
     atomic_write_bytes(path, json.dumps(record, indent=2).encode())
-    return record
+    return model, record
 
 
 def _latest_checkpoint(folder: Path) -> tuple[Path, int] | None:
@@ -246,8 +243,9 @@ def train_tracker(config: TrainConfig, command: str | None = None) -> Path:
 
     # -- set-up ------------------------------------------------------------------------
     vec_cls = SubprocVecEnv if n_envs > 1 else DummyVecEnv
-    forward = _run_forward_model(name, config.env_id, env_kwargs, out, config.resume)
-    factory = _env_factory(name, config.env_id, stack, env_kwargs, forward)
+    forward_file, forward = _run_forward_model(name, config.env_id, env_kwargs, out, config.resume)
+    recognition = forward.get("forward_model_recognition")
+    factory = _env_factory(name, config.env_id, stack, env_kwargs, forward_file, recognition)
     env = make_vec_env(factory, n_envs=n_envs, seed=config.seed, vec_env_cls=vec_cls)
     eval_env = make_vec_env(factory, n_envs=1, seed=config.seed + 1000)
     tensorboard = str(out / "tb") if _has_tensorboard() else None

@@ -19,9 +19,7 @@ from gymnasium import spaces
 
 from hpcommon.checks import ArgumentTypeError
 from hprnnpb import HPRNNPB, paper
-from hprnnpb.inference.online import OnlineRecognizer, Prediction
-from hprnnpb.inference.posterior import recognition_of
-from hprnnpb.inference.timing import dwell_timing_of
+from hprnnpb.inference.online import OnlineRecognizer, Prediction, checkpoint_defaults
 from nao_observe_env.envs.env import NaoObserveEnv
 from nao_observe_env.geometry.gaze import ReferenceFrame
 from nao_observe_env.wrappers.pretrained import load_forward_model
@@ -161,10 +159,9 @@ class ForwardModelObservation(
             model, settings, allow_new_primitives=bool(allow_new_primitives)
         )
         # the bank: a grid over PB space plus the PB learned for every training sequence;
-        # a model trained in event time steps at the moves' starts (hprnnpb.inference.timing)
-        recognizer_kwargs.setdefault("timing", dwell_timing_of(self.model_metadata))
-        recognizer_kwargs.setdefault("stream_means", self.model_metadata.get("stream_means"))
-        for key, value in recognition_of(self.model_metadata).items():  # chosen for the model
+        # the checkpoint sets the rest: a model trained in event time steps at the moves'
+        # starts (hprnnpb.inference.timing), and the recognition chosen for the model
+        for key, value in checkpoint_defaults(self.model_metadata).items():
             recognizer_kwargs.setdefault(key, value)
         recognizer_kwargs["lesion"] = lesion
         self.recognizer = OnlineRecognizer.with_table(
