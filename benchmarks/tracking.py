@@ -3,6 +3,7 @@ each tracking id.
 
     python -m benchmarks.tracking [--quick] [--out reports/] [--episodes N]
         [--vision render|analytic] [--runs runs/tracking] [--ids ID ...] [--ship]
+        [--policies NAME ...] [--merge tracking.json]
 
 Policies (:mod:`nao_observe_env.policies.tracking`): ``p_centroid`` (proportional control on
 the detected centroid), ``p_forward`` (the same on the forward model's next-step
@@ -12,6 +13,13 @@ last K observations). With ``--runs`` (the folder of ``python -m benchmarks.trac
 every seed found there is evaluated; otherwise each shipped policy (one seed). ``--ship``
 copies each policy's median seed (by hidden error) into the package. Episode seeds start at
 30000 (never used in training or in choosing anything).
+
+``--policies`` evaluates only the policies named. With ``--merge PREVIOUS`` (a tracking.json
+of the same episodes and vision) every other policy's row, on every id, is kept from
+PREVIOUS, so retraining one policy does not need every other policy's run folders again. A
+kept row is checked first: its median seed (the shipped policy, or the controller) is run
+again on the same episodes and must give the stored numbers; otherwise the merge is refused
+(the episodes, the env or the policy changed since PREVIOUS was written).
 
 Metrics, from the TRUE ball position:
 
@@ -74,6 +82,7 @@ from nao_observe_env.wrappers.pretrained import find_forward_model
 __all__ = [
     "FIRST_SEED",
     "METRICS",
+    "check_previous",
     "evaluate",
     "figures",
     "goals",
@@ -174,6 +183,9 @@ def _summary(name: str, entries: list[dict[str, Any]], per_seed: list[list[dict]
                 "env_steps": int(record.get("timesteps") or 0),
             }
         )
+        curve = _curves(entry)
+        if curve:  # kept so that a later --merge can draw this seed's learning
+            seeds[-1]["learning_curve"] = {k: curve[k] for k in ("timesteps", "hidden_deg")}
     pooled = metrics([ep for episodes in per_seed for ep in episodes])
     each = [[metrics([ep]) for ep in episodes] for episodes in per_seed]  # once per episode
     scores = {key: np.array([[m[key] for m in row] for row in each]) for key in METRICS}
@@ -218,6 +230,73 @@ def goals(env_id: str, results: dict[str, dict[str, Any]]) -> dict[str, bool]:
     return found
 
 
+def check_previous(previous: dict[str, Any], n: int, vision: str) -> None:
+    """Refuse to merge with a tracking.json of other episodes: its episode count, vision and
+    first episode seed must be this run's.
+
+    :raises ValueError: naming what differs.
+    """
+    if not (
+        isinstance(previous, dict)
+        and isinstance(previous.get("ids"), dict)
+        and isinstance(previous.get("meta"), dict)
+    ):
+        raise ValueError("the file to merge is not a tracking.json: it has no 'ids' and 'meta'")
+    meta = previous["meta"]
+    theirs = {"episodes": previous.get("episodes"), "vision": meta.get("vision"),
+              "first_seed": meta.get("first_seed")}  # fmt: skip
+    ours = {"episodes": n, "vision": vision, "first_seed": FIRST_SEED}
+    differ = [f"{k} {theirs[k]!r} (this run: {ours[k]!r})" for k in ours if theirs[k] != ours[k]]
+    if differ:
+        raise ValueError(
+            "the file to merge was made on other episodes, its rows cannot be kept: "
+            + ", ".join(differ)
+        )
+
+
+def _kept(
+    name: str, row: dict[str, Any], env_id: str, n: int, vision: str
+) -> tuple[dict[str, Any], list[dict[str, np.ndarray]], list]:
+    """Check a row kept from an earlier run: its median seed, run again on the same ``n``
+    episodes, must give the numbers stored for it.
+
+    :return: The entry it was run from (as :func:`sources` gives it), its episodes and, for
+        ``ppo_forward``, the first episode's frames.
+    :raises ValueError: where the shipped policy is not that seed or the numbers differ.
+    """
+    seed = row.get("median_seed")
+    record: dict[str, Any] = {}
+    if name in LEARNED:
+        record = policy_metadata(name, env_id) if policy_path(name, env_id).exists() else {}
+        if record.get("seed") != seed:
+            raise ValueError(
+                f"{env_id} {name}: the kept row's median seed is {seed}, but the shipped policy "
+                f"is seed {record.get('seed')}; evaluate {name} from its runs (--policies)"
+            )
+    entry = {"seed": seed, "path": None, "record": record, "folder": None}
+    frames: list | None = [] if name == "ppo_forward" else None
+    episodes = evaluate(name, entry, env_id, n, vision, frames)
+    now = metrics(episodes)
+    stored = next((s for s in row.get("seeds", []) if s.get("seed") == seed), None)
+    if stored is None:
+        raise ValueError(f"{env_id} {name}: the kept row has no result for its median seed {seed}")
+    for key in METRICS:
+        if not np.isclose(now[key], stored[key], rtol=1e-6, atol=1e-9):
+            raise ValueError(
+                f"{env_id} {name} seed {seed}: {key} is {now[key]:.6g} on the same episodes, "
+                f"but the file to merge says {stored[key]:.6g}; the env, the episodes or the "
+                f"policy changed since it was written, so evaluate {name} again (--policies)"
+            )
+    return entry, episodes, frames or []
+
+
+def _curve_list(entries: list[dict[str, Any]], row: dict[str, Any] | None = None) -> list[dict]:
+    """The learning curves to draw for one policy: each seed's, as stored in a kept ``row``
+    or else from the runs' records (a row kept from a file without them: its median seed's)."""
+    stored = [s["learning_curve"] for s in (row or {}).get("seeds", []) if "learning_curve" in s]
+    return stored or [c for c in (_curves(e) for e in entries) if c]
+
+
 def run(
     n: int,
     vision: str = "render",
@@ -225,46 +304,91 @@ def run(
     *,
     runs: str | Path | None = None,
     ids: Sequence[str] = TRACKING_IDS,
+    policies: Sequence[str] | None = None,
+    previous: dict[str, Any] | None = None,
 ) -> dict[str, Any]:
     """Every policy (and seed) on ``n`` seeded episodes of each id: the payload of
     tracking.json.
 
+    :param policies: Evaluate only these (default: all).
+    :param previous: A tracking.json payload (see :func:`check_previous`) whose rows are kept,
+        each checked (:func:`_kept`), for every policy and id this run does not evaluate.
     :return: The payload, with ``_examples`` (per id, each policy's first episode of its
-        median seed), ``_frames`` (per id, that episode of ``ppo_forward``) and
-        ``_sources`` (per id, what :func:`sources` found) for :func:`figures` and
-        ``--ship``; not JSON, :func:`main` drops them before writing.
+        median seed), ``_frames`` (per id, that episode of ``ppo_forward``), ``_curves``
+        (per id and policy, the learning curves) and ``_sources`` (per id, what was
+        evaluated or kept) for :func:`figures` and ``--ship``; not JSON, :func:`main` drops
+        them before writing.
     """
     t0 = time.perf_counter()
+    if previous is not None:
+        check_previous(previous, n, vision)
+    stored_ids = previous["ids"] if previous is not None else {}
     out: dict[str, Any] = {}
     examples: dict[str, dict] = {}
     frames: dict[str, list] = {}
+    curves: dict[str, dict] = {}
     found_all: dict[str, dict] = {}
-    for env_id in ids:
-        found = sources(env_id, runs)
-        found_all[env_id] = found
+    kept_all: dict[str, list[str]] = {}
+    for env_id in [*ids, *(i for i in stored_ids if i not in ids)]:
+        found = sources(env_id, runs) if env_id in ids else {}
+        if policies is not None:
+            found = {name: e for name, e in found.items() if name in policies}
+        stored = stored_ids.get(env_id, {})
+        keep = {k: r for k, r in stored.get("policies", {}).items() if k not in found}
         results: dict[str, dict[str, Any]] = {}
-        examples[env_id], frames[env_id] = {}, []
+        examples[env_id], frames[env_id], curves[env_id] = {}, [], {}
         jobs = [(name, i) for name, entries in found.items() for i in range(len(entries))]
+        jobs += [(name, -1) for name in keep]
         per_seed: dict[str, list] = {name: [] for name in found}
         first_frames: dict[tuple[str, int], list] = {}
         for name, i in progress_bar(jobs, desc=f"tracking {env_id}"):
+            if i < 0:  # a kept row, checked on the same episodes
+                entry, episodes, record = _kept(name, keep[name], env_id, n, vision)
+                found[name], results[name] = [entry], keep[name]
+                examples[env_id][name], frames[env_id] = episodes[0], record or frames[env_id]
+                continue
             record = [] if name == "ppo_forward" else None
             per_seed[name].append(evaluate(name, found[name][i], env_id, n, vision, record))
             if record is not None:
                 first_frames[(name, i)] = record
-        for name, entries in found.items():
-            results[name] = _summary(name, entries, per_seed[name])
-            median = results[name].pop("_median_index")
-            examples[env_id][name] = per_seed[name][median][0]
-            if (name, median) in first_frames:
-                frames[env_id] = first_frames[(name, median)]
+        for name in found:
+            if name not in keep:
+                results[name] = _summary(name, found[name], per_seed[name])
+                median = results[name].pop("_median_index")
+                examples[env_id][name] = per_seed[name][median][0]
+                if (name, median) in first_frames:
+                    frames[env_id] = first_frames[(name, median)]
+            curves[env_id][name] = _curve_list(found[name], keep.get(name))
+        order = [name for name in POLICIES if name in results]
+        results = {name: results[name] for name in order}
+        examples[env_id] = {name: examples[env_id][name] for name in order}
+        found_all[env_id], kept_all[env_id] = {k: found[k] for k in order}, list(keep)
+        setting = _setting(env_id, {k: v for k, v in found.items() if k not in keep})
+        for key in ("forward_models", "memory"):
+            merged = {**stored.get(key, {}), **setting[key]}
+            setting[key] = {k: merged[k] for k in order if k in merged}
         out[env_id] = {
             "policies": results,
             "episodes": n,
             "goals": goals(env_id, results),
-            **_setting(env_id, found),
+            **setting,
         }
     main_id = out.get(ENV_ID, {"policies": {}, "goals": {}})
+    meta = {
+        **machine_meta(),
+        "vision": vision,
+        "first_seed": FIRST_SEED,
+        "runs": None if runs is None else str(runs),
+        "seconds": time.perf_counter() - t0,
+        "mode": "quick" if quick else "full",
+    }
+    if previous is not None:
+        meta["merged"] = {
+            "date": previous["meta"].get("date"),
+            "runs": previous["meta"].get("runs"),
+            "kept": {env_id: names for env_id, names in kept_all.items() if names},
+            "earlier": previous["meta"].get("merged"),  # where PREVIOUS kept rows, if it did
+        }
     return {
         "ids": out,
         "policies": main_id["policies"],
@@ -273,16 +397,10 @@ def run(
             name: r["train_minutes"] for name, r in main_id["policies"].items() if name in LEARNED
         },
         "goals": main_id["goals"],
-        "meta": {
-            **machine_meta(),
-            "vision": vision,
-            "first_seed": FIRST_SEED,
-            "runs": None if runs is None else str(runs),
-            "seconds": time.perf_counter() - t0,
-            "mode": "quick" if quick else "full",
-        },
+        "meta": meta,
         "_examples": examples,
         "_frames": frames,
+        "_curves": curves,
         "_sources": found_all,
     }
 
@@ -350,21 +468,21 @@ def _curves(entry: dict[str, Any]) -> dict[str, list] | None:
     return curve if curve.get("hidden_deg") else None
 
 
-def _learning_figure(report: Report, env_id: str, found: dict[str, list[dict]]) -> str:
+def _learning_figure(report: Report, env_id: str, curves: dict[str, list[dict]]) -> str:
     """Hidden-phase error on the development episodes against env steps: the mean over seeds
     and the band from the best to the worst seed."""
     fig, ax = plt.subplots(figsize=(6.4, 3.8))
     drawn = False
-    for k, (name, entries) in enumerate(found.items()):
-        curves = [c for c in (_curves(e) for e in entries) if c]
-        if not curves:
+    for k, (name, seed_curves) in enumerate(curves.items()):
+        if not seed_curves:
             continue
-        length = min(len(c["timesteps"]) for c in curves)
-        steps = np.array(curves[0]["timesteps"][:length])
-        values = np.array([c["hidden_deg"][:length] for c in curves], dtype=float)
+        length = min(len(c["timesteps"]) for c in seed_curves)
+        steps = np.array(seed_curves[0]["timesteps"][:length])
+        values = np.array([c["hidden_deg"][:length] for c in seed_curves], dtype=float)
         colour = f"C{k % 10}"
-        ax.plot(steps, values.mean(0), color=colour, label=f"{name} ({_seeds(len(curves))})")
-        if len(curves) > 1:
+        label = f"{name} ({_seeds(len(seed_curves))})"
+        ax.plot(steps, values.mean(0), color=colour, label=label)
+        if len(seed_curves) > 1:
             ax.fill_between(steps, values.min(0), values.max(0), color=colour, alpha=0.2)
         drawn = True
     ax.set_xlabel("env steps")
@@ -402,7 +520,7 @@ def figures(report: Report, payload: dict[str, Any]) -> dict[str, str]:
     names = {}
     for env_id in payload["ids"]:
         names[f"{env_id}:gaze"] = _gaze_figure(report, env_id, payload["_examples"][env_id])
-        names[f"{env_id}:learning"] = _learning_figure(report, env_id, payload["_sources"][env_id])
+        names[f"{env_id}:learning"] = _learning_figure(report, env_id, payload["_curves"][env_id])
         if payload["_frames"][env_id]:
             path = report.out / f"tracking_{_PREFIX[env_id]}ppo_forward.gif"
             write_gif(path, payload["_frames"][env_id])
@@ -454,6 +572,16 @@ def markdown(payload: dict[str, Any], figs: dict[str, str]) -> str:
             for name, r in results.items()
         ]
         lines += [f"## {env_id}", ""]
+        kept = meta.get("merged", {}).get("kept", {}).get(env_id)
+        if kept:
+            lines += [
+                f"Kept from the run of {meta['merged']['date']}: "
+                + ", ".join(f"`{k}`" for k in kept)
+                + ". Each was checked: its median seed, run again on the same episodes, gave "
+                "the stored numbers. The learning figure shows the seeds' curves stored for "
+                "them, or their median seed's alone where the earlier file stored none.",
+                "",
+            ]
         if "movements" in part:
             models = "; ".join(
                 f"`{name}`: {', '.join(f'`{f}`' for f in files)}"
@@ -542,19 +670,43 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument(
         "--ship", action="store_true", help="ship each policy's median seed from --runs"
     )
+    parser.add_argument(
+        "--policies", nargs="+", choices=POLICIES, default=None, help="evaluate only these"
+    )
+    parser.add_argument(
+        "--merge",
+        default=None,
+        metavar="TRACKING_JSON",
+        help="keep every other policy's row from this earlier tracking.json (checked first)",
+    )
     args = parser.parse_args(argv)
     if args.episodes is not None and args.episodes < 1:
         parser.error(f"--episodes must be at least 1, got {args.episodes}")
     if args.ship and args.runs is None:
         parser.error("--ship needs --runs (the seeds to choose the median from)")
-    torch.set_num_threads(1)
     n = args.episodes or (3 if args.quick else 20)
+    previous = None
+    if args.merge is not None:
+        try:
+            previous = json.loads(Path(args.merge).read_text())
+            check_previous(previous, n, args.vision)
+        except (OSError, ValueError) as err:  # JSONDecodeError is a ValueError
+            parser.error(f"--merge {args.merge}: {err}")
+    torch.set_num_threads(1)
     report = Report("tracking", args.out)
-    payload = run(n, args.vision, quick=args.quick, runs=args.runs, ids=args.ids)
+    payload = run(
+        n,
+        args.vision,
+        quick=args.quick,
+        runs=args.runs,
+        ids=args.ids,
+        policies=args.policies,
+        previous=previous,
+    )
     figs = figures(report, payload)
     found = payload.pop("_sources")
-    payload.pop("_examples")
-    payload.pop("_frames")
+    for key in ("_examples", "_frames", "_curves"):
+        payload.pop(key)
     report.write_json(payload)
     md = report.write_markdown(markdown(payload, figs))
     for env_id, part in payload["ids"].items():
@@ -564,7 +716,8 @@ def main(argv: Sequence[str] | None = None) -> int:
                 + ", ".join(f"{k} {r['iqm'][k]:.3f}" for k in METRICS)
                 + f" ({_seeds(len(r['seeds']))})"
             )
-            if args.ship and name in LEARNED:
+            kept = payload["meta"].get("merged", {}).get("kept", {}).get(env_id, [])
+            if args.ship and name in LEARNED and name not in kept:
                 _ship_median(name, env_id, found[env_id][name], r["median_seed"])
     print(f"Report: {md}")
     return 0

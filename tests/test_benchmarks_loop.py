@@ -233,6 +233,42 @@ def test_tracking_quick(tmp_path: Path) -> None:
         tracking.main(["--ship", "--out", str(tmp_path)])  # the median of what seeds?
 
 
+def test_tracking_merge_keeps_checked_rows_and_refuses_stale_ones(tmp_path: Path) -> None:
+    base = ["--episodes", "1", "--vision", "analytic", "--ids", "NaoObserveTrackingLong-v0"]
+    first, second = tmp_path / "first", tmp_path / "second"
+    args = [*base, "--policies", "p_centroid", "p_forward", "--out", str(first)]
+    assert tracking.main(args) == 0
+    earlier = json.loads((first / "tracking.json").read_text())
+    args = [*base, "--policies", "p_forward", "--merge", str(first / "tracking.json")]
+    assert tracking.main([*args, "--out", str(second)]) == 0
+    merged = json.loads((second / "tracking.json").read_text())
+    long = "NaoObserveTrackingLong-v0"
+    part, was = merged["ids"][long], earlier["ids"][long]
+    assert list(part["policies"]) == ["p_centroid", "p_forward"]  # the policies' own order
+    assert part["policies"]["p_centroid"] == was["policies"]["p_centroid"]  # kept as it was
+    assert part["forward_models"] == was["forward_models"]
+    assert merged["meta"]["merged"]["kept"] == {"NaoObserveTrackingLong-v0": ["p_centroid"]}
+    assert "Kept from the run of" in (second / "tracking.md").read_text()
+    # a kept row must still be what its policy does on the same episodes
+    stale = json.loads(json.dumps(earlier))
+    row = stale["ids"]["NaoObserveTrackingLong-v0"]["policies"]["p_centroid"]
+    row["seeds"][0]["hidden_deg"] += 0.5
+    (tmp_path / "stale.json").write_text(json.dumps(stale))
+    with pytest.raises(ValueError, match=r"p_centroid seed None: hidden_deg is .* says"):
+        tracking.run(1, "analytic", ids=[], previous=stale)
+    # a kept learned row must be the shipped policy's seed
+    stale["ids"]["NaoObserveTrackingLong-v0"]["policies"] = {"ppo": {**row, "median_seed": 99}}
+    with pytest.raises(ValueError, match="median seed is 99, but the shipped policy is seed 1"):
+        tracking.run(1, "analytic", ids=[], previous=stale)
+    # and rows of other episodes are not merged at all
+    with pytest.raises(SystemExit):
+        tracking.main(["--episodes", "2", "--merge", str(first / "tracking.json")])
+    with pytest.raises(ValueError, match=r"episodes 1 \(this run: 2\)"):
+        tracking.check_previous(earlier, 2, "analytic")
+    with pytest.raises(ValueError, match=r"not a tracking\.json"):
+        tracking.check_previous([], 1, "analytic")
+
+
 def test_soak_tiny(tmp_path: Path) -> None:
     args = ["--scale", "0.01", "--phases", "analytic_wrapped", "make_close", "--out", str(tmp_path)]
     assert soak.main(args) == 0
