@@ -256,38 +256,53 @@ def check_previous(previous: dict[str, Any], n: int, vision: str) -> None:
 
 def _kept(
     name: str, row: dict[str, Any], env_id: str, n: int, vision: str
-) -> tuple[dict[str, Any], list[dict[str, np.ndarray]], list]:
+) -> tuple[dict[str, Any], list[dict[str, np.ndarray]], list, bool]:
     """Check a row kept from an earlier run: its median seed, run again on the same ``n``
     episodes, must give the numbers stored for it.
 
-    :return: The entry it was run from (as :func:`sources` gives it), its episodes and, for
-        ``ppo_forward``, the first episode's frames.
-    :raises ValueError: where the shipped policy is not that seed or the numbers differ.
+    A learned policy's median seed is re-run from the package, so it can be checked only
+    where the package ships that run (same seed and env steps). The package can ship another
+    run (``--ship`` keeps a longer-trained policy over a shorter median seed); such a row is
+    kept unchecked, and its one episode for the figures is the shipped run's.
+
+    :return: The entry that was run (as :func:`sources` gives it), its episodes, for
+        ``ppo_forward`` the first episode's frames, and whether the row was checked.
+    :raises ValueError: where the row has no result for its median seed, a learned policy is
+        not shipped at all, or the numbers differ.
     """
     seed = row.get("median_seed")
-    record: dict[str, Any] = {}
-    if name in LEARNED:
-        record = policy_metadata(name, env_id) if policy_path(name, env_id).exists() else {}
-        if record.get("seed") != seed:
-            raise ValueError(
-                f"{env_id} {name}: the kept row's median seed is {seed}, but the shipped policy "
-                f"is seed {record.get('seed')}; evaluate {name} from its runs (--policies)"
-            )
-    entry = {"seed": seed, "path": None, "record": record, "folder": None}
-    frames: list | None = [] if name == "ppo_forward" else None
-    episodes = evaluate(name, entry, env_id, n, vision, frames)
-    now = metrics(episodes)
     stored = next((s for s in row.get("seeds", []) if s.get("seed") == seed), None)
     if stored is None:
         raise ValueError(f"{env_id} {name}: the kept row has no result for its median seed {seed}")
-    for key in METRICS:
+    record: dict[str, Any] = {}
+    if name in LEARNED:
+        if not policy_path(name, env_id).exists():
+            raise ValueError(f"{env_id} {name}: no shipped policy to check the kept row with")
+        record = policy_metadata(name, env_id)
+    checked = name not in LEARNED or (
+        record.get("seed") == seed and int(record.get("timesteps") or 0) == stored["env_steps"]
+    )
+    entry = {"seed": record.get("seed", seed), "path": None, "record": record, "folder": None}
+    frames: list | None = [] if name == "ppo_forward" else None
+    episodes = evaluate(name, entry, env_id, n if checked else 1, vision, frames)
+    now = metrics(episodes)
+    for key in METRICS if checked else ():
         if not np.isclose(now[key], stored[key], rtol=1e-6, atol=1e-9):
             raise ValueError(
                 f"{env_id} {name} seed {seed}: {key} is {now[key]:.6g} on the same episodes, "
                 f"but the file to merge says {stored[key]:.6g}; the env, the episodes or the "
                 f"policy changed since it was written, so evaluate {name} again (--policies)"
             )
-    return entry, episodes, frames or []
+    return entry, episodes, frames or [], checked
+
+
+def _example_label(name: str, entry: dict[str, Any], unchecked: bool) -> str:
+    """The gaze figure's name for a policy's episode: an unchecked kept row's episode is the
+    shipped run's, and says so."""
+    if not unchecked:
+        return name
+    steps = int(entry["record"].get("timesteps") or 0)
+    return f"{name} (shipped: seed {entry['seed']}, {steps / 1000:.0f}k)"
 
 
 def _curve_list(entries: list[dict[str, Any]], row: dict[str, Any] | None = None) -> list[dict]:
@@ -329,6 +344,7 @@ def run(
     curves: dict[str, dict] = {}
     found_all: dict[str, dict] = {}
     kept_all: dict[str, list[str]] = {}
+    unchecked_all: dict[str, list[str]] = {}
     for env_id in [*ids, *(i for i in stored_ids if i not in ids)]:
         found = sources(env_id, runs) if env_id in ids else {}
         if policies is not None:
@@ -342,10 +358,12 @@ def run(
         per_seed: dict[str, list] = {name: [] for name in found}
         first_frames: dict[tuple[str, int], list] = {}
         for name, i in progress_bar(jobs, desc=f"tracking {env_id}"):
-            if i < 0:  # a kept row, checked on the same episodes
-                entry, episodes, record = _kept(name, keep[name], env_id, n, vision)
+            if i < 0:  # a kept row, checked on the same episodes where it can be
+                entry, episodes, record, checked = _kept(name, keep[name], env_id, n, vision)
                 found[name], results[name] = [entry], keep[name]
                 examples[env_id][name], frames[env_id] = episodes[0], record or frames[env_id]
+                if not checked:
+                    unchecked_all.setdefault(env_id, []).append(name)
                 continue
             record = [] if name == "ppo_forward" else None
             per_seed[name].append(evaluate(name, found[name][i], env_id, n, vision, record))
@@ -358,10 +376,16 @@ def run(
                 examples[env_id][name] = per_seed[name][median][0]
                 if (name, median) in first_frames:
                     frames[env_id] = first_frames[(name, median)]
-            curves[env_id][name] = _curve_list(found[name], keep.get(name))
+            # an unchecked row's shipped run is none of its seeds: only stored curves are drawn
+            own = [] if name in unchecked_all.get(env_id, []) else found[name]
+            curves[env_id][name] = _curve_list(own, keep.get(name))
         order = [name for name in POLICIES if name in results]
         results = {name: results[name] for name in order}
-        examples[env_id] = {name: examples[env_id][name] for name in order}
+        unchecked = unchecked_all.get(env_id, [])
+        examples[env_id] = {
+            _example_label(name, found[name][0], name in unchecked): examples[env_id][name]
+            for name in order
+        }
         found_all[env_id], kept_all[env_id] = {k: found[k] for k in order}, list(keep)
         setting = _setting(env_id, {k: v for k, v in found.items() if k not in keep})
         for key in ("forward_models", "memory"):
@@ -387,6 +411,7 @@ def run(
             "date": previous["meta"].get("date"),
             "runs": previous["meta"].get("runs"),
             "kept": {env_id: names for env_id, names in kept_all.items() if names},
+            "unchecked": unchecked_all,
             "earlier": previous["meta"].get("merged"),  # where PREVIOUS kept rows, if it did
         }
     return {
@@ -572,14 +597,26 @@ def markdown(payload: dict[str, Any], figs: dict[str, str]) -> str:
             for name, r in results.items()
         ]
         lines += [f"## {env_id}", ""]
-        kept = meta.get("merged", {}).get("kept", {}).get(env_id)
+        merged = meta.get("merged", {})
+        kept = merged.get("kept", {}).get(env_id)
         if kept:
+            unchecked = merged.get("unchecked", {}).get(env_id, [])
+            checked = [k for k in kept if k not in unchecked]
+            text = f"Kept from the run of {merged['date']}: " + ", ".join(f"`{k}`" for k in kept)
+            if checked:
+                text += (
+                    ". Checked: " + ", ".join(f"`{k}`" for k in checked) + " (the median seed, "
+                    "run again on the same episodes, gave the stored numbers)"
+                )
+            if unchecked:
+                text += (
+                    ". Not checked: " + ", ".join(f"`{k}`" for k in unchecked) + " (the "
+                    "package ships another run of them, so the row's own seeds cannot be run "
+                    "again; their gaze panel shows the shipped run)"
+                )
             lines += [
-                f"Kept from the run of {meta['merged']['date']}: "
-                + ", ".join(f"`{k}`" for k in kept)
-                + ". Each was checked: its median seed, run again on the same episodes, gave "
-                "the stored numbers. The learning figure shows the seeds' curves stored for "
-                "them, or their median seed's alone where the earlier file stored none.",
+                text + ". The learning figure shows a kept row's stored per-seed curves, or its "
+                "median seed's alone where the earlier file stored none.",
                 "",
             ]
         if "movements" in part:

@@ -12,6 +12,7 @@ import pytest
 
 from benchmarks import demo, occlusion, soak, tracking, voe
 from benchmarks.common.fill_in import fill_in_text
+from benchmarks.common.report import Report
 from benchmarks.common.trackers import (
     METHODS,
     EventTime,
@@ -256,10 +257,17 @@ def test_tracking_merge_keeps_checked_rows_and_refuses_stale_ones(tmp_path: Path
     (tmp_path / "stale.json").write_text(json.dumps(stale))
     with pytest.raises(ValueError, match=r"p_centroid seed None: hidden_deg is .* says"):
         tracking.run(1, "analytic", ids=[], previous=stale)
-    # a kept learned row must be the shipped policy's seed
-    stale["ids"]["NaoObserveTrackingLong-v0"]["policies"] = {"ppo": {**row, "median_seed": 99}}
-    with pytest.raises(ValueError, match="median seed is 99, but the shipped policy is seed 1"):
-        tracking.run(1, "analytic", ids=[], previous=stale)
+    # a learned row whose median seed is not the shipped run is kept, and said unchecked
+    other = {**row, "median_seed": 99, "seeds": [{**row["seeds"][0], "seed": 99}]}
+    stale["ids"][long]["policies"] = {"ppo": other}
+    payload = tracking.run(1, "analytic", ids=[], previous=stale)
+    assert payload["ids"][long]["policies"]["ppo"] == other
+    assert payload["meta"]["merged"]["unchecked"] == {long: ["ppo"]}
+    assert list(payload["_examples"][long]) == ["ppo (shipped: seed 1, 100k)"]
+    assert payload["_curves"][long]["ppo"] == []  # the shipped run's curve is none of its seeds
+    figures = tracking.figures(Report("tracking", tmp_path / "third"), payload)
+    text = tracking.markdown(payload, figures)
+    assert "Not checked: `ppo` (the package ships another run" in text
     # and rows of other episodes are not merged at all
     with pytest.raises(SystemExit):
         tracking.main(["--episodes", "2", "--merge", str(first / "tracking.json")])
