@@ -60,6 +60,7 @@ import torch
 from benchmarks.common.episodes import metrics, run_episode
 from benchmarks.common.report import COUNTS, Report, machine_meta, md_table, plt, write_gif
 from benchmarks.common.rl_stats import iqm_ci
+from hpcommon.files import atomic_write_bytes
 from hpcommon.options import command_parser
 from hpcommon.progress import progress_bar
 from nao_observe_env.policies.tracking import (
@@ -378,7 +379,9 @@ def run(
                     frames[env_id] = first_frames[(name, median)]
             # an unchecked row's shipped run is none of its seeds: only stored curves are drawn
             own = [] if name in unchecked_all.get(env_id, []) else found[name]
-            curves[env_id][name] = _curve_list(own, keep.get(name))
+            drawn = _curve_list(own, keep.get(name))
+            alone = name in keep and not any("learning_curve" in s for s in keep[name]["seeds"])
+            curves[env_id][f"{name}, median seed" if alone and drawn else name] = drawn
         order = [name for name in POLICIES if name in results]
         results = {name: results[name] for name in order}
         unchecked = unchecked_all.get(env_id, [])
@@ -427,6 +430,7 @@ def run(
         "_frames": frames,
         "_curves": curves,
         "_sources": found_all,
+        "_whole": [i for i in stored_ids if i not in ids],
     }
 
 
@@ -498,13 +502,14 @@ def _learning_figure(report: Report, env_id: str, curves: dict[str, list[dict]])
     and the band from the best to the worst seed."""
     fig, ax = plt.subplots(figsize=(6.4, 3.8))
     drawn = False
-    for k, (name, seed_curves) in enumerate(curves.items()):
+    for name, seed_curves in curves.items():
         if not seed_curves:
             continue
         length = min(len(c["timesteps"]) for c in seed_curves)
         steps = np.array(seed_curves[0]["timesteps"][:length])
         values = np.array([c["hidden_deg"][:length] for c in seed_curves], dtype=float)
-        colour = f"C{k % 10}"
+        policy = name.split(",")[0]  # a kept row's curve may be "NAME, median seed"
+        colour = f"C{POLICIES.index(policy) % 10}"  # a policy's colour in every report
         label = f"{name} ({_seeds(len(seed_curves))})"
         ax.plot(steps, values.mean(0), color=colour, label=label)
         if len(seed_curves) > 1:
@@ -538,16 +543,44 @@ def _iqm_figure(report: Report, payload: dict[str, Any]) -> str:
     return report.figure(fig, "iqm")
 
 
-def figures(report: Report, payload: dict[str, Any]) -> dict[str, str]:
+def _figure_files(env_id: str) -> dict[str, str]:
+    """The figure files :func:`figures` writes for one id, by key."""
+    stem = f"tracking_{_PREFIX[env_id]}"
+    return {
+        f"{env_id}:gaze": f"{stem}gaze.png",
+        f"{env_id}:learning": f"{stem}learning.png",
+        f"{env_id}:gif": f"{stem}ppo_forward.gif",
+    }
+
+
+def figures(
+    report: Report, payload: dict[str, Any], previous_dir: str | Path | None = None
+) -> dict[str, str]:
     """Per id the gaze, learning and (where ``ppo_forward`` ran) GIF files, keyed
     ``"ID:gaze"``, ``"ID:learning"``, ``"ID:gif"``, and ``"iqm"``; needs the payload's
-    private keys."""
+    private keys.
+
+    :param previous_dir: The folder of a merged tracking.json: an id this run did not
+        evaluate (every row kept) keeps its figures from there, copied where ``report``
+        writes elsewhere.
+    :raises FileNotFoundError: where such an id's figure is in neither folder.
+    """
     names = {}
     for env_id in payload["ids"]:
+        if env_id in payload["_whole"] and previous_dir is not None:
+            for key, file in _figure_files(env_id).items():
+                target, source = report.out / file, Path(previous_dir) / file
+                if source.resolve() != target.resolve() and source.is_file():
+                    atomic_write_bytes(target, source.read_bytes())
+                if target.is_file():
+                    names[key] = file
+                elif not key.endswith(":gif"):
+                    raise FileNotFoundError(f"{env_id} is kept whole, but {source} is missing")
+            continue
         names[f"{env_id}:gaze"] = _gaze_figure(report, env_id, payload["_examples"][env_id])
         names[f"{env_id}:learning"] = _learning_figure(report, env_id, payload["_curves"][env_id])
         if payload["_frames"][env_id]:
-            path = report.out / f"tracking_{_PREFIX[env_id]}ppo_forward.gif"
+            path = report.out / _figure_files(env_id)[f"{env_id}:gif"]
             write_gif(path, payload["_frames"][env_id])
             names[f"{env_id}:gif"] = path.name
     names["iqm"] = _iqm_figure(report, payload)
@@ -740,9 +773,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         policies=args.policies,
         previous=previous,
     )
-    figs = figures(report, payload)
+    figs = figures(report, payload, None if args.merge is None else Path(args.merge).parent)
     found = payload.pop("_sources")
-    for key in ("_examples", "_frames", "_curves"):
+    for key in ("_examples", "_frames", "_curves", "_whole"):
         payload.pop(key)
     report.write_json(payload)
     md = report.write_markdown(markdown(payload, figs))

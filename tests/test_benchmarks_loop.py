@@ -250,6 +250,15 @@ def test_tracking_merge_keeps_checked_rows_and_refuses_stale_ones(tmp_path: Path
     assert part["forward_models"] == was["forward_models"]
     assert merged["meta"]["merged"]["kept"] == {"NaoObserveTrackingLong-v0": ["p_centroid"]}
     assert "Kept from the run of" in (second / "tracking.md").read_text()
+    # an id this run does not evaluate keeps its rows (checked) and its figures
+    (first / "tracking_long_gaze.png").write_bytes(b"the earlier figure")
+    args = ["--episodes", "1", "--vision", "analytic", "--ids", "NaoObserveTracking-v0"]
+    args += ["--policies", "p_centroid", "--merge", str(first / "tracking.json")]
+    assert tracking.main([*args, "--out", str(tmp_path / "whole")]) == 0
+    assert (tmp_path / "whole" / "tracking_long_gaze.png").read_bytes() == b"the earlier figure"
+    whole = json.loads((tmp_path / "whole" / "tracking.json").read_text())
+    assert whole["ids"][long]["policies"] == was["policies"]
+    assert list(whole["ids"]) == ["NaoObserveTracking-v0", long]
     # a kept row must still be what its policy does on the same episodes
     stale = json.loads(json.dumps(earlier))
     row = stale["ids"]["NaoObserveTrackingLong-v0"]["policies"]["p_centroid"]
@@ -264,7 +273,7 @@ def test_tracking_merge_keeps_checked_rows_and_refuses_stale_ones(tmp_path: Path
     assert payload["ids"][long]["policies"]["ppo"] == other
     assert payload["meta"]["merged"]["unchecked"] == {long: ["ppo"]}
     assert list(payload["_examples"][long]) == ["ppo (shipped: seed 1, 100k)"]
-    assert payload["_curves"][long]["ppo"] == []  # the shipped run's curve is none of its seeds
+    assert payload["_curves"][long] == {"ppo": []}  # the shipped run's curve is none of its seeds
     figures = tracking.figures(Report("tracking", tmp_path / "third"), payload)
     text = tracking.markdown(payload, figures)
     assert "Not checked: `ppo` (the package ships another run" in text
