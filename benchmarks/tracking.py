@@ -19,7 +19,10 @@ of the same episodes and vision) every other policy's row, on every id, is kept 
 PREVIOUS, so retraining one policy does not need every other policy's run folders again. A
 kept row is checked first: its median seed (the shipped policy, or the controller) is run
 again on the same episodes and must give the stored numbers; otherwise the merge is refused
-(the episodes, the env or the policy changed since PREVIOUS was written).
+(the episodes, the env or the policy changed since PREVIOUS was written). A learned row
+whose median seed the package does not ship (it ships a longer run) cannot be re-run; it is
+kept and listed as unchecked. An id not in ``--ids`` keeps its rows (checked) and its
+figures, copied from PREVIOUS's folder.
 
 Metrics, from the TRUE ball position:
 
@@ -392,7 +395,8 @@ def run(
         found_all[env_id], kept_all[env_id] = {k: found[k] for k in order}, list(keep)
         setting = _setting(env_id, {k: v for k, v in found.items() if k not in keep})
         for key in ("forward_models", "memory"):
-            merged = {**stored.get(key, {}), **setting[key]}
+            kept_setting = {k: v for k, v in stored.get(key, {}).items() if k in keep}
+            merged = {**kept_setting, **setting[key]}
             setting[key] = {k: merged[k] for k in order if k in merged}
         out[env_id] = {
             "policies": results,
@@ -645,7 +649,7 @@ def markdown(payload: dict[str, Any], figs: dict[str, str]) -> str:
                 text += (
                     ". Not checked: " + ", ".join(f"`{k}`" for k in unchecked) + " (the "
                     "package ships another run of them, so the row's own seeds cannot be run "
-                    "again; their gaze panel shows the shipped run)"
+                    "again; their gaze panel, and ppo_forward's GIF, show the shipped run)"
                 )
             lines += [
                 text + ". The learning figure shows a kept row's stored per-seed curves, or its "
