@@ -349,7 +349,9 @@ def run(
     found_all: dict[str, dict] = {}
     kept_all: dict[str, list[str]] = {}
     unchecked_all: dict[str, list[str]] = {}
-    for env_id in [*ids, *(i for i in stored_ids if i not in ids)]:
+    every_id = [*ids, *(i for i in stored_ids if i not in ids)]
+    rank = {env_id: k for k, env_id in enumerate(TRACKING_IDS)}
+    for env_id in sorted(every_id, key=lambda i: rank.get(i, len(rank))):  # the ids' own order
         found = sources(env_id, runs) if env_id in ids else {}
         if policies is not None:
             found = {name: e for name, e in found.items() if name in policies}
@@ -419,6 +421,7 @@ def run(
             "runs": previous["meta"].get("runs"),
             "kept": {env_id: names for env_id, names in kept_all.items() if names},
             "unchecked": unchecked_all,
+            "whole": [i for i in stored_ids if i not in ids],  # rows and figures kept
             "earlier": previous["meta"].get("merged"),  # where PREVIOUS kept rows, if it did
         }
     return {
@@ -434,7 +437,6 @@ def run(
         "_frames": frames,
         "_curves": curves,
         "_sources": found_all,
-        "_whole": [i for i in stored_ids if i not in ids],
     }
 
 
@@ -564,16 +566,17 @@ def figures(
     ``"ID:gaze"``, ``"ID:learning"``, ``"ID:gif"``, and ``"iqm"``; needs the payload's
     private keys.
 
-    :param previous_dir: The folder of a merged tracking.json: an id this run did not
-        evaluate (every row kept) keeps its figures from there, copied where ``report``
-        writes elsewhere.
-    :raises FileNotFoundError: where such an id's figure is in neither folder.
+    :param previous_dir: The folder of the merged tracking.json (default: ``report``'s): an
+        id this run did not evaluate (every row kept) keeps its figures from there, copied
+        where ``report`` writes elsewhere.
+    :raises FileNotFoundError: where such an id's figure is not there.
     """
     names = {}
+    whole = payload["meta"].get("merged", {}).get("whole", [])
     for env_id in payload["ids"]:
-        if env_id in payload["_whole"] and previous_dir is not None:
+        if env_id in whole:
             for key, file in _figure_files(env_id).items():
-                target, source = report.out / file, Path(previous_dir) / file
+                target, source = report.out / file, Path(previous_dir or report.out) / file
                 if source.resolve() != target.resolve() and source.is_file():
                     atomic_write_bytes(target, source.read_bytes())
                 if target.is_file():
@@ -599,6 +602,39 @@ def _ci(result: dict[str, Any], key: str, digits: int) -> str:
         return point
     lo, hi = result["ci95"][key]
     return f"{point} [{lo:.{digits}f}, {hi:.{digits}f}]"
+
+
+def _kept_text(merged: dict[str, Any], env_id: str) -> list[str]:
+    """The report's lines on an id's rows kept by ``--merge`` (none where it kept none)."""
+    kept = merged.get("kept", {}).get(env_id)
+    if not kept:
+        return []
+    whole = env_id in merged.get("whole", [])
+    unchecked = merged.get("unchecked", {}).get(env_id, [])
+    checked = [k for k in kept if k not in unchecked]
+    text = (
+        f"Every row and figure kept from the run of {merged['date']}"
+        if whole
+        else f"Kept from the run of {merged['date']}: " + ", ".join(f"`{k}`" for k in kept)
+    )
+    if checked:
+        text += (
+            ". Checked: " + ", ".join(f"`{k}`" for k in checked) + " (the median seed, run "
+            "again on the same episodes, gave the stored numbers)"
+        )
+    if unchecked:
+        text += (
+            ". Not checked: " + ", ".join(f"`{k}`" for k in unchecked) + " (the package ships "
+            "another run of them, so the row's own seeds cannot be run again"
+            + ("" if whole else "; their gaze panel, and ppo_forward's GIF, show the shipped run")
+            + ")"
+        )
+    if not whole:
+        text += (
+            ". The learning figure shows a kept row's stored per-seed curves, or its median "
+            "seed's alone where the earlier file stored none"
+        )
+    return [text + ".", ""]
 
 
 def markdown(payload: dict[str, Any], figs: dict[str, str]) -> str:
@@ -634,28 +670,7 @@ def markdown(payload: dict[str, Any], figs: dict[str, str]) -> str:
             for name, r in results.items()
         ]
         lines += [f"## {env_id}", ""]
-        merged = meta.get("merged", {})
-        kept = merged.get("kept", {}).get(env_id)
-        if kept:
-            unchecked = merged.get("unchecked", {}).get(env_id, [])
-            checked = [k for k in kept if k not in unchecked]
-            text = f"Kept from the run of {merged['date']}: " + ", ".join(f"`{k}`" for k in kept)
-            if checked:
-                text += (
-                    ". Checked: " + ", ".join(f"`{k}`" for k in checked) + " (the median seed, "
-                    "run again on the same episodes, gave the stored numbers)"
-                )
-            if unchecked:
-                text += (
-                    ". Not checked: " + ", ".join(f"`{k}`" for k in unchecked) + " (the "
-                    "package ships another run of them, so the row's own seeds cannot be run "
-                    "again; their gaze panel, and ppo_forward's GIF, show the shipped run)"
-                )
-            lines += [
-                text + ". The learning figure shows a kept row's stored per-seed curves, or its "
-                "median seed's alone where the earlier file stored none.",
-                "",
-            ]
+        lines += _kept_text(meta.get("merged", {}), env_id)
         if "movements" in part:
             models = "; ".join(
                 f"`{name}`: {', '.join(f'`{f}`' for f in files)}"
@@ -779,7 +794,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     )
     figs = figures(report, payload, None if args.merge is None else Path(args.merge).parent)
     found = payload.pop("_sources")
-    for key in ("_examples", "_frames", "_curves", "_whole"):
+    for key in ("_examples", "_frames", "_curves"):
         payload.pop(key)
     report.write_json(payload)
     md = report.write_markdown(markdown(payload, figs))

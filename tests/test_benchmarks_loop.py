@@ -259,6 +259,12 @@ def test_tracking_merge_keeps_checked_rows_and_refuses_stale_ones(tmp_path: Path
     whole = json.loads((tmp_path / "whole" / "tracking.json").read_text())
     assert whole["ids"][long]["policies"] == was["policies"]
     assert list(whole["ids"]) == ["NaoObserveTracking-v0", long]
+    # the ids keep their order, whichever this run evaluates
+    args = ["--episodes", "1", "--vision", "analytic", "--ids", long, "--policies", "p_centroid"]
+    args += ["--merge", str(tmp_path / "whole" / "tracking.json"), "--out", str(second)]
+    assert tracking.main(args) == 0
+    again = json.loads((second / "tracking.json").read_text())
+    assert list(again["ids"]) == ["NaoObserveTracking-v0", long]
     # a kept row must still be what its policy does on the same episodes
     stale = json.loads(json.dumps(earlier))
     row = stale["ids"]["NaoObserveTrackingLong-v0"]["policies"]["p_centroid"]
@@ -274,9 +280,13 @@ def test_tracking_merge_keeps_checked_rows_and_refuses_stale_ones(tmp_path: Path
     assert payload["meta"]["merged"]["unchecked"] == {long: ["ppo"]}
     assert list(payload["_examples"][long]) == ["ppo (shipped: seed 1, 100k)"]
     assert payload["_curves"][long] == {"ppo": []}  # the shipped run's curve is none of its seeds
-    figures = tracking.figures(Report("tracking", tmp_path / "third"), payload)
+    figures = tracking.figures(Report("tracking", tmp_path / "third"), payload, first)
+    assert (tmp_path / "third" / "tracking_long_gaze.png").read_bytes() == b"the earlier figure"
     text = tracking.markdown(payload, figures)
-    assert "Not checked: `ppo` (the package ships another run" in text
+    assert "Every row and figure kept from the run of" in text
+    assert "Not checked: `ppo` (the package ships another run of them" in text
+    with pytest.raises(FileNotFoundError, match="kept whole"):
+        tracking.figures(Report("tracking", tmp_path / "fourth"), payload)
     # and rows of other episodes are not merged at all
     with pytest.raises(SystemExit):
         tracking.main(["--episodes", "2", "--merge", str(first / "tracking.json")])
