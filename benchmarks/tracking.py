@@ -395,6 +395,10 @@ def run(
             for name in order
         }
         found_all[env_id], kept_all[env_id] = {k: found[k] for k in order}, list(keep)
+        place = {name: k for k, name in enumerate(order)}  # a kept curve: "NAME, median seed"
+        curves[env_id] = dict(
+            sorted(curves[env_id].items(), key=lambda c: place[c[0].split(",")[0]])
+        )
         setting = _setting(env_id, {k: v for k, v in found.items() if k not in keep})
         for key in ("forward_models", "memory"):
             kept_setting = {k: v for k, v in stored.get(key, {}).items() if k in keep}
