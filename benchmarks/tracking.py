@@ -20,9 +20,10 @@ PREVIOUS, so retraining one policy does not need every other policy's run folder
 kept row is checked first: its median seed (the shipped policy, or the controller) is run
 again on the same episodes and must give the stored numbers; otherwise the merge is refused
 (the episodes, the env or the policy changed since PREVIOUS was written). A learned row
-whose median seed the package does not ship (it ships a longer run) cannot be re-run; it is
-kept and listed as unchecked. An id not in ``--ids`` keeps its rows (checked) and its
-figures, copied from PREVIOUS's folder.
+whose median seed the package does not ship (it ships another run, e.g. a longer one that
+``--ship`` kept) cannot be re-run; it is kept and listed as unchecked. A learned policy
+named in ``--policies`` without seeds in ``--runs`` keeps its row too. An id not in
+``--ids`` keeps its rows (checked) and its figures, copied from PREVIOUS's folder.
 
 Metrics, from the TRUE ball position:
 
@@ -256,6 +257,12 @@ def check_previous(previous: dict[str, Any], n: int, vision: str) -> None:
             "the file to merge was made on other episodes, its rows cannot be kept: "
             + ", ".join(differ)
         )
+    for env_id, part in previous["ids"].items():
+        if env_id not in TRACKING_IDS:
+            raise ValueError(f"the file to merge has an id this benchmark does not run: {env_id}")
+        unknown = sorted(set(part.get("policies", {})) - set(POLICIES))
+        if unknown:
+            raise ValueError(f"the file to merge has policies that no longer exist: {unknown}")
 
 
 def _kept(
@@ -266,8 +273,8 @@ def _kept(
 
     A learned policy's median seed is re-run from the package, so it can be checked only
     where the package ships that run (same seed and env steps). The package can ship another
-    run (``--ship`` keeps a longer-trained policy over a shorter median seed); such a row is
-    kept unchecked, and its one episode for the figures is the shipped run's.
+    run (e.g. ``--ship`` keeps a longer-trained policy over a shorter median seed); such a
+    row is kept unchecked, and its one episode for the figures is the shipped run's.
 
     :return: The entry that was run (as :func:`sources` gives it), its episodes, for
         ``ppo_forward`` the first episode's frames, and whether the row was checked.
@@ -291,10 +298,11 @@ def _kept(
     episodes = evaluate(name, entry, env_id, n if checked else 1, vision, frames)
     now = metrics(episodes)
     for key in METRICS if checked else ():
-        if not np.isclose(now[key], stored[key], rtol=1e-6, atol=1e-9):
+        was = np.nan if stored.get(key) is None else float(stored[key])  # JSON's null is NaN
+        if not np.isclose(now[key], was, rtol=1e-6, atol=1e-9, equal_nan=True):
             raise ValueError(
                 f"{env_id} {name} seed {seed}: {key} is {now[key]:.6g} on the same episodes, "
-                f"but the file to merge says {stored[key]:.6g}; the env, the episodes or the "
+                f"but the file to merge says {was:.6g}; the env, the episodes or the "
                 f"policy changed since it was written, so evaluate {name} again (--policies)"
             )
     return entry, episodes, frames or [], checked
@@ -356,17 +364,23 @@ def run(
         if policies is not None:
             found = {name: e for name, e in found.items() if name in policies}
         stored = stored_ids.get(env_id, {})
+        for name in [k for k in found if k in LEARNED and k in stored.get("policies", {})]:
+            if not any(e["folder"] for e in found[name]):  # the shipped fallback: keep the row
+                del found[name]
         keep = {k: r for k, r in stored.get("policies", {}).items() if k not in found}
         results: dict[str, dict[str, Any]] = {}
         examples[env_id], frames[env_id], curves[env_id] = {}, [], {}
-        jobs = [(name, i) for name, entries in found.items() for i in range(len(entries))]
-        jobs += [(name, -1) for name in keep]
+        jobs = [(name, -1) for name in keep]  # first: a refused merge fails early
+        jobs += [(name, i) for name, entries in found.items() for i in range(len(entries))]
         per_seed: dict[str, list] = {name: [] for name in found}
         first_frames: dict[tuple[str, int], list] = {}
         for name, i in progress_bar(jobs, desc=f"tracking {env_id}"):
             if i < 0:  # a kept row, checked on the same episodes where it can be
                 entry, episodes, record, checked = _kept(name, keep[name], env_id, n, vision)
-                found[name], results[name] = [entry], keep[name]
+                found[name] = [entry]
+                # when the row was evaluated: a row kept through several merges keeps its date
+                evaluated = keep[name].get("evaluated") or previous["meta"].get("date")
+                results[name] = {**keep[name], "evaluated": evaluated}
                 examples[env_id][name], frames[env_id] = episodes[0], record or frames[env_id]
                 if not checked:
                     unchecked_all.setdefault(env_id, []).append(name)
@@ -418,7 +432,11 @@ def run(
         "runs": None if runs is None else str(runs),
         "seconds": time.perf_counter() - t0,
         "mode": "quick" if quick else "full",
+        "policies": None if policies is None else list(policies),  # None: every policy
     }
+    for part in out.values():
+        for result in part["policies"].values():
+            result.setdefault("evaluated", meta["date"])
     if previous is not None:
         meta["merged"] = {
             "date": previous["meta"].get("date"),
@@ -581,12 +599,13 @@ def figures(
         if env_id in whole:
             for key, file in _figure_files(env_id).items():
                 target, source = report.out / file, Path(previous_dir or report.out) / file
-                if source.resolve() != target.resolve() and source.is_file():
-                    atomic_write_bytes(target, source.read_bytes())
-                if target.is_file():
-                    names[key] = file
-                elif not key.endswith(":gif"):
+                if not source.is_file():
+                    if key.endswith(":gif"):  # an id without ppo_forward has none
+                        continue
                     raise FileNotFoundError(f"{env_id} is kept whole, but {source} is missing")
+                if source.resolve() != target.resolve():
+                    atomic_write_bytes(target, source.read_bytes())
+                names[key] = file
             continue
         names[f"{env_id}:gaze"] = _gaze_figure(report, env_id, payload["_examples"][env_id])
         names[f"{env_id}:learning"] = _learning_figure(report, env_id, payload["_curves"][env_id])
@@ -608,7 +627,7 @@ def _ci(result: dict[str, Any], key: str, digits: int) -> str:
     return f"{point} [{lo:.{digits}f}, {hi:.{digits}f}]"
 
 
-def _kept_text(merged: dict[str, Any], env_id: str) -> list[str]:
+def _kept_text(merged: dict[str, Any], env_id: str, results: dict[str, Any]) -> list[str]:
     """The report's lines on an id's rows kept by ``--merge`` (none where it kept none)."""
     kept = merged.get("kept", {}).get(env_id)
     if not kept:
@@ -616,11 +635,15 @@ def _kept_text(merged: dict[str, Any], env_id: str) -> list[str]:
     whole = env_id in merged.get("whole", [])
     unchecked = merged.get("unchecked", {}).get(env_id, [])
     checked = [k for k in kept if k not in unchecked]
-    text = (
-        f"Every row and figure kept from the run of {merged['date']}"
-        if whole
-        else f"Kept from the run of {merged['date']}: " + ", ".join(f"`{k}`" for k in kept)
-    )
+    dates: dict[str, list[str]] = {}
+    for name in kept:
+        dates.setdefault(results[name].get("evaluated") or merged["date"], []).append(name)
+    runs = "; ".join(
+        f"the run of {date}" + ("" if whole and len(dates) == 1 else ": ")
+        + ("" if whole and len(dates) == 1 else ", ".join(f"`{k}`" for k in names))
+        for date, names in dates.items()
+    )  # fmt: skip
+    text = f"Every row and figure kept from {runs}" if whole else f"Kept from {runs}"
     if checked:
         text += (
             ". Checked: " + ", ".join(f"`{k}`" for k in checked) + " (the median seed, run "
@@ -630,7 +653,8 @@ def _kept_text(merged: dict[str, Any], env_id: str) -> list[str]:
         text += (
             ". Not checked: " + ", ".join(f"`{k}`" for k in unchecked) + " (the package ships "
             "another run of them, so the row's own seeds cannot be run again"
-            + ("" if whole else "; their gaze panel, and ppo_forward's GIF, show the shipped run")
+            + ("" if whole else "; their gaze panel shows the shipped run")
+            + ("" if whole or "ppo_forward" not in unchecked else ", and so does the GIF")
             + ")"
         )
     if not whole:
@@ -674,7 +698,7 @@ def markdown(payload: dict[str, Any], figs: dict[str, str]) -> str:
             for name, r in results.items()
         ]
         lines += [f"## {env_id}", ""]
-        lines += _kept_text(meta.get("merged", {}), env_id)
+        lines += _kept_text(meta.get("merged", {}), env_id, results)
         if "movements" in part:
             models = "; ".join(
                 f"`{name}`: {', '.join(f'`{f}`' for f in files)}"
@@ -787,15 +811,20 @@ def main(argv: Sequence[str] | None = None) -> int:
             parser.error(f"--merge {args.merge}: {err}")
     torch.set_num_threads(1)
     report = Report("tracking", args.out)
-    payload = run(
-        n,
-        args.vision,
-        quick=args.quick,
-        runs=args.runs,
-        ids=args.ids,
-        policies=args.policies,
-        previous=previous,
-    )
+    try:
+        payload = run(
+            n,
+            args.vision,
+            quick=args.quick,
+            runs=args.runs,
+            ids=args.ids,
+            policies=args.policies,
+            previous=previous,
+        )
+    except ValueError as err:
+        if previous is None:
+            raise
+        parser.error(f"--merge {args.merge}: {err}")  # a kept row that does not hold
     figs = figures(report, payload, None if args.merge is None else Path(args.merge).parent)
     found = payload.pop("_sources")
     for key in ("_examples", "_frames", "_curves"):

@@ -265,35 +265,64 @@ def test_tracking_merge_keeps_checked_rows_and_refuses_stale_ones(tmp_path: Path
     assert tracking.main(args) == 0
     again = json.loads((second / "tracking.json").read_text())
     assert list(again["ids"]) == ["NaoObserveTracking-v0", long]
+    # a row kept through two merges keeps the date it was evaluated on
+    assert again["ids"][long]["policies"]["p_forward"]["evaluated"] == earlier["meta"]["date"]
     # a kept row must still be what its policy does on the same episodes
     stale = json.loads(json.dumps(earlier))
-    row = stale["ids"]["NaoObserveTrackingLong-v0"]["policies"]["p_centroid"]
-    row["seeds"][0]["hidden_deg"] += 0.5
-    (tmp_path / "stale.json").write_text(json.dumps(stale))
+    stale["ids"][long]["policies"]["p_centroid"]["seeds"][0]["hidden_deg"] += 0.5
     with pytest.raises(ValueError, match=r"p_centroid seed None: hidden_deg is .* says"):
         tracking.run(1, "analytic", ids=[], previous=stale)
-    # a learned row whose median seed is not the shipped run is kept, and said unchecked
-    other = {**row, "median_seed": 99, "seeds": [{**row["seeds"][0], "seed": 99}]}
-    stale["ids"][long]["policies"] = {"ppo": other}
-    payload = tracking.run(1, "analytic", ids=[], previous=stale)
-    assert payload["ids"][long]["policies"]["ppo"] == other
-    assert payload["meta"]["merged"]["unchecked"] == {long: ["ppo"]}
-    assert list(payload["_examples"][long]) == ["ppo (shipped: seed 1, 100k)"]
-    assert payload["_curves"][long] == {"ppo": []}  # the shipped run's curve is none of its seeds
-    figures = tracking.figures(Report("tracking", tmp_path / "third"), payload, first)
-    assert (tmp_path / "third" / "tracking_long_gaze.png").read_bytes() == b"the earlier figure"
-    text = tracking.markdown(payload, figures)
-    assert "Every row and figure kept from the run of" in text
-    assert "Not checked: `ppo` (the package ships another run of them" in text
-    with pytest.raises(FileNotFoundError, match="kept whole"):
-        tracking.figures(Report("tracking", tmp_path / "fourth"), payload)
-    # and rows of other episodes are not merged at all
+    (tmp_path / "stale.json").write_text(json.dumps(stale))
+    with pytest.raises(SystemExit):  # a usage error, before anything is evaluated
+        tracking.main([*base, "--policies", "p_forward", "--merge", str(tmp_path / "stale.json")])
+    # and rows of other episodes, ids or policies are not merged at all
     with pytest.raises(SystemExit):
         tracking.main(["--episodes", "2", "--merge", str(first / "tracking.json")])
     with pytest.raises(ValueError, match=r"episodes 1 \(this run: 2\)"):
         tracking.check_previous(earlier, 2, "analytic")
     with pytest.raises(ValueError, match=r"not a tracking\.json"):
         tracking.check_previous([], 1, "analytic")
+    with pytest.raises(ValueError, match="an id this benchmark does not run: Other-v0"):
+        tracking.check_previous({**earlier, "ids": {"Other-v0": {}}}, 1, "analytic")
+    gone = {long: {"policies": {"dqn": {}}}}
+    with pytest.raises(ValueError, match=r"policies that no longer exist: \['dqn'\]"):
+        tracking.check_previous({**earlier, "ids": gone}, 1, "analytic")
+
+
+def test_tracking_merge_checks_a_learned_row_against_the_shipped_run(tmp_path: Path) -> None:
+    long = "NaoObserveTrackingLong-v0"
+    args = ["--episodes", "1", "--vision", "analytic", "--ids", long, "--policies", "ppo"]
+    assert tracking.main([*args, "--out", str(tmp_path / "first")]) == 0  # the shipped ppo
+    earlier = json.loads((tmp_path / "first" / "tracking.json").read_text())
+    (tmp_path / "first" / "tracking_long_gaze.png").write_bytes(b"the earlier figure")
+    row = earlier["ids"][long]["policies"]["ppo"]
+    payload = tracking.run(1, "analytic", ids=[], previous=earlier)
+    assert payload["ids"][long]["policies"]["ppo"] == row
+    assert payload["meta"]["merged"]["unchecked"] == {}  # checked: it is the shipped run
+    stale = json.loads(json.dumps(earlier))
+    stale["ids"][long]["policies"]["ppo"]["seeds"][0]["visible_px"] += 1.0
+    with pytest.raises(ValueError, match=r"ppo seed 1: visible_px is .* says"):
+        tracking.run(1, "analytic", ids=[], previous=stale)
+    # a row whose median seed is not the shipped run is kept, and said unchecked
+    other = {**row, "median_seed": 99, "seeds": [{**row["seeds"][0], "seed": 99}]}
+    stale["ids"][long]["policies"] = {"ppo": other}
+    payload = tracking.run(1, "analytic", ids=[], previous=stale)
+    assert payload["ids"][long]["policies"]["ppo"] == other
+    assert payload["meta"]["merged"]["unchecked"] == {long: ["ppo"]}
+    steps = row["seeds"][0]["env_steps"]
+    assert list(payload["_examples"][long]) == [f"ppo (shipped: seed 1, {steps / 1000:.0f}k)"]
+    # its curves are the ones stored for its seeds, never the shipped run's
+    assert payload["_curves"][long] == {"ppo": [other["seeds"][0]["learning_curve"]]}
+    figures = tracking.figures(Report("tracking", tmp_path / "third"), payload, tmp_path / "first")
+    assert (tmp_path / "third" / "tracking_long_gaze.png").read_bytes() == b"the earlier figure"
+    text = tracking.markdown(payload, figures)
+    assert "Every row and figure kept from the run of" in text
+    assert "Not checked: `ppo` (the package ships another run of them" in text
+    # a figure of an id kept whole comes from the merged file's folder, never from elsewhere
+    (tmp_path / "fourth").mkdir()
+    (tmp_path / "fourth" / "tracking_long_gaze.png").write_bytes(b"some other run's figure")
+    with pytest.raises(FileNotFoundError, match="kept whole"):
+        tracking.figures(Report("tracking", tmp_path / "fourth"), payload, tmp_path / "none")
 
 
 def test_soak_tiny(tmp_path: Path) -> None:
