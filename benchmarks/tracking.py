@@ -680,6 +680,9 @@ def markdown(payload: dict[str, Any], figs: dict[str, str]) -> str:
         "with its 95 % stratified bootstrap interval (a single seed has no interval).",
         "",
     ]
+    if meta.get("policies") is not None and "merged" not in meta:
+        named = ", ".join(f"`{name}`" for name in meta["policies"])
+        lines += [f"Only {named} were evaluated (`--policies`); the others are left out.", ""]
     for env_id, part in payload["ids"].items():
         results = part["policies"]
         rows = [

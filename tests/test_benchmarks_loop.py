@@ -240,6 +240,8 @@ def test_tracking_merge_keeps_checked_rows_and_refuses_stale_ones(tmp_path: Path
     args = [*base, "--policies", "p_centroid", "p_forward", "--out", str(first)]
     assert tracking.main(args) == 0
     earlier = json.loads((first / "tracking.json").read_text())
+    assert earlier["meta"]["policies"] == ["p_centroid", "p_forward"]
+    assert "Only `p_centroid`, `p_forward` were evaluated" in (first / "tracking.md").read_text()
     args = [*base, "--policies", "p_forward", "--merge", str(first / "tracking.json")]
     assert tracking.main([*args, "--out", str(second)]) == 0
     merged = json.loads((second / "tracking.json").read_text())
