@@ -324,6 +324,52 @@ def _curve_list(entries: list[dict[str, Any]], row: dict[str, Any] | None = None
     return stored or [c for c in (_curves(e) for e in entries) if c]
 
 
+def _kept_rows(
+    env_id: str, keep: dict[str, dict[str, Any]], n: int, vision: str, date: str | None
+) -> tuple[dict[str, dict], dict[str, list], dict[str, dict], list, list[str]]:
+    """Each kept row of one id, checked (:func:`_kept`).
+
+    :param date: When the merged file was written: a row's ``evaluated`` where it has none
+        (a row kept through several merges keeps its own).
+    :return: The rows, the entries that were run, each one's first episode, ``ppo_forward``'s
+        frames (if it was kept) and the names kept unchecked.
+    """
+    results, entries, shown, frames, unchecked = {}, {}, {}, [], []
+    for name in progress_bar(list(keep), desc=f"checking {env_id}'s kept rows"):
+        entry, episodes, record, checked = _kept(name, keep[name], env_id, n, vision)
+        entries[name] = [entry]
+        results[name] = {**keep[name], "evaluated": keep[name].get("evaluated") or date}
+        shown[name], frames = episodes[0], record or frames
+        if not checked:
+            unchecked.append(name)
+    return results, entries, shown, frames, unchecked
+
+
+def _evaluated_rows(
+    env_id: str, found: dict[str, list[dict[str, Any]]], n: int, vision: str
+) -> tuple[dict[str, dict], dict[str, dict], list]:
+    """Every seed of each policy in ``found`` (as :func:`sources` gives them) on one id.
+
+    :return: The rows (:func:`_summary`), each policy's first episode of its median seed, and
+        that episode's frames for ``ppo_forward``.
+    """
+    jobs = [(name, i) for name, entries in found.items() for i in range(len(entries))]
+    per_seed: dict[str, list] = {name: [] for name in found}
+    first_frames: dict[tuple[str, int], list] = {}
+    for name, i in progress_bar(jobs, desc=f"tracking {env_id}"):
+        record = [] if name == "ppo_forward" else None
+        per_seed[name].append(evaluate(name, found[name][i], env_id, n, vision, record))
+        if record is not None:
+            first_frames[(name, i)] = record
+    results, shown, frames = {}, {}, []
+    for name, entries in found.items():
+        results[name] = _summary(name, entries, per_seed[name])
+        median = results[name].pop("_median_index")
+        shown[name] = per_seed[name][median][0]
+        frames = first_frames.get((name, median), frames)
+    return results, shown, frames
+
+
 def run(
     n: int,
     vision: str = "render",
@@ -350,6 +396,7 @@ def run(
     if previous is not None:
         check_previous(previous, n, vision)
     stored_ids = previous["ids"] if previous is not None else {}
+    previous_date = previous["meta"].get("date") if previous is not None else None
     out: dict[str, Any] = {}
     examples: dict[str, dict] = {}
     frames: dict[str, list] = {}
@@ -368,52 +415,30 @@ def run(
             if not any(e["folder"] for e in found[name]):  # the shipped fallback: keep the row
                 del found[name]
         keep = {k: r for k, r in stored.get("policies", {}).items() if k not in found}
-        results: dict[str, dict[str, Any]] = {}
-        examples[env_id], frames[env_id], curves[env_id] = {}, [], {}
-        jobs = [(name, -1) for name in keep]  # first: a refused merge fails early
-        jobs += [(name, i) for name, entries in found.items() for i in range(len(entries))]
-        per_seed: dict[str, list] = {name: [] for name in found}
-        first_frames: dict[tuple[str, int], list] = {}
-        for name, i in progress_bar(jobs, desc=f"tracking {env_id}"):
-            if i < 0:  # a kept row, checked on the same episodes where it can be
-                entry, episodes, record, checked = _kept(name, keep[name], env_id, n, vision)
-                found[name] = [entry]
-                # when the row was evaluated: a row kept through several merges keeps its date
-                evaluated = keep[name].get("evaluated") or previous["meta"].get("date")
-                results[name] = {**keep[name], "evaluated": evaluated}
-                examples[env_id][name], frames[env_id] = episodes[0], record or frames[env_id]
-                if not checked:
-                    unchecked_all.setdefault(env_id, []).append(name)
-                continue
-            record = [] if name == "ppo_forward" else None
-            per_seed[name].append(evaluate(name, found[name][i], env_id, n, vision, record))
-            if record is not None:
-                first_frames[(name, i)] = record
-        for name in found:
-            if name not in keep:
-                results[name] = _summary(name, found[name], per_seed[name])
-                median = results[name].pop("_median_index")
-                examples[env_id][name] = per_seed[name][median][0]
-                if (name, median) in first_frames:
-                    frames[env_id] = first_frames[(name, median)]
-            # an unchecked row's shipped run is none of its seeds: only stored curves are drawn
-            own = [] if name in unchecked_all.get(env_id, []) else found[name]
-            drawn = _curve_list(own, keep.get(name))
-            alone = name in keep and not any("learning_curve" in s for s in keep[name]["seeds"])
-            curves[env_id][f"{name}, median seed" if alone and drawn else name] = drawn
+        # the kept rows first: a refused merge fails before the long evaluation
+        results, entries, shown, frames[env_id], unchecked = _kept_rows(
+            env_id, keep, n, vision, previous_date
+        )
+        new, new_shown, new_frames = _evaluated_rows(env_id, found, n, vision)
+        results.update(new)
+        shown.update(new_shown)
+        frames[env_id] = new_frames or frames[env_id]
+        entries.update(found)
         order = [name for name in POLICIES if name in results]
         results = {name: results[name] for name in order}
-        unchecked = unchecked_all.get(env_id, [])
         examples[env_id] = {
-            _example_label(name, found[name][0], name in unchecked): examples[env_id][name]
-            for name in order
+            _example_label(name, entries[name][0], name in unchecked): shown[name] for name in order
         }
-        found_all[env_id], kept_all[env_id] = {k: found[k] for k in order}, list(keep)
-        place = {name: k for k, name in enumerate(order)}  # a kept curve: "NAME, median seed"
-        curves[env_id] = dict(
-            sorted(curves[env_id].items(), key=lambda c: place[c[0].split(",")[0]])
-        )
-        setting = _setting(env_id, {k: v for k, v in found.items() if k not in keep})
+        curves[env_id] = {}
+        for name in order:
+            # an unchecked row's shipped run is none of its seeds: only stored curves are drawn
+            drawn = _curve_list([] if name in unchecked else entries[name], keep.get(name))
+            alone = name in keep and not any("learning_curve" in s for s in keep[name]["seeds"])
+            curves[env_id][f"{name}, median seed" if alone and drawn else name] = drawn
+        found_all[env_id], kept_all[env_id] = {k: entries[k] for k in order}, list(keep)
+        if unchecked:
+            unchecked_all[env_id] = unchecked
+        setting = _setting(env_id, found)
         for key in ("forward_models", "memory"):
             kept_setting = {k: v for k, v in stored.get(key, {}).items() if k in keep}
             merged = {**kept_setting, **setting[key]}
