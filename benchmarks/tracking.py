@@ -834,12 +834,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     if args.merge is not None:
         try:
             previous = json.loads(Path(args.merge).read_text())
-            check_previous(previous, n, args.vision)
         except (OSError, ValueError) as err:  # JSONDecodeError is a ValueError
             parser.error(f"--merge {args.merge}: {err}")
     torch.set_num_threads(1)
-    report = Report("tracking", args.out)
-    try:
+    try:  # run checks the merged file first (check_previous), then its kept rows
         payload = run(
             n,
             args.vision,
@@ -852,7 +850,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     except ValueError as err:
         if previous is None:
             raise
-        parser.error(f"--merge {args.merge}: {err}")  # a kept row that does not hold
+        parser.error(f"--merge {args.merge}: {err}")  # other episodes, or a row that does not hold
+    report = Report("tracking", args.out)
     figs = figures(report, payload, None if args.merge is None else Path(args.merge).parent)
     found = payload.pop("_sources")
     for key in ("_examples", "_frames", "_curves"):

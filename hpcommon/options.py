@@ -7,7 +7,8 @@ command with one line that names the option and what it accepts, and exit status
 :func:`add_config_options` adds one ``--field-name`` option per field of a settings class
 (:class:`~hprnnpb.HPConfig`, :class:`~hprnnpb.FitConfig`, the env's ``EnvSettings``), each
 value checked by the class itself as it is parsed; :func:`config_from_args` builds the
-settings back from the parsed options.
+settings back from the parsed options. :func:`command_line` gives the command as run, for
+the records that say what made a file.
 """
 
 from __future__ import annotations
@@ -15,9 +16,11 @@ from __future__ import annotations
 import argparse
 import math
 import re
+import shlex
+import sys
 import types
 import typing
-from collections.abc import Callable, Iterable
+from collections.abc import Callable, Iterable, Sequence
 from dataclasses import MISSING, fields
 from typing import Any, NoReturn, TypeVar
 
@@ -28,6 +31,7 @@ __all__ = [
     "Parser",
     "add_config_options",
     "argument_type",
+    "command_line",
     "command_parser",
     "config_from_args",
     "float_type",
@@ -38,6 +42,19 @@ __all__ = [
 
 _C = TypeVar("_C")
 _T = TypeVar("_T")
+
+
+def command_line(prog: str | None = None, argv: Sequence[str] | None = None) -> str:
+    """The command as run, shell-quoted, for a file's record.
+
+    :param prog: the program's name to put first (e.g. ``"nao-observe"``); ``None``: the
+        whole ``sys.argv`` as the interpreter saw it.
+    :param argv: the arguments after the program's name (default: ``sys.argv[1:]``).
+    """
+    words = list(sys.argv[1:] if argv is None else argv)
+    if prog is None:
+        return " ".join(shlex.quote(w) for w in [sys.argv[0], *words])
+    return " ".join([prog, *(shlex.quote(w) for w in words)])
 
 
 def plain(text: str) -> str:

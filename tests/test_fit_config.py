@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 import torch
 
-from hpcommon.options import add_config_options, config_from_args, option_name
+from hpcommon.options import add_config_options, command_line, config_from_args, option_name
 from hprnnpb import HPRNNPB, EarlyStop, FitConfig, HPConfig, fit, recognize
 from hprnnpb.cli.main import build_parser
 from hprnnpb.data.dataset import pad
@@ -522,3 +522,12 @@ def test_lr_anneal_keeps_the_early_epochs_and_resumes_exactly(toy, tmp_path) -> 
     whole = fit(HPRNNPB(SMALL, seed=0), seqs, labels, lr_anneal=0.5, **longer)
     extended = fit(HPRNNPB(SMALL, seed=0), seqs, labels, lr_anneal=0.5, resume=early, **longer)
     assert extended.loss_history == whole.loss_history
+
+
+def test_command_line_is_the_command_as_run_shell_quoted(monkeypatch) -> None:
+    assert command_line("nao-observe", ["pretrain", "--env-kwargs", '{"vision": "analytic"}']) == (
+        'nao-observe pretrain --env-kwargs \'{"vision": "analytic"}\''
+    )
+    monkeypatch.setattr("sys.argv", ["prog.py", "--out", "a b"])
+    assert command_line() == "prog.py --out 'a b'"
+    assert command_line("nao-observe") == "nao-observe --out 'a b'"

@@ -16,7 +16,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import shlex
 import sys
 from collections.abc import Sequence
 from pathlib import Path
@@ -26,6 +25,7 @@ import gymnasium
 from hpcommon.options import (
     HelpFormatter,
     add_config_options,
+    command_line,
     command_parser,
     config_from_args,
     float_type,
@@ -271,7 +271,6 @@ def _record(args: argparse.Namespace) -> None:
 def _pretrain(args: argparse.Namespace, argv: Sequence[str] | None) -> None:
     from nao_observe_env.training.pretrain import RECIPES, FamilySpec, env_settings, pretrain
 
-    words = sys.argv[1:] if argv is None else list(argv)
     recipe = RECIPES[env_settings(args.env_id, args.env_kwargs).timing][0]
     result = pretrain(
         args.env_id,
@@ -285,7 +284,7 @@ def _pretrain(args: argparse.Namespace, argv: Sequence[str] | None) -> None:
         checkpoint_every=args.checkpoint_every,
         resume=args.resume,
         progress=not args.quiet,
-        command="nao-observe " + " ".join(shlex.quote(w) for w in words),
+        command=command_line("nao-observe", argv),
         event_time={"auto": None, "on": True, "off": False}[args.event_time],
         network=args.network,
         family=None
@@ -321,8 +320,7 @@ def _train_tracker(args: argparse.Namespace, argv: Sequence[str] | None) -> None
         progress=not args.quiet,
         ship=args.ship,
     )
-    words = sys.argv[1:] if argv is None else list(argv)
-    path = train_tracker(config, command="nao-observe " + " ".join(shlex.quote(w) for w in words))
+    path = train_tracker(config, command=command_line("nao-observe", argv))
     record = json.loads((path.parent / "run.json").read_text())
     final = record["final_evaluation"]
     print(
@@ -359,16 +357,14 @@ def main(argv: Sequence[str] | None = None) -> int:
         elif args.command == "add-stream-means":
             from nao_observe_env.training.pretrain import add_stream_means
 
-            words = sys.argv[1:] if argv is None else list(argv)
-            command = "nao-observe " + " ".join(shlex.quote(w) for w in words)
+            command = command_line("nao-observe", argv)
             for path in args.checkpoints:
                 means = add_stream_means(path, command=command)
                 print(f"{path}: stream means recorded ({len(means['x_d'])} outputs each)")
         elif args.command == "set-recognition":
             from nao_observe_env.training.pretrain import set_recognition
 
-            words = sys.argv[1:] if argv is None else list(argv)
-            command = "nao-observe " + " ".join(shlex.quote(w) for w in words)
+            command = command_line("nao-observe", argv)
             for path in args.checkpoints:
                 settings = set_recognition(path, mixture=args.mixture, command=command)
                 print(f"{path}: recognition {settings}")

@@ -14,8 +14,6 @@ from __future__ import annotations
 
 import json
 import os
-import shlex
-import sys
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -24,6 +22,7 @@ import gymnasium as gym
 
 from hpcommon.checks import check_choice, check_int
 from hpcommon.files import atomic_write_bytes
+from hpcommon.options import command_line
 from hprnnpb import HPRNNPB, FitConfig, FitResult, HPConfig, SequenceDataset, fit, load, save
 from hprnnpb.baselines.files import save_predictor
 from hprnnpb.baselines.fit import fit_predictor
@@ -171,10 +170,9 @@ def add_stream_means(path: str | os.PathLike, command: str | None = None) -> dic
 
     :raises ValueError: for a checkpoint that :func:`pretrain` did not make.
     """
-    checkpoint = load(path)
-    meta = dict(checkpoint.metadata)
-    if meta.get("kind") != "forward_model" or not isinstance(meta.get("data"), dict):
-        raise ValueError(f"{path} was not made by nao-observe pretrain (metadata['kind'])")
+    checkpoint, meta = _forward_checkpoint(path)
+    if not isinstance(meta.get("data"), dict):
+        raise ValueError(f"{path} was not made by nao-observe pretrain (metadata['data'])")
     settings = env_settings(meta["env_id"], meta.get("env_kwargs"))
     data = record_forward_data(
         settings,
@@ -190,9 +188,7 @@ def add_stream_means(path: str | os.PathLike, command: str | None = None) -> dic
     if sum(len(r) for r in rows) != expected:
         raise ValueError(f"{path}: its training data could not be recorded again as they were")
     means = stream_means(checkpoint.model, rows, checkpoint.fit_result.pb)
-    meta["stream_means"] = means
-    meta["stream_means_command"] = command or " ".join(shlex.quote(a) for a in sys.argv)
-    save(path, checkpoint.model, checkpoint.fit_result, metadata=meta)
+    _rewrite_metadata(path, checkpoint, meta, "stream_means", means, command)
     return means
 
 
@@ -210,14 +206,37 @@ def set_recognition(
     :raises ValueError: for a bad value, or a checkpoint that :func:`pretrain` did not make.
     """
     settings = {"mixture": check_mixture(mixture)}
+    checkpoint, meta = _forward_checkpoint(path)
+    recorded = recognition_of(meta) | settings
+    _rewrite_metadata(path, checkpoint, meta, RECOGNITION_KEY, recorded, command)
+    return dict(recorded)
+
+
+def _forward_checkpoint(path: str | os.PathLike) -> tuple[Any, dict[str, Any]]:
+    """A checkpoint :func:`pretrain` made, and a copy of its metadata to change.
+
+    :raises ValueError: for any other checkpoint.
+    """
     checkpoint = load(path)
     meta = dict(checkpoint.metadata)
     if meta.get("kind") != "forward_model":
         raise ValueError(f"{path} was not made by nao-observe pretrain (metadata['kind'])")
-    meta[RECOGNITION_KEY] = recognition_of(meta) | settings
-    meta[f"{RECOGNITION_KEY}_command"] = command or " ".join(shlex.quote(a) for a in sys.argv)
+    return checkpoint, meta
+
+
+def _rewrite_metadata(
+    path: str | os.PathLike,
+    checkpoint: Any,
+    meta: dict[str, Any],
+    key: str,
+    value: Any,
+    command: str | None,
+) -> None:
+    """Save ``checkpoint`` to ``path`` (atomically) with ``meta[key] = value`` and the command
+    that set it as ``meta[key + "_command"]``; the weights are unchanged."""
+    meta[key] = value
+    meta[f"{key}_command"] = command or command_line()
     save(path, checkpoint.model, checkpoint.fit_result, metadata=meta)
-    return dict(meta[RECOGNITION_KEY])
 
 
 def family_of(meta: dict[str, Any]) -> FamilySpec | None:
@@ -389,7 +408,7 @@ def pretrain(
             METADATA_KEY: None if timing is None else timing.to_dict(),
             # what a lesion of one stream holds its output at (hprnnpb.inference.lesion)
             "stream_means": stream_means(model, train_rows, result.pb),
-            "command": command or " ".join(shlex.quote(a) for a in sys.argv),
+            "command": command or command_line(),
         }
         path = save(out, model, result, metadata=metadata)
         written: dict[str, Path] = {}

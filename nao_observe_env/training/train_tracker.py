@@ -24,7 +24,6 @@ from __future__ import annotations
 
 import json
 import re
-import shlex
 import sys
 import time
 import warnings
@@ -37,6 +36,7 @@ import yaml
 
 from hpcommon.checks import check_choice, check_int
 from hpcommon.files import atomic_write_bytes
+from hpcommon.options import command_line
 from nao_observe_env.policies.episodes import metrics, run_episode
 from nao_observe_env.policies.tracking import (
     ENV_ID,
@@ -324,7 +324,7 @@ def train_tracker(config: TrainConfig, command: str | None = None) -> Path:
             "std_reward": float(np.std(rewards)),
             "mean_length": float(np.mean(lengths)),
         },
-        "command": command or " ".join(shlex.quote(a) for a in sys.argv),
+        "command": command or command_line(),
     }
     curve = _read_json(out / "learning_curve.json")
     if curve:
