@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import tempfile
 from pathlib import Path
 from typing import Any
 
@@ -107,10 +108,16 @@ def _short_run(out: Path, **settings: Any) -> dict[str, Any]:
     return dict(algo="ppo", n_envs=1, out=str(out), progress=False, **settings)
 
 
-def test_train_tracker_writes_checkpoints_and_resumes(tmp_path: Path) -> None:
+def test_train_tracker_writes_checkpoints_and_resumes(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
     out = tmp_path / "run"
+    scratch = tmp_path / "tmp"  # the system temporary folder, for the run
+    scratch.mkdir()
+    monkeypatch.setattr(tempfile, "tempdir", str(scratch))
     base = _short_run(out, forward_model=False, eval_freq=256, checkpoint_freq=256)
     train_tracker(TrainConfig(**base, timesteps=256), command="test")
+    assert not list(scratch.glob("SB3-*")), "learn left an empty SB3 log folder behind"
     record = json.loads((out / "run.json").read_text())
     assert record["timesteps"] >= 256 and record["command"] == "test"
     curve = record["learning_curve"]  # tracking metrics on the development episodes

@@ -201,6 +201,18 @@ def _run_forward_model(
     return model, record
 
 
+def _quiet_logger(verbose: int) -> Any:
+    """SB3's logger without a log folder: stdout where ``verbose`` asks for it, else nothing.
+
+    Left to itself, ``learn`` without TensorBoard configures a logger whose folder is a fresh
+    ``SB3-<date>`` directory under the system's temporary folder, made on every call and left
+    there empty; the run folder already holds what the run records.
+    """
+    from stable_baselines3.common.logger import HumanOutputFormat, Logger
+
+    return Logger(folder=None, output_formats=[HumanOutputFormat(sys.stdout)] if verbose else [])
+
+
 def _latest_checkpoint(folder: Path) -> tuple[Path, int] | None:
     found = []
     for path in folder.glob("checkpoint_*_steps.zip"):
@@ -273,6 +285,8 @@ def train_tracker(config: TrainConfig, command: str | None = None) -> Path:
     else:
         model = cls(env=env, seed=config.seed, device="cpu", tensorboard_log=tensorboard, **hp)
         done = 0
+    if tensorboard is None:
+        model.set_logger(_quiet_logger(model.verbose))
 
     # -- training ----------------------------------------------------------------------
     t0 = time.perf_counter()
