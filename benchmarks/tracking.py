@@ -3,7 +3,7 @@ each tracking id.
 
     python -m benchmarks.tracking [--quick] [--out reports/] [--episodes N]
         [--vision render|analytic] [--runs runs/tracking] [--ids ID ...] [--ship]
-        [--policies NAME ...] [--merge tracking.json]
+        [--policies NAME ...] [--merge tracking.json] [--no-gif]
 
 Policies (:mod:`nao_observe_env.policies.tracking`): ``p_centroid`` (proportional control on
 the detected centroid), ``p_forward`` (the same on the forward model's next-step
@@ -47,12 +47,16 @@ Writes ``tracking.json``: ``{"ids": {ID: {"policies": {name: {metrics..., "train
 "policies", "episodes", "train_minutes", "goals", "meta"}`` (the top-level ``policies`` ...
 ``goals`` are ``NaoObserveTracking-v0``'s, as before), ``tracking.md``, and per id (prefix
 ``tracking_`` for ``NaoObserveTracking-v0``, ``tracking_long_`` for the long id)
-``gaze.png``, ``learning.png`` and ``ppo_forward.gif``, and ``tracking_iqm.png``.
+``gaze.png``, ``learning.png`` and ``ppo_forward.gif`` (not with ``--no-gif``), and
+``tracking_iqm.png``. Each seed's record keeps the command that trained it (``command``,
+from its ``run.json``) and ``meta["command"]`` the one that wrote the report.
 """
 
 from __future__ import annotations
 
 import json
+import shlex
+import sys
 import time
 from collections.abc import Sequence
 from pathlib import Path
@@ -186,6 +190,7 @@ def _summary(name: str, entries: list[dict[str, Any]], per_seed: list[list[dict]
                 **metrics(episodes),
                 "train_minutes": float(record.get("train_minutes") or 0.0),
                 "env_steps": int(record.get("timesteps") or 0),
+                "command": record.get("command"),  # what trained this seed (None: unknown)
             }
         )
         curve = _curves(entry)
@@ -607,7 +612,10 @@ def _figure_files(env_id: str) -> dict[str, str]:
 
 
 def figures(
-    report: Report, payload: dict[str, Any], previous_dir: str | Path | None = None
+    report: Report,
+    payload: dict[str, Any],
+    previous_dir: str | Path | None = None,
+    gif: bool = True,
 ) -> dict[str, str]:
     """Per id the gaze, learning and (where ``ppo_forward`` ran) GIF files, keyed
     ``"ID:gaze"``, ``"ID:learning"``, ``"ID:gif"``, and ``"iqm"``; needs the payload's
@@ -623,6 +631,8 @@ def figures(
     for env_id in payload["ids"]:
         if env_id in whole:
             for key, file in _figure_files(env_id).items():
+                if key.endswith(":gif") and not gif:
+                    continue
                 target, source = report.out / file, Path(previous_dir or report.out) / file
                 if not source.is_file():
                     if key.endswith(":gif"):  # an id without ppo_forward has none
@@ -634,7 +644,7 @@ def figures(
             continue
         names[f"{env_id}:gaze"] = _gaze_figure(report, env_id, payload["_examples"][env_id])
         names[f"{env_id}:learning"] = _learning_figure(report, env_id, payload["_curves"][env_id])
-        if payload["_frames"][env_id]:
+        if gif and payload["_frames"][env_id]:
             path = report.out / _figure_files(env_id)[f"{env_id}:gif"]
             write_gif(path, payload["_frames"][env_id])
             names[f"{env_id}:gif"] = path.name
@@ -705,6 +715,12 @@ def markdown(payload: dict[str, Any], figs: dict[str, str]) -> str:
         "with its 95 % stratified bootstrap interval (a single seed has no interval).",
         "",
     ]
+    if meta.get("command"):
+        lines += [
+            f"Made by `{meta['command']}`; the command that trained each seed is its "
+            "`command` in tracking.json.",
+            "",
+        ]
     if meta.get("policies") is not None and "merged" not in meta:
         named = ", ".join(f"`{name}`" for name in meta["policies"])
         lines += [f"Only {named} were evaluated (`--policies`); the others are left out.", ""]
@@ -824,7 +840,13 @@ def main(argv: Sequence[str] | None = None) -> int:
         metavar="TRACKING_JSON",
         help="keep every other policy's row from this earlier tracking.json (checked first)",
     )
-    args = parser.parse_args(argv)
+    parser.add_argument(
+        "--no-gif",
+        action="store_true",
+        help="write no GIF (a second report on the same episodes would only repeat it)",
+    )
+    words = list(sys.argv[1:] if argv is None else argv)
+    args = parser.parse_args(words)
     if args.episodes is not None and args.episodes < 1:
         parser.error(f"--episodes must be at least 1, got {args.episodes}")
     if args.ship and args.runs is None:
@@ -851,8 +873,10 @@ def main(argv: Sequence[str] | None = None) -> int:
         if previous is None:
             raise
         parser.error(f"--merge {args.merge}: {err}")  # other episodes, or a row that does not hold
+    payload["meta"]["command"] = shlex.join(["python", "-m", "benchmarks.tracking", *words])
     report = Report("tracking", args.out)
-    figs = figures(report, payload, None if args.merge is None else Path(args.merge).parent)
+    previous_dir = None if args.merge is None else Path(args.merge).parent
+    figs = figures(report, payload, previous_dir, gif=not args.no_gif)
     found = payload.pop("_sources")
     for key in ("_examples", "_frames", "_curves"):
         payload.pop(key)

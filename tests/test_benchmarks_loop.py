@@ -230,6 +230,20 @@ def test_tracking_quick(tmp_path: Path) -> None:
     assert "Memory baselines: `ppo_stack`: K = 8;" in text
     for name in ("tracking_gaze.png", "tracking_long_gaze.png", "tracking_iqm.png"):
         assert (tmp_path / name).exists()
+    assert (tmp_path / "tracking_ppo_forward.gif").stat().st_size > 10_000
+    assert "(tracking_ppo_forward.gif)" in text
+    # what made the report, and what trained each learned seed
+    assert data["meta"]["command"] == "python -m benchmarks.tracking " + " ".join(args)
+    assert f"Made by `{data['meta']['command']}`" in text
+    trained = short["policies"]["ppo_forward"]["seeds"][0]["command"]
+    assert trained.startswith("nao-observe train-tracker --algo ppo")
+    assert short["policies"]["p_forward"]["seeds"][0]["command"] is None  # a controller
+    # --no-gif: the same report without the GIF
+    quiet = tmp_path / "no_gif"
+    args = ["--episodes", "1", "--vision", "analytic", "--ids", "NaoObserveTracking-v0"]
+    assert tracking.main([*args, "--policies", "ppo_forward", "--no-gif", "--out", str(quiet)]) == 0
+    assert not list(quiet.glob("*.gif")) and (quiet / "tracking_gaze.png").exists()
+    assert ".gif" not in (quiet / "tracking.md").read_text()
     with pytest.raises(SystemExit):
         tracking.main(["--ship", "--out", str(tmp_path)])  # the median of what seeds?
 
