@@ -55,7 +55,6 @@ from its ``run.json``) and ``meta["command"]`` the one that wrote the report.
 from __future__ import annotations
 
 import json
-import shlex
 import sys
 import time
 from collections.abc import Sequence
@@ -69,7 +68,7 @@ from benchmarks.common.episodes import metrics, run_episode
 from benchmarks.common.report import COUNTS, Report, machine_meta, md_table, plt, write_gif
 from benchmarks.common.rl_stats import iqm_ci
 from hpcommon.files import atomic_write_bytes
-from hpcommon.options import command_parser
+from hpcommon.options import command_line, command_parser
 from hpcommon.progress import progress_bar
 from nao_observe_env.policies.tracking import (
     ENV_ID,
@@ -271,7 +270,7 @@ def check_previous(previous: dict[str, Any], n: int, vision: str) -> None:
 
 
 def _kept(
-    name: str, row: dict[str, Any], env_id: str, n: int, vision: str
+    name: str, row: dict[str, Any], env_id: str, n: int, vision: str, gif: bool = True
 ) -> tuple[dict[str, Any], list[dict[str, np.ndarray]], list, bool]:
     """Check a row kept from an earlier run: its median seed, run again on the same ``n``
     episodes, must give the numbers stored for it.
@@ -282,7 +281,8 @@ def _kept(
     row is kept unchecked, and its one episode for the figures is the shipped run's.
 
     :return: The entry that was run (as :func:`sources` gives it), its episodes, for
-        ``ppo_forward`` the first episode's frames, and whether the row was checked.
+        ``ppo_forward`` the first episode's frames (none without ``gif``), and whether the
+        row was checked.
     :raises ValueError: where the row has no result for its median seed, a learned policy is
         not shipped at all, or the numbers differ.
     """
@@ -299,7 +299,7 @@ def _kept(
         record.get("seed") == seed and int(record.get("timesteps") or 0) == stored["env_steps"]
     )
     entry = {"seed": record.get("seed", seed), "path": None, "record": record, "folder": None}
-    frames: list | None = [] if name == "ppo_forward" else None
+    frames: list | None = [] if gif and name == "ppo_forward" else None
     episodes = evaluate(name, entry, env_id, n if checked else 1, vision, frames)
     now = metrics(episodes)
     for key in METRICS if checked else ():
@@ -330,7 +330,12 @@ def _curve_list(entries: list[dict[str, Any]], row: dict[str, Any] | None = None
 
 
 def _kept_rows(
-    env_id: str, keep: dict[str, dict[str, Any]], n: int, vision: str, date: str | None
+    env_id: str,
+    keep: dict[str, dict[str, Any]],
+    n: int,
+    vision: str,
+    date: str | None,
+    gif: bool = True,
 ) -> tuple[dict[str, dict], dict[str, list], dict[str, dict], list, list[str]]:
     """Each kept row of one id, checked (:func:`_kept`).
 
@@ -341,7 +346,7 @@ def _kept_rows(
     """
     results, entries, shown, frames, unchecked = {}, {}, {}, [], []
     for name in progress_bar(list(keep), desc=f"checking {env_id}'s kept rows"):
-        entry, episodes, record, checked = _kept(name, keep[name], env_id, n, vision)
+        entry, episodes, record, checked = _kept(name, keep[name], env_id, n, vision, gif)
         entries[name] = [entry]
         results[name] = {**keep[name], "evaluated": keep[name].get("evaluated") or date}
         shown[name], frames = episodes[0], record or frames
@@ -351,18 +356,18 @@ def _kept_rows(
 
 
 def _evaluated_rows(
-    env_id: str, found: dict[str, list[dict[str, Any]]], n: int, vision: str
+    env_id: str, found: dict[str, list[dict[str, Any]]], n: int, vision: str, gif: bool = True
 ) -> tuple[dict[str, dict], dict[str, dict], list]:
     """Every seed of each policy in ``found`` (as :func:`sources` gives them) on one id.
 
     :return: The rows (:func:`_summary`), each policy's first episode of its median seed, and
-        that episode's frames for ``ppo_forward``.
+        that episode's frames for ``ppo_forward`` (none without ``gif``).
     """
     jobs = [(name, i) for name, entries in found.items() for i in range(len(entries))]
     per_seed: dict[str, list] = {name: [] for name in found}
     first_frames: dict[tuple[str, int], list] = {}
     for name, i in progress_bar(jobs, desc=f"tracking {env_id}"):
-        record = [] if name == "ppo_forward" else None
+        record = [] if gif and name == "ppo_forward" else None
         per_seed[name].append(evaluate(name, found[name][i], env_id, n, vision, record))
         if record is not None:
             first_frames[(name, i)] = record
@@ -384,6 +389,7 @@ def run(
     ids: Sequence[str] = TRACKING_IDS,
     policies: Sequence[str] | None = None,
     previous: dict[str, Any] | None = None,
+    gif: bool = True,
 ) -> dict[str, Any]:
     """Every policy (and seed) on ``n`` seeded episodes of each id: the payload of
     tracking.json.
@@ -391,6 +397,7 @@ def run(
     :param policies: Evaluate only these (default: all).
     :param previous: A tracking.json payload (see :func:`check_previous`) whose rows are kept,
         each checked (:func:`_kept`), for every policy and id this run does not evaluate.
+    :param gif: Whether to record ``ppo_forward``'s frames for the GIF (rendering each step).
     :return: The payload, with ``_examples`` (per id, each policy's first episode of its
         median seed), ``_frames`` (per id, that episode of ``ppo_forward``), ``_curves``
         (per id and policy, the learning curves) and ``_sources`` (per id, what was
@@ -422,9 +429,9 @@ def run(
         keep = {k: r for k, r in stored.get("policies", {}).items() if k not in found}
         # the kept rows first: a refused merge fails before the long evaluation
         results, entries, shown, frames[env_id], unchecked = _kept_rows(
-            env_id, keep, n, vision, previous_date
+            env_id, keep, n, vision, previous_date, gif
         )
-        new, new_shown, new_frames = _evaluated_rows(env_id, found, n, vision)
+        new, new_shown, new_frames = _evaluated_rows(env_id, found, n, vision, gif)
         results.update(new)
         shown.update(new_shown)
         frames[env_id] = new_frames or frames[env_id]
@@ -868,12 +875,13 @@ def main(argv: Sequence[str] | None = None) -> int:
             ids=args.ids,
             policies=args.policies,
             previous=previous,
+            gif=not args.no_gif,
         )
     except ValueError as err:
         if previous is None:
             raise
         parser.error(f"--merge {args.merge}: {err}")  # other episodes, or a row that does not hold
-    payload["meta"]["command"] = shlex.join(["python", "-m", "benchmarks.tracking", *words])
+    payload["meta"]["command"] = command_line("python -m benchmarks.tracking", words)
     report = Report("tracking", args.out)
     previous_dir = None if args.merge is None else Path(args.merge).parent
     figs = figures(report, payload, previous_dir, gif=not args.no_gif)
