@@ -317,7 +317,8 @@ def test_tracking_merge_checks_a_learned_row_against_the_shipped_run(tmp_path: P
     assert payload["meta"]["merged"]["unchecked"] == {}  # checked: it is the shipped run
     stale = json.loads(json.dumps(earlier))
     stale["ids"][long]["policies"]["ppo"]["seeds"][0]["visible_px"] += 1.0
-    with pytest.raises(ValueError, match=r"ppo seed 1: visible_px is .* says"):
+    seed = row["seeds"][0]["seed"]  # the shipped run's
+    with pytest.raises(ValueError, match=rf"ppo seed {seed}: visible_px is .* says"):
         tracking.run(1, "analytic", ids=[], previous=stale)
     # a row whose median seed is not the shipped run is kept, and said unchecked
     other = {**row, "median_seed": 99, "seeds": [{**row["seeds"][0], "seed": 99}]}
@@ -326,7 +327,7 @@ def test_tracking_merge_checks_a_learned_row_against_the_shipped_run(tmp_path: P
     assert payload["ids"][long]["policies"]["ppo"] == other
     assert payload["meta"]["merged"]["unchecked"] == {long: ["ppo"]}
     steps = row["seeds"][0]["env_steps"]
-    assert list(payload["_examples"][long]) == [f"ppo (shipped: seed 1, {steps / 1000:.0f}k)"]
+    assert list(payload["_examples"][long]) == [f"ppo (shipped: seed {seed}, {steps / 1000:.0f}k)"]
     # its curves are the ones stored for its seeds, never the shipped run's
     assert payload["_curves"][long] == {"ppo": [other["seeds"][0]["learning_curve"]]}
     figures = tracking.figures(Report("tracking", tmp_path / "third"), payload, tmp_path / "first")
