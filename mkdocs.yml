@@ -65,6 +65,7 @@ nav:
       - Violation of expectation, family model: results/family/voe.md
       - Predictive tracking: results/tracking.md
       - Predictive tracking at 400k env steps: results/tracking_400k/tracking.md
+      - "Predictive tracking at 800k env steps (the short id)": results/tracking_800k/tracking.md
       - Speed: results/speed.md
       - Soak: results/soak.md
       - Design notes: results/design_notes.md
