@@ -453,6 +453,10 @@ def test_none_means_the_default() -> None:
     [
         ({"dt": 100.0}, "dt=100.0 leaves no step after the first"),
         ({"dt": 100.0, "timing": "smooth"}, "dt=100.0"),
+        # a tiny dt or speed would plan billions of steps up front (tens of GB): refused
+        ({"dt": 1e-9}, r"give 8e\+10 steps an episode .* over the 1,000,000"),
+        ({"speed": 5e-324}, "give inf steps an episode"),
+        ({"loops": 10**6}, "use a larger dt or speed, or fewer loops"),
         ({"colours": ("green",), "violation": "colour", "occlusion": "random"}, "2 colours"),
         ({"layout": "x"}, "layout must be a SceneLayout"),
         ({"occlusion": np.array([[1.0, 30.0]]), "timing": "smooth"}, "does not fit"),

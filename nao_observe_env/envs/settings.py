@@ -152,7 +152,7 @@ class EnvSettings:
         try:
             self.schedule  # noqa: B018 - validates dt / loops / speed together
         except ValueError as err:
-            raise ValueError(f"dt / loops / speed give no episode: {err}") from None
+            raise ValueError(f"dt / loops / speed: {err}") from None
         violation = "none" if self.violation is None else self.violation
         put(
             "violation",

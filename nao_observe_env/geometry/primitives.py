@@ -385,6 +385,11 @@ def sample_path(
     return pos
 
 
+MAX_EPISODE_STEPS = 1_000_000
+"""The most steps an episode may have: a :class:`Schedule` plans every step up front, so a tiny
+``dt`` or ``speed`` would otherwise ask for arrays larger than the machine's memory."""
+
+
 @dataclass(frozen=True)
 class Schedule:
     """When the presenter is where: the timing keywords of an episode as one value.
@@ -393,7 +398,8 @@ class Schedule:
     :param dt: the sampling period = env step (s).
     :param loops: loops of the curve.
     :param speed: divides every presenter duration.
-    :raises ValueError: naming a bad value, or a ``dt`` that leaves fewer than 2 steps.
+    :raises ValueError: naming a bad value, a ``dt`` that leaves fewer than 2 steps, or
+        settings that give more than :data:`MAX_EPISODE_STEPS`.
 
     >>> Schedule("smooth", dt=0.2, loops=2).n_steps
     160
@@ -409,6 +415,14 @@ class Schedule:
         object.__setattr__(self, "dt", check_positive("dt", self.dt))
         object.__setattr__(self, "loops", check_int("loops", self.loops))
         object.__setattr__(self, "speed", check_positive("speed", self.speed))
+        steps = self.loops * self.loop_s / self.dt  # a float first: inf where speed underflows
+        if not math.isfinite(steps) or steps > MAX_EPISODE_STEPS:
+            raise ValueError(
+                f"dt={self.dt!r}, loops={self.loops!r} and speed={self.speed!r} give "
+                f"{steps:.3g} steps an episode (timing={self.timing!r}), over the "
+                f"{MAX_EPISODE_STEPS:,} an episode may have (its arrays are made up front): "
+                "use a larger dt or speed, or fewer loops"
+            )
         if self.n_steps < 2:
             raise ValueError(
                 f"dt={self.dt!r} leaves no step after the first in an episode of "
