@@ -66,6 +66,8 @@ nav:
       - Predictive tracking: results/tracking.md
       - Predictive tracking at 400k env steps: results/tracking_400k/tracking.md
       - "Predictive tracking at 800k env steps (the short id)": results/tracking_800k/tracking.md
+      - "Predictive tracking at 400k, development checkpoints": results/tracking_400k/best/tracking.md
+      - "Predictive tracking at 800k, development checkpoints": results/tracking_800k/best/tracking.md
       - Speed: results/speed.md
       - Soak: results/soak.md
       - Design notes: results/design_notes.md

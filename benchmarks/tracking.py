@@ -3,7 +3,7 @@ each tracking id.
 
     python -m benchmarks.tracking [--quick] [--out reports/] [--episodes N]
         [--vision render|analytic] [--runs runs/tracking] [--ids ID ...] [--ship]
-        [--policies NAME ...] [--merge tracking.json] [--no-gif]
+        [--policies NAME ...] [--merge tracking.json] [--no-gif] [--checkpoint final|best]
 
 Policies (:mod:`nao_observe_env.policies.tracking`): ``p_centroid`` (proportional control on
 the detected centroid), ``p_forward`` (the same on the forward model's next-step
@@ -13,6 +13,10 @@ last K observations). With ``--runs`` (the folder of ``python -m benchmarks.trac
 every seed found there is evaluated; otherwise each shipped policy (one seed). ``--ship``
 copies each policy's median seed (by hidden error) into the package. Episode seeds start at
 30000 (never used in training or in choosing anything).
+
+``--checkpoint best`` evaluates each run's ``best_model.zip`` (the checkpoint at the best mean
+reward on the learning curve's development episodes) instead of its final model; it works
+without ``--ship`` and ``--merge``, and ``meta["checkpoint"]`` records it.
 
 ``--policies`` evaluates only the policies named. With ``--merge PREVIOUS`` (a tracking.json
 of the same episodes and vision) every other policy's row, on every id, is kept from
@@ -67,6 +71,7 @@ import torch
 from benchmarks.common.episodes import metrics, run_episode
 from benchmarks.common.report import COUNTS, Report, machine_meta, md_table, plt, write_gif
 from benchmarks.common.rl_stats import iqm_ci
+from hpcommon.checks import check_choice
 from hpcommon.files import atomic_write_bytes
 from hpcommon.options import command_line, command_parser
 from hpcommon.progress import progress_bar
@@ -113,13 +118,23 @@ METRICS: tuple[str, ...] = (
 #: The memory baselines the forward-model policy is judged against.
 MEMORY_BASELINES: tuple[str, ...] = ("recurrent_ppo", "ppo_stack")
 _PREFIX = {ENV_ID: "", LONG_ENV_ID: "long_"}
+#: Which file of a finished run is evaluated (``--checkpoint``): the final model, or the
+#: checkpoint saved at the best mean reward on the learning curve's development episodes.
+CHECKPOINTS: dict[str, str] = {"final": "final_model.zip", "best": "best_model.zip"}
 
 
-def sources(env_id: str, runs: str | Path | None = None) -> dict[str, list[dict[str, Any]]]:
+def sources(
+    env_id: str, runs: str | Path | None = None, checkpoint: str = "final"
+) -> dict[str, list[dict[str, Any]]]:
     """What to evaluate for each policy on ``env_id``: ``{name: [{"seed", "path", "record",
     "folder"}]}``. A controller has one entry without a path; a learned policy has every
     finished seed under ``runs/ENV_ID/NAME/seed*/`` or, when there are none, its shipped
-    policy (left out when neither exists)."""
+    policy (left out when neither exists).
+
+    :param checkpoint: A key of :data:`CHECKPOINTS`: the file of each finished run to
+        evaluate (``"best"``: its ``best_model.zip``; a run without one is left out).
+    """
+    filename = CHECKPOINTS[check_choice("checkpoint", checkpoint, tuple(CHECKPOINTS))]
     found: dict[str, list[dict[str, Any]]] = {}
     for name in POLICIES:
         if name not in LEARNED:
@@ -128,8 +143,9 @@ def sources(env_id: str, runs: str | Path | None = None) -> dict[str, list[dict[
         entries = []
         if runs is not None:
             for folder in sorted(Path(runs, env_id, name).glob("seed*")):
-                zip_path, record = folder / "final_model.zip", folder / "run.json"
-                if zip_path.is_file() and record.is_file():
+                zip_path, record = folder / filename, folder / "run.json"
+                finished = (folder / CHECKPOINTS["final"]).is_file() and record.is_file()
+                if finished and zip_path.is_file():
                     data = json.loads(record.read_text())
                     seed = data.get("seed")
                     entries.append(
@@ -239,9 +255,12 @@ def goals(env_id: str, results: dict[str, dict[str, Any]]) -> dict[str, bool]:
     return found
 
 
-def check_previous(previous: dict[str, Any], n: int, vision: str) -> None:
-    """Refuse to merge with a tracking.json of other episodes: its episode count, vision and
-    first episode seed must be this run's.
+def check_previous(
+    previous: dict[str, Any], n: int, vision: str, checkpoint: str = "final"
+) -> None:
+    """Refuse to merge with a tracking.json of other episodes or checkpoints: its episode
+    count, vision, first episode seed and checkpoint (:data:`CHECKPOINTS`) must be this
+    run's.
 
     :raises ValueError: naming what differs.
     """
@@ -253,8 +272,9 @@ def check_previous(previous: dict[str, Any], n: int, vision: str) -> None:
         raise ValueError("the file to merge is not a tracking.json: it has no 'ids' and 'meta'")
     meta = previous["meta"]
     theirs = {"episodes": previous.get("episodes"), "vision": meta.get("vision"),
-              "first_seed": meta.get("first_seed")}  # fmt: skip
-    ours = {"episodes": n, "vision": vision, "first_seed": FIRST_SEED}
+              "first_seed": meta.get("first_seed"),
+              "checkpoint": meta.get("checkpoint", "final")}  # fmt: skip
+    ours = {"episodes": n, "vision": vision, "first_seed": FIRST_SEED, "checkpoint": checkpoint}
     differ = [f"{k} {theirs[k]!r} (this run: {ours[k]!r})" for k in ours if theirs[k] != ours[k]]
     if differ:
         raise ValueError(
@@ -390,6 +410,7 @@ def run(
     policies: Sequence[str] | None = None,
     previous: dict[str, Any] | None = None,
     gif: bool = True,
+    checkpoint: str = "final",
 ) -> dict[str, Any]:
     """Every policy (and seed) on ``n`` seeded episodes of each id: the payload of
     tracking.json.
@@ -398,6 +419,8 @@ def run(
     :param previous: A tracking.json payload (see :func:`check_previous`) whose rows are kept,
         each checked (:func:`_kept`), for every policy and id this run does not evaluate.
     :param gif: Whether to record ``ppo_forward``'s frames for the GIF (rendering each step).
+    :param checkpoint: Which file of each run in ``runs`` to evaluate (:data:`CHECKPOINTS`).
+        A kept row is checked against the shipped (final) model, so ``"best"`` cannot merge.
     :return: The payload, with ``_examples`` (per id, each policy's first episode of its
         median seed), ``_frames`` (per id, that episode of ``ppo_forward``), ``_curves``
         (per id and policy, the learning curves) and ``_sources`` (per id, what was
@@ -405,8 +428,14 @@ def run(
         them before writing.
     """
     t0 = time.perf_counter()
+    check_choice("checkpoint", checkpoint, tuple(CHECKPOINTS))
     if previous is not None:
-        check_previous(previous, n, vision)
+        if checkpoint != "final":
+            raise ValueError(
+                f"checkpoint {checkpoint!r} cannot merge: kept rows are checked against the "
+                "shipped final models"
+            )
+        check_previous(previous, n, vision, checkpoint)
     stored_ids = previous["ids"] if previous is not None else {}
     previous_date = previous["meta"].get("date") if previous is not None else None
     out: dict[str, Any] = {}
@@ -419,7 +448,7 @@ def run(
     every_id = [*ids, *(i for i in stored_ids if i not in ids)]
     rank = {env_id: k for k, env_id in enumerate(TRACKING_IDS)}
     for env_id in sorted(every_id, key=lambda i: rank.get(i, len(rank))):  # the ids' own order
-        found = sources(env_id, runs) if env_id in ids else {}
+        found = sources(env_id, runs, checkpoint) if env_id in ids else {}
         if policies is not None:
             found = {name: e for name, e in found.items() if name in policies}
         stored = stored_ids.get(env_id, {})
@@ -467,6 +496,7 @@ def run(
         "vision": vision,
         "first_seed": FIRST_SEED,
         "runs": None if runs is None else str(runs),
+        "checkpoint": checkpoint,
         "seconds": time.perf_counter() - t0,
         "mode": "quick" if quick else "full",
         "policies": None if policies is None else list(policies),  # None: every policy
@@ -728,6 +758,13 @@ def markdown(payload: dict[str, Any], figs: dict[str, str]) -> str:
             "`command` in tracking.json.",
             "",
         ]
+    if meta.get("checkpoint", "final") == "best":
+        lines += [
+            "Each seed is its run's `best_model.zip` (`--checkpoint best`): the checkpoint at "
+            "the best mean reward on the learning curve's development episodes, not the final "
+            "model. Env steps and minutes are the whole run's.",
+            "",
+        ]
     if meta.get("policies") is not None and "merged" not in meta:
         named = ", ".join(f"`{name}`" for name in meta["policies"])
         lines += [f"Only {named} were evaluated (`--policies`); the others are left out.", ""]
@@ -848,6 +885,13 @@ def main(argv: Sequence[str] | None = None) -> int:
         help="keep every other policy's row from this earlier tracking.json (checked first)",
     )
     parser.add_argument(
+        "--checkpoint",
+        choices=tuple(CHECKPOINTS),
+        default="final",
+        help="which model of each run in --runs: final (default) or best (on the development "
+        "episodes)",
+    )
+    parser.add_argument(
         "--no-gif",
         action="store_true",
         help="write no GIF (a second report on the same episodes would only repeat it)",
@@ -858,6 +902,11 @@ def main(argv: Sequence[str] | None = None) -> int:
         parser.error(f"--episodes must be at least 1, got {args.episodes}")
     if args.ship and args.runs is None:
         parser.error("--ship needs --runs (the seeds to choose the median from)")
+    if args.checkpoint != "final" and (args.ship or args.merge is not None):
+        parser.error(
+            f"--checkpoint {args.checkpoint} works without --ship and --merge (the package "
+            "ships final models, and kept rows are checked against them)"
+        )
     n = args.episodes or (3 if args.quick else 20)
     previous = None
     if args.merge is not None:
@@ -876,6 +925,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             policies=args.policies,
             previous=previous,
             gif=not args.no_gif,
+            checkpoint=args.checkpoint,
         )
     except ValueError as err:
         if previous is None:

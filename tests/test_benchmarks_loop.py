@@ -446,3 +446,40 @@ def test_tracking_metrics_against_a_literal_episode() -> None:
     late = {**ep, "err": np.array([0.05, 0.2, 0.5, 0.3, 0.3, 0.02, 0.4, 0.4])}
     m = metrics([late, ep])
     assert m["reacquire_steps"] == 0.5 and m["anticipation"] == 0.5
+
+
+def test_tracking_checkpoint_picks_each_finished_runs_file(tmp_path: Path) -> None:
+    """``--checkpoint best`` evaluates each finished run's best_model.zip; a run without a
+    final model is unfinished either way, and best cannot ship or merge."""
+    root = tmp_path / "runs" / "NaoObserveTracking-v0" / "ppo"
+    files = {
+        0: ("final_model.zip", "best_model.zip"),
+        1: ("final_model.zip",),
+        2: ("best_model.zip",),
+    }
+    for seed, names in files.items():
+        folder = root / f"seed{seed}"
+        folder.mkdir(parents=True)
+        (folder / "run.json").write_text(json.dumps({"seed": seed}))
+        for name in names:
+            (folder / name).write_bytes(b"zip")
+    final = tracking.sources("NaoObserveTracking-v0", tmp_path / "runs")["ppo"]
+    assert [(e["seed"], e["path"].name) for e in final] == [
+        (0, "final_model.zip"),
+        (1, "final_model.zip"),
+    ]
+    best = tracking.sources("NaoObserveTracking-v0", tmp_path / "runs", "best")["ppo"]
+    assert [(e["seed"], e["path"].name) for e in best] == [(0, "best_model.zip")]
+    with pytest.raises(ValueError, match="checkpoint must be one of"):
+        tracking.sources("NaoObserveTracking-v0", tmp_path / "runs", "last")
+    for extra in (["--ship"], ["--merge", str(tmp_path / "tracking.json")]):
+        with pytest.raises(SystemExit):
+            tracking.main(["--runs", str(tmp_path / "runs"), "--checkpoint", "best", *extra])
+    earlier = {"ids": {}, "episodes": 1, "meta": {"vision": "analytic", "first_seed": 30000}}
+    with pytest.raises(ValueError, match="cannot merge"):
+        tracking.run(1, "analytic", ids=[], previous=earlier, checkpoint="best")
+    tracking.check_previous(earlier, 1, "analytic")  # a file from before: final models
+    with pytest.raises(ValueError, match=r"checkpoint 'best' \(this run: 'final'\)"):
+        tracking.check_previous(
+            {**earlier, "meta": {**earlier["meta"], "checkpoint": "best"}}, 1, "analytic"
+        )
