@@ -144,8 +144,8 @@ def sources(
         if runs is not None:
             for folder in sorted(Path(runs, env_id, name).glob("seed*")):
                 zip_path, record = folder / filename, folder / "run.json"
-                finished = (folder / CHECKPOINTS["final"]).is_file() and record.is_file()
-                if finished and zip_path.is_file():
+                # a finished run has its final model and record, whichever file is evaluated
+                if all(f.is_file() for f in (folder / CHECKPOINTS["final"], zip_path, record)):
                     data = json.loads(record.read_text())
                     seed = data.get("seed")
                     entries.append(
@@ -255,12 +255,10 @@ def goals(env_id: str, results: dict[str, dict[str, Any]]) -> dict[str, bool]:
     return found
 
 
-def check_previous(
-    previous: dict[str, Any], n: int, vision: str, checkpoint: str = "final"
-) -> None:
+def check_previous(previous: dict[str, Any], n: int, vision: str) -> None:
     """Refuse to merge with a tracking.json of other episodes or checkpoints: its episode
-    count, vision, first episode seed and checkpoint (:data:`CHECKPOINTS`) must be this
-    run's.
+    count, vision and first episode seed must be this run's, and its rows final models (a
+    merge keeps only those: :func:`run`).
 
     :raises ValueError: naming what differs.
     """
@@ -274,7 +272,7 @@ def check_previous(
     theirs = {"episodes": previous.get("episodes"), "vision": meta.get("vision"),
               "first_seed": meta.get("first_seed"),
               "checkpoint": meta.get("checkpoint", "final")}  # fmt: skip
-    ours = {"episodes": n, "vision": vision, "first_seed": FIRST_SEED, "checkpoint": checkpoint}
+    ours = {"episodes": n, "vision": vision, "first_seed": FIRST_SEED, "checkpoint": "final"}
     differ = [f"{k} {theirs[k]!r} (this run: {ours[k]!r})" for k in ours if theirs[k] != ours[k]]
     if differ:
         raise ValueError(
@@ -435,7 +433,7 @@ def run(
                 f"checkpoint {checkpoint!r} cannot merge: kept rows are checked against the "
                 "shipped final models"
             )
-        check_previous(previous, n, vision, checkpoint)
+        check_previous(previous, n, vision)
     stored_ids = previous["ids"] if previous is not None else {}
     previous_date = previous["meta"].get("date") if previous is not None else None
     out: dict[str, Any] = {}
@@ -902,10 +900,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         parser.error(f"--episodes must be at least 1, got {args.episodes}")
     if args.ship and args.runs is None:
         parser.error("--ship needs --runs (the seeds to choose the median from)")
-    if args.checkpoint != "final" and (args.ship or args.merge is not None):
+    if args.checkpoint != "final" and args.ship:  # run refuses a merge of it likewise
         parser.error(
-            f"--checkpoint {args.checkpoint} works without --ship and --merge (the package "
-            "ships final models, and kept rows are checked against them)"
+            f"--checkpoint {args.checkpoint} cannot --ship: the package ships final models"
         )
     n = args.episodes or (3 if args.quick else 20)
     previous = None
