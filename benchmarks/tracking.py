@@ -69,6 +69,7 @@ import numpy as np
 import torch
 
 from benchmarks.common.episodes import metrics, run_episode
+from benchmarks.common.floors import floors
 from benchmarks.common.report import COUNTS, Report, machine_meta, md_table, plt, write_gif
 from benchmarks.common.rl_stats import iqm_ci
 from hpcommon.checks import check_choice
@@ -488,6 +489,10 @@ def run(
             "goals": goals(env_id, results),
             **setting,
         }
+        # the floors depend on the episodes only: run for an evaluated id, else kept
+        found_floors = floors(env_id, n, FIRST_SEED) if env_id in ids else stored.get("floors")
+        if found_floors:
+            out[env_id]["floors"] = found_floors
     main_id = out.get(ENV_ID, {"policies": {}, "goals": {}})
     meta = {
         **machine_meta(),
@@ -838,12 +843,53 @@ def markdown(payload: dict[str, Any], figs: dict[str, str]) -> str:
             ]
         if part["goals"]:
             lines += [md_table(["goal", "met"], [[g, v] for g, v in part["goals"].items()]), ""]
+        if part.get("floors"):
+            lines += _floor_text(part)
         lines += [f"![gaze]({figs[f'{env_id}:gaze']})", ""]
         lines += [f"![learning]({figs[f'{env_id}:learning']})", ""]
         if f"{env_id}:gif" in figs:
             lines += [f"![ppo_forward]({figs[f'{env_id}:gif']})", ""]
     lines += [f"![iqm]({figs['iqm']})", ""]
     return "\n".join(lines)
+
+
+def _floor_text(part: dict[str, Any]) -> list[str]:
+    """The floors' table of one id, and the hidden goal's target beside the noise floor."""
+
+    def ci(r: dict[str, Any], key: str) -> str:  # an interval over the episodes
+        lo, hi = r["ci95"][key]
+        return f"{r['iqm'][key]:.2f} [{lo:.2f}, {hi:.2f}]"
+
+    rows = [
+        [f"`{name}`", ci(r, "hidden_deg"), ci(r, "visible_px"), ci(r, "anticipation")]
+        for name, r in part["floors"].items()
+    ]
+    lines = [
+        "Floors, on the same episodes (`benchmarks.common.floors`; privileged references, not "
+        "policies: the proportional controller of `p_forward` aimed at the ball's true next "
+        "position, `oracle_next`, or at its next position without the presenter's noise, "
+        "`oracle_curve`: a perfect model of the movement, blind to the noise):",
+        "",
+        md_table(["reference", "hidden (deg)", "visible (px)", "anticipation"], rows),
+        "",
+    ]
+    baselines = [part["policies"][b] for b in MEMORY_BASELINES if b in part["policies"]]
+    curve = part["floors"].get("oracle_curve")
+    if baselines and curve:
+        best = min(r["iqm"]["hidden_deg"] for r in baselines)
+        floor = curve["iqm"]["hidden_deg"]
+        verdict = (
+            "below it: only a policy that predicts the presenter's noise could meet the goal"
+            if 0.5 * best < floor
+            else "above it"
+        )
+        lines += [
+            f"The hidden goal asks for at most {0.5 * best:.2f} deg (half the better memory "
+            f"baseline's IQM); `oracle_curve` reaches {floor:.2f} deg, so the goal is "
+            f"{verdict}.",
+            "",
+        ]
+    return lines
 
 
 def _ship_median(name: str, env_id: str, entries: list[dict], seed: int | None) -> None:

@@ -217,6 +217,11 @@ def test_tracking_quick(tmp_path: Path) -> None:
             assert keys | {"train_minutes", "env_steps", "seeds", "iqm", "ci95"} <= set(result)
             assert set(result["iqm"]) == set(result["ci95"]) == keys
             assert all(keys <= set(seed) for seed in result["seeds"])
+        # the floors: a perfect model of the movement is beaten only by knowing the noise too
+        floors = part["floors"]
+        assert list(floors) == ["oracle_next", "oracle_curve"]
+        assert set(floors["oracle_curve"]["iqm"]) <= keys
+        assert floors["oracle_next"]["hidden_deg"] < floors["oracle_curve"]["hidden_deg"]
     # what each id shows, and which forward model serves it
     short, long = (data["ids"][i] for i in ("NaoObserveTracking-v0", "NaoObserveTrackingLong-v0"))
     assert short["movements"] == ["cosine", "square"]
@@ -225,6 +230,7 @@ def test_tracking_quick(tmp_path: Path) -> None:
     assert long["forward_models"]["p_forward"] == ["forward_family_tracking.pt"]
     text = (tmp_path / "tracking.md").read_text()
     assert "100 movements, `mixed-2000` to `mixed-2099`" in text
+    assert text.count("| `oracle_curve` |") == 2 and "The hidden goal asks for at most" in text
     # the shipped memory baselines' sizes, each id's own (FRAME_STACKS)
     assert "Memory baselines: `ppo_stack`: K = 16;" in text
     assert "Memory baselines: `ppo_stack`: K = 8;" in text
@@ -274,6 +280,7 @@ def test_tracking_merge_keeps_checked_rows_and_refuses_stale_ones(tmp_path: Path
     assert (tmp_path / "whole" / "tracking_long_gaze.png").read_bytes() == b"the earlier figure"
     whole = json.loads((tmp_path / "whole" / "tracking.json").read_text())
     assert whole["ids"][long]["policies"] == was["policies"]
+    assert whole["ids"][long]["floors"] == was["floors"]  # kept with the id's rows
     assert list(whole["ids"]) == ["NaoObserveTracking-v0", long]
     # the ids keep their order, whichever this run evaluates
     args = ["--episodes", "1", "--vision", "analytic", "--ids", long, "--policies", "p_centroid"]

@@ -1,0 +1,152 @@
+"""Floors of a tracking id: what a head policy could reach with a perfect prediction.
+
+Two privileged references run on the same seeded episodes as the policies. They read the
+episode's plan (``env.unwrapped.plan``), which no policy sees, and steer the head with the
+proportional controller of ``p_forward`` (:class:`~nao_observe_env.policies.tracking.
+PController`), aimed at a known next position instead of a predicted one:
+
+- ``oracle_next``: the ball's true position at the next step. What the controller and the
+  head allow when nothing is mispredicted.
+- ``oracle_curve``: the next position of the same episode without the presenter's noise (a
+  twin env with ``noise_std=0`` on the same seed). A perfect model of the movement and its
+  timing, blind to the noise. The presenter noise (:func:`nao_observe_env.geometry.
+  primitives.sample_path`) is a fresh 3-D offset at each knot of the movement, and at the
+  tracking ids' speed a knot comes every 1.3 steps, so what was seen of it says almost
+  nothing about the offset behind the screen. A forward model can do better than this row
+  only by predicting the presenter's noise.
+
+They are floors of the task, not policies: neither can be shipped or trained, and neither
+can run outside a benchmark.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Mapping
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+
+from benchmarks.common.episodes import metrics, run_episode
+from benchmarks.common.rl_stats import iqm_ci
+from nao_observe_env.geometry.gaze import camera_poses, project_uv
+from nao_observe_env.policies.tracking import PController
+
+__all__ = ["FLOORS", "AimAt", "floors", "noise_free_paths"]
+
+#: The privileged references (see the module's docstring).
+FLOORS: tuple[str, ...] = ("oracle_next", "oracle_curve")
+
+#: How far (m, mean over the episode) the noise-free twin's ball may stray from the noisy
+#: one's before the twin is taken for another episode: three times the mean length of a 3-D
+#: offset of ``noise_std`` per axis (about 1.6 ``noise_std``).
+_TWIN_TOLERANCE = 5.0
+
+
+class AimAt(gym.Wrapper):
+    """Replaces a tracking env's observation with one in which the ball is seen, in the first
+    colour layer, where a given path puts it at the next step (in the present camera); every
+    other entry is zero.
+
+    :param env: a plain tracking env (its observation: k (u, v) pairs, k seen flags, the head).
+    :param path: ``path(env)`` -> (T, 3) world positions of the episode just reset, one per
+        step; called after each ``reset``.
+    """
+
+    def __init__(self, env: gym.Env, path: Callable[[gym.Env], np.ndarray]) -> None:
+        super().__init__(env)
+        self._path_of = path
+        self._path = np.zeros((1, 3))
+        self._k = len(env.unwrapped.colours)
+
+    def reset(self, **kwargs: Any) -> tuple[np.ndarray, dict[str, Any]]:
+        obs, info = self.env.reset(**kwargs)
+        self._path = np.asarray(self._path_of(self.env), dtype=float)
+        return self._aimed(obs, info), info
+
+    def step(self, action: Any) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
+        obs, reward, terminated, truncated, info = self.env.step(action)
+        return self._aimed(obs, info), reward, terminated, truncated, info
+
+    def _aimed(self, obs: np.ndarray, info: Mapping[str, Any]) -> np.ndarray:
+        target = self._path[min(int(info["step"]) + 1, len(self._path) - 1)]
+        rotation, position = camera_poses(
+            np.asarray(info["head"], dtype=float), self.env.unwrapped.layout
+        )
+        out = np.zeros_like(obs)
+        out[0:2] = project_uv(target, rotation, position)
+        out[2 * self._k] = 1.0
+        return out
+
+
+def noise_free_paths(twin: gym.Env) -> Callable[[gym.Env], np.ndarray]:
+    """``path(env)`` for :class:`AimAt`: the ball of ``env``'s episode without presenter noise,
+    from ``twin``, the same env made with ``noise_std=0`` (reset here on the same seed).
+
+    :raises ValueError: (from ``path``) when the twin's episode is not the same movement and
+        colour, or strays from it by more than the noise allows.
+    """
+
+    def path(env: gym.Env) -> np.ndarray:
+        plan = env.unwrapped.plan
+        seed = env.unwrapped.np_random_seed
+        twin.reset(seed=seed)
+        clean = twin.unwrapped.plan
+        noise = float(env.unwrapped.noise_std)
+        stray = float(np.linalg.norm(plan.ball - clean.ball, axis=1).mean())
+        if (
+            clean.primitive != plan.primitive
+            or not np.array_equal(clean.colour_index, plan.colour_index)
+            or stray > _TWIN_TOLERANCE * max(noise, 1e-6)
+        ):
+            raise ValueError(
+                f"the noise-free twin of episode seed {seed} is another episode ({clean.primitive} "
+                f"against {plan.primitive}, {1000 * stray:.1f} mm apart): the env's plan no longer "
+                "draws the movement before the noise"
+            )
+        return clean.ball
+
+    return path
+
+
+def floors(env_id: str, n: int, first_seed: int, **env_kwargs: Any) -> dict[str, dict[str, Any]]:
+    """Both references of :data:`FLOORS` on ``n`` seeded episodes of ``env_id`` (from
+    ``first_seed``): ``{name: {metric: mean over the episodes, "iqm": {...}, "ci95": {...}}}``
+    with the metrics of :func:`benchmarks.common.episodes.metrics`, IQM and interval over the
+    episodes (:func:`benchmarks.common.rl_stats.iqm_ci`).
+
+    :param env_kwargs: go to ``gym.make`` (``vision`` defaults to ``"analytic"``: the
+        references do not look at the image).
+    """
+    env_kwargs.setdefault("vision", "analytic")
+    twin = gym.make(f"nao_observe_env:{env_id}", **{**env_kwargs, "noise_std": 0.0})
+    paths: dict[str, Callable[[gym.Env], np.ndarray]] = {
+        "oracle_next": lambda env: env.unwrapped.plan.ball,
+        "oracle_curve": noise_free_paths(twin),
+    }
+    controller = PController("centroid")
+    out: dict[str, dict[str, Any]] = {}
+    try:
+        for name in FLOORS:
+            env = AimAt(gym.make(f"nao_observe_env:{env_id}", **env_kwargs), paths[name])
+            try:
+                out[name] = _row([run_episode(controller, env, first_seed + i) for i in range(n)])
+            finally:
+                env.close()
+    finally:
+        twin.close()
+    return out
+
+
+def _row(episodes: list[dict[str, np.ndarray]]) -> dict[str, Any]:
+    """The metrics over ``episodes``, with each one's IQM and 95 % interval over them."""
+    row: dict[str, Any] = dict(metrics(episodes))
+    per_episode = [metrics([ep]) for ep in episodes]
+    iqm, ci95 = {}, {}
+    for key in list(row):
+        scores = np.array([m[key] for m in per_episode], dtype=float)
+        scores = scores[np.isfinite(scores)]
+        if scores.size:
+            iqm[key], (lo, hi) = iqm_ci(scores[None, :])
+            ci95[key] = [lo, hi]
+    return {**row, "iqm": iqm, "ci95": ci95}
