@@ -46,8 +46,14 @@ Metrics, from the TRUE ball position:
 Each is also given as the IQM over seeds x episodes with a 95 % stratified bootstrap
 interval (:mod:`benchmarks.common.rl_stats`).
 
+Each id also gets its floors (:mod:`benchmarks.common.floors`), two privileged references
+on the same episodes: the controller of ``p_forward`` aimed at the ball's true next position
+(``oracle_next``) and at its next position without the presenter's noise (``oracle_curve``, a
+perfect model of the movement). The report sets the hidden goal's target beside the second.
+
 Writes ``tracking.json``: ``{"ids": {ID: {"policies": {name: {metrics..., "train_minutes",
-"env_steps", "seeds": [...], "iqm": {...}, "ci95": {...}}}, "episodes": n, "goals": {...}}},
+"env_steps", "seeds": [...], "iqm": {...}, "ci95": {...}}}, "episodes": n, "goals": {...},
+"floors": {"oracle_next" | "oracle_curve": {metrics..., "iqm": {...}, "ci95": {...}}}}},
 "policies", "episodes", "train_minutes", "goals", "meta"}`` (the top-level ``policies`` ...
 ``goals`` are ``NaoObserveTracking-v0``'s, as before), ``tracking.md``, and per id (prefix
 ``tracking_`` for ``NaoObserveTracking-v0``, ``tracking_long_`` for the long id)
@@ -878,15 +884,15 @@ def _floor_text(part: dict[str, Any]) -> list[str]:
     if baselines and curve:
         best = min(r["iqm"]["hidden_deg"] for r in baselines)
         floor = curve["iqm"]["hidden_deg"]
-        verdict = (
-            "below it: only a policy that predicts the presenter's noise could meet the goal"
-            if 0.5 * best < floor
-            else "above it"
-        )
         lines += [
             f"The hidden goal asks for at most {0.5 * best:.2f} deg (half the better memory "
-            f"baseline's IQM); `oracle_curve` reaches {floor:.2f} deg, so the goal is "
-            f"{verdict}.",
+            f"baseline's IQM), {0.5 * best / floor:.2f}x what `oracle_curve` reaches "
+            f"({floor:.2f} deg)."
+            + (
+                " Only a policy that predicts the presenter's noise could meet it."
+                if 0.5 * best < floor
+                else ""
+            ),
             "",
         ]
     return lines

@@ -230,7 +230,7 @@ def test_tracking_quick(tmp_path: Path) -> None:
     assert long["forward_models"]["p_forward"] == ["forward_family_tracking.pt"]
     text = (tmp_path / "tracking.md").read_text()
     assert "100 movements, `mixed-2000` to `mixed-2099`" in text
-    assert text.count("| `oracle_curve` |") == 2 and "The hidden goal asks for at most" in text
+    assert text.count("| `oracle_curve` |") == 2 and "x what `oracle_curve` reaches" in text
     # the shipped memory baselines' sizes, each id's own (FRAME_STACKS)
     assert "Memory baselines: `ppo_stack`: K = 16;" in text
     assert "Memory baselines: `ppo_stack`: K = 8;" in text

@@ -6,7 +6,7 @@ import gymnasium as gym
 import numpy as np
 import pytest
 
-from benchmarks.common.floors import AimAt, noise_free_paths
+from benchmarks.common.floors import FLOORS, AimAt, floors, noise_free_paths
 
 ID = "nao_observe_env:NaoObserveTracking-v0"
 
@@ -53,3 +53,14 @@ def test_a_twin_of_another_movement_is_refused() -> None:
             noise_free_paths(twin)(noisy)
     finally:
         noisy.close(), twin.close()
+
+
+def test_the_floors_are_ordered_and_bootstrapped_over_the_episodes() -> None:
+    found = floors("NaoObserveTracking-v0", 3, 30_000)
+    assert list(found) == list(FLOORS)
+    for row in found.values():
+        lo, hi = row["ci95"]["hidden_deg"]
+        assert lo < hi and lo <= row["iqm"]["hidden_deg"] <= hi  # the episodes differ
+    # knowing the noise too can only help; neither loses the ball behind the screen
+    assert found["oracle_next"]["hidden_deg"] < 0.5 * found["oracle_curve"]["hidden_deg"]
+    assert found["oracle_curve"]["hidden_deg"] < 1.5 and found["oracle_curve"]["anticipation"] == 1

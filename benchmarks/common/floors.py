@@ -112,8 +112,8 @@ def noise_free_paths(twin: gym.Env) -> Callable[[gym.Env], np.ndarray]:
 def floors(env_id: str, n: int, first_seed: int, **env_kwargs: Any) -> dict[str, dict[str, Any]]:
     """Both references of :data:`FLOORS` on ``n`` seeded episodes of ``env_id`` (from
     ``first_seed``): ``{name: {metric: mean over the episodes, "iqm": {...}, "ci95": {...}}}``
-    with the metrics of :func:`benchmarks.common.episodes.metrics`, IQM and interval over the
-    episodes (:func:`benchmarks.common.rl_stats.iqm_ci`).
+    with the metrics of :func:`benchmarks.common.episodes.metrics`, and their IQM and 95 %
+    bootstrap interval over the episodes (:func:`benchmarks.common.rl_stats.iqm_ci`).
 
     :param env_kwargs: go to ``gym.make`` (``vision`` defaults to ``"analytic"``: the
         references do not look at the image).
@@ -147,6 +147,7 @@ def _row(episodes: list[dict[str, np.ndarray]]) -> dict[str, Any]:
         scores = np.array([m[key] for m in per_episode], dtype=float)
         scores = scores[np.isfinite(scores)]
         if scores.size:
-            iqm[key], (lo, hi) = iqm_ci(scores[None, :])
+            # the episodes resampled (no seeds to stratify over: each is one "run")
+            iqm[key], (lo, hi) = iqm_ci(scores[:, None])
             ci95[key] = [lo, hi]
     return {**row, "iqm": iqm, "ci95": ci95}
