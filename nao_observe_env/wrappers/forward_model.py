@@ -111,7 +111,7 @@ class ForwardModelObservation(
         >>> env = ForwardModelObservation(gym.make("NaoObserveOccluded-v0", vision="analytic"))
         >>> obs, info = env.reset(seed=0)
         >>> obs.shape, sorted(info["forward_model"])[:3]
-        ((24,), ['ahead_uv', 'estimate_uv', 'estimate_uv_ref'])
+        ((26,), ['ahead_uv', 'estimate_uv', 'estimate_uv_ref'])
         >>> env.close()
 
     Change log: v0 (this version).
