@@ -124,6 +124,8 @@ METRICS: tuple[str, ...] = (
 )
 #: The memory baselines the forward-model policy is judged against.
 MEMORY_BASELINES: tuple[str, ...] = ("recurrent_ppo", "ppo_stack")
+#: The hidden goal: ``ppo_forward``'s hidden IQM at most this times the better baseline's.
+HIDDEN_GOAL_RATIO = 0.5
 _PREFIX = {ENV_ID: "", LONG_ENV_ID: "long_"}
 #: Which file of a finished run is evaluated (``--checkpoint``): the final model, or the
 #: checkpoint saved at the best mean reward on the learning curve's development episodes.
@@ -239,6 +241,12 @@ def _summary(name: str, entries: list[dict[str, Any]], per_seed: list[list[dict]
     }
 
 
+def _best_memory(results: dict[str, dict[str, Any]]) -> dict[str, Any] | None:
+    """The memory baseline's row with the lowest hidden IQM (``None`` if none was run)."""
+    baselines = [results[b] for b in MEMORY_BASELINES if b in results]
+    return min(baselines, key=lambda r: r["iqm"]["hidden_deg"]) if baselines else None
+
+
 def goals(env_id: str, results: dict[str, dict[str, Any]]) -> dict[str, bool]:
     """The issue's goals for one id, where the policies they compare were evaluated:
     ``ppo_forward``'s hidden IQM at most half the better memory baseline's with the 95 %
@@ -248,12 +256,13 @@ def goals(env_id: str, results: dict[str, dict[str, Any]]) -> dict[str, bool]:
         return {}
     f = results["ppo_forward"]
     found = {}
-    baselines = [results[b] for b in MEMORY_BASELINES if b in results]
-    if baselines:
-        best_hidden = min(baselines, key=lambda r: r["iqm"]["hidden_deg"])
-        best_visible = min(r["iqm"]["visible_px"] for r in baselines)
+    best_hidden = _best_memory(results)
+    if best_hidden:
+        best_visible = min(
+            results[b]["iqm"]["visible_px"] for b in MEMORY_BASELINES if b in results
+        )
         found["hidden_iqm_le_half_memory"] = (
-            f["iqm"]["hidden_deg"] <= 0.5 * best_hidden["iqm"]["hidden_deg"]
+            f["iqm"]["hidden_deg"] <= HIDDEN_GOAL_RATIO * best_hidden["iqm"]["hidden_deg"]
         )
         found["hidden_ci_apart"] = f["ci95"]["hidden_deg"][1] < best_hidden["ci95"]["hidden_deg"][0]
         found["visible_le_1.1_memory"] = f["iqm"]["visible_px"] <= 1.1 * best_visible
@@ -700,9 +709,9 @@ def figures(
 
 def _ci(result: dict[str, Any], key: str, digits: int) -> str:
     """The IQM with its interval; a single seed's interval (resampling one run) is only the
-    point, so it is left out."""
+    point, so it is left out. A floor has no seeds: its interval is over the episodes."""
     point = f"{result['iqm'][key]:.{digits}f}"
-    if len(result["seeds"]) < 2:
+    if "seeds" in result and len(result["seeds"]) < 2:
         return point
     lo, hi = result["ci95"][key]
     return f"{point} [{lo:.{digits}f}, {hi:.{digits}f}]"
@@ -861,13 +870,8 @@ def markdown(payload: dict[str, Any], figs: dict[str, str]) -> str:
 
 def _floor_text(part: dict[str, Any]) -> list[str]:
     """The floors' table of one id, and the hidden goal's target beside the noise floor."""
-
-    def ci(r: dict[str, Any], key: str) -> str:  # an interval over the episodes
-        lo, hi = r["ci95"][key]
-        return f"{r['iqm'][key]:.2f} [{lo:.2f}, {hi:.2f}]"
-
     rows = [
-        [f"`{name}`", ci(r, "hidden_deg"), ci(r, "visible_px"), ci(r, "anticipation")]
+        [f"`{name}`", *(_ci(r, key, 2) for key in ("hidden_deg", "visible_px", "anticipation"))]
         for name, r in part["floors"].items()
     ]
     lines = [
@@ -879,18 +883,18 @@ def _floor_text(part: dict[str, Any]) -> list[str]:
         md_table(["reference", "hidden (deg)", "visible (px)", "anticipation"], rows),
         "",
     ]
-    baselines = [part["policies"][b] for b in MEMORY_BASELINES if b in part["policies"]]
+    best = _best_memory(part["policies"])
     curve = part["floors"].get("oracle_curve")
-    if baselines and curve:
-        best = min(r["iqm"]["hidden_deg"] for r in baselines)
+    if best and curve:
+        target = HIDDEN_GOAL_RATIO * best["iqm"]["hidden_deg"]
         floor = curve["iqm"]["hidden_deg"]
         lines += [
-            f"The hidden goal asks for at most {0.5 * best:.2f} deg (half the better memory "
-            f"baseline's IQM), {0.5 * best / floor:.2f}x what `oracle_curve` reaches "
+            f"The hidden goal asks for at most {target:.2f} deg (half the better memory "
+            f"baseline's IQM), {target / floor:.2f}x what `oracle_curve` reaches "
             f"({floor:.2f} deg)."
             + (
                 " Only a policy that predicts the presenter's noise could meet it."
-                if 0.5 * best < floor
+                if target < floor
                 else ""
             ),
             "",
