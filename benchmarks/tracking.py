@@ -49,11 +49,15 @@ interval (:mod:`benchmarks.common.rl_stats`).
 Each id also gets its floors (:mod:`benchmarks.common.floors`), two privileged references
 on the same episodes: the controller of ``p_forward`` aimed at the ball's true next position
 (``oracle_next``) and at its next position without the presenter's noise (``oracle_curve``, a
-perfect model of the movement). The report sets the hidden goal's target beside the second.
+perfect model of the movement); an id whose movements are held-out members of a family also
+gets ``family_gaussian``, aimed where the linear-Gaussian model of the forward model's
+training movements expects the ball from the visible history alone. The report sets the
+hidden goal's target beside the second and the third.
 
 Writes ``tracking.json``: ``{"ids": {ID: {"policies": {name: {metrics..., "train_minutes",
 "env_steps", "seeds": [...], "iqm": {...}, "ci95": {...}}}, "episodes": n, "goals": {...},
-"floors": {"oracle_next" | "oracle_curve": {metrics..., "iqm": {...}, "ci95": {...}}}}},
+"floors": {"oracle_next" | "oracle_curve" | "family_gaussian": {metrics..., "iqm": {...},
+"ci95": {...}}}}},
 "policies", "episodes", "train_minutes", "goals", "meta"}`` (the top-level ``policies`` ...
 ``goals`` are ``NaoObserveTracking-v0``'s, as before), ``tracking.md``, and per id (prefix
 ``tracking_`` for ``NaoObserveTracking-v0``, ``tracking_long_`` for the long id)
@@ -75,7 +79,7 @@ import numpy as np
 import torch
 
 from benchmarks.common.episodes import metrics, run_episode
-from benchmarks.common.floors import floors
+from benchmarks.common.floors import FAMILY_REFERENCE, floors
 from benchmarks.common.report import COUNTS, Report, machine_meta, md_table, plt, write_gif
 from benchmarks.common.rl_stats import iqm_ci
 from hpcommon.checks import check_choice
@@ -869,16 +873,25 @@ def markdown(payload: dict[str, Any], figs: dict[str, str]) -> str:
 
 
 def _floor_text(part: dict[str, Any]) -> list[str]:
-    """The floors' table of one id, and the hidden goal's target beside the noise floor."""
+    """The floors' table of one id, and the hidden goal's target beside the noise floor and,
+    on a family id, beside what the visible history allows."""
     rows = [
         [f"`{name}`", *(_ci(r, key, 2) for key in ("hidden_deg", "visible_px", "anticipation"))]
         for name, r in part["floors"].items()
     ]
     lines = [
-        "Floors, on the same episodes (`benchmarks.common.floors`; privileged references, not "
-        "policies: the proportional controller of `p_forward` aimed at the ball's true next "
-        "position, `oracle_next`, or at its next position without the presenter's noise, "
-        "`oracle_curve`: a perfect model of the movement, blind to the noise):",
+        "Floors, on the same episodes (`benchmarks.common.floors`; references, not policies: "
+        "the proportional controller of `p_forward` aimed at the ball's true next position, "
+        "`oracle_next`, or at its next position without the presenter's noise, "
+        "`oracle_curve`: a perfect model of the movement, blind to the noise"
+        + (
+            f"; `{FAMILY_REFERENCE}`: at the next position that the linear-Gaussian model of "
+            "the forward model's training movements predicts from the visible ball alone, "
+            "the best a predictor that knows the family's mean and covariance can do)"
+            if FAMILY_REFERENCE in part["floors"]
+            else ")"
+        )
+        + ":",
         "",
         md_table(["reference", "hidden (deg)", "visible (px)", "anticipation"], rows),
         "",
@@ -888,17 +901,23 @@ def _floor_text(part: dict[str, Any]) -> list[str]:
     if best and curve:
         target = HIDDEN_GOAL_RATIO * best["iqm"]["hidden_deg"]
         floor = curve["iqm"]["hidden_deg"]
-        lines += [
+        text = (
             f"The hidden goal asks for at most {target:.2f} deg (half the better memory "
             f"baseline's IQM), {target / floor:.2f}x what `oracle_curve` reaches "
             f"({floor:.2f} deg)."
-            + (
-                " Only a policy that predicts the presenter's noise could meet it."
-                if target < floor
-                else ""
-            ),
-            "",
-        ]
+        )
+        if target < floor:
+            text += " Only a policy that predicts the presenter's noise could meet it."
+        family = part["floors"].get(FAMILY_REFERENCE)
+        if family:
+            seen = family["iqm"]["hidden_deg"]
+            text += (
+                f" `{FAMILY_REFERENCE}` reaches {seen:.2f} deg from the visible history "
+                f"({target / seen:.2f}x the target), with anticipation "
+                f"{family['iqm']['anticipation']:.2f}: the visible history "
+                + ("holds enough for the hidden goal." if seen <= target else "falls short of it.")
+            )
+        lines += [text, ""]
     return lines
 
 

@@ -6,9 +6,20 @@ import gymnasium as gym
 import numpy as np
 import pytest
 
-from benchmarks.common.floors import FLOORS, AimAt, floors, noise_free_paths
+from benchmarks.common.floors import (
+    FAMILY_REFERENCE,
+    FLOORS,
+    AimAt,
+    AimAtFilter,
+    family_prior,
+    floors,
+    noise_free_paths,
+)
+from nao_observe_env.geometry.primitives import get_primitive, is_closed
+from nao_observe_env.wrappers.pretrained import find_forward_model, read_metadata
 
 ID = "nao_observe_env:NaoObserveTracking-v0"
+LONG = "nao_observe_env:NaoObserveTrackingLong-v0"
 
 
 def test_aiming_one_step_behind_the_plan_sees_the_ball_where_the_env_does() -> None:
@@ -64,3 +75,61 @@ def test_the_floors_are_ordered_and_bootstrapped_over_the_episodes() -> None:
     # knowing the noise too can only help; neither loses the ball behind the screen
     assert found["oracle_next"]["hidden_deg"] < 0.5 * found["oracle_curve"]["hidden_deg"]
     assert found["oracle_curve"]["hidden_deg"] < 1.5 and found["oracle_curve"]["anticipation"] == 1
+
+
+def test_the_family_reference_has_the_statistics_of_the_forward_model_s_own_members() -> None:
+    env = gym.make(LONG, vision="analytic")
+    short = gym.make(ID, vision="analytic")
+    try:
+        prior = family_prior(env)
+        trained = read_metadata(find_forward_model(env.unwrapped.settings))["env"]["primitives"]
+        closed = [p for p in trained if is_closed(get_primitive(p))]
+        assert prior is not None and prior.movements == len(closed) > 90  # square + 96 members
+        assert "cosine" in trained and "cosine" not in closed  # an open curve has no phase map
+        # the short id's forward model was trained on the paper's two movements, no family
+        assert family_prior(short) is None
+    finally:
+        env.close(), short.close()
+
+
+class _Spy:
+    """A filter that counts what it is shown and predicts a fixed point."""
+
+    def __init__(self) -> None:
+        self.seen: list[int] = []
+        self.resets = 0
+
+    def reset(self) -> None:
+        self.resets += 1
+
+    def update(self, phase: float, position: np.ndarray) -> None:
+        self.seen.append(len(self.seen))
+
+    def predict(self, phase: float) -> np.ndarray:
+        return np.array([0.5, 0.0, 0.45])
+
+
+def test_the_filter_is_shown_the_ball_only_where_the_env_reports_it_visible() -> None:
+    spy = _Spy()
+    env = AimAtFilter(gym.make(LONG, vision="analytic"), spy)  # type: ignore[arg-type]
+    try:
+        _, info = env.reset(seed=20_100)
+        visible = [info["visible"]]
+        while True:
+            _, _, terminated, truncated, info = env.step(np.zeros(2, dtype=np.float32))
+            visible.append(info["visible"])
+            if terminated or truncated:
+                break
+        assert spy.resets == 1 and 0 < len(spy.seen) == sum(visible) < len(visible)
+    finally:
+        env.close()
+
+
+def test_the_family_reference_fills_in_between_the_oracle_and_the_memory_policies() -> None:
+    found = floors("NaoObserveTrackingLong-v0", 2, 20_100)
+    assert list(found) == [*FLOORS, FAMILY_REFERENCE]
+    family, curve = found[FAMILY_REFERENCE], found["oracle_curve"]
+    # it knows less than the noise-free plan, and far more than a memory policy carries
+    # (the memory baselines reach 6.5 deg, IQM on the test episodes)
+    assert curve["hidden_deg"] < family["hidden_deg"] < 4.0
+    assert family["anticipation"] > 0.3

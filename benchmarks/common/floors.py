@@ -17,6 +17,20 @@ PController`), aimed at a known next position instead of a predicted one:
 
 They are floors of the task, not policies: neither can be shipped or trained, and neither
 can run outside a benchmark.
+
+On an id whose movements are held-out members of a movement family (its default forward
+model records the family it was trained on), a third reference asks what the visible history
+allows, not what the plan says:
+
+- ``family_gaussian``: the same controller aimed at the next position predicted by the
+  linear-Gaussian model of the family (:mod:`benchmarks.common.family_gaussian`), its
+  statistics taken from the closed movements that the id's default forward model was trained
+  on (the same members), its observation noise the env's ``noise_std``. It updates on each
+  step where the env reports the ball visible, and knows the loop's duration and that each
+  episode starts at the curve's start, as a forward model run from the episode's first step
+  does. Its one privilege: it reads the visible ball's 3-D position (``info["ball_world"]``),
+  where a policy sees the ball's image; the family's movements lie in one plane up to the
+  presenter's noise, so the image and the head's pose hold the same up to that noise.
 """
 
 from __future__ import annotations
@@ -28,14 +42,30 @@ import gymnasium as gym
 import numpy as np
 
 from benchmarks.common.episodes import metrics, run_episode
+from benchmarks.common.family_gaussian import FamilyGaussian, GaussianFilter, loop_phase
 from benchmarks.common.rl_stats import iqm_ci
 from nao_observe_env.geometry.gaze import camera_poses, project_uv
+from nao_observe_env.geometry.primitives import get_primitive, is_closed
 from nao_observe_env.policies.tracking import PController
+from nao_observe_env.wrappers.pretrained import find_forward_model, read_metadata
 
-__all__ = ["FLOORS", "AimAt", "floors", "noise_free_paths"]
+__all__ = [
+    "FAMILY_REFERENCE",
+    "FLOORS",
+    "AimAt",
+    "AimAtFilter",
+    "family_prior",
+    "floors",
+    "noise_free_paths",
+]
 
 #: The privileged references (see the module's docstring).
 FLOORS: tuple[str, ...] = ("oracle_next", "oracle_curve")
+#: The history-only reference of a family id (see the module's docstring).
+FAMILY_REFERENCE = "family_gaussian"
+#: Harmonics of :class:`~benchmarks.common.family_gaussian.FamilyGaussian`; 3 to 10 gave the
+#: same fill-in within 2 % on the long id's development episodes (seeds 20100-20139).
+FAMILY_HARMONICS = 6
 
 #: How far (m, mean over the episode) the noise-free twin's ball may stray from the noisy
 #: one's before the twin is taken for another episode: three times the mean length of a 3-D
@@ -68,8 +98,12 @@ class AimAt(gym.Wrapper):
         obs, reward, terminated, truncated, info = self.env.step(action)
         return self._aimed(obs, info), reward, terminated, truncated, info
 
+    def _target(self, info: Mapping[str, Any]) -> np.ndarray:
+        """The world position (3,) to aim at, for the step after ``info["step"]``."""
+        return self._path[min(int(info["step"]) + 1, len(self._path) - 1)]
+
     def _aimed(self, obs: np.ndarray, info: Mapping[str, Any]) -> np.ndarray:
-        target = self._path[min(int(info["step"]) + 1, len(self._path) - 1)]
+        target = self._target(info)
         rotation, position = camera_poses(
             np.asarray(info["head"], dtype=float), self.env.unwrapped.layout
         )
@@ -77,6 +111,50 @@ class AimAt(gym.Wrapper):
         out[0:2] = project_uv(target, rotation, position)
         out[2 * self._k] = 1.0
         return out
+
+
+class AimAtFilter(AimAt):
+    """:class:`AimAt` with the target predicted online: ``gaussian`` takes in the ball's world
+    position at every step where the env reports it visible and aims at its prediction for
+    the next step (the loop phase from the step's time, see
+    :func:`~benchmarks.common.family_gaussian.loop_phase`).
+
+    :param env: a plain tracking env whose movements are closed.
+    :param gaussian: the filter, reset with each episode.
+    """
+
+    def __init__(self, env: gym.Env, gaussian: GaussianFilter) -> None:
+        super().__init__(env, lambda e: e.unwrapped.plan.times)
+        self._filter = gaussian
+        self._loop_s = float(env.unwrapped.settings.schedule.loop_s)
+
+    def reset(self, **kwargs: Any) -> tuple[np.ndarray, dict[str, Any]]:
+        self._filter.reset()
+        return super().reset(**kwargs)
+
+    def _target(self, info: Mapping[str, Any]) -> np.ndarray:
+        times = self._path  # this episode's step times
+        k = int(info["step"])
+        if info["visible"]:
+            self._filter.update(float(loop_phase(times[k], self._loop_s)), info["ball_world"])
+        return self._filter.predict(
+            float(loop_phase(times[min(k + 1, len(times) - 1)], self._loop_s))
+        )
+
+
+def family_prior(env: gym.Env) -> FamilyGaussian | None:
+    """The :class:`~benchmarks.common.family_gaussian.FamilyGaussian` of the closed movements
+    that ``env``'s default forward model was trained on, or ``None`` when that model was not
+    trained on a movement family (``metadata["data"]["family"]``) or ``env`` draws an open
+    movement."""
+    settings = env.unwrapped.settings
+    metadata = read_metadata(find_forward_model(settings))
+    if not metadata.get("data", {}).get("family"):
+        return None
+    if not all(is_closed(get_primitive(name)) for name in settings.primitives):
+        return None
+    trained = [p for p in metadata["env"]["primitives"] if is_closed(get_primitive(p))]
+    return FamilyGaussian.fit(trained, env.unwrapped.layout, harmonics=FAMILY_HARMONICS)
 
 
 def noise_free_paths(twin: gym.Env) -> Callable[[gym.Env], np.ndarray]:
@@ -110,7 +188,8 @@ def noise_free_paths(twin: gym.Env) -> Callable[[gym.Env], np.ndarray]:
 
 
 def floors(env_id: str, n: int, first_seed: int, **env_kwargs: Any) -> dict[str, dict[str, Any]]:
-    """Both references of :data:`FLOORS` on ``n`` seeded episodes of ``env_id`` (from
+    """Both references of :data:`FLOORS`, and :data:`FAMILY_REFERENCE` where
+    :func:`family_prior` has a family, on ``n`` seeded episodes of ``env_id`` (from
     ``first_seed``): ``{name: {metric: mean over the episodes, "iqm": {...}, "ci95": {...}}}``
     with the metrics of :func:`benchmarks.common.episodes.metrics`, and their IQM and 95 %
     bootstrap interval over the episodes (:func:`benchmarks.common.rl_stats.iqm_ci`).
@@ -133,6 +212,16 @@ def floors(env_id: str, n: int, first_seed: int, **env_kwargs: Any) -> dict[str,
                 out[name] = _row([run_episode(controller, env, first_seed + i) for i in range(n)])
             finally:
                 env.close()
+        env = gym.make(f"nao_observe_env:{env_id}", **env_kwargs)
+        try:
+            prior = family_prior(env)
+            if prior is not None:
+                sigma = max(float(env.unwrapped.noise_std), 1e-4)
+                aimed = AimAtFilter(env, prior.filter(sigma))
+                episodes = [run_episode(controller, aimed, first_seed + i) for i in range(n)]
+                out[FAMILY_REFERENCE] = _row(episodes)
+        finally:
+            env.close()
     finally:
         twin.close()
     return out

@@ -1,0 +1,162 @@
+"""A linear-Gaussian model of a movement family: what the visible history says about the rest.
+
+Every closed movement of the project runs through its curve at a constant rate, from the
+curve's start at ``t = 0`` (:func:`nao_observe_env.geometry.primitives.sample_path`, smooth
+timing), so the ball's world position at loop phase ``phi`` is a periodic function of
+``phi``. Written as a Fourier series of ``H`` harmonics per axis,
+
+    p(phi) = B(phi) c,    B(phi) = I_3 (x) [1, cos phi, ..., cos H phi, sin phi, ..., sin H phi],
+
+one movement is one coefficient vector ``c`` (3 (2H + 1) numbers). :class:`FamilyGaussian`
+fits ``c`` to each of a set of movements (noise-free, through the same reach mapping and
+scene layout as the env) and keeps their mean ``mu`` and covariance ``S``: the family's
+second-order statistics. :class:`GaussianFilter` is then the Bayes filter of that prior
+under independent Gaussian observation noise of std ``sigma`` (information form): each
+observation ``y`` at phase ``phi`` adds
+
+    Lambda += B^T B / sigma^2,    eta += B^T y / sigma^2,    c_hat = Lambda^-1 eta,
+
+from ``Lambda = S^-1``, ``eta = S^-1 mu``, and predicts ``B(phi) c_hat`` for any phase, seen
+or not. It is the linear least-mean-squares estimator of a movement of the family from what
+was seen of it: the best that a predictor which knows only the family's mean and covariance
+can do.
+
+:mod:`benchmarks.common.floors` uses it as a reference on a tracking id whose movements are
+held-out members of a family: what the visible history allows a forward model trained on the
+same members to predict behind the screen.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from hpcommon.checks import check_int, check_positive
+from nao_observe_env.geometry.layout import SceneLayout
+from nao_observe_env.geometry.primitives import (
+    DEFAULT_REACH,
+    ReachMapping,
+    get_primitive,
+    is_closed,
+)
+
+__all__ = ["FamilyGaussian", "GaussianFilter", "fourier_rows", "loop_phase"]
+
+#: Phases per loop at which each movement is sampled for its least-squares coefficients.
+_GRID = 360
+
+
+def fourier_rows(phase: np.ndarray | float, harmonics: int) -> np.ndarray:
+    """``[1, cos k phi (k = 1..H), sin k phi (k = 1..H)]`` for each phase: (N, 2H + 1)."""
+    k = np.arange(1, check_int("harmonics", harmonics, 0) + 1)
+    kt = np.multiply.outer(np.atleast_1d(np.asarray(phase, dtype=float)), k)
+    return np.concatenate([np.ones((kt.shape[0], 1)), np.cos(kt), np.sin(kt)], axis=1)
+
+
+def loop_phase(times: np.ndarray | float, loop_s: float) -> np.ndarray:
+    """The curve parameter of a closed movement at ``times`` (s): ``-pi + 2 pi (t / loop_s
+    mod 1)``, as :func:`~nao_observe_env.geometry.primitives.sample_path` draws it."""
+    loop_s = check_positive("loop_s", loop_s)
+    return -math.pi + 2 * math.pi * ((np.asarray(times, dtype=float) / loop_s) % 1.0)
+
+
+@dataclass(frozen=True)
+class FamilyGaussian:
+    """A Gaussian over the Fourier coefficients of a family's movements (world frame, m).
+
+    :param mean: (3 (2H + 1),) coefficient mean, axis-major (x's rows, then y's, then z's).
+    :param cov: its covariance.
+    :param harmonics: ``H``.
+    :param movements: how many movements the statistics come from.
+    """
+
+    mean: np.ndarray
+    cov: np.ndarray
+    harmonics: int
+    movements: int
+
+    @classmethod
+    def fit(
+        cls,
+        primitives: Sequence[str],
+        layout: SceneLayout,
+        *,
+        harmonics: int = 6,
+        reach: ReachMapping = DEFAULT_REACH,
+        jitter: float = 1e-10,
+    ) -> FamilyGaussian:
+        """The statistics of ``primitives`` (registered, closed movements) as the env shows
+        them: through ``reach`` into the presenter's torso frame, then ``layout`` into the
+        world.
+
+        :param jitter: added to the covariance's diagonal (m^2), so that a family with fewer
+            movements than coefficients still has an invertible prior.
+        :raises ValueError: for fewer than two movements or an open one (an open curve sweeps
+            back on every second loop, so its position is not a function of the phase).
+        """
+        names = list(primitives)
+        if len(names) < 2:
+            raise ValueError(f"a family's statistics need at least 2 movements, got {names!r}")
+        grid = np.linspace(-math.pi, math.pi, _GRID, endpoint=False)
+        rows = fourier_rows(grid, harmonics)
+        coefficients = []
+        for name in names:
+            curve = get_primitive(name)
+            if not is_closed(curve):
+                raise ValueError(
+                    f"movement {name!r} is not closed: its position is not a function of the "
+                    "loop phase, so it has no place in a family's Fourier statistics"
+                )
+            world = layout.presenter_to_world(reach.apply(curve(grid)))
+            c, *_ = np.linalg.lstsq(rows, world, rcond=None)  # (2H + 1, 3)
+            coefficients.append(c.T.ravel())
+        stack = np.array(coefficients)
+        cov = np.cov(stack.T) + check_positive("jitter", jitter) * np.eye(stack.shape[1])
+        return cls(stack.mean(axis=0), cov, harmonics, len(names))
+
+    def design(self, phase: float) -> np.ndarray:
+        """``B(phi)``: the (3, 3 (2H + 1)) map from coefficients to a world position."""
+        return np.kron(np.eye(3), fourier_rows(phase, self.harmonics))
+
+    def filter(self, sigma: float) -> GaussianFilter:
+        """A :class:`GaussianFilter` of this prior with observation noise std ``sigma`` (m)."""
+        return GaussianFilter(self, check_positive("sigma", sigma))
+
+
+class GaussianFilter:
+    """The posterior over one movement's coefficients given what was seen of it (see the
+    module's docstring).
+
+    >>> import numpy as np
+    >>> g = FamilyGaussian(np.zeros(3), np.eye(3), harmonics=0, movements=2)
+    >>> f = g.filter(sigma=1.0)
+    >>> f.update(0.0, np.array([2.0, 0.0, -2.0]))  # one unit-noise look at a unit prior
+    >>> f.predict(1.0).round(6).tolist()
+    [1.0, 0.0, -1.0]
+    """
+
+    def __init__(self, prior: FamilyGaussian, sigma: float) -> None:
+        self.prior = prior
+        self.sigma = float(sigma)
+        self._prior_precision = np.linalg.inv(prior.cov)
+        self.reset()
+
+    def reset(self) -> None:
+        """Forget every observation: back to the family's mean."""
+        self._precision = self._prior_precision.copy()
+        self._eta = self._prior_precision @ self.prior.mean
+        self.coefficients = self.prior.mean.copy()
+
+    def update(self, phase: float, position: np.ndarray) -> None:
+        """Take in one observed world position (3,) at loop phase ``phase``."""
+        design = self.prior.design(phase)
+        self._precision += design.T @ design / self.sigma**2
+        self._eta += design.T @ np.asarray(position, dtype=float) / self.sigma**2
+        self.coefficients = np.linalg.solve(self._precision, self._eta)
+
+    def predict(self, phase: float) -> np.ndarray:
+        """The posterior mean world position (3,) at loop phase ``phase``."""
+        return self.prior.design(phase) @ self.coefficients

@@ -1,0 +1,71 @@
+"""The linear-Gaussian model of a movement family (benchmarks.common.family_gaussian)."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from benchmarks.common.family_gaussian import FamilyGaussian, fourier_rows, loop_phase
+from nao_observe_env.geometry.family import member_names
+from nao_observe_env.geometry.layout import SceneLayout
+from nao_observe_env.geometry.primitives import DEFAULT_REACH, get_primitive
+
+LAYOUT = SceneLayout()
+
+
+def test_fourier_rows_are_the_literal_series() -> None:
+    rows = fourier_rows(np.array([0.0, math.pi / 2]), 2)
+    np.testing.assert_allclose(
+        rows, [[1, 1, 1, 0, 0], [1, 0, -1, 1, 0]], atol=1e-12
+    )  # 1, cos phi, cos 2 phi, sin phi, sin 2 phi
+    # the phase of a closed curve as sample_path draws it: -pi at the start of every loop
+    np.testing.assert_allclose(
+        loop_phase(np.array([0.0, 1.0, 4.0, 6.0]), 4.0), [-math.pi, -math.pi / 2, -math.pi, 0.0]
+    )
+
+
+def test_the_filter_is_gaussian_conditioning_on_what_was_seen() -> None:
+    prior = FamilyGaussian.fit(member_names("mixed", 12), LAYOUT, harmonics=2)
+    f = prior.filter(sigma=0.004)
+    rng = np.random.default_rng(0)
+    phases = rng.uniform(-math.pi, math.pi, 5)
+    ys = [rng.normal(0.0, 0.05, 3) + prior.design(p) @ prior.mean for p in phases]
+    for p, y in zip(phases, ys, strict=True):
+        f.update(p, y)
+    # the batch formula: mu + S B^T (B S B^T + sigma^2 I)^-1 (y - B mu), every look at once
+    design = np.vstack([prior.design(p) for p in phases])
+    gain = (
+        prior.cov @ design.T @ np.linalg.inv(design @ prior.cov @ design.T + 0.004**2 * np.eye(15))
+    )
+    expected = prior.mean + gain @ (np.concatenate(ys) - design @ prior.mean)
+    np.testing.assert_allclose(f.coefficients, expected, rtol=1e-6, atol=1e-9)
+    f.reset()
+    np.testing.assert_array_equal(f.coefficients, prior.mean)
+
+
+def test_seeing_a_member_s_whole_loop_predicts_it_where_it_was_not_seen() -> None:
+    # a spline member is three harmonics, so six per axis hold it exactly
+    name = "mixed-4000"  # seed % 3 == 1: a spline, none of the prior's members
+    truth = get_primitive(name)
+    prior = FamilyGaussian.fit(member_names("mixed", 90), LAYOUT, harmonics=6)
+    f = prior.filter(sigma=1e-4)
+    for phase in np.linspace(-math.pi, math.pi, 40, endpoint=False):
+        f.update(phase, LAYOUT.presenter_to_world(DEFAULT_REACH.apply(truth(np.array([phase])))[0]))
+    unseen = np.linspace(-math.pi, math.pi, 40, endpoint=False) + math.pi / 40
+    want = LAYOUT.presenter_to_world(DEFAULT_REACH.apply(truth(unseen)))
+    got = np.array([f.predict(p) for p in unseen])
+    assert np.abs(got - want).max() < 5e-4  # half a millimetre
+    # with nothing seen it predicts the family's mean curve, centimetres off
+    f.reset()
+    assert np.abs(np.array([f.predict(p) for p in unseen]) - want).max() > 0.01
+
+
+def test_open_movements_and_single_movements_are_refused() -> None:
+    with pytest.raises(ValueError, match="'cosine' is not closed"):
+        FamilyGaussian.fit(["square", "cosine"], LAYOUT)
+    with pytest.raises(ValueError, match="at least 2 movements"):
+        FamilyGaussian.fit(["square"], LAYOUT)
+    with pytest.raises(ValueError, match="sigma"):
+        FamilyGaussian.fit(["square", "circle"], LAYOUT).filter(0.0)
