@@ -50,14 +50,15 @@ Each id also gets its floors (:mod:`benchmarks.common.floors`), two privileged r
 on the same episodes: the controller of ``p_forward`` aimed at the ball's true next position
 (``oracle_next``) and at its next position without the presenter's noise (``oracle_curve``, a
 perfect model of the movement); an id whose movements are held-out members of a family also
-gets ``family_gaussian``, aimed where the linear-Gaussian model of the forward model's
-training movements expects the ball from the visible history alone. The report sets the
-hidden goal's target beside the second and the third.
+gets ``family_gaussian`` and ``family_kinds``, aimed where a linear-Gaussian model of the
+forward model's training movements (one Gaussian, or one per kind of curve) expects the ball
+from the visible history alone. The report sets the hidden goal's target beside
+``oracle_curve`` and the better of the family references.
 
 Writes ``tracking.json``: ``{"ids": {ID: {"policies": {name: {metrics..., "train_minutes",
 "env_steps", "seeds": [...], "iqm": {...}, "ci95": {...}}}, "episodes": n, "goals": {...},
-"floors": {"oracle_next" | "oracle_curve" | "family_gaussian": {metrics..., "iqm": {...},
-"ci95": {...}}}}},
+"floors": {"oracle_next" | "oracle_curve" | "family_gaussian" | "family_kinds": {metrics...,
+"iqm": {...}, "ci95": {...}}}}},
 "policies", "episodes", "train_minutes", "goals", "meta"}`` (the top-level ``policies`` ...
 ``goals`` are ``NaoObserveTracking-v0``'s, as before), ``tracking.md``, and per id (prefix
 ``tracking_`` for ``NaoObserveTracking-v0``, ``tracking_long_`` for the long id)
@@ -79,7 +80,7 @@ import numpy as np
 import torch
 
 from benchmarks.common.episodes import metrics, run_episode
-from benchmarks.common.floors import FAMILY_REFERENCE, floors
+from benchmarks.common.floors import FAMILY_REFERENCES, floors
 from benchmarks.common.report import COUNTS, Report, machine_meta, md_table, plt, write_gif
 from benchmarks.common.rl_stats import iqm_ci
 from hpcommon.checks import check_choice
@@ -885,10 +886,11 @@ def _floor_text(part: dict[str, Any]) -> list[str]:
         "`oracle_next`, or at its next position without the presenter's noise, "
         "`oracle_curve`: a perfect model of the movement, blind to the noise"
         + (
-            f"; `{FAMILY_REFERENCE}`: at the next position that the linear-Gaussian model of "
-            "the forward model's training movements predicts from the visible ball alone, "
-            "the best a predictor that knows the family's mean and covariance can do)"
-            if FAMILY_REFERENCE in part["floors"]
+            "; `family_gaussian`: at the next position that the linear-Gaussian model of the "
+            "forward model's training movements predicts from the visible ball alone, the "
+            "best linear predictor from the family's mean and covariance; `family_kinds`: the "
+            "same with one Gaussian per kind of curve, mixed by their posterior)"
+            if set(FAMILY_REFERENCES) & set(part["floors"])
             else ")"
         )
         + ":",
@@ -908,13 +910,14 @@ def _floor_text(part: dict[str, Any]) -> list[str]:
         )
         if target < floor:
             text += " Only a policy that predicts the presenter's noise could meet it."
-        family = part["floors"].get(FAMILY_REFERENCE)
+        family = {k: part["floors"][k] for k in FAMILY_REFERENCES if k in part["floors"]}
         if family:
-            seen = family["iqm"]["hidden_deg"]
+            best_name = min(family, key=lambda k: family[k]["iqm"]["hidden_deg"])
+            seen = family[best_name]["iqm"]["hidden_deg"]
             text += (
-                f" `{FAMILY_REFERENCE}` reaches {seen:.2f} deg from the visible history "
-                f"({target / seen:.2f}x the target), with anticipation "
-                f"{family['iqm']['anticipation']:.2f}: the visible history "
+                f" From the visible history alone `{best_name}` reaches {seen:.2f} deg (the "
+                f"target is {target / seen:.2f}x that), with anticipation "
+                f"{family[best_name]['iqm']['anticipation']:.2f}: the visible history "
                 + ("holds enough for the hidden goal." if seen <= target else "falls short of it.")
             )
         lines += [text, ""]

@@ -7,8 +7,13 @@ import math
 import numpy as np
 import pytest
 
-from benchmarks.common.family_gaussian import FamilyGaussian, fourier_rows, loop_phase
-from nao_observe_env.geometry.family import member_names
+from benchmarks.common.family_gaussian import (
+    FamilyGaussian,
+    FamilyMixture,
+    fourier_rows,
+    loop_phase,
+)
+from nao_observe_env.geometry.family import member_kind, member_names
 from nao_observe_env.geometry.layout import SceneLayout
 from nao_observe_env.geometry.primitives import DEFAULT_REACH, get_primitive
 
@@ -69,3 +74,34 @@ def test_open_movements_and_single_movements_are_refused() -> None:
         FamilyGaussian.fit(["square"], LAYOUT)
     with pytest.raises(ValueError, match="sigma"):
         FamilyGaussian.fit(["square", "circle"], LAYOUT).filter(0.0)
+
+
+def test_the_likelihood_is_the_predictive_gaussian_s_density() -> None:
+    prior = FamilyGaussian.fit(member_names("mixed", 12), LAYOUT, harmonics=1)
+    f = prior.filter(sigma=0.01)
+    y = prior.design(0.3) @ prior.mean + np.array([0.0, 0.02, -0.01])
+    design = prior.design(0.3)
+    cov = design @ prior.cov @ design.T + 0.01**2 * np.eye(3)
+    r = y - design @ prior.mean
+    want = -0.5 * (
+        r @ np.linalg.solve(cov, r) + np.linalg.slogdet(cov)[1] + 3 * math.log(2 * math.pi)
+    )
+    assert f.log_likelihood(0.3, y) == pytest.approx(want, rel=1e-9)
+
+
+def test_the_mixture_finds_the_kind_of_curve_it_is_shown() -> None:
+    movements = member_names("mixed", 60)
+    mixture = FamilyMixture.fit(movements, member_kind, LAYOUT, harmonics=6)
+    assert mixture.kinds == ("lissajous", "polygon", "spline")
+    np.testing.assert_allclose(mixture.weights, [1 / 3] * 3)
+    f = mixture.filter(sigma=0.003)
+    np.testing.assert_allclose(f.posterior, mixture.weights)
+    for name in ("mixed-4002", "mixed-4003"):  # a polygon, a Lissajous curve: neither in the fit
+        f.reset()
+        curve = get_primitive(name)
+        for phase in np.linspace(-math.pi, 0.0, 30):  # half a loop
+            f.update(
+                phase, LAYOUT.presenter_to_world(DEFAULT_REACH.apply(curve(np.array([phase]))))[0]
+            )
+        assert mixture.kinds[int(np.argmax(f.posterior))] == member_kind(name)
+        assert f.posterior.max() > 0.9

@@ -7,11 +7,11 @@ import numpy as np
 import pytest
 
 from benchmarks.common.floors import (
-    FAMILY_REFERENCE,
+    FAMILY_REFERENCES,
     FLOORS,
     AimAt,
     AimAtFilter,
-    family_prior,
+    family_movements,
     floors,
     noise_free_paths,
 )
@@ -77,17 +77,17 @@ def test_the_floors_are_ordered_and_bootstrapped_over_the_episodes() -> None:
     assert found["oracle_curve"]["hidden_deg"] < 1.5 and found["oracle_curve"]["anticipation"] == 1
 
 
-def test_the_family_reference_has_the_statistics_of_the_forward_model_s_own_members() -> None:
+def test_the_family_references_take_the_forward_model_s_own_closed_movements() -> None:
     env = gym.make(LONG, vision="analytic")
     short = gym.make(ID, vision="analytic")
     try:
-        prior = family_prior(env)
+        movements = family_movements(env)
         trained = read_metadata(find_forward_model(env.unwrapped.settings))["env"]["primitives"]
-        closed = [p for p in trained if is_closed(get_primitive(p))]
-        assert prior is not None and prior.movements == len(closed) > 90  # square + 96 members
-        assert "cosine" in trained and "cosine" not in closed  # an open curve has no phase map
+        assert movements == [p for p in trained if is_closed(get_primitive(p))]
+        assert len(movements) > 90 and "square" in movements  # the square and 96 members
+        assert "cosine" in trained and "cosine" not in movements  # an open curve has no phase
         # the short id's forward model was trained on the paper's two movements, no family
-        assert family_prior(short) is None
+        assert family_movements(short) is None
     finally:
         env.close(), short.close()
 
@@ -125,11 +125,12 @@ def test_the_filter_is_shown_the_ball_only_where_the_env_reports_it_visible() ->
         env.close()
 
 
-def test_the_family_reference_fills_in_between_the_oracle_and_the_memory_policies() -> None:
+def test_the_family_references_fill_in_between_the_oracle_and_the_memory_policies() -> None:
     found = floors("NaoObserveTrackingLong-v0", 2, 20_100)
-    assert list(found) == [*FLOORS, FAMILY_REFERENCE]
-    family, curve = found[FAMILY_REFERENCE], found["oracle_curve"]
-    # it knows less than the noise-free plan, and far more than a memory policy carries
-    # (the memory baselines reach 6.5 deg, IQM on the test episodes)
-    assert curve["hidden_deg"] < family["hidden_deg"] < 4.0
-    assert family["anticipation"] > 0.3
+    assert list(found) == [*FLOORS, *FAMILY_REFERENCES]
+    curve = found["oracle_curve"]["hidden_deg"]
+    for name in FAMILY_REFERENCES:
+        # each knows less than the noise-free plan, and far more than a memory policy carries
+        # (the memory baselines reach 6.5 deg, IQM on the test episodes)
+        assert curve < found[name]["hidden_deg"] < 4.0
+        assert found[name]["anticipation"] > 0.3

@@ -18,8 +18,14 @@ observation ``y`` at phase ``phi`` adds
 
 from ``Lambda = S^-1``, ``eta = S^-1 mu``, and predicts ``B(phi) c_hat`` for any phase, seen
 or not. It is the linear least-mean-squares estimator of a movement of the family from what
-was seen of it: the best that a predictor which knows only the family's mean and covariance
-can do.
+was seen of it: the best linear predictor from the family's mean and covariance.
+
+A family made of several kinds of curve (the ``mixed`` family's Lissajous curves, splines
+and polygons) is closer to a mixture of such Gaussians than to one. :class:`FamilyMixture`
+keeps one per kind, weighted by how many movements each has, and :class:`MixtureFilter`
+runs one filter per kind, reweighting them by each one's predictive likelihood of every
+observation (``N(y; B c_hat, B Lambda^-1 B^T + sigma^2 I)``, before the update) and predicting
+their weighted mean.
 
 :mod:`benchmarks.common.floors` uses it as a reference on a tracking id whose movements are
 held-out members of a family: what the visible history allows a forward model trained on the
@@ -29,8 +35,9 @@ same members to predict behind the screen.
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -43,7 +50,14 @@ from nao_observe_env.geometry.primitives import (
     is_closed,
 )
 
-__all__ = ["FamilyGaussian", "GaussianFilter", "fourier_rows", "loop_phase"]
+__all__ = [
+    "FamilyGaussian",
+    "FamilyMixture",
+    "GaussianFilter",
+    "MixtureFilter",
+    "fourier_rows",
+    "loop_phase",
+]
 
 #: Phases per loop at which each movement is sampled for its least-squares coefficients.
 _GRID = 360
@@ -160,3 +174,85 @@ class GaussianFilter:
     def predict(self, phase: float) -> np.ndarray:
         """The posterior mean world position (3,) at loop phase ``phase``."""
         return self.prior.design(phase) @ self.coefficients
+
+    def log_likelihood(self, phase: float, position: np.ndarray) -> float:
+        """``log N(position; B c_hat, B Lambda^-1 B^T + sigma^2 I)``: how well the posterior
+        so far predicted an observation at ``phase`` (before :meth:`update` takes it in)."""
+        design = self.prior.design(phase)
+        cov = design @ np.linalg.solve(self._precision, design.T) + self.sigma**2 * np.eye(3)
+        residual = np.asarray(position, dtype=float) - design @ self.coefficients
+        _, logdet = np.linalg.slogdet(cov)
+        mahalanobis = float(residual @ np.linalg.solve(cov, residual))
+        return -0.5 * (mahalanobis + logdet + 3 * math.log(2 * math.pi))
+
+
+@dataclass(frozen=True)
+class FamilyMixture:
+    """One :class:`FamilyGaussian` per kind of curve, with prior weights.
+
+    :param kinds: the kinds' names.
+    :param components: their Gaussians.
+    :param weights: their prior probabilities (the share of movements of each kind).
+    """
+
+    kinds: tuple[str, ...]
+    components: tuple[FamilyGaussian, ...]
+    weights: np.ndarray
+
+    @classmethod
+    def fit(
+        cls,
+        primitives: Sequence[str],
+        kind_of: Callable[[str], str],
+        layout: SceneLayout,
+        **kwargs: Any,
+    ) -> FamilyMixture:
+        """:meth:`FamilyGaussian.fit` on the movements of each kind (``kind_of(name)``).
+
+        :param kwargs: go to :meth:`FamilyGaussian.fit` for each kind.
+        :raises ValueError: for a kind with fewer than two movements (from the fit).
+        """
+        groups: dict[str, list[str]] = {}
+        for name in primitives:
+            groups.setdefault(kind_of(name), []).append(name)
+        kinds = tuple(sorted(groups))
+        components = tuple(FamilyGaussian.fit(groups[k], layout, **kwargs) for k in kinds)
+        counts = np.array([len(groups[k]) for k in kinds], dtype=float)
+        return cls(kinds, components, counts / counts.sum())
+
+    def filter(self, sigma: float) -> MixtureFilter:
+        """A :class:`MixtureFilter` of these kinds with observation noise std ``sigma`` (m)."""
+        return MixtureFilter(self, check_positive("sigma", sigma))
+
+
+class MixtureFilter:
+    """The posterior over the kind of curve and its coefficients (see the module's docstring).
+
+    :attr posterior: the kinds' posterior probabilities.
+    """
+
+    def __init__(self, prior: FamilyMixture, sigma: float) -> None:
+        self.prior = prior
+        self._filters = [c.filter(sigma) for c in prior.components]
+        self.reset()
+
+    def reset(self) -> None:
+        """Forget every observation: back to the prior weights and each kind's mean."""
+        for f in self._filters:
+            f.reset()
+        self._log_weights = np.log(self.prior.weights)
+        self.posterior = self.prior.weights.copy()
+
+    def update(self, phase: float, position: np.ndarray) -> None:
+        """Reweight the kinds by how well each predicted ``position``, then update each."""
+        for i, f in enumerate(self._filters):
+            self._log_weights[i] += f.log_likelihood(phase, position)
+            f.update(phase, position)
+        self._log_weights -= self._log_weights.max()
+        weights = np.exp(self._log_weights)
+        self.posterior = weights / weights.sum()
+
+    def predict(self, phase: float) -> np.ndarray:
+        """The posterior mean world position (3,) at ``phase``: the kinds' predictions,
+        weighted by their posterior probabilities."""
+        return sum(w * f.predict(phase) for w, f in zip(self.posterior, self._filters, strict=True))

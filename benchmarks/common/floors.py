@@ -19,18 +19,24 @@ They are floors of the task, not policies: neither can be shipped or trained, an
 can run outside a benchmark.
 
 On an id whose movements are held-out members of a movement family (its default forward
-model records the family it was trained on), a third reference asks what the visible history
-allows, not what the plan says:
+model records the family it was trained on), two more references ask what the visible
+history allows, not what the plan says:
 
 - ``family_gaussian``: the same controller aimed at the next position predicted by the
   linear-Gaussian model of the family (:mod:`benchmarks.common.family_gaussian`), its
   statistics taken from the closed movements that the id's default forward model was trained
-  on (the same members), its observation noise the env's ``noise_std``. It updates on each
-  step where the env reports the ball visible, and knows the loop's duration and that each
-  episode starts at the curve's start, as a forward model run from the episode's first step
-  does. Its one privilege: it reads the visible ball's 3-D position (``info["ball_world"]``),
-  where a policy sees the ball's image; the family's movements lie in one plane up to the
-  presenter's noise, so the image and the head's pose hold the same up to that noise.
+  on (the same members), its observation noise the env's ``noise_std``.
+- ``family_kinds``: the same with one Gaussian per kind of curve (the family members among
+  those movements, grouped by :func:`~nao_observe_env.geometry.family.member_kind`), mixed
+  by their posterior probabilities.
+
+Both update on each step where the env reports the ball visible, and know the loop's
+duration and that each episode starts at the curve's start, as a forward model run from the
+episode's first step does. Their one privilege: they read the visible ball's 3-D position
+(``info["ball_world"]``), where a policy sees the ball's image; the family's movements lie in
+one plane up to the presenter's noise, so the image and the head's pose hold the same up to
+that noise. Neither is a bound: a predictor that knew more of the family's make-up could do
+better still.
 """
 
 from __future__ import annotations
@@ -42,27 +48,34 @@ import gymnasium as gym
 import numpy as np
 
 from benchmarks.common.episodes import metrics, run_episode
-from benchmarks.common.family_gaussian import FamilyGaussian, GaussianFilter, loop_phase
+from benchmarks.common.family_gaussian import (
+    FamilyGaussian,
+    FamilyMixture,
+    GaussianFilter,
+    MixtureFilter,
+    loop_phase,
+)
 from benchmarks.common.rl_stats import iqm_ci
+from nao_observe_env.geometry.family import member_kind
 from nao_observe_env.geometry.gaze import camera_poses, project_uv
 from nao_observe_env.geometry.primitives import get_primitive, is_closed
 from nao_observe_env.policies.tracking import PController
 from nao_observe_env.wrappers.pretrained import find_forward_model, read_metadata
 
 __all__ = [
-    "FAMILY_REFERENCE",
+    "FAMILY_REFERENCES",
     "FLOORS",
     "AimAt",
     "AimAtFilter",
-    "family_prior",
+    "family_movements",
     "floors",
     "noise_free_paths",
 ]
 
 #: The privileged references (see the module's docstring).
 FLOORS: tuple[str, ...] = ("oracle_next", "oracle_curve")
-#: The history-only reference of a family id (see the module's docstring).
-FAMILY_REFERENCE = "family_gaussian"
+#: The history-only references of a family id (see the module's docstring).
+FAMILY_REFERENCES: tuple[str, ...] = ("family_gaussian", "family_kinds")
 #: Harmonics of :class:`~benchmarks.common.family_gaussian.FamilyGaussian`; 3 to 10 gave the
 #: same fill-in within 2 % on the long id's development episodes (seeds 20100-20139).
 FAMILY_HARMONICS = 6
@@ -123,7 +136,7 @@ class AimAtFilter(AimAt):
     :param gaussian: the filter, reset with each episode.
     """
 
-    def __init__(self, env: gym.Env, gaussian: GaussianFilter) -> None:
+    def __init__(self, env: gym.Env, gaussian: GaussianFilter | MixtureFilter) -> None:
         super().__init__(env, lambda e: e.unwrapped.plan.times)
         self._filter = gaussian
         self._loop_s = float(env.unwrapped.settings.schedule.loop_s)
@@ -142,19 +155,29 @@ class AimAtFilter(AimAt):
         )
 
 
-def family_prior(env: gym.Env) -> FamilyGaussian | None:
-    """The :class:`~benchmarks.common.family_gaussian.FamilyGaussian` of the closed movements
-    that ``env``'s default forward model was trained on, or ``None`` when that model was not
-    trained on a movement family (``metadata["data"]["family"]``) or ``env`` draws an open
-    movement."""
+def family_movements(env: gym.Env) -> list[str] | None:
+    """The closed movements that ``env``'s default forward model was trained on, or ``None``
+    when that model was not trained on a movement family (``metadata["data"]["family"]``) or
+    ``env`` draws an open movement."""
     settings = env.unwrapped.settings
     metadata = read_metadata(find_forward_model(settings))
     if not metadata.get("data", {}).get("family"):
         return None
     if not all(is_closed(get_primitive(name)) for name in settings.primitives):
         return None
-    trained = [p for p in metadata["env"]["primitives"] if is_closed(get_primitive(p))]
-    return FamilyGaussian.fit(trained, env.unwrapped.layout, harmonics=FAMILY_HARMONICS)
+    return [p for p in metadata["env"]["primitives"] if is_closed(get_primitive(p))]
+
+
+def _family_filters(env: gym.Env) -> dict[str, GaussianFilter | MixtureFilter]:
+    """The filters of :data:`FAMILY_REFERENCES` for ``env`` (none for an id without a family)."""
+    movements = family_movements(env)
+    if movements is None:
+        return {}
+    layout, sigma = env.unwrapped.layout, max(float(env.unwrapped.noise_std), 1e-4)
+    members = [m for m in movements if member_kind(m) is not None]
+    gaussian = FamilyGaussian.fit(movements, layout, harmonics=FAMILY_HARMONICS)
+    kinds = FamilyMixture.fit(members, member_kind, layout, harmonics=FAMILY_HARMONICS)
+    return {"family_gaussian": gaussian.filter(sigma), "family_kinds": kinds.filter(sigma)}
 
 
 def noise_free_paths(twin: gym.Env) -> Callable[[gym.Env], np.ndarray]:
@@ -188,8 +211,8 @@ def noise_free_paths(twin: gym.Env) -> Callable[[gym.Env], np.ndarray]:
 
 
 def floors(env_id: str, n: int, first_seed: int, **env_kwargs: Any) -> dict[str, dict[str, Any]]:
-    """Both references of :data:`FLOORS`, and :data:`FAMILY_REFERENCE` where
-    :func:`family_prior` has a family, on ``n`` seeded episodes of ``env_id`` (from
+    """Both references of :data:`FLOORS`, and those of :data:`FAMILY_REFERENCES` where
+    :func:`family_movements` finds a family, on ``n`` seeded episodes of ``env_id`` (from
     ``first_seed``): ``{name: {metric: mean over the episodes, "iqm": {...}, "ci95": {...}}}``
     with the metrics of :func:`benchmarks.common.episodes.metrics`, and their IQM and 95 %
     bootstrap interval over the episodes (:func:`benchmarks.common.rl_stats.iqm_ci`).
@@ -212,16 +235,17 @@ def floors(env_id: str, n: int, first_seed: int, **env_kwargs: Any) -> dict[str,
                 out[name] = _row([run_episode(controller, env, first_seed + i) for i in range(n)])
             finally:
                 env.close()
-        env = gym.make(f"nao_observe_env:{env_id}", **env_kwargs)
+        probe = gym.make(f"nao_observe_env:{env_id}", **env_kwargs)
         try:
-            prior = family_prior(env)
-            if prior is not None:
-                sigma = max(float(env.unwrapped.noise_std), 1e-4)
-                aimed = AimAtFilter(env, prior.filter(sigma))
-                episodes = [run_episode(controller, aimed, first_seed + i) for i in range(n)]
-                out[FAMILY_REFERENCE] = _row(episodes)
+            filters = _family_filters(probe)
         finally:
-            env.close()
+            probe.close()
+        for name, gaussian in filters.items():
+            env = AimAtFilter(gym.make(f"nao_observe_env:{env_id}", **env_kwargs), gaussian)
+            try:
+                out[name] = _row([run_episode(controller, env, first_seed + i) for i in range(n)])
+            finally:
+                env.close()
     finally:
         twin.close()
     return out

@@ -45,6 +45,7 @@ __all__ = [
     "figure_eight",
     "is_member_name",
     "member",
+    "member_kind",
     "member_names",
     "parse_member",
     "triangle",
@@ -142,7 +143,8 @@ def member(family: str, seed: int) -> Callable[[np.ndarray], np.ndarray]:
     """
     check_choice("family", family, FAMILIES)
     seed = check_int("seed", seed, 0)
-    kind = ("lissajous", "spline", "polygon")[seed % 3] if family == "mixed" else family
+    kind = member_kind(f"{family}-{seed}")
+    assert kind is not None
     rng = np.random.default_rng([seed, FAMILIES.index(family)])
     return _MAKERS[kind](rng)
 
@@ -162,6 +164,21 @@ def parse_member(name: str) -> tuple[str, int] | None:
     if match is None or match["family"] not in FAMILIES:
         return None
     return match["family"], int(match["seed"])
+
+
+def member_kind(name: str) -> str | None:
+    """The kind of curve a member is (``"lissajous"``, ``"spline"`` or ``"polygon"``; a
+    ``mixed`` member's kind is its seed's, see the module's table); ``None`` for a name that
+    is no family member.
+
+    >>> member_kind("mixed-7"), member_kind("polygon-2"), member_kind("square")
+    ('spline', 'polygon', None)
+    """
+    parsed = parse_member(name)
+    if parsed is None:
+        return None
+    family, seed = parsed
+    return ("lissajous", "spline", "polygon")[seed % 3] if family == "mixed" else family
 
 
 def is_member_name(name: str) -> bool:
