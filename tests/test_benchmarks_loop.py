@@ -220,12 +220,12 @@ def test_tracking_quick(tmp_path: Path) -> None:
         # the floors: a perfect model of the movement is beaten only by knowing the noise too
         # and, on the family id, what the visible history allows
         floors = part["floors"]
-        family = ["family_gaussian"] if env_id == "NaoObserveTrackingLong-v0" else []
+        family = ["family_gaussian", "family_kinds"] if env_id.endswith("Long-v0") else []
         assert list(floors) == ["oracle_next", "oracle_curve", *family]
         assert set(floors["oracle_curve"]["iqm"]) <= keys
         assert floors["oracle_next"]["hidden_deg"] < floors["oracle_curve"]["hidden_deg"]
-        if family:
-            assert floors["oracle_curve"]["hidden_deg"] < floors["family_gaussian"]["hidden_deg"]
+        for name in family:
+            assert floors["oracle_curve"]["hidden_deg"] < floors[name]["hidden_deg"]
     # what each id shows, and which forward model serves it
     short, long = (data["ids"][i] for i in ("NaoObserveTracking-v0", "NaoObserveTrackingLong-v0"))
     assert short["movements"] == ["cosine", "square"]
@@ -235,7 +235,8 @@ def test_tracking_quick(tmp_path: Path) -> None:
     text = (tmp_path / "tracking.md").read_text()
     assert "100 movements, `mixed-2000` to `mixed-2099`" in text
     assert text.count("| `oracle_curve` |") == 2 and "x what `oracle_curve` reaches" in text
-    assert text.count("| `family_gaussian` |") == 1 and "from the visible history (" in text
+    assert text.count("| `family_gaussian` |") == text.count("| `family_kinds` |") == 1
+    assert "From the visible history alone `family_" in text
     # the shipped memory baselines' sizes, each id's own (FRAME_STACKS)
     assert "Memory baselines: `ppo_stack`: K = 16;" in text
     assert "Memory baselines: `ppo_stack`: K = 8;" in text
