@@ -917,8 +917,12 @@ def _floor_text(part: dict[str, Any]) -> list[str]:
             text += (
                 f" From the visible history alone `{best_name}` reaches {seen:.2f} deg (the "
                 f"target is {target / seen:.2f}x that), with anticipation "
-                f"{family[best_name]['iqm']['anticipation']:.2f}: the visible history "
-                + ("holds enough for the hidden goal." if seen <= target else "falls short of it.")
+                f"{family[best_name]['iqm']['anticipation']:.2f}"
+                + (
+                    ": the visible history holds enough for the hidden goal."
+                    if seen <= target
+                    else ". It does not meet the goal either; it is not a bound."
+                )
             )
         lines += [text, ""]
     return lines

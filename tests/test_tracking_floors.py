@@ -88,6 +88,12 @@ def test_the_family_references_take_the_forward_model_s_own_closed_movements() -
         assert "cosine" in trained and "cosine" not in movements  # an open curve has no phase
         # the short id's forward model was trained on the paper's two movements, no family
         assert family_movements(short) is None
+        # and an env that no shipped model fits has none either
+        slow = gym.make(ID, vision="analytic", speed=1.5)
+        try:
+            assert family_movements(slow) is None
+        finally:
+            slow.close()
     finally:
         env.close(), short.close()
 

@@ -157,10 +157,13 @@ class AimAtFilter(AimAt):
 
 def family_movements(env: gym.Env) -> list[str] | None:
     """The closed movements that ``env``'s default forward model was trained on, or ``None``
-    when that model was not trained on a movement family (``metadata["data"]["family"]``) or
-    ``env`` draws an open movement."""
+    when no shipped forward model fits ``env``, that model was not trained on a movement
+    family (``metadata["data"]["family"]``), or ``env`` draws an open movement."""
     settings = env.unwrapped.settings
-    metadata = read_metadata(find_forward_model(settings))
+    try:
+        metadata = read_metadata(find_forward_model(settings))
+    except ValueError:  # no shipped model fits these settings: no family to take
+        return None
     if not metadata.get("data", {}).get("family"):
         return None
     if not all(is_closed(get_primitive(name)) for name in settings.primitives):
