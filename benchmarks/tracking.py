@@ -80,7 +80,7 @@ import numpy as np
 import torch
 
 from benchmarks.common.episodes import metrics, run_episode
-from benchmarks.common.floors import FAMILY_REFERENCES, floors
+from benchmarks.common.floors import FAMILY_PRIVILEGES, FAMILY_REFERENCES, floors
 from benchmarks.common.report import COUNTS, Report, machine_meta, md_table, plt, write_gif
 from benchmarks.common.rl_stats import iqm_ci
 from hpcommon.checks import check_choice
@@ -887,9 +887,10 @@ def _floor_text(part: dict[str, Any]) -> list[str]:
         "`oracle_curve`: a perfect model of the movement, blind to the noise"
         + (
             "; `family_gaussian`: at the next position that the linear-Gaussian model of the "
-            "forward model's training movements predicts from the visible ball alone, the "
-            "best linear predictor from the family's mean and covariance; `family_kinds`: the "
-            "same with one Gaussian per kind of curve, mixed by their posterior)"
+            "forward model's training movements predicts from the visible ball, a linear "
+            "predictor from the family's mean and covariance; `family_kinds`: the same with "
+            "one Gaussian per kind of curve, mixed by their posterior; both are given "
+            f"{FAMILY_PRIVILEGES})"
             if set(FAMILY_REFERENCES) & set(part["floors"])
             else ")"
         )
@@ -915,13 +916,13 @@ def _floor_text(part: dict[str, Any]) -> list[str]:
             best_name = min(family, key=lambda k: family[k]["iqm"]["hidden_deg"])
             seen = family[best_name]["iqm"]["hidden_deg"]
             text += (
-                f" From the visible history alone `{best_name}` reaches {seen:.2f} deg (the "
-                f"target is {target / seen:.2f}x that), with anticipation "
+                f" From the visible ball, `{best_name}` reaches {seen:.2f} deg "
+                f"(the target is {target / seen:.2f}x that), with anticipation "
                 f"{family[best_name]['iqm']['anticipation']:.2f}"
                 + (
                     ": the visible history holds enough for the hidden goal."
                     if seen <= target
-                    else ". It does not meet the goal either; it is not a bound."
+                    else ". It does not meet the goal; it is not a bound."
                 )
             )
         lines += [text, ""]

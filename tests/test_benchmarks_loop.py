@@ -236,7 +236,7 @@ def test_tracking_quick(tmp_path: Path) -> None:
     assert "100 movements, `mixed-2000` to `mixed-2099`" in text
     assert text.count("| `oracle_curve` |") == 2 and "x what `oracle_curve` reaches" in text
     assert text.count("| `family_gaussian` |") == text.count("| `family_kinds` |") == 1
-    assert "From the visible history alone `family_" in text
+    assert "From the visible ball, `family_" in text
     # the shipped memory baselines' sizes, each id's own (FRAME_STACKS)
     assert "Memory baselines: `ppo_stack`: K = 16;" in text
     assert "Memory baselines: `ppo_stack`: K = 8;" in text

@@ -74,19 +74,35 @@ def test_open_movements_and_single_movements_are_refused() -> None:
         FamilyGaussian.fit(["square"], LAYOUT)
     with pytest.raises(ValueError, match="sigma"):
         FamilyGaussian.fit(["square", "circle"], LAYOUT).filter(0.0)
+    with pytest.raises(ValueError, match=r"these have fewer: \{'polygon': \['mixed-2'\]\}"):
+        FamilyMixture.fit(member_names("mixed", 5), member_kind, LAYOUT)
+    with pytest.raises(ValueError, match="needs movements, got none"):
+        FamilyMixture.fit([], member_kind, LAYOUT)
 
 
-def test_the_likelihood_is_the_predictive_gaussian_s_density() -> None:
+def test_the_likelihood_is_the_posterior_predictive_density() -> None:
     prior = FamilyGaussian.fit(member_names("mixed", 12), LAYOUT, harmonics=1)
     f = prior.filter(sigma=0.01)
-    y = prior.design(0.3) @ prior.mean + np.array([0.0, 0.02, -0.01])
-    design = prior.design(0.3)
-    cov = design @ prior.cov @ design.T + 0.01**2 * np.eye(3)
-    r = y - design @ prior.mean
+    rng = np.random.default_rng(1)
+    seen = [(p, prior.design(p) @ prior.mean + rng.normal(0, 0.02, 3)) for p in (-2.0, 0.5, 2.5)]
+    for phase, y in seen:
+        f.update(phase, y)
+    # the batch posterior of the coefficients after those three looks, then its predictive
+    design = np.vstack([prior.design(p) for p, _ in seen])
+    inner = design @ prior.cov @ design.T + 0.01**2 * np.eye(9)
+    gain = prior.cov @ design.T @ np.linalg.inv(inner)
+    mean = prior.mean + gain @ (np.concatenate([y for _, y in seen]) - design @ prior.mean)
+    cov = prior.cov - gain @ design @ prior.cov
+    b = prior.design(0.3)
+    y = b @ mean + np.array([0.0, 0.02, -0.01])
+    pred_cov = b @ cov @ b.T + 0.01**2 * np.eye(3)
+    r = y - b @ mean
     want = -0.5 * (
-        r @ np.linalg.solve(cov, r) + np.linalg.slogdet(cov)[1] + 3 * math.log(2 * math.pi)
+        r @ np.linalg.solve(pred_cov, r)
+        + np.linalg.slogdet(pred_cov)[1]
+        + 3 * math.log(2 * math.pi)
     )
-    assert f.log_likelihood(0.3, y) == pytest.approx(want, rel=1e-9)
+    assert f.log_likelihood(0.3, y) == pytest.approx(want, rel=1e-6)
 
 
 def test_the_mixture_finds_the_kind_of_curve_it_is_shown() -> None:

@@ -15,7 +15,7 @@ from benchmarks.common.floors import (
     floors,
     noise_free_paths,
 )
-from nao_observe_env.geometry.primitives import get_primitive, is_closed
+from nao_observe_env.geometry.primitives import DEFAULT_REACH, get_primitive, is_closed
 from nao_observe_env.wrappers.pretrained import find_forward_model, read_metadata
 
 ID = "nao_observe_env:NaoObserveTracking-v0"
@@ -79,54 +79,74 @@ def test_the_floors_are_ordered_and_bootstrapped_over_the_episodes() -> None:
 
 def test_the_family_references_take_the_forward_model_s_own_closed_movements() -> None:
     env = gym.make(LONG, vision="analytic")
-    short = gym.make(ID, vision="analytic")
     try:
         movements = family_movements(env)
         trained = read_metadata(find_forward_model(env.unwrapped.settings))["env"]["primitives"]
         assert movements == [p for p in trained if is_closed(get_primitive(p))]
         assert len(movements) > 90 and "square" in movements  # the square and 96 members
         assert "cosine" in trained and "cosine" not in movements  # an open curve has no phase
-        # the short id's forward model was trained on the paper's two movements, no family
-        assert family_movements(short) is None
-        # and an env that no shipped model fits has none either
-        slow = gym.make(ID, vision="analytic", speed=1.5)
-        try:
-            assert family_movements(slow) is None
-        finally:
-            slow.close()
     finally:
-        env.close(), short.close()
+        env.close()
+
+
+@pytest.mark.parametrize(
+    ("env_id", "kwargs"),
+    [
+        (ID, {"primitives": ("square",)}),  # closed, but its model knows no family
+        (ID, {"primitives": ("square", "circle")}),  # no family members
+        (ID, {"speed": 1.5}),  # no shipped model fits
+        (LONG, {"timing": "paper", "speed": 1.0}),  # a family model fits, but moves and holds
+    ],
+)
+def test_where_the_family_references_do_not_apply(env_id: str, kwargs: dict) -> None:
+    env = gym.make(env_id, vision="analytic", **kwargs)
+    try:
+        assert family_movements(env) is None
+    finally:
+        env.close()
 
 
 class _Spy:
-    """A filter that counts what it is shown and predicts a fixed point."""
+    """A filter that records what it is shown and predicts a fixed point."""
 
     def __init__(self) -> None:
-        self.seen: list[int] = []
+        self.seen: list[tuple[float, np.ndarray]] = []
         self.resets = 0
 
     def reset(self) -> None:
         self.resets += 1
 
     def update(self, phase: float, position: np.ndarray) -> None:
-        self.seen.append(len(self.seen))
+        self.seen.append((phase, position))
 
     def predict(self, phase: float) -> np.ndarray:
         return np.array([0.5, 0.0, 0.45])
 
 
-def test_the_filter_is_shown_the_ball_only_where_the_env_reports_it_visible() -> None:
+def test_the_filter_is_shown_the_visible_ball_at_its_curve_phase() -> None:
     spy = _Spy()
-    env = AimAtFilter(gym.make(LONG, vision="analytic"), spy)  # type: ignore[arg-type]
+    env = AimAtFilter(gym.make(LONG, vision="analytic", noise_std=0.0), spy)
     try:
         _, info = env.reset(seed=20_100)
+        shown = [info["ball_world"]] if info["visible"] else []
         visible = [info["visible"]]
         while True:
             _, _, terminated, truncated, info = env.step(np.zeros(2, dtype=np.float32))
             visible.append(info["visible"])
+            if info["visible"]:
+                shown.append(info["ball_world"])
             if terminated or truncated:
                 break
         assert spy.resets == 1 and 0 < len(spy.seen) == sum(visible) < len(visible)
+        np.testing.assert_array_equal([p for _, p in spy.seen], shown)
+        # without noise the curve at the phase it is given is where the ball is
+        plan = env.unwrapped.plan
+        curve = get_primitive(plan.primitive)
+        for phase, position in spy.seen:
+            world = env.unwrapped.layout.presenter_to_world(
+                DEFAULT_REACH.apply(curve(np.array([phase])))
+            )[0]
+            np.testing.assert_allclose(world, position, atol=1e-9)
     finally:
         env.close()
 

@@ -17,8 +17,10 @@ observation ``y`` at phase ``phi`` adds
     Lambda += B^T B / sigma^2,    eta += B^T y / sigma^2,    c_hat = Lambda^-1 eta,
 
 from ``Lambda = S^-1``, ``eta = S^-1 mu``, and predicts ``B(phi) c_hat`` for any phase, seen
-or not. It is the linear least-mean-squares estimator of a movement of the family from what
-was seen of it: the best linear predictor from the family's mean and covariance.
+or not. Under that (assumed white) noise it is the linear least-mean-squares estimator of a
+movement of the family from what was seen of it: the best linear predictor from the family's
+mean and covariance. The presenter's real noise is correlated over a knot of the movement, so
+on the env it is a strong linear predictor rather than the best one.
 
 A family made of several kinds of curve (the ``mixed`` family's Lissajous curves, splines
 and polygons) is closer to a mixture of such Gaussians than to one. :class:`FamilyMixture`
@@ -37,7 +39,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, Protocol
 
 import numpy as np
 
@@ -51,6 +53,7 @@ from nao_observe_env.geometry.primitives import (
 )
 
 __all__ = [
+    "FamilyFilter",
     "FamilyGaussian",
     "FamilyMixture",
     "GaussianFilter",
@@ -77,7 +80,15 @@ def loop_phase(times: np.ndarray | float, loop_s: float) -> np.ndarray:
     return -math.pi + 2 * math.pi * ((np.asarray(times, dtype=float) / loop_s) % 1.0)
 
 
-@dataclass(frozen=True)
+class FamilyFilter(Protocol):
+    """What :class:`GaussianFilter` and :class:`MixtureFilter` both do."""
+
+    def reset(self) -> None: ...
+    def update(self, phase: float, position: np.ndarray) -> None: ...
+    def predict(self, phase: float) -> np.ndarray: ...
+
+
+@dataclass(frozen=True, eq=False)
 class FamilyGaussian:
     """A Gaussian over the Fourier coefficients of a family's movements (world frame, m).
 
@@ -107,13 +118,15 @@ class FamilyGaussian:
         world.
 
         :param jitter: added to the covariance's diagonal (m^2), so that a family with fewer
-            movements than coefficients still has an invertible prior.
+            movements than coefficients still has an invertible prior. So small a variance
+            (against a noise of millimetres) keeps such a prior in the span of its movements.
         :raises ValueError: for fewer than two movements or an open one (an open curve sweeps
             back on every second loop, so its position is not a function of the phase).
         """
         names = list(primitives)
         if len(names) < 2:
             raise ValueError(f"a family's statistics need at least 2 movements, got {names!r}")
+        check_positive("jitter", jitter)
         grid = np.linspace(-math.pi, math.pi, _GRID, endpoint=False)
         rows = fourier_rows(grid, harmonics)
         coefficients = []
@@ -128,7 +141,7 @@ class FamilyGaussian:
             c, *_ = np.linalg.lstsq(rows, world, rcond=None)  # (2H + 1, 3)
             coefficients.append(c.T.ravel())
         stack = np.array(coefficients)
-        cov = np.cov(stack.T) + check_positive("jitter", jitter) * np.eye(stack.shape[1])
+        cov = np.cov(stack.T) + jitter * np.eye(stack.shape[1])
         return cls(stack.mean(axis=0), cov, harmonics, len(names))
 
     def design(self, phase: float) -> np.ndarray:
@@ -154,7 +167,7 @@ class GaussianFilter:
 
     def __init__(self, prior: FamilyGaussian, sigma: float) -> None:
         self.prior = prior
-        self.sigma = float(sigma)
+        self.sigma = check_positive("sigma", sigma)
         self._prior_precision = np.linalg.inv(prior.cov)
         self.reset()
 
@@ -186,7 +199,7 @@ class GaussianFilter:
         return -0.5 * (mahalanobis + logdet + 3 * math.log(2 * math.pi))
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class FamilyMixture:
     """One :class:`FamilyGaussian` per kind of curve, with prior weights.
 
@@ -210,11 +223,16 @@ class FamilyMixture:
         """:meth:`FamilyGaussian.fit` on the movements of each kind (``kind_of(name)``).
 
         :param kwargs: go to :meth:`FamilyGaussian.fit` for each kind.
-        :raises ValueError: for a kind with fewer than two movements (from the fit).
+        :raises ValueError: for no movements, or a kind with fewer than two.
         """
         groups: dict[str, list[str]] = {}
         for name in primitives:
             groups.setdefault(kind_of(name), []).append(name)
+        if not groups:
+            raise ValueError("a family mixture needs movements, got none")
+        small = {k: v for k, v in groups.items() if len(v) < 2}
+        if small:
+            raise ValueError(f"every kind needs at least 2 movements; these have fewer: {small!r}")
         kinds = tuple(sorted(groups))
         components = tuple(FamilyGaussian.fit(groups[k], layout, **kwargs) for k in kinds)
         counts = np.array([len(groups[k]) for k in kinds], dtype=float)
@@ -233,7 +251,7 @@ class MixtureFilter:
 
     def __init__(self, prior: FamilyMixture, sigma: float) -> None:
         self.prior = prior
-        self._filters = [c.filter(sigma) for c in prior.components]
+        self._filters = [c.filter(check_positive("sigma", sigma)) for c in prior.components]
         self.reset()
 
     def reset(self) -> None:

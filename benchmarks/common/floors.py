@@ -18,25 +18,26 @@ PController`), aimed at a known next position instead of a predicted one:
 They are floors of the task, not policies: neither can be shipped or trained, and neither
 can run outside a benchmark.
 
-On an id whose movements are held-out members of a movement family (its default forward
-model records the family it was trained on), two more references ask what the visible
-history allows, not what the plan says:
+On an id whose movements are held-out members of a movement family, in the smooth timing
+(its default forward model records the family it was trained on), two more references ask
+what the visible history allows, not what the plan says:
 
 - ``family_gaussian``: the same controller aimed at the next position predicted by the
   linear-Gaussian model of the family (:mod:`benchmarks.common.family_gaussian`), its
   statistics taken from the closed movements that the id's default forward model was trained
-  on (the same members), its observation noise the env's ``noise_std``.
+  on (the same members).
 - ``family_kinds``: the same with one Gaussian per kind of curve (the family members among
   those movements, grouped by :func:`~nao_observe_env.geometry.family.member_kind`), mixed
   by their posterior probabilities.
 
-Both update on each step where the env reports the ball visible, and know the loop's
-duration and that each episode starts at the curve's start, as a forward model run from the
-episode's first step does. Their one privilege: they read the visible ball's 3-D position
-(``info["ball_world"]``), where a policy sees the ball's image; the family's movements lie in
-one plane up to the presenter's noise, so the image and the head's pose hold the same up to
-that noise. Neither is a bound: a predictor that knew more of the family's make-up could do
-better still.
+What they are given (:data:`FAMILY_PRIVILEGES`), beyond what a policy sees: the visible
+ball's 3-D position (``info["ball_world"]``) where a policy sees its image (the family's
+movements lie in one plane, up to the presenter's noise, so the image and the head's pose
+hold nearly the same); the env's own ``info["visible"]`` flag, whatever its vision; the
+time since the episode started and the loop's duration (a forward model run from the
+episode's first step counts its steps, and was trained at the same speed); and the
+presenter's ``noise_std`` as their observation noise. Neither is a bound: a predictor that
+knew more of the family's make-up could do better still.
 """
 
 from __future__ import annotations
@@ -49,10 +50,9 @@ import numpy as np
 
 from benchmarks.common.episodes import metrics, run_episode
 from benchmarks.common.family_gaussian import (
+    FamilyFilter,
     FamilyGaussian,
     FamilyMixture,
-    GaussianFilter,
-    MixtureFilter,
     loop_phase,
 )
 from benchmarks.common.rl_stats import iqm_ci
@@ -76,6 +76,11 @@ __all__ = [
 FLOORS: tuple[str, ...] = ("oracle_next", "oracle_curve")
 #: The history-only references of a family id (see the module's docstring).
 FAMILY_REFERENCES: tuple[str, ...] = ("family_gaussian", "family_kinds")
+#: What the family references are given that a policy's observation does not hold.
+FAMILY_PRIVILEGES = (
+    "the visible ball's 3-D position instead of its image, the env's visibility flag, the "
+    "time since the episode started, and the presenter's noise std"
+)
 #: Harmonics of :class:`~benchmarks.common.family_gaussian.FamilyGaussian`; 3 to 10 gave the
 #: same fill-in within 2 % on the long id's development episodes (seeds 20100-20139).
 FAMILY_HARMONICS = 6
@@ -132,46 +137,50 @@ class AimAtFilter(AimAt):
     the next step (the loop phase from the step's time, see
     :func:`~benchmarks.common.family_gaussian.loop_phase`).
 
-    :param env: a plain tracking env whose movements are closed.
+    :param env: a plain tracking env whose movements are closed, in the smooth timing.
     :param gaussian: the filter, reset with each episode.
     """
 
-    def __init__(self, env: gym.Env, gaussian: GaussianFilter | MixtureFilter) -> None:
-        super().__init__(env, lambda e: e.unwrapped.plan.times)
+    def __init__(self, env: gym.Env, gaussian: FamilyFilter) -> None:
+        super().__init__(env, lambda e: np.zeros((1, 3)))  # the target comes from the filter
         self._filter = gaussian
         self._loop_s = float(env.unwrapped.settings.schedule.loop_s)
+        self._times = np.zeros(1)
 
     def reset(self, **kwargs: Any) -> tuple[np.ndarray, dict[str, Any]]:
         self._filter.reset()
+        self._times = np.asarray(self.env.unwrapped.settings.schedule.times(), dtype=float)
         return super().reset(**kwargs)
 
+    def _phase(self, k: int) -> float:
+        return float(loop_phase(self._times[min(k, len(self._times) - 1)], self._loop_s))
+
     def _target(self, info: Mapping[str, Any]) -> np.ndarray:
-        times = self._path  # this episode's step times
         k = int(info["step"])
         if info["visible"]:
-            self._filter.update(float(loop_phase(times[k], self._loop_s)), info["ball_world"])
-        return self._filter.predict(
-            float(loop_phase(times[min(k + 1, len(times) - 1)], self._loop_s))
-        )
+            self._filter.update(self._phase(k), np.asarray(info["ball_world"], dtype=float))
+        return self._filter.predict(self._phase(k + 1))
 
 
 def family_movements(env: gym.Env) -> list[str] | None:
     """The closed movements that ``env``'s default forward model was trained on, or ``None``
-    when no shipped forward model fits ``env``, that model was not trained on a movement
-    family (``metadata["data"]["family"]``), or ``env`` draws an open movement."""
+    where the family references do not apply: ``env``'s movements are not all family members
+    or its timing is not ``"smooth"`` (the references need the position to be a function of
+    the loop phase), no shipped forward model fits ``env``, or that model was not trained on
+    a movement family (``metadata["data"]["family"]``)."""
     settings = env.unwrapped.settings
+    if settings.timing != "smooth" or any(member_kind(p) is None for p in settings.primitives):
+        return None
     try:
         metadata = read_metadata(find_forward_model(settings))
     except ValueError:  # no shipped model fits these settings: no family to take
         return None
     if not metadata.get("data", {}).get("family"):
         return None
-    if not all(is_closed(get_primitive(name)) for name in settings.primitives):
-        return None
     return [p for p in metadata["env"]["primitives"] if is_closed(get_primitive(p))]
 
 
-def _family_filters(env: gym.Env) -> dict[str, GaussianFilter | MixtureFilter]:
+def _family_filters(env: gym.Env) -> dict[str, FamilyFilter]:
     """The filters of :data:`FAMILY_REFERENCES` for ``env`` (none for an id without a family)."""
     movements = family_movements(env)
     if movements is None:

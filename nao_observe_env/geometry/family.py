@@ -143,10 +143,8 @@ def member(family: str, seed: int) -> Callable[[np.ndarray], np.ndarray]:
     """
     check_choice("family", family, FAMILIES)
     seed = check_int("seed", seed, 0)
-    kind = member_kind(f"{family}-{seed}")
-    assert kind is not None
     rng = np.random.default_rng([seed, FAMILIES.index(family)])
-    return _MAKERS[kind](rng)
+    return _MAKERS[_kind(family, seed)](rng)
 
 
 def member_names(family: str, n: int, *, use: str = "train") -> tuple[str, ...]:
@@ -175,9 +173,10 @@ def member_kind(name: str) -> str | None:
     ('spline', 'polygon', None)
     """
     parsed = parse_member(name)
-    if parsed is None:
-        return None
-    family, seed = parsed
+    return None if parsed is None else _kind(*parsed)
+
+
+def _kind(family: str, seed: int) -> str:
     return ("lissajous", "spline", "polygon")[seed % 3] if family == "mixed" else family
 
 
