@@ -63,6 +63,7 @@ from nao_observe_env.policies.tracking import PController
 from nao_observe_env.wrappers.pretrained import find_forward_model, read_metadata
 
 __all__ = [
+    "FAMILY_PRIVILEGES",
     "FAMILY_REFERENCES",
     "FLOORS",
     "AimAt",
