@@ -82,7 +82,7 @@ import torch
 from benchmarks.common.episodes import metrics, run_episode
 from benchmarks.common.floors import FAMILY_PRIVILEGES, FAMILY_REFERENCES, floors
 from benchmarks.common.report import COUNTS, Report, machine_meta, md_table, plt, write_gif
-from benchmarks.common.rl_stats import iqm_ci
+from benchmarks.common.rl_stats import iqm_table
 from hpcommon.checks import check_choice
 from hpcommon.files import atomic_write_bytes
 from hpcommon.options import command_line, command_parser
@@ -227,11 +227,7 @@ def _summary(name: str, entries: list[dict[str, Any]], per_seed: list[list[dict]
             seeds[-1]["learning_curve"] = {k: curve[k] for k in ("timesteps", "hidden_deg")}
     pooled = metrics([ep for episodes in per_seed for ep in episodes])
     each = [[metrics([ep]) for ep in episodes] for episodes in per_seed]  # once per episode
-    scores = {key: np.array([[m[key] for m in row] for row in each]) for key in METRICS}
-    iqm, ci = {}, {}
-    for key, matrix in scores.items():
-        point, (lo, hi) = iqm_ci(matrix)
-        iqm[key], ci[key] = point, [lo, hi]
+    iqm, ci = iqm_table({key: np.array([[m[key] for m in row] for row in each]) for key in METRICS})
     order = np.argsort([s["hidden_deg"] for s in seeds], kind="stable")
     median = int(order[(len(order) - 1) // 2])
     return {

@@ -11,11 +11,10 @@ from benchmarks.common.family_gaussian import (
     FamilyGaussian,
     FamilyMixture,
     fourier_rows,
-    loop_phase,
 )
 from nao_observe_env.geometry.family import member_kind, member_names
 from nao_observe_env.geometry.layout import SceneLayout
-from nao_observe_env.geometry.primitives import DEFAULT_REACH, get_primitive
+from nao_observe_env.geometry.primitives import DEFAULT_REACH, curve_parameter, get_primitive
 
 LAYOUT = SceneLayout()
 
@@ -27,7 +26,8 @@ def test_fourier_rows_are_the_literal_series() -> None:
     )  # 1, cos phi, cos 2 phi, sin phi, sin 2 phi
     # the phase of a closed curve as sample_path draws it: -pi at the start of every loop
     np.testing.assert_allclose(
-        loop_phase(np.array([0.0, 1.0, 4.0, 6.0]), 4.0), [-math.pi, -math.pi / 2, -math.pi, 0.0]
+        curve_parameter(np.array([0.0, 1.0, 4.0, 6.0]), 4.0),
+        [-math.pi, -math.pi / 2, -math.pi, 0.0],
     )
 
 

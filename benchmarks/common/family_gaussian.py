@@ -59,7 +59,6 @@ __all__ = [
     "GaussianFilter",
     "MixtureFilter",
     "fourier_rows",
-    "loop_phase",
 ]
 
 #: Phases per loop at which each movement is sampled for its least-squares coefficients.
@@ -71,13 +70,6 @@ def fourier_rows(phase: np.ndarray | float, harmonics: int) -> np.ndarray:
     k = np.arange(1, check_int("harmonics", harmonics, 0) + 1)
     kt = np.multiply.outer(np.atleast_1d(np.asarray(phase, dtype=float)), k)
     return np.concatenate([np.ones((kt.shape[0], 1)), np.cos(kt), np.sin(kt)], axis=1)
-
-
-def loop_phase(times: np.ndarray | float, loop_s: float) -> np.ndarray:
-    """The curve parameter of a closed movement at ``times`` (s): ``-pi + 2 pi (t / loop_s
-    mod 1)``, as :func:`~nao_observe_env.geometry.primitives.sample_path` draws it."""
-    loop_s = check_positive("loop_s", loop_s)
-    return -math.pi + 2 * math.pi * ((np.asarray(times, dtype=float) / loop_s) % 1.0)
 
 
 class FamilyFilter(Protocol):

@@ -53,12 +53,11 @@ from benchmarks.common.family_gaussian import (
     FamilyFilter,
     FamilyGaussian,
     FamilyMixture,
-    loop_phase,
 )
-from benchmarks.common.rl_stats import iqm_ci
+from benchmarks.common.rl_stats import iqm_table
 from nao_observe_env.geometry.family import member_kind
 from nao_observe_env.geometry.gaze import camera_poses, project_uv
-from nao_observe_env.geometry.primitives import get_primitive, is_closed
+from nao_observe_env.geometry.primitives import curve_parameter, get_primitive, is_closed
 from nao_observe_env.policies.tracking import PController
 from nao_observe_env.wrappers.pretrained import find_forward_model, read_metadata
 
@@ -92,7 +91,43 @@ FAMILY_HARMONICS = 6
 _TWIN_TOLERANCE = 5.0
 
 
-class AimAt(gym.Wrapper):
+class _Aimed(gym.Wrapper):
+    """A tracking env whose observation shows the ball, in the first colour layer, at a
+    target the subclass gives for the next step (in the present camera); every other entry
+    is zero. Subclasses give :meth:`_begin` (after each reset) and :meth:`_target`."""
+
+    def __init__(self, env: gym.Env) -> None:
+        super().__init__(env)
+        self._k = len(env.unwrapped.colours)
+
+    def reset(self, **kwargs: Any) -> tuple[np.ndarray, dict[str, Any]]:
+        obs, info = self.env.reset(**kwargs)
+        self._begin()
+        return self._aimed(obs, info), info
+
+    def step(self, action: Any) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
+        obs, reward, terminated, truncated, info = self.env.step(action)
+        return self._aimed(obs, info), reward, terminated, truncated, info
+
+    def _begin(self) -> None:
+        """A new episode has just been reset."""
+
+    def _target(self, info: Mapping[str, Any]) -> np.ndarray:
+        """The world position (3,) to aim at, for the step after ``info["step"]``."""
+        raise NotImplementedError
+
+    def _aimed(self, obs: np.ndarray, info: Mapping[str, Any]) -> np.ndarray:
+        target = self._target(info)
+        rotation, position = camera_poses(
+            np.asarray(info["head"], dtype=float), self.env.unwrapped.layout
+        )
+        out = np.zeros_like(obs)
+        out[0:2] = project_uv(target, rotation, position)
+        out[2 * self._k] = 1.0
+        return out
+
+
+class AimAt(_Aimed):
     """Replaces a tracking env's observation with one in which the ball is seen, in the first
     colour layer, where a given path puts it at the next step (in the present camera); every
     other entry is zero.
@@ -106,61 +141,39 @@ class AimAt(gym.Wrapper):
         super().__init__(env)
         self._path_of = path
         self._path = np.zeros((1, 3))
-        self._k = len(env.unwrapped.colours)
 
-    def reset(self, **kwargs: Any) -> tuple[np.ndarray, dict[str, Any]]:
-        obs, info = self.env.reset(**kwargs)
+    def _begin(self) -> None:
         self._path = np.asarray(self._path_of(self.env), dtype=float)
-        return self._aimed(obs, info), info
-
-    def step(self, action: Any) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
-        obs, reward, terminated, truncated, info = self.env.step(action)
-        return self._aimed(obs, info), reward, terminated, truncated, info
 
     def _target(self, info: Mapping[str, Any]) -> np.ndarray:
-        """The world position (3,) to aim at, for the step after ``info["step"]``."""
         return self._path[min(int(info["step"]) + 1, len(self._path) - 1)]
 
-    def _aimed(self, obs: np.ndarray, info: Mapping[str, Any]) -> np.ndarray:
-        target = self._target(info)
-        rotation, position = camera_poses(
-            np.asarray(info["head"], dtype=float), self.env.unwrapped.layout
-        )
-        out = np.zeros_like(obs)
-        out[0:2] = project_uv(target, rotation, position)
-        out[2 * self._k] = 1.0
-        return out
 
-
-class AimAtFilter(AimAt):
+class AimAtFilter(_Aimed):
     """:class:`AimAt` with the target predicted online: ``gaussian`` takes in the ball's world
     position at every step where the env reports it visible and aims at its prediction for
-    the next step (the loop phase from the step's time, see
-    :func:`~benchmarks.common.family_gaussian.loop_phase`).
+    the next step (the curve parameter from the step's time, see
+    :func:`~nao_observe_env.geometry.primitives.curve_parameter`).
 
     :param env: a plain tracking env whose movements are closed, in the smooth timing.
     :param gaussian: the filter, reset with each episode.
     """
 
     def __init__(self, env: gym.Env, gaussian: FamilyFilter) -> None:
-        super().__init__(env, lambda e: np.zeros((1, 3)))  # the target comes from the filter
+        super().__init__(env)
         self._filter = gaussian
-        self._loop_s = float(env.unwrapped.settings.schedule.loop_s)
-        self._times = np.zeros(1)
+        schedule = env.unwrapped.settings.schedule
+        # the curve parameter of every step of an episode (the schedule fixes them)
+        self._phases = curve_parameter(schedule.times(), schedule.loop_s)
 
-    def reset(self, **kwargs: Any) -> tuple[np.ndarray, dict[str, Any]]:
+    def _begin(self) -> None:
         self._filter.reset()
-        self._times = np.asarray(self.env.unwrapped.settings.schedule.times(), dtype=float)
-        return super().reset(**kwargs)
-
-    def _phase(self, k: int) -> float:
-        return float(loop_phase(self._times[min(k, len(self._times) - 1)], self._loop_s))
 
     def _target(self, info: Mapping[str, Any]) -> np.ndarray:
         k = int(info["step"])
         if info["visible"]:
-            self._filter.update(self._phase(k), np.asarray(info["ball_world"], dtype=float))
-        return self._filter.predict(self._phase(k + 1))
+            self._filter.update(float(self._phases[k]), np.asarray(info["ball_world"], float))
+        return self._filter.predict(float(self._phases[min(k + 1, len(self._phases) - 1)]))
 
 
 def family_movements(env: gym.Env) -> list[str] | None:
@@ -234,46 +247,32 @@ def floors(env_id: str, n: int, first_seed: int, **env_kwargs: Any) -> dict[str,
         references do not look at the image).
     """
     env_kwargs.setdefault("vision", "analytic")
+    env = gym.make(f"nao_observe_env:{env_id}", **env_kwargs)
     twin = gym.make(f"nao_observe_env:{env_id}", **{**env_kwargs, "noise_std": 0.0})
-    paths: dict[str, Callable[[gym.Env], np.ndarray]] = {
-        "oracle_next": lambda env: env.unwrapped.plan.ball,
-        "oracle_curve": noise_free_paths(twin),
-    }
     controller = PController("centroid")
-    out: dict[str, dict[str, Any]] = {}
     try:
-        for name in FLOORS:
-            env = AimAt(gym.make(f"nao_observe_env:{env_id}", **env_kwargs), paths[name])
-            try:
-                out[name] = _row([run_episode(controller, env, first_seed + i) for i in range(n)])
-            finally:
-                env.close()
-        probe = gym.make(f"nao_observe_env:{env_id}", **env_kwargs)
-        try:
-            filters = _family_filters(probe)
-        finally:
-            probe.close()
-        for name, gaussian in filters.items():
-            env = AimAtFilter(gym.make(f"nao_observe_env:{env_id}", **env_kwargs), gaussian)
-            try:
-                out[name] = _row([run_episode(controller, env, first_seed + i) for i in range(n)])
-            finally:
-                env.close()
+        # every reference wraps the same env: each episode is reset on its own seed
+        aimed: dict[str, _Aimed] = {
+            "oracle_next": AimAt(env, lambda e: e.unwrapped.plan.ball),
+            "oracle_curve": AimAt(env, noise_free_paths(twin)),
+        }
+        aimed |= {name: AimAtFilter(env, f) for name, f in _family_filters(env).items()}
+        return {
+            name: _row([run_episode(controller, wrapper, first_seed + i) for i in range(n)])
+            for name, wrapper in aimed.items()
+        }
     finally:
+        env.close()
         twin.close()
-    return out
 
 
 def _row(episodes: list[dict[str, np.ndarray]]) -> dict[str, Any]:
     """The metrics over ``episodes``, with each one's IQM and 95 % interval over them."""
     row: dict[str, Any] = dict(metrics(episodes))
     per_episode = [metrics([ep]) for ep in episodes]
-    iqm, ci95 = {}, {}
-    for key in list(row):
-        scores = np.array([m[key] for m in per_episode], dtype=float)
-        scores = scores[np.isfinite(scores)]
-        if scores.size:
-            # the episodes resampled (no seeds to stratify over: each is one "run")
-            iqm[key], (lo, hi) = iqm_ci(scores[:, None])
-            ci95[key] = [lo, hi]
+    scores = {key: np.array([m[key] for m in per_episode], dtype=float) for key in row}
+    # the episodes resampled (no seeds to stratify over: each is one "run")
+    iqm, ci95 = iqm_table(
+        {k: v[np.isfinite(v)][:, None] for k, v in scores.items() if np.isfinite(v).any()}
+    )
     return {**row, "iqm": iqm, "ci95": ci95}

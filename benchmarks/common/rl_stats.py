@@ -19,9 +19,11 @@ rliable's bootstrap (``random_state`` must be an array); the method is a dozen l
 
 from __future__ import annotations
 
+from collections.abc import Mapping
+
 import numpy as np
 
-__all__ = ["BOOTSTRAP_REPS", "iqm", "iqm_ci", "trim_mean"]
+__all__ = ["BOOTSTRAP_REPS", "iqm", "iqm_ci", "iqm_table", "trim_mean"]
 
 #: Bootstrap resamples of :func:`iqm_ci`.
 BOOTSTRAP_REPS = 2000
@@ -67,3 +69,15 @@ def iqm_ci(
     stats = stats[np.isfinite(stats)]
     lo, hi = np.percentile(stats, [2.5, 97.5]) if stats.size else (np.nan, np.nan)
     return iqm(matrix), (float(lo), float(hi))
+
+
+def iqm_table(
+    scores: Mapping[str, np.ndarray],
+) -> tuple[dict[str, float], dict[str, list[float]]]:
+    """:func:`iqm_ci` of each metric's (seeds, episodes) matrix: ``({metric: IQM},
+    {metric: [lo, hi]})``, as a result row of the tracking report holds them."""
+    points, intervals = {}, {}
+    for key, matrix in scores.items():
+        points[key], (lo, hi) = iqm_ci(matrix)
+        intervals[key] = [lo, hi]
+    return points, intervals

@@ -38,6 +38,7 @@ __all__ = [
     "Schedule",
     "circle",
     "cosine",
+    "curve_parameter",
     "get_primitive",
     "is_closed",
     "loop_duration",
@@ -246,6 +247,20 @@ def _loop_phase(loops_done: np.ndarray, closed: bool) -> np.ndarray:
     return 1.0 - np.abs(loops_done % 2.0 - 1.0)
 
 
+def curve_parameter(times: np.ndarray | float, loop_s: float, *, closed: bool = True) -> np.ndarray:
+    """The curve parameter ``t`` in [-pi, pi] that the smooth timing puts the ball at, at
+    ``times`` (s) into an episode with loops of ``loop_s`` seconds (:func:`sample_path`):
+    ``-pi + 2 pi`` times the phase along the curve, which wraps for a closed curve and sweeps
+    back on every second loop for an open one.
+
+    >>> curve_parameter(np.array([0.0, 4.0, 8.0]), 16.0).tolist()
+    [-3.141592653589793, -1.5707963267948966, 0.0]
+    """
+    loop_s = check_positive("loop_s", loop_s)
+    loops_done = np.asarray(times, dtype=float) / loop_s
+    return -math.pi + 2 * math.pi * _loop_phase(loops_done, closed)
+
+
 def minimum_jerk(s: np.ndarray) -> np.ndarray:
     """Minimum-jerk blend ``10 s^3 - 15 s^4 + 6 s^5`` of a phase clipped to [0, 1]."""
     s = np.clip(s, 0.0, 1.0)
@@ -374,7 +389,7 @@ def sample_path(
         knot_s = loop_s / n_waypoints
         k = np.floor(times / knot_s).astype(int)
         blend = minimum_jerk((times - k * knot_s) / knot_s)[:, None]
-        pos = prim(-math.pi + 2 * math.pi * _loop_phase(times / loop_s, is_closed(prim)))
+        pos = prim(curve_parameter(times, loop_s, closed=is_closed(prim)))
     if reach is not None:
         pos = reach.apply(pos)
     if noise_std > 0:
