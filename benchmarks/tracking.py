@@ -885,8 +885,9 @@ def _floor_text(part: dict[str, Any]) -> list[str]:
             "; `family_gaussian`: at the next position that the linear-Gaussian model of the "
             "forward model's training movements predicts from the visible ball, a linear "
             "predictor from the family's mean and covariance; `family_kinds`: the same with "
-            "one Gaussian per kind of curve, mixed by their posterior; both are given "
-            f"{FAMILY_PRIVILEGES})"
+            "one Gaussian per kind of curve, mixed by their posterior; both see the ball as a "
+            "policy does, in the image and the head's pose, are not told where in its loop the "
+            f"movement is, and are given {FAMILY_PRIVILEGES})"
             if set(FAMILY_REFERENCES) & set(part["floors"])
             else ")"
         )

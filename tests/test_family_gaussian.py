@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 from benchmarks.common.family_gaussian import (
+    FamilyFilter,
     FamilyGaussian,
     FamilyMixture,
     fourier_rows,
@@ -121,3 +122,75 @@ def test_the_mixture_finds_the_kind_of_curve_it_is_shown() -> None:
             )
         assert mixture.kinds[int(np.argmax(f.posterior))] == member_kind(name)
         assert f.posterior.max() > 0.9
+
+
+def _world(name: str, phases: np.ndarray) -> np.ndarray:
+    return LAYOUT.presenter_to_world(DEFAULT_REACH.apply(get_primitive(name)(phases)))
+
+
+def test_without_the_clock_the_bank_finds_where_in_its_loop_the_movement_is() -> None:
+    # a prior that knows the curve and where it starts: only the offset is left to find
+    name, start = "mixed-4000", 1.3  # the movement was 1.3 rad into its loop at phase 0
+    curve = FamilyGaussian.fit([name, name], LAYOUT, harmonics=6).mean
+    prior = FamilyGaussian(curve, 1e-6 * np.eye(curve.size), harmonics=6, movements=1)
+    seen = np.linspace(-math.pi, -2.0, 12)  # a sixth of the loop, on the filter's own clock
+    unseen = np.linspace(0.1, math.pi, 20)
+    clockless = prior.filter(sigma=0.003, phase_offsets=64)
+    assert clockless.weights.shape == (64,)
+    np.testing.assert_allclose(clockless.offset, 2 * math.pi * (np.arange(64) + 0.5) / 64)
+    told_wrong = prior.filter(sigma=0.003)  # takes the filter's clock for the movement's
+    for f in (clockless, told_wrong):
+        for phase, y in zip(seen, _world(name, seen + start), strict=True):
+            f.update(phase, y)
+    # the two offsets either side of the true one carry the posterior
+    top = clockless.offset[np.argsort(clockless.weights)[-2:]]
+    assert np.abs(top - start).max() < 2 * math.pi / 64
+    assert np.sort(clockless.weights)[-2:].sum() > 0.9
+    want = _world(name, unseen + start)
+    got = np.array([clockless.predict(p) for p in unseen])
+    wrong = np.array([told_wrong.predict(p) for p in unseen])
+    assert np.abs(got - want).max() < 0.004  # within the offsets' spacing, behind the screen
+    assert np.abs(wrong - want).max() > 0.03
+
+
+def test_a_family_prior_predicts_a_whole_seen_loop_wherever_it_started() -> None:
+    prior = FamilyGaussian.fit(member_names("mixed", 90), LAYOUT, harmonics=6)
+    name = "mixed-4000"  # a spline, none of the prior's members
+    seen = np.linspace(-math.pi, math.pi, 40, endpoint=False)
+    unseen = seen + math.pi / 40
+    for start in (0.0, 1.3, -2.2):
+        f = prior.filter(sigma=1e-4, phase_offsets=64)
+        for phase, y in zip(seen, _world(name, seen + start), strict=True):
+            f.update(phase, y)
+        got = np.array([f.predict(p) for p in unseen])
+        assert np.abs(got - _world(name, unseen + start)).max() < 5e-4
+
+
+def test_a_known_clock_is_one_filter_per_component_and_offsets_share_the_prior() -> None:
+    mixture = FamilyMixture.fit(member_names("mixed", 30), member_kind, LAYOUT, harmonics=2)
+    f = mixture.filter(sigma=0.003, phase_offsets=8)
+    np.testing.assert_array_equal(f.component, np.repeat([0, 1, 2], 8))
+    np.testing.assert_allclose(f.posterior, mixture.weights)
+    np.testing.assert_allclose(f.weights, np.repeat(mixture.weights / 8, 8))
+    # the bank's predictive density is the weighted sum of its filters' densities
+    y, phase = _world("mixed-4003", np.array([0.4]))[0], 0.4
+    each = [
+        component.filter(0.003).log_likelihood(phase + d, y)
+        for component in mixture.components
+        for d in f.offset[:8]
+    ]
+    want = np.log(np.sum(f.weights * np.exp(each)))
+    assert f.log_likelihood(phase, y) == pytest.approx(want, rel=1e-9)
+
+
+def test_bad_banks_are_refused() -> None:
+    g = FamilyGaussian.fit(member_names("mixed", 12), LAYOUT, harmonics=2)
+    h = FamilyGaussian.fit(member_names("mixed", 12), LAYOUT, harmonics=3)
+    with pytest.raises(ValueError, match="phase_offsets"):
+        g.filter(0.003, phase_offsets=0)
+    with pytest.raises(ValueError, match="share their harmonics, got \\[2, 3\\]"):
+        FamilyFilter([g, h], np.array([0.5, 0.5]), 0.003)
+    with pytest.raises(ValueError, match="2 probabilities summing to 1"):
+        FamilyFilter([g, g], np.array([0.5, 0.6]), 0.003)
+    with pytest.raises(ValueError, match="at least one component"):
+        FamilyFilter([], np.ones(0), 0.003)

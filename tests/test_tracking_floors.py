@@ -131,22 +131,25 @@ def test_the_filter_is_shown_the_visible_ball_at_its_curve_phase() -> None:
         shown = [info["ball_world"]] if info["visible"] else []
         visible = [info["visible"]]
         while True:
-            _, _, terminated, truncated, info = env.step(np.zeros(2, dtype=np.float32))
+            # the head turns, so the image alone would not say where the ball is
+            _, _, terminated, truncated, info = env.step(np.array([0.3, -0.2], dtype=np.float32))
             visible.append(info["visible"])
             if info["visible"]:
                 shown.append(info["ball_world"])
             if terminated or truncated:
                 break
         assert spy.resets == 1 and 0 < len(spy.seen) == sum(visible) < len(visible)
-        np.testing.assert_array_equal([p for _, p in spy.seen], shown)
-        # without noise the curve at the phase it is given is where the ball is
+        # without noise the ball lies on the curves' plane: its ray from the observation's
+        # (u, v) meets the plane where the ball is (up to the observation's float32)
+        np.testing.assert_allclose([p for _, p in spy.seen], shown, atol=2e-6)
+        # and the curve at the phase it is given is where the ball is
         plan = env.unwrapped.plan
         curve = get_primitive(plan.primitive)
         for phase, position in spy.seen:
             world = env.unwrapped.layout.presenter_to_world(
                 DEFAULT_REACH.apply(curve(np.array([phase])))
             )[0]
-            np.testing.assert_allclose(world, position, atol=1e-9)
+            np.testing.assert_allclose(world, position, atol=2e-6)
     finally:
         env.close()
 

@@ -10,24 +10,30 @@ timing), so the ball's world position at loop phase ``phi`` is a periodic functi
 one movement is one coefficient vector ``c`` (3 (2H + 1) numbers). :class:`FamilyGaussian`
 fits ``c`` to each of a set of movements (noise-free, through the same reach mapping and
 scene layout as the env) and keeps their mean ``mu`` and covariance ``S``: the family's
-second-order statistics. :class:`GaussianFilter` is then the Bayes filter of that prior
-under independent Gaussian observation noise of std ``sigma`` (information form): each
-observation ``y`` at phase ``phi`` adds
+second-order statistics. :class:`FamilyFilter` is then the Bayes filter of that prior under
+independent Gaussian observation noise of std ``sigma``, a Kalman filter on ``c``: each
+observation ``y`` at phase ``phi`` conditions the Gaussian over ``c`` on ``y = B(phi) c +
+noise``, so after the looks ``Y`` (stacked, with the stacked ``B``) the posterior mean is
 
-    Lambda += B^T B / sigma^2,    eta += B^T y / sigma^2,    c_hat = Lambda^-1 eta,
+    c_hat = mu + S B^T (B S B^T + sigma^2 I)^-1 (Y - B mu),
 
-from ``Lambda = S^-1``, ``eta = S^-1 mu``, and predicts ``B(phi) c_hat`` for any phase, seen
-or not. Under that (assumed white) noise it is the linear least-mean-squares estimator of a
-movement of the family from what was seen of it: the best linear predictor from the family's
-mean and covariance. The presenter's real noise is correlated over a knot of the movement, so
-on the env it is a strong linear predictor rather than the best one.
+and it predicts ``B(phi) c_hat`` for any phase, seen or not. Under that (assumed white)
+noise it is the linear least-mean-squares estimator of a movement of the family from what
+was seen of it: the best linear predictor from the family's mean and covariance. The
+presenter's real noise is correlated over a knot of the movement, so on the env it is a
+strong linear predictor rather than the best one.
 
 A family made of several kinds of curve (the ``mixed`` family's Lissajous curves, splines
 and polygons) is closer to a mixture of such Gaussians than to one. :class:`FamilyMixture`
-keeps one per kind, weighted by how many movements each has, and :class:`MixtureFilter`
-runs one filter per kind, reweighting them by each one's predictive likelihood of every
-observation (``N(y; B c_hat, B Lambda^-1 B^T + sigma^2 I)``, before the update) and predicting
-their weighted mean.
+keeps one per kind, weighted by how many movements each has; its filter runs one Kalman
+filter per kind, reweights them by each one's predictive likelihood of every observation
+(``N(y; B c_hat, B P B^T + sigma^2 I)``, before the update, with ``P`` the filter's
+covariance) and predicts their weighted mean.
+
+**Without the clock.** Where the phase is known only up to a constant (where in its loop
+the movement was when the looks began), the filter runs each component at a grid of phase
+offsets, weighted in the same way (``phase_offsets``): the likelihood finds the offset along
+with the curve.
 
 :mod:`benchmarks.common.floors` uses it as a reference on a tracking id whose movements are
 held-out members of a family: what the visible history allows a forward model trained on the
@@ -39,7 +45,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
-from typing import Any, Protocol
+from typing import Any
 
 import numpy as np
 
@@ -56,8 +62,6 @@ __all__ = [
     "FamilyFilter",
     "FamilyGaussian",
     "FamilyMixture",
-    "GaussianFilter",
-    "MixtureFilter",
     "fourier_rows",
 ]
 
@@ -70,14 +74,6 @@ def fourier_rows(phase: np.ndarray | float, harmonics: int) -> np.ndarray:
     k = np.arange(1, check_int("harmonics", harmonics, 0) + 1)
     kt = np.multiply.outer(np.atleast_1d(np.asarray(phase, dtype=float)), k)
     return np.concatenate([np.ones((kt.shape[0], 1)), np.cos(kt), np.sin(kt)], axis=1)
-
-
-class FamilyFilter(Protocol):
-    """What :class:`GaussianFilter` and :class:`MixtureFilter` both do."""
-
-    def reset(self) -> None: ...
-    def update(self, phase: float, position: np.ndarray) -> None: ...
-    def predict(self, phase: float) -> np.ndarray: ...
 
 
 @dataclass(frozen=True, eq=False)
@@ -140,55 +136,10 @@ class FamilyGaussian:
         """``B(phi)``: the (3, 3 (2H + 1)) map from coefficients to a world position."""
         return np.kron(np.eye(3), fourier_rows(phase, self.harmonics))
 
-    def filter(self, sigma: float) -> GaussianFilter:
-        """A :class:`GaussianFilter` of this prior with observation noise std ``sigma`` (m)."""
-        return GaussianFilter(self, check_positive("sigma", sigma))
-
-
-class GaussianFilter:
-    """The posterior over one movement's coefficients given what was seen of it (see the
-    module's docstring).
-
-    >>> import numpy as np
-    >>> g = FamilyGaussian(np.zeros(3), np.eye(3), harmonics=0, movements=2)
-    >>> f = g.filter(sigma=1.0)
-    >>> f.update(0.0, np.array([2.0, 0.0, -2.0]))  # one unit-noise look at a unit prior
-    >>> f.predict(1.0).round(6).tolist()
-    [1.0, 0.0, -1.0]
-    """
-
-    def __init__(self, prior: FamilyGaussian, sigma: float) -> None:
-        self.prior = prior
-        self.sigma = check_positive("sigma", sigma)
-        self._prior_precision = np.linalg.inv(prior.cov)
-        self.reset()
-
-    def reset(self) -> None:
-        """Forget every observation: back to the family's mean."""
-        self._precision = self._prior_precision.copy()
-        self._eta = self._prior_precision @ self.prior.mean
-        self.coefficients = self.prior.mean.copy()
-
-    def update(self, phase: float, position: np.ndarray) -> None:
-        """Take in one observed world position (3,) at loop phase ``phase``."""
-        design = self.prior.design(phase)
-        self._precision += design.T @ design / self.sigma**2
-        self._eta += design.T @ np.asarray(position, dtype=float) / self.sigma**2
-        self.coefficients = np.linalg.solve(self._precision, self._eta)
-
-    def predict(self, phase: float) -> np.ndarray:
-        """The posterior mean world position (3,) at loop phase ``phase``."""
-        return self.prior.design(phase) @ self.coefficients
-
-    def log_likelihood(self, phase: float, position: np.ndarray) -> float:
-        """``log N(position; B c_hat, B Lambda^-1 B^T + sigma^2 I)``: how well the posterior
-        so far predicted an observation at ``phase`` (before :meth:`update` takes it in)."""
-        design = self.prior.design(phase)
-        cov = design @ np.linalg.solve(self._precision, design.T) + self.sigma**2 * np.eye(3)
-        residual = np.asarray(position, dtype=float) - design @ self.coefficients
-        _, logdet = np.linalg.slogdet(cov)
-        mahalanobis = float(residual @ np.linalg.solve(cov, residual))
-        return -0.5 * (mahalanobis + logdet + 3 * math.log(2 * math.pi))
+    def filter(self, sigma: float, *, phase_offsets: int | None = None) -> FamilyFilter:
+        """A :class:`FamilyFilter` of this prior with observation noise std ``sigma`` (m);
+        ``phase_offsets``: see :class:`FamilyFilter`."""
+        return FamilyFilter([self], np.ones(1), sigma, phase_offsets=phase_offsets)
 
 
 @dataclass(frozen=True, eq=False)
@@ -230,39 +181,158 @@ class FamilyMixture:
         counts = np.array([len(groups[k]) for k in kinds], dtype=float)
         return cls(kinds, components, counts / counts.sum())
 
-    def filter(self, sigma: float) -> MixtureFilter:
-        """A :class:`MixtureFilter` of these kinds with observation noise std ``sigma`` (m)."""
-        return MixtureFilter(self, check_positive("sigma", sigma))
+    def filter(self, sigma: float, *, phase_offsets: int | None = None) -> FamilyFilter:
+        """A :class:`FamilyFilter` of these kinds, weighted by :attr:`weights`, with
+        observation noise std ``sigma`` (m); ``phase_offsets``: see :class:`FamilyFilter`."""
+        return FamilyFilter(self.components, self.weights, sigma, phase_offsets=phase_offsets)
 
 
-class MixtureFilter:
-    """The posterior over the kind of curve and its coefficients (see the module's docstring).
+class FamilyFilter:
+    """The posterior over a movement of the family given what was seen of it (see the
+    module's docstring): a bank of Gaussian filters over the coefficients, one per component
+    (a kind of curve, or the one Gaussian) and phase offset, weighted by how well each
+    predicted every observation. It predicts their weighted mean.
 
-    :attr posterior: the kinds' posterior probabilities.
+    Each filter is a Kalman filter on the coefficients ``c`` (covariance form: the prior's
+    covariance is never inverted), all of them batched in NumPy. An observation ``y`` at
+    phase ``phi`` gives filter ``n`` (offset ``d_n``, ``B = B(phi + d_n)``) the innovation
+    ``r = y - B c_n``, its covariance ``S = B P_n B^T + sigma^2 I`` and the update
+
+        K = P_n B^T S^-1,    c_n += K r,    P_n -= K S K^T,
+
+    and reweights it by ``N(r; 0, S)``, the filter's predictive likelihood of ``y``.
+
+    :param components: the Gaussians (equal harmonics).
+    :param weights: their prior probabilities.
+    :param sigma: the observation noise std (m).
+    :param phase_offsets: ``None`` when the phases given to :meth:`update` and
+        :meth:`predict` are the movement's own (the clock is known). An integer ``M`` when
+        they are known only up to a constant: each component then runs at ``M`` offsets
+        ``2 pi (j + 1/2) / M`` (``j < M``), equally likely a priori, and the posterior over
+        them finds where in its loop the movement is.
+    :raises ValueError: for no components, weights that are not a distribution over them,
+        components with different harmonics, a non-positive ``sigma`` or fewer than one
+        offset.
+
+    >>> import numpy as np
+    >>> g = FamilyGaussian(np.zeros(3), np.eye(3), harmonics=0, movements=2)
+    >>> f = g.filter(sigma=1.0)
+    >>> f.update(0.0, np.array([2.0, 0.0, -2.0]))  # one unit-noise look at a unit prior
+    >>> f.predict(1.0).round(6).tolist()
+    [1.0, 0.0, -1.0]
     """
 
-    def __init__(self, prior: FamilyMixture, sigma: float) -> None:
-        self.prior = prior
-        self._filters = [c.filter(check_positive("sigma", sigma)) for c in prior.components]
+    def __init__(
+        self,
+        components: Sequence[FamilyGaussian],
+        weights: np.ndarray,
+        sigma: float,
+        *,
+        phase_offsets: int | None = None,
+    ) -> None:
+        components = list(components)
+        weights = np.asarray(weights, dtype=float)
+        if not components:
+            raise ValueError("a family filter needs at least one component, got none")
+        if (
+            weights.shape != (len(components),)
+            or (weights < 0).any()
+            or not np.isclose(weights.sum(), 1.0)
+        ):
+            raise ValueError(
+                f"weights must be {len(components)} probabilities summing to 1, got {weights!r}"
+            )
+        harmonics = {c.harmonics for c in components}
+        if len(harmonics) != 1:
+            raise ValueError(f"the components must share their harmonics, got {sorted(harmonics)}")
+        self.harmonics = harmonics.pop()
+        self.sigma = check_positive("sigma", sigma)
+        if phase_offsets is None:
+            offsets = np.zeros(1)
+        else:
+            m = check_int("phase_offsets", phase_offsets, 1)
+            offsets = 2 * math.pi * (np.arange(m) + 0.5) / m
+        self.phase_offsets = phase_offsets
+        n_c, n_o = len(components), len(offsets)
+        #: component index and phase offset of each of the bank's filters
+        self.component = np.repeat(np.arange(n_c), n_o)
+        self.offset = np.tile(offsets, n_c)
+        self._prior_mean = np.repeat(np.array([c.mean for c in components]), n_o, axis=0)
+        self._prior_cov = np.repeat(np.array([c.cov for c in components]), n_o, axis=0)
+        self._prior_log_weights = np.log(np.repeat(weights / n_o, n_o))
+        self._n_components = n_c
         self.reset()
 
     def reset(self) -> None:
-        """Forget every observation: back to the prior weights and each kind's mean."""
-        for f in self._filters:
-            f.reset()
-        self._log_weights = np.log(self.prior.weights)
-        self.posterior = self.prior.weights.copy()
+        """Forget every observation: back to the prior's weights and each component's mean."""
+        self._mean = self._prior_mean.copy()
+        self._cov = self._prior_cov.copy()
+        self._log_weights = self._prior_log_weights.copy()
+        self.weights = np.exp(self._log_weights)
+
+    @property
+    def coefficients(self) -> np.ndarray:
+        """The bank's posterior mean coefficients (meaningful with a known clock, where
+        every filter's coefficients are of the same phase)."""
+        return self.weights @ self._mean
+
+    @property
+    def posterior(self) -> np.ndarray:
+        """The components' posterior probabilities (summed over the offsets)."""
+        return np.bincount(self.component, self.weights, minlength=self._n_components)
+
+    def _rows(self, phase: float) -> np.ndarray:
+        """(N, 2H + 1) Fourier rows of every filter at ``phase`` plus its offset."""
+        return fourier_rows(float(phase) + self.offset, self.harmonics)
+
+    def _innovation(self, phase: float, position: np.ndarray) -> tuple[np.ndarray, ...]:
+        """Each filter's residual (N, 3), ``P B^T`` (N, D, 3) and innovation covariance
+        (N, 3, 3) for an observation at ``phase``."""
+        f = self._rows(phase)
+        n, width = f.shape
+        mean = self._mean.reshape(n, 3, width)
+        residual = np.asarray(position, dtype=float) - np.einsum("nf,naf->na", f, mean)
+        # B = I_3 (x) f^T: P B^T sums each axis block of P's columns against f
+        pbt = np.einsum("nibg,ng->nib", self._cov.reshape(n, 3 * width, 3, width), f)
+        s = np.einsum("nf,nafb->nab", f, pbt.reshape(n, 3, width, 3)) + self.sigma**2 * np.eye(3)
+        return residual, pbt, s
+
+    def log_likelihood(self, phase: float, position: np.ndarray) -> float:
+        """``log sum_n w_n N(position; B_n c_n, S_n)``: how well the bank predicted an
+        observation at ``phase`` (before :meth:`update` takes it in)."""
+        residual, _, s = self._innovation(phase, position)
+        return float(_logsumexp(self._log_weights + _log_normal(residual, s)))
 
     def update(self, phase: float, position: np.ndarray) -> None:
-        """Reweight the kinds by how well each predicted ``position``, then update each."""
-        for i, f in enumerate(self._filters):
-            self._log_weights[i] += f.log_likelihood(phase, position)
-            f.update(phase, position)
+        """Reweight the filters by how well each predicted ``position`` (3,), seen at
+        ``phase``, then take it into each."""
+        residual, pbt, s = self._innovation(phase, position)
+        self._log_weights = self._log_weights + _log_normal(residual, s)
         self._log_weights -= self._log_weights.max()
         weights = np.exp(self._log_weights)
-        self.posterior = weights / weights.sum()
+        self.weights = weights / weights.sum()
+        gain = np.linalg.solve(s, pbt.transpose(0, 2, 1)).transpose(0, 2, 1)  # P B^T S^-1
+        self._mean += np.einsum("nib,nb->ni", gain, residual)
+        self._cov -= np.einsum("nib,njb->nij", gain, pbt)  # K S K^T = K (P B^T)^T
+        self._cov = 0.5 * (self._cov + self._cov.transpose(0, 2, 1))
 
     def predict(self, phase: float) -> np.ndarray:
-        """The posterior mean world position (3,) at ``phase``: the kinds' predictions,
+        """The posterior mean world position (3,) at ``phase``: the filters' predictions,
         weighted by their posterior probabilities."""
-        return sum(w * f.predict(phase) for w, f in zip(self.posterior, self._filters, strict=True))
+        f = self._rows(phase)
+        n, width = f.shape
+        each = np.einsum("nf,naf->na", f, self._mean.reshape(n, 3, width))
+        return self.weights @ each
+
+
+def _log_normal(residual: np.ndarray, cov: np.ndarray) -> np.ndarray:
+    """``log N(r_n; 0, S_n)`` for residuals (N, 3) and covariances (N, 3, 3)."""
+    solved = np.linalg.solve(cov, residual[..., None])[..., 0]
+    _, logdet = np.linalg.slogdet(cov)
+    k = residual.shape[-1]
+    return -0.5 * (np.einsum("na,na->n", residual, solved) + logdet + k * math.log(2 * math.pi))
+
+
+def _logsumexp(x: np.ndarray) -> float:
+    top = float(np.max(x))
+    return top + math.log(float(np.exp(x - top).sum()))

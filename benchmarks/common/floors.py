@@ -30,14 +30,16 @@ what the visible history allows, not what the plan says:
   those movements, grouped by :func:`~nao_observe_env.geometry.family.member_kind`), mixed
   by their posterior probabilities.
 
-What they are given (:data:`FAMILY_PRIVILEGES`), beyond what a policy sees: the visible
-ball's 3-D position (``info["ball_world"]``) where a policy sees its image (the family's
-movements lie in one plane, up to the presenter's noise, so the image and the head's pose
-hold nearly the same); the env's own ``info["visible"]`` flag, whatever its vision; the
-time since the episode started and the loop's duration (a forward model run from the
-episode's first step counts its steps, and was trained at the same speed); and the
-presenter's ``noise_std`` as their observation noise. Neither is a bound: a predictor that
-knew more of the family's make-up could do better still.
+They see what a policy sees: the ball's (u, v) in the observation's seen colour layer and
+the head's angles, from which the ball's 3-D position is the ray through (u, v) met with the
+plane the presenter's curves lie in (:func:`~nao_observe_env.geometry.gaze.ray_plane_uv`, as
+the forward-model wrapper's gaze frame does; the ball is off that plane by the presenter's
+noise). They do not know where in its loop the movement is: each runs its components at
+:data:`FAMILY_PHASE_OFFSETS` phase offsets and finds the offset from the history
+(:class:`~benchmarks.common.family_gaussian.FamilyFilter`'s ``phase_offsets``). What they
+are given (:data:`FAMILY_PRIVILEGES`) is the loop's duration (a forward model is trained at
+the id's speed) and the presenter's ``noise_std`` as their observation noise. Neither is a
+bound: a predictor that knew more of the family's make-up could do better still.
 """
 
 from __future__ import annotations
@@ -49,19 +51,16 @@ import gymnasium as gym
 import numpy as np
 
 from benchmarks.common.episodes import metrics, run_episode
-from benchmarks.common.family_gaussian import (
-    FamilyFilter,
-    FamilyGaussian,
-    FamilyMixture,
-)
+from benchmarks.common.family_gaussian import FamilyFilter, FamilyGaussian, FamilyMixture
 from benchmarks.common.rl_stats import iqm_table
 from nao_observe_env.geometry.family import member_kind
-from nao_observe_env.geometry.gaze import camera_poses, project_uv
+from nao_observe_env.geometry.gaze import camera_poses, project_uv, ray_plane_uv
 from nao_observe_env.geometry.primitives import curve_parameter, get_primitive, is_closed
 from nao_observe_env.policies.tracking import PController
 from nao_observe_env.wrappers.pretrained import find_forward_model, read_metadata
 
 __all__ = [
+    "FAMILY_PHASE_OFFSETS",
     "FAMILY_PRIVILEGES",
     "FAMILY_REFERENCES",
     "FLOORS",
@@ -77,10 +76,12 @@ FLOORS: tuple[str, ...] = ("oracle_next", "oracle_curve")
 #: The history-only references of a family id (see the module's docstring).
 FAMILY_REFERENCES: tuple[str, ...] = ("family_gaussian", "family_kinds")
 #: What the family references are given that a policy's observation does not hold.
-FAMILY_PRIVILEGES = (
-    "the visible ball's 3-D position instead of its image, the env's visibility flag, the "
-    "time since the episode started, and the presenter's noise std"
-)
+FAMILY_PRIVILEGES = "the loop's duration and the presenter's noise std"
+#: Phase offsets each family reference runs its components at (it is not told where in its
+#: loop the movement starts). With the offset known instead, the long id's development
+#: episodes (seeds 20100-20139) gave 2.61 / 2.32 deg hidden, against 2.64 / 2.29 at 64
+#: offsets and 2.65 (``family_gaussian``) at 32.
+FAMILY_PHASE_OFFSETS = 64
 #: Harmonics of :class:`~benchmarks.common.family_gaussian.FamilyGaussian`; 3 to 10 gave the
 #: same fill-in within 2 % on the long id's development episodes (seeds 20100-20139).
 FAMILY_HARMONICS = 6
@@ -112,12 +113,13 @@ class _Aimed(gym.Wrapper):
     def _begin(self) -> None:
         """A new episode has just been reset."""
 
-    def _target(self, info: Mapping[str, Any]) -> np.ndarray:
-        """The world position (3,) to aim at, for the step after ``info["step"]``."""
+    def _target(self, obs: np.ndarray, info: Mapping[str, Any]) -> np.ndarray:
+        """The world position (3,) to aim at, for the step after ``info["step"]`` (``obs``:
+        the env's observation at that step)."""
         raise NotImplementedError
 
     def _aimed(self, obs: np.ndarray, info: Mapping[str, Any]) -> np.ndarray:
-        target = self._target(info)
+        target = self._target(obs, info)
         rotation, position = camera_poses(
             np.asarray(info["head"], dtype=float), self.env.unwrapped.layout
         )
@@ -145,15 +147,19 @@ class AimAt(_Aimed):
     def _begin(self) -> None:
         self._path = np.asarray(self._path_of(self.env), dtype=float)
 
-    def _target(self, info: Mapping[str, Any]) -> np.ndarray:
+    def _target(self, obs: np.ndarray, info: Mapping[str, Any]) -> np.ndarray:
         return self._path[min(int(info["step"]) + 1, len(self._path) - 1)]
 
 
 class AimAtFilter(_Aimed):
-    """:class:`AimAt` with the target predicted online: ``gaussian`` takes in the ball's world
-    position at every step where the env reports it visible and aims at its prediction for
-    the next step (the curve parameter from the step's time, see
-    :func:`~nao_observe_env.geometry.primitives.curve_parameter`).
+    """:class:`AimAt` with the target predicted online from the observation: at every step
+    whose observation sees the ball (its first seen colour layer), ``gaussian`` takes in the
+    point where the ray through the ball's (u, v) meets the presenter's curves' plane
+    (:func:`~nao_observe_env.geometry.gaze.ray_plane_uv`, in the camera of the head's angles);
+    the wrapper aims at its prediction for the next step. The phase it gives the filter is
+    the curve parameter of the step's time since the episode began
+    (:func:`~nao_observe_env.geometry.primitives.curve_parameter`); a filter with
+    ``phase_offsets`` takes it as known up to a constant.
 
     :param env: a plain tracking env whose movements are closed, in the smooth timing.
     :param gaussian: the filter, reset with each episode.
@@ -169,10 +175,17 @@ class AimAtFilter(_Aimed):
     def _begin(self) -> None:
         self._filter.reset()
 
-    def _target(self, info: Mapping[str, Any]) -> np.ndarray:
+    def _target(self, obs: np.ndarray, info: Mapping[str, Any]) -> np.ndarray:
         k = int(info["step"])
-        if info["visible"]:
-            self._filter.update(float(self._phases[k]), np.asarray(info["ball_world"], float))
+        seen = np.flatnonzero(np.asarray(obs)[2 * self._k : 3 * self._k] > 0.5)
+        if seen.size:
+            layer = int(seen[0])
+            layout = self.env.unwrapped.layout
+            rotation, position = camera_poses(np.asarray(info["head"], dtype=float), layout)
+            uv = np.asarray(obs[2 * layer : 2 * layer + 2], dtype=float)
+            world = ray_plane_uv(uv, rotation, position, layout)
+            if np.isfinite(world).all():
+                self._filter.update(float(self._phases[k]), world)
         return self._filter.predict(float(self._phases[min(k + 1, len(self._phases) - 1)]))
 
 
@@ -203,7 +216,10 @@ def _family_filters(env: gym.Env) -> dict[str, FamilyFilter]:
     members = [m for m in movements if member_kind(m) is not None]
     gaussian = FamilyGaussian.fit(movements, layout, harmonics=FAMILY_HARMONICS)
     kinds = FamilyMixture.fit(members, member_kind, layout, harmonics=FAMILY_HARMONICS)
-    return {"family_gaussian": gaussian.filter(sigma), "family_kinds": kinds.filter(sigma)}
+    return {
+        name: prior.filter(sigma, phase_offsets=FAMILY_PHASE_OFFSETS)
+        for name, prior in (("family_gaussian", gaussian), ("family_kinds", kinds))
+    }
 
 
 def noise_free_paths(twin: gym.Env) -> Callable[[gym.Env], np.ndarray]:
