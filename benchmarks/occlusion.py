@@ -22,8 +22,11 @@ Methods (:mod:`benchmarks.common.trackers`): the shipped HP-RNNPB forward model 
 recognition), ``cv2.KalmanFilter`` constant velocity / acceleration with (q, r) set for
 the lowest fill-in error on gaps cut into the pretraining episodes (and, as
 ``kalman_cv_ml`` / ``kalman_ca_ml``, by the likelihood of their innovations; never on these
-episodes), hold-last-seen, and the shipped Elman and GRU baselines (same data and budget as
-the HP-RNNPB; on the paper timing all three run in event time, see :mod:`hprnnpb.inference.timing`).
+episodes), hold-last-seen, the shipped Elman and GRU baselines (same data and budget as
+the HP-RNNPB; on the paper timing all three run in event time, see :mod:`hprnnpb.inference.timing`),
+and, from the same pretraining recordings, ``kalman_cv_event``, ``template`` (the nearest
+recording, time-aligned) and ``family_gaussian`` (a Gaussian over the recordings' Fourier
+coefficients, filtered on the visible history), each in event time on the paper timing.
 Writes ``occlusion.json``, ``occlusion.md`` and ``occlusion_*.png``.
 """
 
@@ -50,6 +53,7 @@ from benchmarks.common.trackers import (
     EXTRA_METHODS,
     METHODS,
     EventTime,
+    FamilyGaussianTracker,
     HoldLast,
     KalmanTracker,
     OnlineHPRNNPB,
@@ -100,10 +104,15 @@ TUNING_EPISODES = 16
 
 
 def methods_for(
-    timing: str, models: dict[str, Any], kalman: dict[str, dict], template: TemplateTracker
+    timing: str,
+    models: dict[str, Any],
+    kalman: dict[str, dict],
+    template: TemplateTracker,
+    family: FamilyGaussianTracker,
 ) -> dict[str, Tracker]:
-    """Fresh trackers of every method for one timing preset (``template``, whose bank of
-    windows is built once per run, is shared: :func:`score` resets every tracker)."""
+    """Fresh trackers of every method for one timing preset (``template`` and ``family``,
+    built from the recordings once per run, are shared: :func:`score` resets every
+    tracker)."""
     fm = models["hprnnpb"]
     event = dwell_timing_of(fm.metadata)
 
@@ -119,18 +128,31 @@ def methods_for(
         "gru": RNNTracker(*models["gru"], "gru"),
         "kalman_cv_event": EventTime(kf("kalman_cv_event"), event, "kalman_cv_event"),
         "template": EventTime(template, event, "template"),
+        "family_gaussian": EventTime(family, event, "family_gaussian"),
     }
+
+
+def _recording_period(timing: str, meta: dict[str, Any]) -> int:
+    """Rows after which the pretraining recordings repeat: two loops (an open curve, such as
+    the cosine, sweeps back on every second loop); a loop is the schedule's steps, or its
+    waypoints in event time."""
+    event = dwell_timing_of(meta)
+    loop = EnvSettings(timing=timing).schedule.loop_steps // (1 if event is None else event.period)
+    return 2 * loop
 
 
 def template_tracker(
     timing: str, meta: dict[str, Any], recordings: list[np.ndarray]
 ) -> TemplateTracker:
-    """The template baseline over the pretraining recordings. They repeat after two loops
-    (an open curve, such as the cosine, sweeps back on every second loop); a loop is the
-    schedule's steps, or its waypoints in event time."""
-    event = dwell_timing_of(meta)
-    loop = EnvSettings(timing=timing).schedule.loop_steps // (1 if event is None else event.period)
-    return TemplateTracker(recordings, TEMPLATE_HISTORY[timing], 2 * loop)
+    """The template baseline over the pretraining recordings."""
+    return TemplateTracker(recordings, TEMPLATE_HISTORY[timing], _recording_period(timing, meta))
+
+
+def family_tracker(
+    timing: str, meta: dict[str, Any], recordings: list[np.ndarray]
+) -> FamilyGaussianTracker:
+    """The linear-Gaussian baseline over the pretraining recordings."""
+    return FamilyGaussianTracker(recordings, _recording_period(timing, meta))
 
 
 @functools.cache
@@ -243,6 +265,7 @@ def run_timing(
     recordings, tuned = _tuned(timing, Path(paths["hprnnpb"]).resolve(), quick)
     kalman = copy.deepcopy(tuned)  # the payload's own copy
     template = template_tracker(timing, fm.metadata, recordings)
+    family = family_tracker(timing, fm.metadata, recordings)
     extra = {} if primitives is None else {"primitives": tuple(primitives)}
     loops = EPISODE_LOOPS[timing]
     env = NaoObserveEnv(vision="analytic", timing=timing, loops=loops, **extra)
@@ -265,7 +288,7 @@ def run_timing(
             ):
                 stream = record_stream(where, seed, options, target)
                 stream.meta["occlusion"] = windows
-                for name, tracker in methods_for(timing, models, kalman, template).items():
+                for name, tracker in methods_for(timing, models, kalman, template, family).items():
                     sc = results[head].setdefault(name, Scores.empty())
                     est = score(tracker, stream, env.dt, sc)
                     if head == "still" and not example:
@@ -363,6 +386,7 @@ STYLE = {
     "gru": ("C2", "-."),
     "kalman_cv_event": ("C5", "--"),
     "template": ("C8", ":"),
+    "family_gaussian": ("C9", "--"),
 }
 
 
@@ -429,7 +453,15 @@ def novel_figures(report: Report, timings: dict[str, dict[str, Any]], dt: float)
             dt,
             f"{timing} timing, held out",
             f"novel_episode_{timing}",
-            ("hprnnpb", "gru", "elman", "kalman_cv_event", "template", "hold_last"),
+            (
+                "hprnnpb",
+                "gru",
+                "elman",
+                "kalman_cv_event",
+                "template",
+                "family_gaussian",
+                "hold_last",
+            ),
         )
         for timing, T in timings.items()
     }
@@ -511,9 +543,12 @@ def markdown(payload: dict[str, Any], figs: dict[str, str]) -> str:
         " the one-step prediction for each visible step. *hprnnpb*: the shipped forward model"
         ' through `OnlineRecognizer` with its default recognition (`method="ekf"`) and the'
         " settings its checkpoint records, as in the env wrapper. Paper timing: the HP-RNNPB,"
-        " Elman, GRU, `kalman_cv_event` and `template` step on the waypoints, in event time"
-        " with the dwell timing the forward model's checkpoint records"
-        " (`hprnnpb.inference.timing`); smooth timing: every step.",
+        " Elman, GRU, `kalman_cv_event`, `template` and `family_gaussian` step on the"
+        " waypoints, in event time with the dwell timing the forward model's checkpoint records"
+        " (`hprnnpb.inference.timing`); smooth timing: every step. *family_gaussian*: a"
+        " Gaussian over the Fourier coefficients of the pretraining recordings' paths (two"
+        " loops, 6 harmonics a loop), the Kalman filter of that prior on the visible history,"
+        " not told where in its loop the movement is (`benchmarks.common.trackers`).",
         "",
         "Models: "
         + (

@@ -16,6 +16,7 @@ from benchmarks.common.report import Report
 from benchmarks.common.trackers import (
     METHODS,
     EventTime,
+    FamilyGaussianTracker,
     HoldLast,
     KalmanTracker,
     TemplateTracker,
@@ -173,6 +174,46 @@ def test_template_fills_in_a_recording_it_holds() -> None:
     np.testing.assert_allclose(tracker.step(None).estimate, rec[200 - 70])
     with pytest.raises(ValueError, match="longer than history"):
         TemplateTracker([rec[:5]], history=12, period=70)
+
+
+def _sinusoid_paths(n: int, length: int, period: int, seed: int) -> list[np.ndarray]:
+    """Paths (length, 4) of a linear family in layer 0: u, v = 0.5 + a sin + b cos 2, ..."""
+    rng = np.random.default_rng(seed)
+    phase = 2 * np.pi * np.arange(length) / period
+    out = []
+    for a, b, c in rng.uniform(-0.1, 0.1, (n, 3)):
+        u = 0.5 + a * np.sin(phase) + b * np.cos(2 * phase)
+        v = 0.5 + c * np.cos(phase)
+        out.append(np.stack([u, v, 0 * u, 0 * u], 1))
+    return out
+
+
+def test_the_family_gaussian_fills_in_a_new_member_from_part_of_its_loop() -> None:
+    period = 128
+    recordings = _sinusoid_paths(10, 200, period, seed=0)
+    # a member of the same family in the other colour layer, first seen 37 rows into its
+    # loop (an offset the tracker's grid of 64 holds: 2 pi 37 / 128 = 2 pi 18.5 / 64)
+    member = _sinusoid_paths(1, 400, period, seed=1)[0][37:][:, [2, 3, 0, 1]]
+    tracker = FamilyGaussianTracker(recordings, period, harmonics=2, phase_offsets=64)
+    assert tracker.sigma == 1e-4  # noise-free recordings: the floor
+    tracker.reset()
+    assert tracker.step(None).estimate.tolist() == [0.0] * 4  # nothing seen: no guess
+    tracker.reset()
+    for row in member[:40]:  # a third of a loop
+        step = tracker.step(row)
+    np.testing.assert_allclose(step.next, member[40], atol=1e-4)
+    hidden = [tracker.step(None) for _ in range(60)]  # half a loop it never saw
+    np.testing.assert_allclose([h.estimate for h in hidden], member[40:100], atol=1e-3)
+    assert np.all(np.array([h.estimate for h in hidden])[:, :2] == 0)  # the layer seen
+    # seen again, the surprise is its error against the prediction made for that row
+    back = tracker.step(member[100] + np.array([0, 0, 0.01, 0]))
+    assert back.surprise == pytest.approx(1e-4, rel=0.05)
+    # hold-last and the template's nearest recording are centimetres off there
+    assert np.abs(member[40:100] - member[39]).max() > 0.05
+    with pytest.raises(ValueError, match="at least 2 paths"):
+        FamilyGaussianTracker(recordings[:1], period)
+    with pytest.raises(ValueError, match="cannot fix 25 coefficients"):
+        FamilyGaussianTracker([r[:20] for r in recordings], period)
 
 
 def test_event_time_steps_the_filter_on_the_waypoints() -> None:

@@ -188,7 +188,9 @@ def test_bad_banks_are_refused() -> None:
     h = FamilyGaussian.fit(member_names("mixed", 12), LAYOUT, harmonics=3)
     with pytest.raises(ValueError, match="phase_offsets"):
         g.filter(0.003, phase_offsets=0)
-    with pytest.raises(ValueError, match="share their harmonics, got \\[2, 3\\]"):
+    with pytest.raises(
+        ValueError, match="share their harmonics and axes, got \\[\\(2, 3\\), \\(3, 3\\)\\]"
+    ):
         FamilyFilter([g, h], np.array([0.5, 0.5]), 0.003)
     with pytest.raises(ValueError, match="2 probabilities summing to 1"):
         FamilyFilter([g, g], np.array([0.5, 0.6]), 0.003)

@@ -62,6 +62,7 @@ __all__ = [
     "FamilyFilter",
     "FamilyGaussian",
     "FamilyMixture",
+    "fourier_fit",
     "fourier_rows",
 ]
 
@@ -76,11 +77,32 @@ def fourier_rows(phase: np.ndarray | float, harmonics: int) -> np.ndarray:
     return np.concatenate([np.ones((kt.shape[0], 1)), np.cos(kt), np.sin(kt)], axis=1)
 
 
+def fourier_fit(
+    phases: np.ndarray, values: np.ndarray, harmonics: int
+) -> tuple[np.ndarray, np.ndarray]:
+    """Least-squares Fourier coefficients of one path: ``values`` (N, A) at ``phases`` (N,)
+    -> (the coefficients (A (2H + 1),), axis-major as :meth:`FamilyGaussian.design` reads
+    them, and the residuals (N, A))."""
+    rows = fourier_rows(phases, harmonics)
+    values = np.asarray(values, dtype=float)
+    if values.ndim != 2 or len(values) != len(rows):
+        raise ValueError(f"values must be ({len(rows)}, axes), one per phase, got {values.shape}")
+    if len(rows) < rows.shape[1]:
+        raise ValueError(
+            f"{len(rows)} samples cannot fix {rows.shape[1]} coefficients per axis "
+            f"({harmonics} harmonics)"
+        )
+    c, *_ = np.linalg.lstsq(rows, values, rcond=None)  # (2H + 1, A)
+    return c.T.ravel(), values - rows @ c
+
+
 @dataclass(frozen=True, eq=False)
 class FamilyGaussian:
-    """A Gaussian over the Fourier coefficients of a family's movements (world frame, m).
+    """A Gaussian over the Fourier coefficients of a family's movements (world frame, m, or
+    any other: image units for :meth:`from_paths` of image rows).
 
-    :param mean: (3 (2H + 1),) coefficient mean, axis-major (x's rows, then y's, then z's).
+    :param mean: (A (2H + 1),) coefficient mean, axis-major (x's rows, then y's, then z's),
+        for paths of ``A`` axes (3 in the world).
     :param cov: its covariance.
     :param harmonics: ``H``.
     :param movements: how many movements the statistics come from.
@@ -114,10 +136,8 @@ class FamilyGaussian:
         names = list(primitives)
         if len(names) < 2:
             raise ValueError(f"a family's statistics need at least 2 movements, got {names!r}")
-        check_positive("jitter", jitter)
         grid = np.linspace(-math.pi, math.pi, _GRID, endpoint=False)
-        rows = fourier_rows(grid, harmonics)
-        coefficients = []
+        paths = []
         for name in names:
             curve = get_primitive(name)
             if not is_closed(curve):
@@ -125,16 +145,38 @@ class FamilyGaussian:
                     f"movement {name!r} is not closed: its position is not a function of the "
                     "loop phase, so it has no place in a family's Fourier statistics"
                 )
-            world = layout.presenter_to_world(reach.apply(curve(grid)))
-            c, *_ = np.linalg.lstsq(rows, world, rcond=None)  # (2H + 1, 3)
-            coefficients.append(c.T.ravel())
-        stack = np.array(coefficients)
+            paths.append((grid, layout.presenter_to_world(reach.apply(curve(grid)))))
+        return cls.from_paths(paths, harmonics=harmonics, jitter=jitter)
+
+    @classmethod
+    def from_paths(
+        cls,
+        paths: Sequence[tuple[np.ndarray, np.ndarray]],
+        *,
+        harmonics: int = 6,
+        jitter: float = 1e-10,
+    ) -> FamilyGaussian:
+        """The statistics of sampled paths: ``(phases (N,), values (N, A))`` each, every one
+        with the same ``A`` axes (:func:`fourier_fit`).
+
+        :param jitter: added to the covariance's diagonal (see :meth:`fit`).
+        :raises ValueError: for fewer than two paths or paths of different axes.
+        """
+        if len(paths) < 2:
+            raise ValueError(f"a family's statistics need at least 2 paths, got {len(paths)}")
+        check_positive("jitter", jitter)
+        stack = np.array([fourier_fit(p, v, harmonics)[0] for p, v in paths])
         cov = np.cov(stack.T) + jitter * np.eye(stack.shape[1])
-        return cls(stack.mean(axis=0), cov, harmonics, len(names))
+        return cls(stack.mean(axis=0), cov, harmonics, len(paths))
+
+    @property
+    def axes(self) -> int:
+        """``A``: the dimensions of a position (3 in the world)."""
+        return self.mean.size // (2 * self.harmonics + 1)
 
     def design(self, phase: float) -> np.ndarray:
-        """``B(phi)``: the (3, 3 (2H + 1)) map from coefficients to a world position."""
-        return np.kron(np.eye(3), fourier_rows(phase, self.harmonics))
+        """``B(phi)``: the (A, A (2H + 1)) map from coefficients to a position."""
+        return np.kron(np.eye(self.axes), fourier_rows(phase, self.harmonics))
 
     def filter(self, sigma: float, *, phase_offsets: int | None = None) -> FamilyFilter:
         """A :class:`FamilyFilter` of this prior with observation noise std ``sigma`` (m);
@@ -242,10 +284,12 @@ class FamilyFilter:
             raise ValueError(
                 f"weights must be {len(components)} probabilities summing to 1, got {weights!r}"
             )
-        harmonics = {c.harmonics for c in components}
-        if len(harmonics) != 1:
-            raise ValueError(f"the components must share their harmonics, got {sorted(harmonics)}")
-        self.harmonics = harmonics.pop()
+        shapes = {(c.harmonics, c.axes) for c in components}
+        if len(shapes) != 1:
+            raise ValueError(
+                f"the components must share their harmonics and axes, got {sorted(shapes)}"
+            )
+        self.harmonics, self.axes = shapes.pop()
         self.sigma = check_positive("sigma", sigma)
         if phase_offsets is None:
             offsets = np.zeros(1)
@@ -286,15 +330,16 @@ class FamilyFilter:
         return fourier_rows(float(phase) + self.offset, self.harmonics)
 
     def _innovation(self, phase: float, position: np.ndarray) -> tuple[np.ndarray, ...]:
-        """Each filter's residual (N, 3), ``P B^T`` (N, D, 3) and innovation covariance
-        (N, 3, 3) for an observation at ``phase``."""
+        """Each filter's residual (N, A), ``P B^T`` (N, D, A) and innovation covariance
+        (N, A, A) for an observation at ``phase``."""
         f = self._rows(phase)
         n, width = f.shape
-        mean = self._mean.reshape(n, 3, width)
+        a = self.axes
+        mean = self._mean.reshape(n, a, width)
         residual = np.asarray(position, dtype=float) - np.einsum("nf,naf->na", f, mean)
         # B = I_3 (x) f^T: P B^T sums each axis block of P's columns against f
-        pbt = np.einsum("nibg,ng->nib", self._cov.reshape(n, 3 * width, 3, width), f)
-        s = np.einsum("nf,nafb->nab", f, pbt.reshape(n, 3, width, 3)) + self.sigma**2 * np.eye(3)
+        pbt = np.einsum("nibg,ng->nib", self._cov.reshape(n, a * width, a, width), f)
+        s = np.einsum("nf,nafb->nab", f, pbt.reshape(n, a, width, a)) + self.sigma**2 * np.eye(a)
         return residual, pbt, s
 
     def log_likelihood(self, phase: float, position: np.ndarray) -> float:
@@ -304,7 +349,7 @@ class FamilyFilter:
         return float(_logsumexp(self._log_weights + _log_normal(residual, s)))
 
     def update(self, phase: float, position: np.ndarray) -> None:
-        """Reweight the filters by how well each predicted ``position`` (3,), seen at
+        """Reweight the filters by how well each predicted ``position`` (A,), seen at
         ``phase``, then take it into each."""
         residual, pbt, s = self._innovation(phase, position)
         self._log_weights = self._log_weights + _log_normal(residual, s)
@@ -317,16 +362,16 @@ class FamilyFilter:
         self._cov = 0.5 * (self._cov + self._cov.transpose(0, 2, 1))
 
     def predict(self, phase: float) -> np.ndarray:
-        """The posterior mean world position (3,) at ``phase``: the filters' predictions,
+        """The posterior mean position (A,) at ``phase``: the filters' predictions,
         weighted by their posterior probabilities."""
         f = self._rows(phase)
         n, width = f.shape
-        each = np.einsum("nf,naf->na", f, self._mean.reshape(n, 3, width))
+        each = np.einsum("nf,naf->na", f, self._mean.reshape(n, self.axes, width))
         return self.weights @ each
 
 
 def _log_normal(residual: np.ndarray, cov: np.ndarray) -> np.ndarray:
-    """``log N(r_n; 0, S_n)`` for residuals (N, 3) and covariances (N, 3, 3)."""
+    """``log N(r_n; 0, S_n)`` for residuals (N, A) and covariances (N, A, A)."""
     solved = np.linalg.solve(cov, residual[..., None])[..., 0]
     _, logdet = np.linalg.slogdet(cov)
     k = residual.shape[-1]

@@ -17,6 +17,10 @@ event      ``kalman_cv``): it steps when the network steps and moves along the l
            in between (the paper timing; on the smooth one it steps every step)
 template   the nearest training recording, time-aligned to the visible history
            (:class:`TemplateTracker`), in event time on the paper timing
+family_    a linear-Gaussian model of the training recordings' paths
+gaussian   (:class:`FamilyGaussianTracker`): a Gaussian over their Fourier coefficients, the
+           Kalman filter of that prior on the visible history, its phase found from it; in
+           event time on the paper timing
 ========== ===================================================================================
 
 The Kalman filters track the position of the colour layer last seen (a colour change alone
@@ -29,6 +33,7 @@ error (``kalman_cv``, ``kalman_ca``) and by maximum likelihood (``kalman_cv_ml``
 from __future__ import annotations
 
 import itertools
+import math
 from collections import deque
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -37,6 +42,7 @@ from typing import Any
 import cv2
 import numpy as np
 
+from benchmarks.common.family_gaussian import FamilyGaussian, fourier_fit
 from hprnnpb.baselines.predictor import RecurrentPredictor
 from hprnnpb.baselines.streaming import StreamingPredictor
 from hprnnpb.inference.online import OnlineRecognizer
@@ -47,6 +53,7 @@ __all__ = [
     "EXTRA_METHODS",
     "METHODS",
     "EventTime",
+    "FamilyGaussianTracker",
     "HoldLast",
     "KalmanTracker",
     "OnlineHPRNNPB",
@@ -63,7 +70,7 @@ METHODS: tuple[str, ...] = ("hprnnpb", "kalman_cv", "kalman_ca", "hold_last", "e
 #: The Kalman filters again with their noise set by maximum likelihood (see tune_kalman).
 EXTRA_METHODS: tuple[str, ...] = ("kalman_cv_ml", "kalman_ca_ml")
 #: Methods that run in the forward model's event time where it has one.
-EVENT_METHODS: tuple[str, ...] = ("kalman_cv_event", "template")
+EVENT_METHODS: tuple[str, ...] = ("kalman_cv_event", "template", "family_gaussian")
 
 
 @dataclass(frozen=True)
@@ -339,6 +346,88 @@ class TemplateTracker(Tracker):
             return Step(np.zeros(self.width), np.zeros(self.width), 0.0)
         self._k += 1
         return Step(self._row(self._k), self._row(self._k + 1), 0.0)
+
+
+class FamilyGaussianTracker(Tracker):
+    """A linear-Gaussian model of the training recordings' paths in the reference image
+    (:mod:`benchmarks.common.family_gaussian`, the same data the learned methods get).
+
+    Each recording's (u, v), in whichever colour layer saw the ball, is written as a Fourier
+    series of its phase ``2 pi t / period`` (row ``t``; every recording starts at the start
+    of a loop). The coefficients' mean and covariance over the recordings are the prior, and
+    the scatter of the recordings about their own series is the observation noise. Online,
+    the tracker runs the Kalman filter of that prior (:class:`~benchmarks.common.
+    family_gaussian.FamilyFilter`) on the seen rows at the phase of its own step count, at
+    ``phase_offsets`` offsets: where in its loop the stream started is found from the
+    history, not given. The estimate while hidden and the next row are its posterior mean,
+    in the colour layer last seen; the surprise is the squared error of each seen row
+    against the prediction made for it.
+
+    :param recordings: the training recordings, (T_i, 2k) rows each (event rows in event
+        time), the ball seen at every row.
+    :param period: rows after which the paths repeat (two loops: an open curve, such as the
+        cosine, sweeps back on every second loop).
+    :param harmonics: of the series over ``period`` (12 over two loops: 6 a loop).
+    :param phase_offsets: see :class:`~benchmarks.common.family_gaussian.FamilyFilter`.
+    :raises ValueError: for fewer than two recordings, or one too short for its series.
+    """
+
+    name = "family_gaussian"
+
+    def __init__(
+        self,
+        recordings: Sequence[np.ndarray],
+        period: int,
+        *,
+        harmonics: int = 12,
+        phase_offsets: int = 64,
+    ) -> None:
+        self.period = int(period)
+        if self.period < 2:
+            raise ValueError(f"period must be at least 2 rows, got {period}")
+        paths = []
+        for rec in recordings:
+            rows = np.asarray(rec, dtype=float)
+            uv = rows.reshape(len(rows), -1, 2).sum(axis=1)  # one layer is non-zero
+            paths.append((self._phase(np.arange(len(rows))), uv))
+        prior = FamilyGaussian.from_paths(paths, harmonics=harmonics)
+        scatter = np.concatenate([fourier_fit(p, v, harmonics)[1] for p, v in paths])
+        self.sigma = max(float(np.sqrt(np.mean(scatter**2))), 1e-4)
+        self.width = int(np.asarray(recordings[0]).shape[1])
+        self._filter = prior.filter(self.sigma, phase_offsets=phase_offsets)
+        self.reset()
+
+    def _phase(self, t: np.ndarray | int) -> np.ndarray:
+        return -math.pi + 2 * math.pi * np.asarray(t, dtype=float) / self.period
+
+    def reset(self) -> None:
+        self._filter.reset()
+        self._t = 0
+        self._layer: int | None = None
+        self._next: np.ndarray | None = None
+
+    def _row(self, uv: np.ndarray) -> np.ndarray:
+        out = np.zeros(self.width)
+        if self._layer is not None:
+            out[2 * self._layer : 2 * self._layer + 2] = uv
+        return out
+
+    def step(self, row: np.ndarray | None) -> Step:
+        t, self._t = self._t, self._t + 1
+        surprise = 0.0
+        if row is not None:
+            row = np.asarray(row, dtype=float)
+            if self._next is not None:
+                surprise = float(((row - self._next) ** 2).sum())
+            self._layer = _layer_of(row)
+            self._filter.update(float(self._phase(t)), row.reshape(-1, 2).sum(axis=0))
+        if self._layer is None:
+            return Step(np.zeros(self.width), np.zeros(self.width), 0.0)
+        estimate = (
+            row if row is not None else self._row(self._filter.predict(float(self._phase(t))))
+        )
+        self._next = self._row(self._filter.predict(float(self._phase(t + 1))))
+        return Step(np.array(estimate, dtype=float), self._next.copy(), surprise)
 
 
 def fill_in_rmse(
