@@ -546,8 +546,8 @@ def markdown(payload: dict[str, Any], figs: dict[str, str]) -> str:
         " Elman, GRU, `kalman_cv_event`, `template` and `family_gaussian` step on the"
         " waypoints, in event time with the dwell timing the forward model's checkpoint records"
         " (`hprnnpb.inference.timing`); smooth timing: every step. *family_gaussian*: a"
-        " Gaussian over the Fourier coefficients of the pretraining recordings' paths (two"
-        " loops, 6 harmonics a loop), the Kalman filter of that prior on the visible history,"
+        " Gaussian over the Fourier coefficients of the pretraining recordings' paths (6"
+        " harmonics over two loops), the Kalman filter of that prior on the visible history,"
         " not told where in its loop the movement is (`benchmarks.common.trackers`).",
         "",
         "Models: "

@@ -212,8 +212,8 @@ def test_the_family_gaussian_fills_in_a_new_member_from_part_of_its_loop() -> No
     assert np.abs(member[40:100] - member[39]).max() > 0.05
     with pytest.raises(ValueError, match="at least 2 paths"):
         FamilyGaussianTracker(recordings[:1], period)
-    with pytest.raises(ValueError, match="cannot fix 25 coefficients"):
-        FamilyGaussianTracker([r[:20] for r in recordings], period)
+    with pytest.raises(ValueError, match="cannot fix 13 coefficients"):
+        FamilyGaussianTracker([r[:10] for r in recordings], period)
 
 
 def test_event_time_steps_the_filter_on_the_waypoints() -> None:

@@ -367,7 +367,11 @@ class FamilyGaussianTracker(Tracker):
         time), the ball seen at every row.
     :param period: rows after which the paths repeat (two loops: an open curve, such as the
         cosine, sweeps back on every second loop).
-    :param harmonics: of the series over ``period`` (12 over two loops: 6 a loop).
+    :param harmonics: of the series over ``period``. 6 over two loops was the best of 4, 6,
+        8, 10, 12, 16 and 20 on both timings, on development members (``mixed-1000`` to
+        ``mixed-1002``, seeds 10000-10001, head still; smooth 1.88 px hidden against 2.11 for
+        8 and 2.13 for 12, paper 10.3 against 10.5 and 11.5). The paths' fine shape is
+        below what a few noisy looks can fix.
     :param phase_offsets: see :class:`~benchmarks.common.family_gaussian.FamilyFilter`.
     :raises ValueError: for fewer than two recordings, or one too short for its series.
     """
@@ -379,7 +383,7 @@ class FamilyGaussianTracker(Tracker):
         recordings: Sequence[np.ndarray],
         period: int,
         *,
-        harmonics: int = 12,
+        harmonics: int = 6,
         phase_offsets: int = 64,
     ) -> None:
         self.period = int(period)
