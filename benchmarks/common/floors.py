@@ -38,7 +38,9 @@ noise). They do not know where in its loop the movement is: each runs its compon
 :data:`FAMILY_PHASE_OFFSETS` phase offsets and finds the offset from the history
 (:class:`~benchmarks.common.family_gaussian.FamilyFilter`'s ``phase_offsets``). What they
 are given (:data:`FAMILY_PRIVILEGES`) is the loop's duration (a forward model is trained at
-the id's speed) and the presenter's ``noise_std`` as their observation noise. Neither is a
+the id's speed), the presenter's ``noise_std`` as their observation noise, and the training
+movements as the noise-free curves (the forward model learns from recordings of them; the
+occlusion benchmark's ``family_gaussian`` learns from the recordings instead). Neither is a
 bound: a predictor that knew more of the family's make-up could do better still.
 """
 
@@ -76,7 +78,10 @@ FLOORS: tuple[str, ...] = ("oracle_next", "oracle_curve")
 #: The history-only references of a family id (see the module's docstring).
 FAMILY_REFERENCES: tuple[str, ...] = ("family_gaussian", "family_kinds")
 #: What the family references are given that a policy's observation does not hold.
-FAMILY_PRIVILEGES = "the loop's duration and the presenter's noise std"
+FAMILY_PRIVILEGES = (
+    "the loop's duration, the presenter's noise std, and their training movements as "
+    "noise-free curves (the forward model learns from recordings of them)"
+)
 #: Phase offsets each family reference runs its components at (it is not told where in its
 #: loop the movement starts). With the offset known instead, the long id's development
 #: episodes (seeds 20100-20139) gave 2.61 / 2.32 deg hidden, against 2.64 / 2.29 at 64
