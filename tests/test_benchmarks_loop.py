@@ -6,6 +6,7 @@ from __future__ import annotations
 import itertools
 import json
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pytest
@@ -208,12 +209,47 @@ def test_the_family_gaussian_fills_in_a_new_member_from_part_of_its_loop() -> No
     # seen again, the surprise is its error against the prediction made for that row
     back = tracker.step(member[100] + np.array([0, 0, 0.01, 0]))
     assert back.surprise == pytest.approx(1e-4, rel=0.05)
-    # hold-last and the template's nearest recording are centimetres off there
-    assert np.abs(member[40:100] - member[39]).max() > 0.05
+    # off the grid of offsets (36 rows in: half a spacing from the nearest) it is still close,
+    # where the nearest training recording is far off
+    late = _sinusoid_paths(1, 400, period, seed=1)[0][36:][:, [2, 3, 0, 1]]
+    template = TemplateTracker(recordings, history=12, period=period)
+    for t in (tracker, template):
+        t.reset()
+        for row in late[:40]:
+            t.step(row)
+    errors = [
+        np.abs(np.array([t.step(None).estimate for _ in range(60)]) - late[40:100]).max()
+        for t in (tracker, template)
+    ]
+    assert errors[0] < 0.03 < 0.3 < errors[1]
     with pytest.raises(ValueError, match="at least 2 paths"):
         FamilyGaussianTracker(recordings[:1], period)
     with pytest.raises(ValueError, match="cannot fix 13 coefficients"):
         FamilyGaussianTracker([r[:10] for r in recordings], period)
+
+
+def test_in_event_time_the_family_gaussian_is_told_the_stream_s_cycles() -> None:
+    from hprnnpb.inference.timing import DwellTiming
+
+    class Spy(FamilyGaussianTracker):
+        def step(self, row: np.ndarray | None, t: float | None = None) -> Any:
+            self.times.append(t)
+            return super().step(row, t)
+
+    period, loop = 5, 16  # steps a cycle, waypoints a loop
+    profile = (0.0, 0.5, 1.0, 1.0, 1.0, 1.0)
+    timing = DwellTiming(period, profile, (1.0, 1.0, 0.0, 0.0, 0.0))
+    waypoints = _sinusoid_paths(1, 60, loop, seed=1)[0][5:]  # 5 waypoints into its loop
+    rows = [a + (b - a) * profile[j] for a, b in itertools.pairwise(waypoints) for j in range(5)]
+    inner = Spy(_sinusoid_paths(10, 48, loop, seed=0), loop, harmonics=2)
+    inner.times = []
+    tracker = EventTime(inner, timing, "family_gaussian")
+    tracker.reset()
+    for row in rows[:100]:
+        tracker.step(row)
+    assert inner.times[:20] == [float(k) for k in range(20)]  # one a cycle, in cycles
+    est = [tracker.step(None).estimate for _ in range(30)]
+    np.testing.assert_allclose(est, rows[100:130], atol=2e-3)
 
 
 def test_event_time_steps_the_filter_on_the_waypoints() -> None:

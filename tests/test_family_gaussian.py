@@ -153,34 +153,53 @@ def test_without_the_clock_the_bank_finds_where_in_its_loop_the_movement_is() ->
     assert np.abs(wrong - want).max() > 0.03
 
 
-def test_a_family_prior_predicts_a_whole_seen_loop_wherever_it_started() -> None:
+def test_on_a_real_family_not_knowing_the_clock_costs_nothing() -> None:
+    # the family's prior fits a movement at any shift, so the offsets find one that predicts
+    # the unseen quarter as well as the true clock does
     prior = FamilyGaussian.fit(member_names("mixed", 90), LAYOUT, harmonics=6)
-    name = "mixed-4000"  # a spline, none of the prior's members
-    seen = np.linspace(-math.pi, math.pi, 40, endpoint=False)
-    unseen = seen + math.pi / 40
-    for start in (0.0, 1.3, -2.2):
-        f = prior.filter(sigma=1e-4, phase_offsets=64)
-        for phase, y in zip(seen, _world(name, seen + start), strict=True):
-            f.update(phase, y)
-        got = np.array([f.predict(p) for p in unseen])
-        assert np.abs(got - _world(name, unseen + start)).max() < 5e-4
+    seen = np.linspace(-math.pi, math.pi / 2, 60)
+    unseen = np.linspace(math.pi / 2 + 0.05, math.pi, 10)
+    for name in ("mixed-4000", "mixed-4001", "mixed-4003"):  # none of the prior's members
+        for start in (1.3, -2.2):
+            told = prior.filter(sigma=1e-3)  # given the movement's own phase
+            bank = prior.filter(sigma=1e-3, phase_offsets=64)
+            for p, y in zip(seen, _world(name, seen + start), strict=True):
+                told.update(p + start, y)
+                bank.update(p, y)
+            want = _world(name, unseen + start)
+            err_told = np.abs(np.array([told.predict(p + start) for p in unseen]) - want).max()
+            err_bank = np.abs(np.array([bank.predict(p) for p in unseen]) - want).max()
+            assert err_bank <= err_told + 1e-3
 
 
-def test_a_known_clock_is_one_filter_per_component_and_offsets_share_the_prior() -> None:
+def test_offsets_share_the_prior_and_the_likelihood_is_the_bank_s() -> None:
     mixture = FamilyMixture.fit(member_names("mixed", 30), member_kind, LAYOUT, harmonics=2)
     f = mixture.filter(sigma=0.003, phase_offsets=8)
     np.testing.assert_array_equal(f.component, np.repeat([0, 1, 2], 8))
     np.testing.assert_allclose(f.posterior, mixture.weights)
     np.testing.assert_allclose(f.weights, np.repeat(mixture.weights / 8, 8))
-    # the bank's predictive density is the weighted sum of its filters' densities
-    y, phase = _world("mixed-4003", np.array([0.4]))[0], 0.4
-    each = [
-        component.filter(0.003).log_likelihood(phase + d, y)
-        for component in mixture.components
-        for d in f.offset[:8]
-    ]
-    want = np.log(np.sum(f.weights * np.exp(each)))
-    assert f.log_likelihood(phase, y) == pytest.approx(want, rel=1e-9)
+    # a brute-force bank: one filter per component and offset, each told its own phase
+    each = [c.filter(0.003) for c in mixture.components for _ in range(8)]
+    log_w = np.log(np.repeat(mixture.weights / 8, 8))
+    phases = (-2.0, -0.4, 0.7, 1.9, 2.6)
+    for phase in (*phases, 0.4):
+        y = _world("mixed-4003", np.array([phase + 0.3]))[0]
+        ll = np.array([g.log_likelihood(phase + d, y) for g, d in zip(each, f.offset, strict=True)])
+        # the bank's predictive density is the weighted sum of its filters', after updates too
+        want = np.log(np.sum(np.exp(log_w + ll)))
+        assert f.log_likelihood(phase, y) == pytest.approx(want, rel=1e-9)
+        if phase not in phases:
+            break
+        f.update(phase, y)
+        for g, d in zip(each, f.offset, strict=True):
+            g.update(phase + d, y)
+        log_w = log_w + ll
+        log_w -= np.log(np.exp(log_w).sum())
+    np.testing.assert_allclose(f.weights, np.exp(log_w), rtol=1e-9)
+    brute = sum(
+        w * g.predict(0.5 + d) for w, g, d in zip(np.exp(log_w), each, f.offset, strict=True)
+    )
+    np.testing.assert_allclose(f.predict(0.5), brute, rtol=1e-9)
 
 
 def test_bad_banks_are_refused() -> None:
@@ -192,7 +211,9 @@ def test_bad_banks_are_refused() -> None:
         ValueError, match="share their harmonics and axes, got \\[\\(2, 3\\), \\(3, 3\\)\\]"
     ):
         FamilyFilter([g, h], np.array([0.5, 0.5]), 0.003)
-    with pytest.raises(ValueError, match="2 probabilities summing to 1"):
+    with pytest.raises(ValueError, match="2 positive probabilities summing to 1"):
         FamilyFilter([g, g], np.array([0.5, 0.6]), 0.003)
+    with pytest.raises(ValueError, match="positive probabilities"):
+        FamilyFilter([g, g], np.array([1.0, 0.0]), 0.003)
     with pytest.raises(ValueError, match="at least one component"):
         FamilyFilter([], np.ones(0), 0.003)

@@ -179,8 +179,8 @@ class FamilyGaussian:
         return np.kron(np.eye(self.axes), fourier_rows(phase, self.harmonics))
 
     def filter(self, sigma: float, *, phase_offsets: int | None = None) -> FamilyFilter:
-        """A :class:`FamilyFilter` of this prior with observation noise std ``sigma`` (m);
-        ``phase_offsets``: see :class:`FamilyFilter`."""
+        """A :class:`FamilyFilter` of this prior with observation noise std ``sigma`` (in the
+        paths' units: m in the world); ``phase_offsets``: see :class:`FamilyFilter`."""
         return FamilyFilter([self], np.ones(1), sigma, phase_offsets=phase_offsets)
 
 
@@ -225,7 +225,8 @@ class FamilyMixture:
 
     def filter(self, sigma: float, *, phase_offsets: int | None = None) -> FamilyFilter:
         """A :class:`FamilyFilter` of these kinds, weighted by :attr:`weights`, with
-        observation noise std ``sigma`` (m); ``phase_offsets``: see :class:`FamilyFilter`."""
+        observation noise std ``sigma`` (the paths' units); ``phase_offsets``: see
+        :class:`FamilyFilter`."""
         return FamilyFilter(self.components, self.weights, sigma, phase_offsets=phase_offsets)
 
 
@@ -246,7 +247,7 @@ class FamilyFilter:
 
     :param components: the Gaussians (equal harmonics).
     :param weights: their prior probabilities.
-    :param sigma: the observation noise std (m).
+    :param sigma: the observation noise std, in the paths' units (m in the world).
     :param phase_offsets: ``None`` when the phases given to :meth:`update` and
         :meth:`predict` are the movement's own (the clock is known). An integer ``M`` when
         they are known only up to a constant: each component then runs at ``M`` offsets
@@ -278,11 +279,12 @@ class FamilyFilter:
             raise ValueError("a family filter needs at least one component, got none")
         if (
             weights.shape != (len(components),)
-            or (weights < 0).any()
+            or (weights <= 0).any()
             or not np.isclose(weights.sum(), 1.0)
         ):
             raise ValueError(
-                f"weights must be {len(components)} probabilities summing to 1, got {weights!r}"
+                f"weights must be {len(components)} positive probabilities summing to 1, got "
+                f"{weights!r}"
             )
         shapes = {(c.harmonics, c.axes) for c in components}
         if len(shapes) != 1:
@@ -353,9 +355,8 @@ class FamilyFilter:
         ``phase``, then take it into each."""
         residual, pbt, s = self._innovation(phase, position)
         self._log_weights = self._log_weights + _log_normal(residual, s)
-        self._log_weights -= self._log_weights.max()
-        weights = np.exp(self._log_weights)
-        self.weights = weights / weights.sum()
+        self._log_weights -= _logsumexp(self._log_weights)  # log probabilities again
+        self.weights = np.exp(self._log_weights)
         gain = np.linalg.solve(s, pbt.transpose(0, 2, 1)).transpose(0, 2, 1)  # P B^T S^-1
         self._mean += np.einsum("nib,nb->ni", gain, residual)
         self._cov -= np.einsum("nib,njb->nij", gain, pbt)  # K S K^T = K (P B^T)^T
@@ -373,7 +374,9 @@ class FamilyFilter:
 def _log_normal(residual: np.ndarray, cov: np.ndarray) -> np.ndarray:
     """``log N(r_n; 0, S_n)`` for residuals (N, A) and covariances (N, A, A)."""
     solved = np.linalg.solve(cov, residual[..., None])[..., 0]
-    _, logdet = np.linalg.slogdet(cov)
+    sign, logdet = np.linalg.slogdet(cov)
+    if (sign <= 0).any():
+        raise FloatingPointError("an innovation covariance is not positive definite")
     k = residual.shape[-1]
     return -0.5 * (np.einsum("na,na->n", residual, solved) + logdet + k * math.log(2 * math.pi))
 

@@ -257,21 +257,31 @@ class EventTime(Tracker):
             self._phase.reset()
         self._next: np.ndarray | None = None
         self._waypoint = self._start = None
+        self._steps = 0
+
+    def _inner_step(self, row: np.ndarray | None) -> Step:
+        """``inner.step(row)``, with the stream's time in cycles for a tracker that keeps
+        time (``FamilyGaussianTracker``): one event row a cycle, wherever the phase lock is."""
+        if isinstance(self.inner, FamilyGaussianTracker):
+            return self.inner.step(row, t=self._cycles)
+        return self.inner.step(row)
 
     def step(self, row: np.ndarray | None) -> Step:
         if self.timing is None or self._phase is None:
             return self.inner.step(row)
+        self._cycles = self._steps / self.timing.period  # this step's time, in cycles
+        self._steps += 1
         self._phase.observe(row)
         j = self._phase.phase
         self._phase.advance()
         if row is None and self._next is None:
-            return self.inner.step(None)
+            return self._inner_step(None)
         surprise = 0.0
         if row is not None and self._next is not None:
             surprise = float(((np.asarray(row, float) - self._next) ** 2).sum())
         estimate = np.array(self._next if row is None else row, dtype=float)
         if j == 0 or self._waypoint is None:
-            self._waypoint = self.inner.step(row).next
+            self._waypoint = self._inner_step(row).next
             self._start = estimate
         self._next = self.timing.along(estimate, j, self._waypoint, self._start)
         return Step(estimate, self._next.copy(), surprise)
@@ -391,9 +401,10 @@ class FamilyGaussianTracker(Tracker):
             raise ValueError(f"period must be at least 2 rows, got {period}")
         paths = []
         for rec in recordings:
-            rows = np.asarray(rec, dtype=float)
-            uv = rows.reshape(len(rows), -1, 2).sum(axis=1)  # one layer is non-zero
-            paths.append((self._phase(np.arange(len(rows))), uv))
+            pairs = np.asarray(rec, dtype=float).reshape(len(rec), -1, 2)
+            layer = np.abs(pairs).sum(axis=2).argmax(axis=1)  # the layer that saw the ball
+            uv = pairs[np.arange(len(pairs)), layer]
+            paths.append((self._phase(np.arange(len(pairs))), uv))
         prior = FamilyGaussian.from_paths(paths, harmonics=harmonics)
         scatter = np.concatenate([fourier_fit(p, v, harmonics)[1] for p, v in paths])
         self.sigma = max(float(np.sqrt(np.mean(scatter**2))), 1e-4)
@@ -406,7 +417,7 @@ class FamilyGaussianTracker(Tracker):
 
     def reset(self) -> None:
         self._filter.reset()
-        self._t = 0
+        self._t: float = 0
         self._layer: int | None = None
         self._next: np.ndarray | None = None
 
@@ -416,15 +427,19 @@ class FamilyGaussianTracker(Tracker):
             out[2 * self._layer : 2 * self._layer + 2] = uv
         return out
 
-    def step(self, row: np.ndarray | None) -> Step:
-        t, self._t = self._t, self._t + 1
+    def step(self, row: np.ndarray | None, t: float | None = None) -> Step:
+        """One row; ``t``: its time in rows since the stream began (default: one row a
+        call), which :class:`EventTime` gives in cycles, one event row each."""
+        if t is None:
+            t = self._t
+        self._t = t + 1
         surprise = 0.0
         if row is not None:
             row = np.asarray(row, dtype=float)
             if self._next is not None:
                 surprise = float(((row - self._next) ** 2).sum())
-            self._layer = _layer_of(row)
-            self._filter.update(float(self._phase(t)), row.reshape(-1, 2).sum(axis=0))
+            self._layer = layer = _layer_of(row)
+            self._filter.update(float(self._phase(t)), row[2 * layer : 2 * layer + 2])
         if self._layer is None:
             return Step(np.zeros(self.width), np.zeros(self.width), 0.0)
         estimate = (
