@@ -14,6 +14,7 @@ from benchmarks.common.floors import (
     family_movements,
     floors,
     noise_free_paths,
+    recorded_paths,
 )
 from nao_observe_env.geometry.primitives import DEFAULT_REACH, get_primitive, is_closed
 from nao_observe_env.wrappers.pretrained import find_forward_model, read_metadata
@@ -102,6 +103,33 @@ def test_where_the_family_references_do_not_apply(env_id: str, kwargs: dict) -> 
     env = gym.make(env_id, vision="analytic", **kwargs)
     try:
         assert family_movements(env) is None
+    finally:
+        env.close()
+
+
+def test_the_family_references_learn_from_the_forward_model_s_recordings() -> None:
+    env = gym.make(LONG, vision="analytic")
+    try:
+        settings = env.unwrapped.settings
+        path = str(find_forward_model(settings))
+        paths = recorded_paths(path, settings)
+        meta = read_metadata(path)
+        # every closed training movement, as often as it was recorded (3 of the square a
+        # colour, 1 of each member a colour); the open cosine has no position per phase
+        counts = {m: sum(1 for n, _, _ in paths if n == m) for m, _, _ in paths}
+        assert counts["square"] == 6 and "cosine" not in counts
+        assert set(counts) == set(family_movements(env.unwrapped))
+        assert all(counts[m] == 2 for m in counts if m != "square")
+        assert (
+            sum(len(p) for _, p, _ in paths)
+            == (len(paths) * meta["data"]["steps"]) // (meta["data"]["sequences"])
+        )
+        # each row's ray, met with the curves' plane, lies on its curve at that row's phase,
+        # up to the presenter's 3 mm and the image's resolution
+        layout = env.unwrapped.layout
+        for movement, phases, world in paths[::25]:
+            curve = layout.presenter_to_world(DEFAULT_REACH.apply(get_primitive(movement)(phases)))
+            assert np.linalg.norm(world - curve, axis=1).mean() < 0.006
     finally:
         env.close()
 

@@ -24,11 +24,11 @@ what the visible history allows, not what the plan says:
 
 - ``family_gaussian``: the same controller aimed at the next position predicted by the
   linear-Gaussian model of the family (:mod:`benchmarks.common.family_gaussian`), its
-  statistics taken from the closed movements that the id's default forward model was trained
-  on (the same members).
-- ``family_kinds``: the same with one Gaussian per kind of curve (the family members among
-  those movements, grouped by :func:`~nao_observe_env.geometry.family.member_kind`), mixed
-  by their posterior probabilities.
+  statistics taken from the recordings the id's default forward model was trained on (the
+  same data: :func:`recorded_paths`, the closed movements among them).
+- ``family_kinds``: the same with one Gaussian per kind of curve (the family members'
+  recordings, grouped by :func:`~nao_observe_env.geometry.family.member_kind`), mixed by
+  their posterior probabilities.
 
 They see what a policy sees: the ball's (u, v) in the observation's seen colour layer and
 the head's angles, from which the ball's 3-D position is the ray through (u, v) met with the
@@ -38,14 +38,13 @@ noise). They do not know where in its loop the movement is: each runs its compon
 :data:`FAMILY_PHASE_OFFSETS` phase offsets and finds the offset from the history
 (:class:`~benchmarks.common.family_gaussian.FamilyFilter`'s ``phase_offsets``). What they
 are given (:data:`FAMILY_PRIVILEGES`) is the loop's duration (a forward model is trained at
-the id's speed), the presenter's ``noise_std`` as their observation noise, and the training
-movements as the noise-free curves (the forward model learns from recordings of them; the
-occlusion benchmark's ``family_gaussian`` learns from the recordings instead). Neither is a
+the id's speed) and the presenter's ``noise_std`` as their observation noise. Neither is a
 bound: a predictor that knew more of the family's make-up could do better still.
 """
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Callable, Mapping
 from typing import Any
 
@@ -53,12 +52,14 @@ import gymnasium as gym
 import numpy as np
 
 from benchmarks.common.episodes import metrics, run_episode
-from benchmarks.common.family_gaussian import FamilyFilter, FamilyGaussian, FamilyMixture
+from benchmarks.common.family_gaussian import FamilyFilter, FamilyGaussian
 from benchmarks.common.rl_stats import iqm_table
+from nao_observe_env.envs.settings import EnvSettings
 from nao_observe_env.geometry.family import member_kind
 from nao_observe_env.geometry.gaze import camera_poses, project_uv, ray_plane_uv
 from nao_observe_env.geometry.primitives import curve_parameter, get_primitive, is_closed
 from nao_observe_env.policies.tracking import PController
+from nao_observe_env.training.pretrain import family_of, record_forward_data
 from nao_observe_env.wrappers.pretrained import find_forward_model, read_metadata
 
 __all__ = [
@@ -71,6 +72,7 @@ __all__ = [
     "family_movements",
     "floors",
     "noise_free_paths",
+    "recorded_paths",
 ]
 
 #: The privileged references (see the module's docstring).
@@ -78,14 +80,11 @@ FLOORS: tuple[str, ...] = ("oracle_next", "oracle_curve")
 #: The history-only references of a family id (see the module's docstring).
 FAMILY_REFERENCES: tuple[str, ...] = ("family_gaussian", "family_kinds")
 #: What the family references are given that a policy's observation does not hold.
-FAMILY_PRIVILEGES = (
-    "the loop's duration, the presenter's noise std, and their training movements as "
-    "noise-free curves (the forward model learns from recordings of them)"
-)
+FAMILY_PRIVILEGES = "the loop's duration and the presenter's noise std"
 #: Phase offsets each family reference runs its components at (it is not told where in its
 #: loop the movement starts). With the offset known instead, the long id's development
-#: episodes (seeds 20100-20139) gave 2.61 / 2.32 deg hidden, against 2.64 / 2.29 at 64
-#: offsets and 2.65 (``family_gaussian``) at 32.
+#: episodes (seeds 20100-20139, priors from the noise-free curves) gave 2.61 / 2.32 deg
+#: hidden, against 2.64 / 2.29 at 64 offsets and 2.65 (``family_gaussian``) at 32.
 FAMILY_PHASE_OFFSETS = 64
 #: Harmonics of :class:`~benchmarks.common.family_gaussian.FamilyGaussian`; 3 to 10 gave the
 #: same fill-in within 2 % on the long id's development episodes (seeds 20100-20139).
@@ -200,30 +199,89 @@ def family_movements(env: gym.Env) -> list[str] | None:
     or its timing is not ``"smooth"`` (the references need the position to be a function of
     the loop phase), no shipped forward model fits ``env``, or that model was not trained on
     a movement family (``metadata["data"]["family"]``)."""
+    found = _family_model(env)
+    if found is None:
+        return None
+    return [p for p in found[1]["env"]["primitives"] if is_closed(get_primitive(p))]
+
+
+def _family_model(env: gym.Env) -> tuple[str, dict[str, Any]] | None:
+    """The path and metadata of ``env``'s default forward model where the family references
+    apply (see :func:`family_movements`), else ``None``."""
     settings = env.unwrapped.settings
     if settings.timing != "smooth" or any(member_kind(p) is None for p in settings.primitives):
         return None
     try:
-        metadata = read_metadata(find_forward_model(settings))
+        path = find_forward_model(settings)
     except ValueError:  # no shipped model fits these settings: no family to take
         return None
+    metadata = read_metadata(path)
     if not metadata.get("data", {}).get("family"):
         return None
-    return [p for p in metadata["env"]["primitives"] if is_closed(get_primitive(p))]
+    return str(path), metadata
+
+
+@functools.lru_cache(maxsize=4)
+def recorded_paths(
+    path: str, settings: EnvSettings
+) -> tuple[tuple[str, np.ndarray, np.ndarray], ...]:
+    """``(movement, phases, world points)`` of every recording of a closed movement in the
+    training data of the forward model at ``path`` (recorded again with its seed, analytic
+    vision, in ``settings``' scene): the points where each row's ray through its (u, v), in
+    the head-still reference camera, meets the curves' plane, at the curve parameter of the
+    row's time (every recording starts at the start of a loop)."""
+    metadata = read_metadata(path)
+    data_meta, trained = metadata["data"], metadata["env"]["primitives"]
+    own = tuple(p for p in trained if member_kind(p) is None)
+    data = record_forward_data(
+        settings.replace(primitives=own, vision="analytic", occlusion="none"),
+        per_class=data_meta["per_class"],
+        loops=data_meta["loops"],
+        seed=data_meta["seed"],
+        progress=False,
+        family=family_of(metadata),
+    )
+    layout = settings.layout
+    rotation, position = camera_poses(
+        np.array([layout.initial_head_yaw, layout.initial_head_pitch]), layout
+    )
+    out = []
+    for rows, label in zip(data.sequences, data.labels, strict=True):
+        movement = label.split(",")[0]
+        if not is_closed(get_primitive(movement)):
+            continue
+        pairs = np.asarray(rows, dtype=float).reshape(len(rows), -1, 2)
+        uv = pairs[np.arange(len(pairs)), np.abs(pairs).sum(axis=2).argmax(axis=1)]
+        world = ray_plane_uv(uv, rotation, position, layout)
+        phases = curve_parameter(np.arange(len(rows)) * data.dt, settings.schedule.loop_s)
+        keep = np.isfinite(world).all(axis=1)
+        out.append((movement, phases[keep], world[keep]))
+    return tuple(out)
 
 
 def _family_filters(env: gym.Env) -> dict[str, FamilyFilter]:
-    """The filters of :data:`FAMILY_REFERENCES` for ``env`` (none for an id without a family)."""
-    movements = family_movements(env)
-    if movements is None:
+    """The filters of :data:`FAMILY_REFERENCES` for ``env`` (none for an id without a family):
+    their priors from the recordings the forward model was trained on."""
+    found = _family_model(env)
+    if found is None:
         return {}
-    layout, sigma = env.unwrapped.layout, max(float(env.unwrapped.noise_std), 1e-4)
-    members = [m for m in movements if member_kind(m) is not None]
-    gaussian = FamilyGaussian.fit(movements, layout, harmonics=FAMILY_HARMONICS)
-    kinds = FamilyMixture.fit(members, member_kind, layout, harmonics=FAMILY_HARMONICS)
+    settings = env.unwrapped.settings
+    sigma = max(float(env.unwrapped.noise_std), 1e-4)
+    paths = recorded_paths(found[0], settings)
+    gaussian = FamilyGaussian.from_paths([(p, w) for _, p, w in paths], harmonics=FAMILY_HARMONICS)
+    groups: dict[str, list[tuple[np.ndarray, np.ndarray]]] = {}
+    for movement, p, w in paths:
+        kind = member_kind(movement)
+        if kind is not None:
+            groups.setdefault(kind, []).append((p, w))
+    kinds = sorted(groups)
+    counts = np.array([len(groups[k]) for k in kinds], dtype=float)
+    components = [FamilyGaussian.from_paths(groups[k], harmonics=FAMILY_HARMONICS) for k in kinds]
     return {
-        name: prior.filter(sigma, phase_offsets=FAMILY_PHASE_OFFSETS)
-        for name, prior in (("family_gaussian", gaussian), ("family_kinds", kinds))
+        "family_gaussian": gaussian.filter(sigma, phase_offsets=FAMILY_PHASE_OFFSETS),
+        "family_kinds": FamilyFilter(
+            components, counts / counts.sum(), sigma, phase_offsets=FAMILY_PHASE_OFFSETS
+        ),
     }
 
 
