@@ -217,3 +217,20 @@ def test_bad_banks_are_refused() -> None:
         FamilyFilter([g, g], np.array([1.0, 0.0]), 0.003)
     with pytest.raises(ValueError, match="at least one component"):
         FamilyFilter([], np.ones(0), 0.003)
+
+
+def test_a_mixture_of_sampled_paths_is_the_mixture_of_their_movements() -> None:
+    names = member_names("mixed", 12)
+    fitted = FamilyMixture.fit(names, member_kind, LAYOUT, harmonics=3)
+    grid = np.linspace(-math.pi, math.pi, 360, endpoint=False)  # the grid fit samples on
+    groups: dict[str, list[tuple[np.ndarray, np.ndarray]]] = {}
+    for name in names:
+        groups.setdefault(str(member_kind(name)), []).append((grid, _world(name, grid)))
+    sampled = FamilyMixture.from_paths(groups, harmonics=3)
+    assert sampled.kinds == fitted.kinds
+    np.testing.assert_allclose(sampled.weights, fitted.weights)
+    for a, b in zip(sampled.components, fitted.components, strict=True):
+        np.testing.assert_allclose(a.mean, b.mean, atol=1e-12)
+        np.testing.assert_allclose(a.cov, b.cov, atol=1e-12)
+    with pytest.raises(ValueError, match="these have fewer"):
+        FamilyMixture.from_paths({"polygon": groups["polygon"][:1]})

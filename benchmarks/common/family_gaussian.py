@@ -43,7 +43,7 @@ same members to predict behind the screen.
 from __future__ import annotations
 
 import math
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -213,13 +213,32 @@ class FamilyMixture:
         groups: dict[str, list[str]] = {}
         for name in primitives:
             groups.setdefault(kind_of(name), []).append(name)
+        return cls._of_groups(groups, lambda names: FamilyGaussian.fit(names, layout, **kwargs))
+
+    @classmethod
+    def from_paths(
+        cls, paths: Mapping[str, Sequence[tuple[np.ndarray, np.ndarray]]], **kwargs: Any
+    ) -> FamilyMixture:
+        """:meth:`FamilyGaussian.from_paths` on the sampled paths of each kind
+        (``{kind: [(phases, values), ...]}``).
+
+        :param kwargs: go to :meth:`FamilyGaussian.from_paths` for each kind.
+        :raises ValueError: for no paths, or a kind with fewer than two.
+        """
+        return cls._of_groups(paths, lambda group: FamilyGaussian.from_paths(group, **kwargs))
+
+    @classmethod
+    def _of_groups(
+        cls, groups: Mapping[str, Sequence[Any]], fit: Callable[[Sequence[Any]], FamilyGaussian]
+    ) -> FamilyMixture:
+        """One Gaussian per kind, ``fit`` to its group, weighted by the group's size."""
         if not groups:
             raise ValueError("a family mixture needs movements, got none")
         small = {k: v for k, v in groups.items() if len(v) < 2}
         if small:
             raise ValueError(f"every kind needs at least 2 movements; these have fewer: {small!r}")
         kinds = tuple(sorted(groups))
-        components = tuple(FamilyGaussian.fit(groups[k], layout, **kwargs) for k in kinds)
+        components = tuple(fit(groups[k]) for k in kinds)
         counts = np.array([len(groups[k]) for k in kinds], dtype=float)
         return cls(kinds, components, counts / counts.sum())
 

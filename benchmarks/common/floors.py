@@ -52,7 +52,7 @@ import gymnasium as gym
 import numpy as np
 
 from benchmarks.common.episodes import metrics, run_episode
-from benchmarks.common.family_gaussian import FamilyFilter, FamilyGaussian
+from benchmarks.common.family_gaussian import FamilyFilter, FamilyGaussian, FamilyMixture
 from benchmarks.common.rl_stats import iqm_table
 from nao_observe_env.envs.settings import EnvSettings
 from nao_observe_env.geometry.family import member_kind
@@ -274,14 +274,10 @@ def _family_filters(env: gym.Env) -> dict[str, FamilyFilter]:
         kind = member_kind(movement)
         if kind is not None:
             groups.setdefault(kind, []).append((p, w))
-    kinds = sorted(groups)
-    counts = np.array([len(groups[k]) for k in kinds], dtype=float)
-    components = [FamilyGaussian.from_paths(groups[k], harmonics=FAMILY_HARMONICS) for k in kinds]
+    kinds = FamilyMixture.from_paths(groups, harmonics=FAMILY_HARMONICS)
     return {
-        "family_gaussian": gaussian.filter(sigma, phase_offsets=FAMILY_PHASE_OFFSETS),
-        "family_kinds": FamilyFilter(
-            components, counts / counts.sum(), sigma, phase_offsets=FAMILY_PHASE_OFFSETS
-        ),
+        name: prior.filter(sigma, phase_offsets=FAMILY_PHASE_OFFSETS)
+        for name, prior in (("family_gaussian", gaussian), ("family_kinds", kinds))
     }
 
 
