@@ -51,7 +51,7 @@ on the same episodes: the controller of ``p_forward`` aimed at the ball's true n
 (``oracle_next``) and at its next position without the presenter's noise (``oracle_curve``, a
 perfect model of the movement); an id whose movements are held-out members of a family also
 gets ``family_gaussian`` and ``family_kinds``, aimed where a linear-Gaussian model of the
-forward model's training movements (one Gaussian, or one per kind of curve) expects the ball
+forward model's training recordings (one Gaussian, or one per kind of curve) expects the ball
 from the visible history alone. The report sets the hidden goal's target beside
 ``oracle_curve`` and the better of the family references.
 
@@ -883,7 +883,7 @@ def _floor_text(part: dict[str, Any]) -> list[str]:
         "`oracle_curve`: a perfect model of the movement, blind to the noise"
         + (
             "; `family_gaussian`: at the next position that the linear-Gaussian model of the "
-            "forward model's training movements predicts from the visible ball, a linear "
+            "forward model's training recordings predicts from the visible ball, a linear "
             "predictor from the family's mean and covariance; `family_kinds`: the same with "
             "one Gaussian per kind of curve, mixed by their posterior; both see the ball as a "
             "policy does, in the image and the head's pose, are not told where in its loop the "

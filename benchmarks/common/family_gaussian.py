@@ -106,12 +106,15 @@ class FamilyGaussian:
     :param cov: its covariance.
     :param harmonics: ``H``.
     :param movements: how many movements the statistics come from.
+    :param scatter: the root mean square of the paths' residuals about their own series
+        (:meth:`from_paths`; NaN where not known).
     """
 
     mean: np.ndarray
     cov: np.ndarray
     harmonics: int
     movements: int
+    scatter: float = float("nan")
 
     @classmethod
     def fit(
@@ -165,9 +168,11 @@ class FamilyGaussian:
         if len(paths) < 2:
             raise ValueError(f"a family's statistics need at least 2 paths, got {len(paths)}")
         check_positive("jitter", jitter)
-        stack = np.array([fourier_fit(p, v, harmonics)[0] for p, v in paths])
+        fits = [fourier_fit(p, v, harmonics) for p, v in paths]
+        stack = np.array([c for c, _ in fits])
         cov = np.cov(stack.T) + jitter * np.eye(stack.shape[1])
-        return cls(stack.mean(axis=0), cov, harmonics, len(paths))
+        scatter = float(np.sqrt(np.mean(np.concatenate([r for _, r in fits]) ** 2)))
+        return cls(stack.mean(axis=0), cov, harmonics, len(paths), scatter)
 
     @property
     def axes(self) -> int:
@@ -317,7 +322,6 @@ class FamilyFilter:
         else:
             m = check_int("phase_offsets", phase_offsets, 1)
             offsets = 2 * math.pi * (np.arange(m) + 0.5) / m
-        self.phase_offsets = phase_offsets
         n_c, n_o = len(components), len(offsets)
         #: component index and phase offset of each of the bank's filters
         self.component = np.repeat(np.arange(n_c), n_o)
@@ -333,7 +337,11 @@ class FamilyFilter:
         self._mean = self._prior_mean.copy()
         self._cov = self._prior_cov.copy()
         self._log_weights = self._prior_log_weights.copy()
-        self.weights = np.exp(self._log_weights)
+
+    @property
+    def weights(self) -> np.ndarray:
+        """Each filter's posterior probability."""
+        return np.exp(self._log_weights)
 
     @property
     def coefficients(self) -> np.ndarray:
@@ -358,7 +366,7 @@ class FamilyFilter:
         a = self.axes
         mean = self._mean.reshape(n, a, width)
         residual = np.asarray(position, dtype=float) - np.einsum("nf,naf->na", f, mean)
-        # B = I_3 (x) f^T: P B^T sums each axis block of P's columns against f
+        # B = I_A (x) f^T: P B^T sums each axis block of P's columns against f
         pbt = np.einsum("nibg,ng->nib", self._cov.reshape(n, a * width, a, width), f)
         s = np.einsum("nf,nafb->nab", f, pbt.reshape(n, a, width, a)) + self.sigma**2 * np.eye(a)
         return residual, pbt, s
@@ -367,15 +375,14 @@ class FamilyFilter:
         """``log sum_n w_n N(position; B_n c_n, S_n)``: how well the bank predicted an
         observation at ``phase`` (before :meth:`update` takes it in)."""
         residual, _, s = self._innovation(phase, position)
-        return float(_logsumexp(self._log_weights + _log_normal(residual, s)))
+        return float(np.logaddexp.reduce(self._log_weights + _log_normal(residual, s)))
 
     def update(self, phase: float, position: np.ndarray) -> None:
         """Reweight the filters by how well each predicted ``position`` (A,), seen at
         ``phase``, then take it into each."""
         residual, pbt, s = self._innovation(phase, position)
         self._log_weights = self._log_weights + _log_normal(residual, s)
-        self._log_weights -= _logsumexp(self._log_weights)  # log probabilities again
-        self.weights = np.exp(self._log_weights)
+        self._log_weights -= np.logaddexp.reduce(self._log_weights)  # log probabilities again
         gain = np.linalg.solve(s, pbt.transpose(0, 2, 1)).transpose(0, 2, 1)  # P B^T S^-1
         self._mean += np.einsum("nib,nb->ni", gain, residual)
         self._cov -= np.einsum("nib,njb->nij", gain, pbt)  # K S K^T = K (P B^T)^T
@@ -398,8 +405,3 @@ def _log_normal(residual: np.ndarray, cov: np.ndarray) -> np.ndarray:
         raise FloatingPointError("an innovation covariance is not positive definite")
     k = residual.shape[-1]
     return -0.5 * (np.einsum("na,na->n", residual, solved) + logdet + k * math.log(2 * math.pi))
-
-
-def _logsumexp(x: np.ndarray) -> float:
-    top = float(np.max(x))
-    return top + math.log(float(np.exp(x - top).sum()))

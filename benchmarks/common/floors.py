@@ -54,6 +54,7 @@ import numpy as np
 from benchmarks.common.episodes import metrics, run_episode
 from benchmarks.common.family_gaussian import FamilyFilter, FamilyGaussian, FamilyMixture
 from benchmarks.common.rl_stats import iqm_table
+from hpcommon.encoding import decode
 from nao_observe_env.envs.settings import EnvSettings
 from nao_observe_env.geometry.family import member_kind
 from nao_observe_env.geometry.gaze import camera_poses, project_uv, ray_plane_uv
@@ -117,16 +118,18 @@ class _Aimed(gym.Wrapper):
     def _begin(self) -> None:
         """A new episode has just been reset."""
 
-    def _target(self, obs: np.ndarray, info: Mapping[str, Any]) -> np.ndarray:
+    def _target(
+        self, obs: np.ndarray, info: Mapping[str, Any], camera: tuple[np.ndarray, np.ndarray]
+    ) -> np.ndarray:
         """The world position (3,) to aim at, for the step after ``info["step"]`` (``obs``:
-        the env's observation at that step)."""
+        the env's observation at that step; ``camera``: its camera's rotation and position,
+        :func:`~nao_observe_env.geometry.gaze.camera_poses`)."""
         raise NotImplementedError
 
     def _aimed(self, obs: np.ndarray, info: Mapping[str, Any]) -> np.ndarray:
-        target = self._target(obs, info)
-        rotation, position = camera_poses(
-            np.asarray(info["head"], dtype=float), self.env.unwrapped.layout
-        )
+        camera = camera_poses(np.asarray(info["head"], dtype=float), self.env.unwrapped.layout)
+        target = self._target(obs, info, camera)
+        rotation, position = camera
         out = np.zeros_like(obs)
         out[0:2] = project_uv(target, rotation, position)
         out[2 * self._k] = 1.0
@@ -151,7 +154,9 @@ class AimAt(_Aimed):
     def _begin(self) -> None:
         self._path = np.asarray(self._path_of(self.env), dtype=float)
 
-    def _target(self, obs: np.ndarray, info: Mapping[str, Any]) -> np.ndarray:
+    def _target(
+        self, obs: np.ndarray, info: Mapping[str, Any], camera: tuple[np.ndarray, np.ndarray]
+    ) -> np.ndarray:
         return self._path[min(int(info["step"]) + 1, len(self._path) - 1)]
 
 
@@ -179,15 +184,15 @@ class AimAtFilter(_Aimed):
     def _begin(self) -> None:
         self._filter.reset()
 
-    def _target(self, obs: np.ndarray, info: Mapping[str, Any]) -> np.ndarray:
+    def _target(
+        self, obs: np.ndarray, info: Mapping[str, Any], camera: tuple[np.ndarray, np.ndarray]
+    ) -> np.ndarray:
         k = int(info["step"])
         seen = np.flatnonzero(np.asarray(obs)[2 * self._k : 3 * self._k] > 0.5)
         if seen.size:
             layer = int(seen[0])
-            layout = self.env.unwrapped.layout
-            rotation, position = camera_poses(np.asarray(info["head"], dtype=float), layout)
             uv = np.asarray(obs[2 * layer : 2 * layer + 2], dtype=float)
-            world = ray_plane_uv(uv, rotation, position, layout)
+            world = ray_plane_uv(uv, *camera, self.env.unwrapped.layout)
             if np.isfinite(world).all():
                 self._filter.update(float(self._phases[k]), world)
         return self._filter.predict(float(self._phases[min(k + 1, len(self._phases) - 1)]))
@@ -250,9 +255,7 @@ def recorded_paths(
         movement = label.split(",")[0]
         if not is_closed(get_primitive(movement)):
             continue
-        pairs = np.asarray(rows, dtype=float).reshape(len(rows), -1, 2)
-        uv = pairs[np.arange(len(pairs)), np.abs(pairs).sum(axis=2).argmax(axis=1)]
-        world = ray_plane_uv(uv, rotation, position, layout)
+        world = ray_plane_uv(decode(rows)[0], rotation, position, layout)
         phases = curve_parameter(np.arange(len(rows)) * data.dt, settings.schedule.loop_s)
         keep = np.isfinite(world).all(axis=1)
         out.append((movement, phases[keep], world[keep]))

@@ -42,7 +42,8 @@ from typing import Any
 import cv2
 import numpy as np
 
-from benchmarks.common.family_gaussian import FamilyGaussian, fourier_fit
+from benchmarks.common.family_gaussian import FamilyGaussian
+from hpcommon.encoding import decode
 from hprnnpb.baselines.predictor import RecurrentPredictor
 from hprnnpb.baselines.streaming import StreamingPredictor
 from hprnnpb.inference.online import OnlineRecognizer
@@ -86,6 +87,9 @@ class Tracker:
     """Interface: :meth:`reset`, then :meth:`step` once per time step."""
 
     name = "tracker"
+    #: whether :meth:`step` takes the row's time, ``step(row, t=...)`` (:class:`EventTime`
+    #: then gives it in cycles, one event row each)
+    timed = False
 
     def reset(self) -> None:
         raise NotImplementedError
@@ -111,7 +115,7 @@ class OnlineHPRNNPB(Tracker):
 
 
 def _layer_of(row: np.ndarray) -> int:
-    return int(np.argmax(np.abs(row).reshape(-1, 2).sum(axis=1)))
+    return int(decode(np.asarray(row)[None])[1][0])
 
 
 class HoldLast(Tracker):
@@ -260,10 +264,10 @@ class EventTime(Tracker):
         self._steps = 0
 
     def _inner_step(self, row: np.ndarray | None) -> Step:
-        """``inner.step(row)``, with the stream's time in cycles for a tracker that keeps
-        time (``FamilyGaussianTracker``): one event row a cycle, wherever the phase lock is."""
-        if isinstance(self.inner, FamilyGaussianTracker):
-            return self.inner.step(row, t=self._cycles)
+        """``inner.step(row)``, with the stream's time in cycles for a tracker that takes it
+        (:attr:`Tracker.timed`): one event row a cycle, wherever the phase lock is."""
+        if self.inner.timed:
+            return self.inner.step(row, t=self._cycles)  # type: ignore[call-arg]
         return self.inner.step(row)
 
     def step(self, row: np.ndarray | None) -> Step:
@@ -387,6 +391,7 @@ class FamilyGaussianTracker(Tracker):
     """
 
     name = "family_gaussian"
+    timed = True
 
     def __init__(
         self,
@@ -399,15 +404,9 @@ class FamilyGaussianTracker(Tracker):
         self.period = int(period)
         if self.period < 2:
             raise ValueError(f"period must be at least 2 rows, got {period}")
-        paths = []
-        for rec in recordings:
-            pairs = np.asarray(rec, dtype=float).reshape(len(rec), -1, 2)
-            layer = np.abs(pairs).sum(axis=2).argmax(axis=1)  # the layer that saw the ball
-            uv = pairs[np.arange(len(pairs)), layer]
-            paths.append((self._phase(np.arange(len(pairs))), uv))
+        paths = [(self._phase(np.arange(len(rec))), decode(rec)[0]) for rec in recordings]
         prior = FamilyGaussian.from_paths(paths, harmonics=harmonics)
-        scatter = np.concatenate([fourier_fit(p, v, harmonics)[1] for p, v in paths])
-        self.sigma = max(float(np.sqrt(np.mean(scatter**2))), 1e-4)
+        self.sigma = max(prior.scatter, 1e-4)
         self.width = int(np.asarray(recordings[0]).shape[1])
         self._filter = prior.filter(self.sigma, phase_offsets=phase_offsets)
         self.reset()
