@@ -46,6 +46,7 @@ import torch
 
 from benchmarks.common.fill_in import WINDOWS_S, Scores, draw_episode, fill_in_text, rmse, score
 from benchmarks.common.movements import NOVEL_MEMBERS, held_out_movements
+from benchmarks.common.recordings import family_tracker, pretraining_data, template_tracker
 from benchmarks.common.report import Report, machine_meta, md_table, plt
 from benchmarks.common.streams import PX, Stream, head_sinusoid, record_stream
 from benchmarks.common.trackers import (
@@ -63,6 +64,7 @@ from benchmarks.common.trackers import (
     tune_event_kalman,
     tune_kalman,
 )
+from hpcommon.encoding import decode
 from hpcommon.options import command_parser, int_type
 from hpcommon.progress import progress_bar
 from hprnnpb import load, read_metadata
@@ -72,7 +74,6 @@ from hprnnpb.inference.posterior import recognition_of
 from hprnnpb.inference.timing import dwell_timing_of
 from nao_observe_env.envs.env import NaoObserveEnv
 from nao_observe_env.envs.settings import EnvSettings
-from nao_observe_env.training.pretrain import family_of, record_forward_data
 from nao_observe_env.wrappers.pretrained import MODELS_DIR, baseline_path, find_forward_model
 
 __all__ = [
@@ -97,10 +98,6 @@ KALMANS: tuple[str, ...] = (
 )
 #: Every method, in report order.
 ALL_METHODS: tuple[str, ...] = (*METHODS, *EXTRA_METHODS, *EVENT_METHODS)
-#: Rows of history the template baseline aligns (smooth: 8 s; paper: 6 waypoints, 24 s).
-TEMPLATE_HISTORY = {"smooth": 40, "paper": 6}
-#: The most pretraining episodes the Kalman filters are tuned on.
-TUNING_EPISODES = 16
 
 
 def methods_for(
@@ -132,35 +129,12 @@ def methods_for(
     }
 
 
-def _recording_period(timing: str, meta: dict[str, Any]) -> int:
-    """Rows after which the pretraining recordings repeat: two loops (an open curve, such as
-    the cosine, sweeps back on every second loop); a loop is the schedule's steps, or its
-    waypoints in event time."""
-    event = dwell_timing_of(meta)
-    loop = EnvSettings(timing=timing).schedule.loop_steps // (1 if event is None else event.period)
-    return 2 * loop
-
-
-def template_tracker(
-    timing: str, meta: dict[str, Any], recordings: list[np.ndarray]
-) -> TemplateTracker:
-    """The template baseline over the pretraining recordings."""
-    return TemplateTracker(recordings, TEMPLATE_HISTORY[timing], _recording_period(timing, meta))
-
-
-def family_tracker(
-    timing: str, meta: dict[str, Any], recordings: list[np.ndarray]
-) -> FamilyGaussianTracker:
-    """The linear-Gaussian baseline over the pretraining recordings."""
-    return FamilyGaussianTracker(recordings, _recording_period(timing, meta))
-
-
 @functools.cache
-def _tuned(timing: str, path: Path, quick: bool) -> tuple[list[np.ndarray], dict[str, dict]]:
+def _tuned(timing: str, path: Path, quick: bool) -> tuple[tuple[np.ndarray, ...], dict[str, dict]]:
     """The pretraining recordings of the model at ``path`` and the Kalman filters' noise
     tuned on them: once per model in a run (the paper part and the novel part share them)."""
     fm = load(path)
-    recordings, tuning = _pretraining_data(timing, fm.metadata, quick)
+    recordings, tuning = pretraining_data(timing, path, quick)
     grid = {
         "qs": (1e-5, 1e-3, 1e-2) if quick else (1e-6, 1e-5, 1e-4, 3e-4, 1e-3, 3e-3, 1e-2, 3e-2),
         "rs": (3e-3, 3e-2) if quick else (1e-3, 3e-3, 1e-2, 3e-2, 1e-1),
@@ -169,41 +143,6 @@ def _tuned(timing: str, path: Path, quick: bool) -> tuple[list[np.ndarray], dict
     kalman = tune_kalman(tuning, PX.repeat(1), width, **grid)
     kalman |= tune_event_kalman(tuning, PX.repeat(1), width, dwell_timing_of(fm.metadata), **grid)
     return recordings, kalman
-
-
-def _pretraining_data(
-    timing: str, meta: dict[str, Any], quick: bool
-) -> tuple[list[np.ndarray], list[tuple[np.ndarray, np.ndarray]]]:
-    """The forward model's pretraining episodes (re-recorded with their seed, analytic
-    vision): as the template baseline's recordings (event rows in event time), and with
-    simulated gaps of 5, 10, 20 and 40 steps, what the Kalman filters are tuned on."""
-    settings = EnvSettings(vision="analytic", timing=timing)
-    data_meta = meta["data"]
-    data = record_forward_data(
-        settings,
-        per_class=1 if quick else data_meta["per_class"],
-        loops=data_meta["loops"],
-        seed=data_meta["seed"],
-        progress=False,
-        family=family_of(meta),
-    )
-    event = dwell_timing_of(meta)
-    recordings = [s if event is None else event.event_rows(s) for s in data.sequences]
-    rng = np.random.default_rng(0)
-    streams = []
-    # at most TUNING_EPISODES of them, spread over the classes (every grid point runs on each)
-    step = max(1, -(-len(data.sequences) // TUNING_EPISODES))
-    for seq in data.sequences[::step]:
-        hidden = np.zeros(len(seq), dtype=bool)
-        t = 20
-        for gap in rng.permutation([5, 10, 20, 40]):
-            t += int(rng.integers(20, 60))
-            if t + gap >= len(seq):
-                break
-            hidden[t : t + gap] = True
-            t += gap
-        streams.append((seq.astype(float), hidden))
-    return [np.asarray(r, float) for r in recordings], streams
 
 
 def model_paths(
@@ -396,7 +335,7 @@ def _episode_figure(
     """The example episode's true path and each method's fill-in while the ball is hidden."""
     ex = T["_example"]
     stream: Stream = ex["stream"]
-    layer = int(np.argmax(np.abs(stream.truth[0]).reshape(-1, 2).sum(1)))
+    layer = int(decode(stream.truth[:1])[1][0])
     t = np.arange(len(stream.hidden)) * dt
     fig, axes = plt.subplots(2, 1, figsize=(11, 5.5), sharex=True)
     for j, (ax, axis) in enumerate(zip(axes, ("u", "v"), strict=True)):

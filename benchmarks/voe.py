@@ -10,12 +10,15 @@ against ``none``. Score of an episode = the largest surprise in the first 5 step
 ball reappears from the first window (where the violation happens): for the HP-RNNPB the
 squared error of the observation against the prediction made for it one step earlier,
 summed over all 2k features (so a colour switch counts); for the constant-velocity Kalman
-filter the Mahalanobis distance of its position innovation. ``auc[kind]`` is the ROC AUC of
-the scores of the impossible episodes against the possible ones (1: always more surprised
-by the impossible, 0.5: chance). Seeds start at 20000 (never used in pretraining).
+filter the Mahalanobis distance of its position innovation; for the family Gaussian (the
+occlusion benchmark's ``family_gaussian``, from the same model's pretraining recordings) the
+HP-RNNPB's squared error. ``auc[kind]`` is the ROC AUC of the scores of the impossible
+episodes against the possible ones (1: always more surprised by the impossible, 0.5:
+chance). Seeds start at 20000 (never used in pretraining).
 
-Writes ``voe.json`` (``{"auc": {kind: x}, "kalman_auc": {kind: x}, "pairs": n}``),
-``voe.md`` and ``voe_surprise.png``.
+Writes ``voe.json`` (``{"auc": {kind: x}, "kalman_auc": {kind: x}, "family_auc": {kind: x},
+"pairs": n, "novel": {"auc": ..., "kalman_auc": ..., "family_auc": ...}}``), ``voe.md`` and
+``voe_*.png``.
 """
 
 from __future__ import annotations
@@ -33,15 +36,17 @@ import torch
 
 from benchmarks.common.fill_in import fill_in_text
 from benchmarks.common.movements import held_out_movements
+from benchmarks.common.recordings import family_tracker, pretraining_data
 from benchmarks.common.report import Report, machine_meta, md_table, plt
 from benchmarks.common.streams import Stream, record_stream
-from benchmarks.common.trackers import KalmanTracker, Tracker
+from benchmarks.common.trackers import EventTime, KalmanTracker, Tracker
 from hpcommon.options import command_parser
 from hpcommon.progress import progress_bar
 from hprnnpb import load
 from hprnnpb.inference.online import OnlineRecognizer, Prediction
 from hprnnpb.inference.posterior import recognition_of
 from hprnnpb.inference.surprise import colour_free, surprise
+from hprnnpb.inference.timing import dwell_timing_of
 from nao_observe_env import ENV_KWARGS
 from nao_observe_env.envs.env import NaoObserveEnv
 from nao_observe_env.wrappers.pretrained import find_forward_model
@@ -64,6 +69,13 @@ LESIONS: tuple[str, ...] = ("none", "dorsal", "ventral")
 FIRST_SEED = 20_000
 AFTER_STEPS = 5
 ENV_ID = "NaoObserveOccluded-v0"
+FAMILY_TEXT = (
+    "Family Gaussian: the occlusion benchmark's linear-Gaussian baseline "
+    "(`benchmarks.common.trackers.FamilyGaussianTracker`), a Gaussian over the Fourier "
+    "coefficients of the same model's pretraining recordings, filtered on the visible history "
+    "in event time; its surprise is the HP-RNNPB's (the squared error of each seen row, "
+    "colour layers included, against the prediction made for it)."
+)
 
 
 def auc(positive: Sequence[float], negative: Sequence[float]) -> float:
@@ -153,9 +165,16 @@ def run(
         for lesion in LESIONS
     }
     kf = KalmanTracker(2, kalman["q"], kalman["r"], 2 * len(env.colours))
+    timing = env.settings.timing
+    recordings, _ = pretraining_data(timing, path, quick)
+    family = EventTime(
+        family_tracker(timing, fm.metadata, recordings),
+        dwell_timing_of(fm.metadata),
+        "family_gaussian",
+    )
     conditions = ("none", *KINDS)
     scores: dict[str, dict[str, list[float]]] = {
-        name: {k: [] for k in conditions} for name in ("hprnnpb", "kalman_cv")
+        name: {k: [] for k in conditions} for name in ("hprnnpb", "kalman_cv", "family_gaussian")
     }
     lesioned: dict[str, dict[str, list[float]]] = {
         lesion: {k: [] for k in conditions} for lesion in LESIONS
@@ -190,8 +209,8 @@ def run(
                 if i == 0:
                     example[kind] = (stream, values)
                     example["traces"][kind] = (stream, np.stack([p.pb_values for p in preds]))
-            values = surprises(kf, stream)
-            scores["kalman_cv"][kind].append(episode_score(values, stream))
+            for name, tracker in (("kalman_cv", kf), ("family_gaussian", family)):
+                scores[name][kind].append(episode_score(surprises(tracker, stream), stream))
     finally:
         env.close()
     lesion_parts = {
@@ -218,6 +237,9 @@ def run(
     out = {
         "auc": {k: auc(scores["hprnnpb"][k], scores["hprnnpb"]["none"]) for k in KINDS},
         "kalman_auc": {k: auc(scores["kalman_cv"][k], scores["kalman_cv"]["none"]) for k in KINDS},
+        "family_auc": {
+            k: auc(scores["family_gaussian"][k], scores["family_gaussian"]["none"]) for k in KINDS
+        },
         "pairs": pairs,
         "first_seed": first_seed,
         "scores": scores,
@@ -324,11 +346,13 @@ def markdown(payload: dict[str, Any], fig: str, dissociation: dict[str, str] | N
             k,
             f"{payload['auc'][k]:.3f}",
             f"{payload['kalman_auc'][k]:.3f}",
+            f"{payload['family_auc'][k]:.3f}",
             f"{np.nanmedian(payload['scores']['hprnnpb'][k]):.3g}",
         ]
         for k in KINDS
     ]
-    rows.append(["none", "", "", f"{np.nanmedian(payload['scores']['hprnnpb']['none']):.3g}"])
+    none = np.nanmedian(payload["scores"]["hprnnpb"]["none"])
+    rows.append(["none", "", "", "", f"{none:.3g}"])
     return "\n".join(
         [
             "# Violation of expectation",
@@ -341,13 +365,14 @@ def markdown(payload: dict[str, Any], fig: str, dissociation: dict[str, str] | N
             '`OnlineRecognizer` with its default recognition (`method="ekf"`) and the settings '
             f"its checkpoint records ({fill_in_text(payload['forward_model'])}), as in the env "
             "wrapper; its surprise is the squared error of the newest observation against the "
-            "prediction made for it (while hidden, the one the fill-in follows).",
+            "prediction made for it (while hidden, the one the fill-in follows). " + FAMILY_TEXT,
             "",
             md_table(
                 [
                     "violation",
                     "HP-RNNPB AUC",
                     "Kalman CV AUC (Mahalanobis, position only)",
+                    "family Gaussian AUC",
                     "HP-RNNPB median score",
                 ],
                 rows,
@@ -367,7 +392,9 @@ def _novel_text(payload: dict[str, Any]) -> list[str]:
     novel = payload.get("novel")
     if not novel:
         return []
-    rows = [[k, f"{novel['auc'][k]:.3f}", f"{novel['kalman_auc'][k]:.3f}"] for k in KINDS]
+    rows = [
+        [k, *(f"{novel[key][k]:.3f}" for key in ("auc", "kalman_auc", "family_auc"))] for k in KINDS
+    ]
     return [
         "## Held-out movements",
         "",
@@ -376,7 +403,7 @@ def _novel_text(payload: dict[str, Any]) -> list[str]:
         + "). Both episodes of a pair show the same new movement, so a high AUC means the "
         "violation surprised the model, not the movement's being new.",
         "",
-        md_table(["violation", "HP-RNNPB AUC", "Kalman CV AUC"], rows),
+        md_table(["violation", "HP-RNNPB AUC", "Kalman CV AUC", "family Gaussian AUC"], rows),
         "",
         md_table(["goal", "met"], [[g, v] for g, v in novel["goals"].items()]),
         "",
@@ -596,6 +623,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         payload["novel"] = {
             "auc": new["auc"],
             "kalman_auc": new["kalman_auc"],
+            "family_auc": new["family_auc"],
             "movements": movements,
             "pairs": pairs,
             "goals": {f"auc_{k}_ge_0.95": new["auc"][k] >= 0.95 for k in KINDS},
@@ -608,11 +636,13 @@ def main(argv: Sequence[str] | None = None) -> int:
     path = report.write_markdown(markdown(payload, fig, figs))
     print("auc: " + ", ".join(f"{k} {v:.3f}" for k, v in payload["auc"].items()))
     print("kalman_auc: " + ", ".join(f"{k} {v:.3f}" for k, v in payload["kalman_auc"].items()))
+    print("family_auc: " + ", ".join(f"{k} {v:.3f}" for k, v in payload["family_auc"].items()))
     for name, aucs in payload["dissociation"]["lesion"].items():
         print(f"lesion {name}: " + ", ".join(f"{k} {v:.3f}" for k, v in aucs.items()))
     if "novel" in payload:
-        novel = payload["novel"]["auc"]
-        print("novel auc: " + ", ".join(f"{k} {v:.3f}" for k, v in novel.items()))
+        for key in ("auc", "family_auc"):
+            novel = payload["novel"][key]
+            print(f"novel {key}: " + ", ".join(f"{k} {v:.3f}" for k, v in novel.items()))
     print(f"Report: {path}")
     return 0
 

@@ -13,6 +13,7 @@ import pytest
 
 from benchmarks import demo, occlusion, soak, tracking, voe
 from benchmarks.common.fill_in import fill_in_text
+from benchmarks.common.recordings import pretraining_data, recording_period
 from benchmarks.common.report import Report
 from benchmarks.common.trackers import (
     METHODS,
@@ -25,7 +26,8 @@ from benchmarks.common.trackers import (
 from benchmarks.sweep import main as sweep
 from hprnnpb import read_metadata
 from hprnnpb.inference.posterior import recognition_of
-from nao_observe_env.wrappers.pretrained import MODELS_DIR
+from nao_observe_env.envs.settings import EnvSettings
+from nao_observe_env.wrappers.pretrained import MODELS_DIR, find_forward_model
 
 
 def test_occlusion_quick(tmp_path: Path) -> None:
@@ -77,6 +79,32 @@ def test_occlusion_quick_paper_timing_meets_its_goals(tmp_path: Path) -> None:
     assert fill_in_text(fm) in (tmp_path / "occlusion.md").read_text()
 
 
+def test_pretraining_data_is_the_models_data_with_gaps_cut_in() -> None:
+    """The recordings the template and family baselines learn from and the Kalman filters
+    are tuned on: the shipped model's own training episodes, recorded once per process."""
+    path = find_forward_model(EnvSettings(vision="analytic", timing="smooth"))
+    meta = read_metadata(path)
+    recordings, tuning = pretraining_data("smooth", path, quick=True)
+    assert pretraining_data("smooth", str(path), quick=True)[0] is recordings
+    env = meta["env"]
+    rows = meta["data"]["steps"] // meta["data"]["sequences"]
+    assert len(recordings) == len(tuning) == len(env["primitives"]) * len(env["colours"])
+    for rec, (seq, hidden) in zip(recordings, tuning, strict=True):
+        assert rec.shape == (rows, 2 * len(env["colours"]))
+        np.testing.assert_array_equal(seq, rec)  # the smooth timing has no event rows
+        edges = np.flatnonzero(np.diff(np.r_[0, hidden.astype(int), 0]))
+        gaps = edges[1::2] - edges[::2]
+        assert len(gaps) >= 2 and set(gaps.tolist()) <= {5, 10, 20, 40}
+
+
+def test_recording_period_is_two_loops() -> None:
+    """Two loops: 160 steps of 0.2 s on the smooth timing (a 16 s loop); on the paper timing
+    the event rows are its waypoints, one every 4 s of the 80 s loop: 40 over two loops."""
+    for timing, rows in (("smooth", 160), ("paper", 40)):
+        meta = read_metadata(find_forward_model(EnvSettings(vision="analytic", timing=timing)))
+        assert recording_period(timing, meta) == rows
+
+
 def test_fill_in_text_names_the_recognition() -> None:
     assert fill_in_text({"recognition": {"mixture": None}}) == (
         "fill-in: the working PB's prediction"
@@ -90,6 +118,11 @@ def test_voe_quick(tmp_path: Path) -> None:
     data = json.loads((tmp_path / "voe.json").read_text())
     assert data["pairs"] == 3 and set(data["auc"]) == set(data["kalman_auc"]) == set(voe.KINDS)
     assert all(0.0 <= v <= 1.0 for v in data["auc"].values())
+    # the family Gaussian of the same recordings: its surprise counts the colour layers, so a
+    # colour change behind the screen surprises it in every pair (the position-only Kalman
+    # filter cannot tell)
+    assert set(data["family_auc"]) == set(voe.KINDS) and data["family_auc"]["colour"] == 1.0
+    assert "family Gaussian AUC" in (tmp_path / "voe.md").read_text()
     assert (tmp_path / "voe_surprise.png").exists()
     d = data["dissociation"]
     assert set(d["per_stream"]) == set(voe.KINDS) and set(d["lesion"]) == set(voe.LESIONS)
@@ -113,7 +146,9 @@ def test_voe_quick(tmp_path: Path) -> None:
     assert fm["file"].endswith(".pt") and fill_in_text(fm) in text
     # the held-out movements: the same pairs of violations, on movements no model saw
     novel = data["novel"]
-    assert set(novel["auc"]) == set(novel["kalman_auc"]) == set(voe.KINDS)
+    assert (
+        set(novel["auc"]) == set(novel["kalman_auc"]) == set(novel["family_auc"]) == set(voe.KINDS)
+    )
     assert novel["movements"][:3] == ["circle", "figure_eight", "triangle"]
     assert all(0.0 <= v <= 1.0 for v in novel["auc"].values())
     assert "## Held-out movements" in (tmp_path / "voe.md").read_text()

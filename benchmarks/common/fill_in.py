@@ -13,6 +13,7 @@ from benchmarks.common.streams import PX, Stream
 from benchmarks.common.trackers import (
     Tracker,
 )
+from hpcommon.encoding import decode
 from nao_observe_env.envs.env import NaoObserveEnv
 
 __all__ = [
@@ -95,13 +96,13 @@ def score(tracker: Tracker, stream: Stream, dt: float, scores: Scores) -> np.nda
     estimates, prev_next = [], None
     since = 0
     gap_window: str | None = None
+    layers = decode(stream.truth)[1]  # the layer that shows the ball, seen or not
     for t, (obs, truth, hidden) in enumerate(
         zip(stream.observations(), stream.truth, stream.hidden, strict=True)
     ):
         step = tracker.step(obs)
         estimates.append(step.estimate)
-        layer = int(np.argmax(np.abs(truth).reshape(-1, 2).sum(1)))
-        sl = slice(2 * layer, 2 * layer + 2)
+        sl = slice(2 * layers[t], 2 * layers[t] + 2)
         if hidden:
             if since == 0:
                 gap_window = _window_of(stream, t, dt)
