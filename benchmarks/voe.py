@@ -12,9 +12,10 @@ squared error of the observation against the prediction made for it one step ear
 summed over all 2k features (so a colour switch counts); for the constant-velocity Kalman
 filter the Mahalanobis distance of its position innovation; for the family Gaussian (the
 occlusion benchmark's ``family_gaussian``, from the same model's pretraining recordings) the
-HP-RNNPB's squared error. ``auc[kind]`` is the ROC AUC of the scores of the impossible
-episodes against the possible ones (1: always more surprised by the impossible, 0.5:
-chance). Seeds start at 20000 (never used in pretraining).
+squared error of each seen row against its own prediction, the HP-RNNPB's measure.
+``auc[kind]`` is the ROC AUC of the scores of the impossible episodes against the possible
+ones (1: always more surprised by the impossible, 0.5: chance). Seeds start at 20000
+(never used in pretraining).
 
 Writes ``voe.json`` (``{"auc": {kind: x}, "kalman_auc": {kind: x}, "family_auc": {kind: x},
 "pairs": n, "novel": {"auc": ..., "kalman_auc": ..., "family_auc": ...}}``), ``voe.md`` and
@@ -73,8 +74,8 @@ FAMILY_TEXT = (
     "Family Gaussian: the occlusion benchmark's linear-Gaussian baseline "
     "(`benchmarks.common.trackers.FamilyGaussianTracker`), a Gaussian over the Fourier "
     "coefficients of the same model's pretraining recordings, filtered on the visible history "
-    "in event time; its surprise is the HP-RNNPB's (the squared error of each seen row, "
-    "colour layers included, against the prediction made for it)."
+    "in event time; its surprise is the squared error of each seen row, colour layers "
+    "included, against its own prediction made for it, the HP-RNNPB's measure."
 )
 
 
@@ -138,11 +139,13 @@ def run(
     model: str | os.PathLike | None = None,
 ) -> dict[str, Any]:
     """Score ``pairs`` episode pairs per kind: the HP-RNNPB's surprise (whole, its "what" and
-    "where" parts, and under each lesion) and the Kalman filter's: the payload of voe.json.
+    "where" parts, and under each lesion), the Kalman filter's and the family Gaussian's: the
+    payload of voe.json.
 
     :param pairs: episode pairs per violation kind.
     :param kalman: the CV Kalman filter's ``q``, ``r`` and where they came from (``source``).
-    :param quick: recorded as the run's mode.
+    :param quick: recorded as the run's mode; the family Gaussian then learns from one
+        pretraining episode per class (as in the occlusion benchmark's quick mode).
     :param first_seed: the first pair's seed (development runs use others than the report's).
     :param primitives: the movements (default: the env id's); with others, the shipped model
         that fits the rest of the settings serves them (``allow_new_primitives``), and both
@@ -593,7 +596,11 @@ def kalman_setting(out: str, q: float | None, r: float | None) -> dict[str, Any]
 
 def main(argv: Sequence[str] | None = None) -> int:
     parser = command_parser("python -m benchmarks.voe", __doc__, out="reports")
-    parser.add_argument("--quick", action="store_true", help="10 pairs per kind")
+    parser.add_argument(
+        "--quick",
+        action="store_true",
+        help="10 pairs per kind; the family Gaussian from one pretraining episode per class",
+    )
     parser.add_argument("--pairs", type=int, default=None, help="pairs per kind (40; quick 10)")
     parser.add_argument(
         "--kalman-q",

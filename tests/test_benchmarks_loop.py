@@ -13,8 +13,9 @@ import pytest
 
 from benchmarks import demo, occlusion, soak, tracking, voe
 from benchmarks.common.fill_in import fill_in_text
-from benchmarks.common.recordings import pretraining_data, recording_period
+from benchmarks.common.recordings import family_tracker, pretraining_data, recording_period
 from benchmarks.common.report import Report
+from benchmarks.common.streams import record_stream
 from benchmarks.common.trackers import (
     METHODS,
     EventTime,
@@ -26,7 +27,10 @@ from benchmarks.common.trackers import (
 from benchmarks.sweep import main as sweep
 from hprnnpb import read_metadata
 from hprnnpb.inference.posterior import recognition_of
+from hprnnpb.inference.timing import dwell_timing_of
+from nao_observe_env.envs.env import NaoObserveEnv
 from nao_observe_env.envs.settings import EnvSettings
+from nao_observe_env.training.pretrain import record_forward_data
 from nao_observe_env.wrappers.pretrained import MODELS_DIR, find_forward_model
 
 
@@ -95,6 +99,34 @@ def test_pretraining_data_is_the_models_data_with_gaps_cut_in() -> None:
         edges = np.flatnonzero(np.diff(np.r_[0, hidden.astype(int), 0]))
         gaps = edges[1::2] - edges[::2]
         assert len(gaps) >= 2 and set(gaps.tolist()) <= {5, 10, 20, 40}
+    # recorded with the checkpoint's own seed: another seed draws other noise
+    data = meta["data"]
+    settings = EnvSettings(vision="analytic", timing="smooth")
+    args = {"per_class": 1, "loops": data["loops"], "progress": False}
+    own = record_forward_data(settings, seed=data["seed"], **args).sequences
+    other = record_forward_data(settings, seed=data["seed"] + 1, **args).sequences
+    np.testing.assert_array_equal(own[0], recordings[0])
+    assert not np.array_equal(other[0], recordings[0])
+
+
+def test_voe_family_tracker_starts_afresh_on_every_stream() -> None:
+    """The VoE's family Gaussian is built once and reused: each stream's surprises are the
+    same whatever ran before."""
+    path = find_forward_model(EnvSettings(vision="analytic", timing="paper"))
+    meta = read_metadata(path)
+    recordings, _ = pretraining_data("paper", path, quick=True)
+    tracker = EventTime(
+        family_tracker("paper", meta, recordings), dwell_timing_of(meta), "family_gaussian"
+    )
+    env = NaoObserveEnv(vision="analytic", timing="paper", occlusion="random")
+    try:
+        first, second = (record_stream(env, seed, {"colour": "green"}) for seed in (3, 4))
+    finally:
+        env.close()
+    once = voe.surprises(tracker, first)
+    voe.surprises(tracker, second)
+    np.testing.assert_array_equal(voe.surprises(tracker, first), once)
+    assert once.max() > 0
 
 
 def test_recording_period_is_two_loops() -> None:
@@ -114,7 +146,7 @@ def test_fill_in_text_names_the_recognition() -> None:
 
 
 def test_voe_quick(tmp_path: Path) -> None:
-    assert voe.main(["--pairs", "3", "--out", str(tmp_path)]) == 0
+    assert voe.main(["--quick", "--pairs", "3", "--out", str(tmp_path)]) == 0
     data = json.loads((tmp_path / "voe.json").read_text())
     assert data["pairs"] == 3 and set(data["auc"]) == set(data["kalman_auc"]) == set(voe.KINDS)
     assert all(0.0 <= v <= 1.0 for v in data["auc"].values())

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import functools
 import os
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
@@ -71,6 +72,8 @@ def _pretraining_data(timing: str, path: Path, quick: bool) -> tuple[Recordings,
             hidden[t : t + gap] = True
             t += gap
         streams.append((seq.astype(float), hidden))
+    for array in (*recordings, *(a for pair in streams for a in pair)):
+        array.setflags(write=False)  # shared by every caller in the process
     return recordings, tuple(streams)
 
 
@@ -81,8 +84,9 @@ def pretraining_data(
     seed, data settings and movement family its checkpoint records (analytic vision): as the
     template and family baselines' recordings (event rows in event time), and with simulated
     gaps of 5, 10, 20 and 40 steps, ``(rows, hidden)``, what the Kalman filters are tuned on
-    (at most :data:`TUNING_EPISODES`, spread over the classes). Recorded once per model,
-    timing and mode in a process.
+    (at most :data:`TUNING_EPISODES`, spread over the classes). Recorded once per model
+    file, timing and mode in a process (a checkpoint rewritten at the same path keeps the
+    first recordings); the arrays are read-only, since every caller shares them.
 
     :param quick: one episode per class instead of the checkpoint's ``per_class``.
     """
@@ -98,7 +102,9 @@ def recording_period(timing: str, meta: dict[str, Any]) -> int:
     return 2 * loop
 
 
-def template_tracker(timing: str, meta: dict[str, Any], recordings: Recordings) -> TemplateTracker:
+def template_tracker(
+    timing: str, meta: dict[str, Any], recordings: Sequence[np.ndarray]
+) -> TemplateTracker:
     """The template baseline over the pretraining recordings."""
     return TemplateTracker(
         list(recordings), TEMPLATE_HISTORY[timing], recording_period(timing, meta)
@@ -106,7 +112,7 @@ def template_tracker(timing: str, meta: dict[str, Any], recordings: Recordings) 
 
 
 def family_tracker(
-    timing: str, meta: dict[str, Any], recordings: Recordings
+    timing: str, meta: dict[str, Any], recordings: Sequence[np.ndarray]
 ) -> FamilyGaussianTracker:
     """The linear-Gaussian baseline over the pretraining recordings."""
     return FamilyGaussianTracker(list(recordings), recording_period(timing, meta))

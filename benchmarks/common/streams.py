@@ -10,6 +10,7 @@ from typing import Any
 
 import numpy as np
 
+from hpcommon.encoding import decode
 from nao_observe_env.envs.env import NaoObserveEnv
 from nao_observe_env.geometry.gaze import ReferenceFrame
 
@@ -110,7 +111,7 @@ def record_stream(
     meta = {
         "seed": seed,
         "primitive": info["primitive"],
-        "colour": env.colours[int(np.argmax(np.abs(truth[0]).reshape(k, 2).sum(1)))],
+        "colour": env.colours[int(decode(np.asarray(truth[:1]))[1][0])],
         "violation": info["violation"],
         "windows": [(w.start_s, w.end_s) for w in env.plan.windows] if env.plan else [],
     }
