@@ -34,6 +34,7 @@ from typing import Any
 import numpy as np
 
 from hpcommon.checks import ArgumentTypeError, check_non_negative, check_positive, is_int
+from hpcommon.encoding import decode
 
 __all__ = [
     "METADATA_KEY",
@@ -61,7 +62,7 @@ def transition_speeds(rows: np.ndarray) -> np.ndarray:
     if x.ndim != 2 or len(x) < 2 or x.shape[1] % 2 or x.shape[1] == 0:
         raise ValueError(f"rows must be a (T, 2k) array with T >= 2, got shape {x.shape}")
     seen = np.abs(x).sum(axis=1) > 0
-    layer = np.argmax(np.abs(x).reshape(len(x), -1, 2).sum(axis=2), axis=1)
+    layer = decode(x)[1]
     speed = np.linalg.norm(np.diff(x, axis=0), axis=1)
     ok = seen[1:] & seen[:-1] & (layer[1:] == layer[:-1])
     return np.where(ok, speed, np.nan)

@@ -48,6 +48,7 @@ import gymnasium as gym
 import numpy as np
 
 from hpcommon.checks import one_line
+from hpcommon.encoding import decode
 from nao_observe_env.geometry.nao_facts import BOTTOM_CAMERA
 from nao_observe_env.wrappers.pretrained import MODELS_DIR
 
@@ -309,10 +310,10 @@ class PController:
             return obs[2 * layer : 2 * layer + 2]
         # the wrapper's estimate, then its next-step prediction (see its table)
         start = 3 * k + 2 + (2 * k if self.source == "forward" else 0)
-        pairs = obs[start : start + 2 * k].reshape(k, 2)
-        if not np.abs(pairs).sum() > 0:
+        row = obs[None, start : start + 2 * k]
+        if not np.abs(row).sum() > 0:
             return None
-        return pairs[int(np.argmax(np.abs(pairs).sum(axis=1)))]
+        return decode(row)[0][0]
 
     def action(self, obs: np.ndarray) -> np.ndarray:
         """The head-velocity action for one observation."""
