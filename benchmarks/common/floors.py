@@ -60,7 +60,7 @@ from nao_observe_env.geometry.family import member_kind
 from nao_observe_env.geometry.gaze import camera_poses, project_uv, ray_plane_uv
 from nao_observe_env.geometry.primitives import curve_parameter, get_primitive, is_closed
 from nao_observe_env.policies.tracking import PController
-from nao_observe_env.training.pretrain import family_of, record_forward_data
+from nao_observe_env.training.pretrain import record_training_data
 from nao_observe_env.wrappers.pretrained import find_forward_model, read_metadata
 
 __all__ = [
@@ -236,15 +236,9 @@ def recorded_paths(
     the head-still reference camera, meets the curves' plane, at the curve parameter of the
     row's time (every recording starts at the start of a loop)."""
     metadata = read_metadata(path)
-    data_meta, trained = metadata["data"], metadata["env"]["primitives"]
-    own = tuple(p for p in trained if member_kind(p) is None)
-    data = record_forward_data(
-        settings.replace(primitives=own, vision="analytic", occlusion="none"),
-        per_class=data_meta["per_class"],
-        loops=data_meta["loops"],
-        seed=data_meta["seed"],
-        progress=False,
-        family=family_of(metadata),
+    own = tuple(p for p in metadata["env"]["primitives"] if member_kind(p) is None)
+    data = record_training_data(
+        metadata, settings.replace(primitives=own, vision="analytic", occlusion="none")
     )
     layout = settings.layout
     rotation, position = camera_poses(

@@ -21,7 +21,7 @@ from benchmarks.common.trackers import FamilyGaussianTracker, TemplateTracker
 from hprnnpb import read_metadata
 from hprnnpb.inference.timing import dwell_timing_of
 from nao_observe_env.envs.settings import EnvSettings
-from nao_observe_env.training.pretrain import family_of, record_forward_data
+from nao_observe_env.training.pretrain import record_training_data
 
 __all__ = [
     "TEMPLATE_HISTORY",
@@ -45,15 +45,7 @@ TuningStreams = tuple[tuple[np.ndarray, np.ndarray], ...]
 def _pretraining_data(timing: str, path: Path, quick: bool) -> tuple[Recordings, TuningStreams]:
     meta = read_metadata(path)
     settings = EnvSettings(vision="analytic", timing=timing)
-    data_meta = meta["data"]
-    data = record_forward_data(
-        settings,
-        per_class=1 if quick else data_meta["per_class"],
-        loops=data_meta["loops"],
-        seed=data_meta["seed"],
-        progress=False,
-        family=family_of(meta),
-    )
+    data = record_training_data(meta, settings, per_class=1 if quick else None)
     event = dwell_timing_of(meta)
     recordings = tuple(
         np.asarray(s if event is None else event.event_rows(s), float) for s in data.sequences

@@ -437,8 +437,9 @@ class FamilyGaussianTracker(Tracker):
             row = np.asarray(row, dtype=float)
             if self._next is not None:
                 surprise = float(((row - self._next) ** 2).sum())
-            self._layer = layer = _layer_of(row)
-            self._filter.update(float(self._phase(t)), row[2 * layer : 2 * layer + 2])
+            uv, layer = decode(row[None])
+            self._layer = int(layer[0])
+            self._filter.update(float(self._phase(t)), uv[0])
         if self._layer is None:
             return Step(np.zeros(self.width), np.zeros(self.width), 0.0)
         estimate = (

@@ -50,6 +50,7 @@ __all__ = [
     "family_of",
     "pretrain",
     "record_forward_data",
+    "record_training_data",
     "set_recognition",
 ]
 
@@ -173,15 +174,7 @@ def add_stream_means(path: str | os.PathLike, command: str | None = None) -> dic
     checkpoint, meta = _forward_checkpoint(path)
     if not isinstance(meta.get("data"), dict):
         raise ValueError(f"{path} was not made by nao-observe pretrain (metadata['data'])")
-    settings = env_settings(meta["env_id"], meta.get("env_kwargs"))
-    data = record_forward_data(
-        settings,
-        per_class=meta["data"]["per_class"],
-        loops=meta["data"]["loops"],
-        seed=meta["data"]["seed"],
-        progress=False,
-        family=family_of(meta),
-    )
+    data = record_training_data(meta)
     timing = dwell_timing_of(meta)
     rows = [s if timing is None else timing.event_rows(s) for s in data.sequences]
     expected = meta["data"].get("trained_rows", meta["data"].get("steps"))
@@ -244,6 +237,35 @@ def family_of(meta: dict[str, Any]) -> FamilySpec | None:
     metadata), or ``None``."""
     spec = meta.get("data", {}).get("family")
     return None if spec is None else FamilySpec(**spec)
+
+
+def record_training_data(
+    meta: dict[str, Any],
+    settings: EnvSettings | None = None,
+    *,
+    per_class: int | None = None,
+    progress: bool = False,
+) -> SequenceDataset:
+    """The training episodes of a forward model made by :func:`pretrain`, recorded again
+    from its checkpoint's metadata ``meta``: the same episodes per class, loops, seed and
+    movement family, so the same episodes.
+
+    :param settings: the scene to record them in (default: the env the model was trained
+        in, ``meta["env_id"]`` with its ``env_kwargs``).
+    :param per_class: episodes per class instead of the recorded ones (the same seeds, so
+        the first episodes of each class).
+    """
+    data = meta["data"]
+    if settings is None:
+        settings = env_settings(meta["env_id"], meta.get("env_kwargs"))
+    return record_forward_data(
+        settings,
+        per_class=data["per_class"] if per_class is None else per_class,
+        loops=data["loops"],
+        seed=data["seed"],
+        progress=progress,
+        family=family_of(meta),
+    )
 
 
 def baseline_out(out: str | os.PathLike, kind: str, timing: str) -> Path:
