@@ -26,7 +26,11 @@ episodes), hold-last-seen, the shipped Elman and GRU baselines (same data and bu
 the HP-RNNPB; on the paper timing all three run in event time, see :mod:`hprnnpb.inference.timing`),
 and, from the same pretraining recordings, ``kalman_cv_event``, ``template`` (the nearest
 recording, time-aligned) and ``family_gaussian`` (a Gaussian over the recordings' Fourier
-coefficients, filtered on the visible history), each in event time on the paper timing.
+coefficients, filtered on the visible history), each in event time on the paper timing;
+and ``elman_hold`` / ``gru_hold``, the Elman and GRU baselines weighed against the hold
+hypothesis (:mod:`hprnnpb.inference.hold`, tau = ``BASELINE_HOLD``), as the HP-RNNPB is where
+its checkpoint records ``hold``. The goals compare with the better of ``gru`` and
+``gru_hold`` in each column.
 Writes ``occlusion.json``, ``occlusion.md`` and ``occlusion_*.png``.
 """
 
@@ -50,8 +54,10 @@ from benchmarks.common.recordings import family_tracker, pretraining_data, templ
 from benchmarks.common.report import Report, machine_meta, md_table, plt
 from benchmarks.common.streams import PX, Stream, head_sinusoid, record_stream
 from benchmarks.common.trackers import (
+    BASELINE_HOLD,
     EVENT_METHODS,
     EXTRA_METHODS,
+    HOLD_METHODS,
     METHODS,
     EventTime,
     FamilyGaussianTracker,
@@ -97,7 +103,7 @@ KALMANS: tuple[str, ...] = (
     "kalman_cv_event",
 )
 #: Every method, in report order.
-ALL_METHODS: tuple[str, ...] = (*METHODS, *EXTRA_METHODS, *EVENT_METHODS)
+ALL_METHODS: tuple[str, ...] = (*METHODS, *EXTRA_METHODS, *EVENT_METHODS, *HOLD_METHODS)
 
 
 def methods_for(
@@ -123,6 +129,8 @@ def methods_for(
         "hold_last": HoldLast(),
         "elman": RNNTracker(*models["elman"], "elman"),
         "gru": RNNTracker(*models["gru"], "gru"),
+        "elman_hold": RNNTracker(*models["elman"], "elman_hold", hold=BASELINE_HOLD),
+        "gru_hold": RNNTracker(*models["gru"], "gru_hold", hold=BASELINE_HOLD),
         "kalman_cv_event": EventTime(kf("kalman_cv_event"), event, "kalman_cv_event"),
         "template": EventTime(template, event, "template"),
         "family_gaussian": EventTime(family, event, "family_gaussian"),
@@ -295,14 +303,19 @@ def best_kalman(T: dict[str, Any]) -> dict[str, Any]:
     }
 
 
+def better_gru(values: dict[str, float]) -> float:
+    """The better of ``gru`` and ``gru_hold`` in one column: the goals' GRU."""
+    return min(values["gru"], values["gru_hold"])
+
+
 def _goals(T: dict[str, Any], *, novel: bool) -> dict[str, bool]:
     h, hm = T["rmse_hidden_px"], T["head_moving"]["rmse_hidden_px"]
     v, bk = T["rmse_visible_px"], T["best_kalman"]
     if novel:
         return {
-            "hidden_le_0.8_gru": h["hprnnpb"] <= 0.8 * h["gru"],
+            "hidden_le_0.8_gru": h["hprnnpb"] <= 0.8 * better_gru(h),
             "hidden_le_half_best_kalman": h["hprnnpb"] <= 0.5 * bk["hidden"]["rmse_px"],
-            "moving_le_0.8_gru": hm["hprnnpb"] <= 0.8 * hm["gru"],
+            "moving_le_0.8_gru": hm["hprnnpb"] <= 0.8 * better_gru(hm),
             "moving_le_half_best_kalman": hm["hprnnpb"] <= 0.5 * bk["hidden_moving"]["rmse_px"],
         }
     return {
@@ -311,8 +324,8 @@ def _goals(T: dict[str, Any], *, novel: bool) -> dict[str, bool]:
         "moving_le_half_best_kalman": hm["hprnnpb"] <= 0.5 * bk["hidden_moving"]["rmse_px"],
         "moving_below_hold_last": hm["hprnnpb"] < hm["hold_last"],
         "moving_le_1.3_still": hm["hprnnpb"] <= 1.3 * h["hprnnpb"],
-        "hidden_le_gru": h["hprnnpb"] <= h["gru"],
-        "visible_le_1.2_gru": v["hprnnpb"] <= 1.2 * v["gru"],
+        "hidden_le_gru": h["hprnnpb"] <= better_gru(h),
+        "visible_le_1.2_gru": v["hprnnpb"] <= 1.2 * better_gru(v),
     }
 
 
@@ -326,6 +339,8 @@ STYLE = {
     "kalman_cv_event": ("C5", "--"),
     "template": ("C8", ":"),
     "family_gaussian": ("C9", "--"),
+    "elman_hold": ("C4", ":"),
+    "gru_hold": ("C2", ":"),
 }
 
 
@@ -399,6 +414,7 @@ def novel_figures(report: Report, timings: dict[str, dict[str, Any]], dt: float)
                 "kalman_cv_event",
                 "template",
                 "family_gaussian",
+                "gru_hold",
                 "hold_last",
             ),
         )
@@ -463,7 +479,7 @@ def _section(title: str, T: dict[str, Any]) -> list[str]:
         "Kalman noise, set on the pretraining episodes (fill-in error, or for `_ml` the "
         f"likelihood of the innovations), image units: {noise}. *best Kalman*: the best "
         "variant for each column, chosen on these episodes (in the baseline's favour); the "
-        "goals compare with it.",
+        "goals compare with it, and with the better of `gru` and `gru_hold` in each column.",
         "",
         md_table(["goal", "met"], [[g, v] for g, v in T["goals"].items()]),
         "",

@@ -45,7 +45,9 @@ def test_bank_weights_limits_and_scale_invariance() -> None:
 
 def test_recognition_settings_are_read_and_checked() -> None:
     assert recognition_of(None) == {} and recognition_of({"other": 1}) == {}
-    assert recognition_of({}, complete=True) == RECOGNITION_DEFAULTS == {"mixture": None}
+    assert recognition_of({}, complete=True) == RECOGNITION_DEFAULTS
+    assert RECOGNITION_DEFAULTS == {"mixture": None, "hold": None}
+    assert recognition_of({"recognition": {"hold": 1}}) == {"hold": 1.0}
     assert recognition_of({"recognition": {"mixture": 3}}) == {"mixture": 3.0}
     with pytest.raises(ValueError, match=r"unknown keys \['window'\]"):
         recognition_of({"recognition": {"window": 3}})

@@ -158,11 +158,15 @@ def test_stream_means_hold_the_rows_mean_what_and_where() -> None:
     np.testing.assert_allclose(means["where"], where.mean(axis=0))
 
 
-def test_in_event_time_a_ventral_lesion_leaves_no_colour_in_the_prediction() -> None:
+@pytest.mark.parametrize("hold", [None, 100.0])
+def test_in_event_time_a_ventral_lesion_leaves_no_colour_in_the_prediction(
+    hold: float | None,
+) -> None:
     """With what/where inputs and readouts the lesioned network is blind to colour, and the
     held row of event time loses its colour too: a history seen in yellow and the same
     history seen in green give the same prediction. Without the held row's lesion the
-    prediction would keep the colour last seen (the old definition)."""
+    prediction would keep the colour last seen (the old definition). The hold hypothesis's
+    row (``hold``) is the held row, so it keeps no colour either."""
     from hprnnpb.inference.timing import DwellTiming
 
     config = HPConfig(n_dorsal=5, n_ventral=4, bias=True, readout="what_where", inputs="what_where")
@@ -176,13 +180,15 @@ def test_in_event_time_a_ventral_lesion_leaves_no_colour_in_the_prediction() -> 
     nexts = {}
     for colour, swap in (("yellow", [0, 1, 2, 3]), ("green", [2, 3, 0, 1])):
         rec = OnlineRecognizer(
-            model, method="none", timing=timing, lesion="ventral", stream_means=means
+            model, method="none", timing=timing, lesion="ventral", stream_means=means, hold=hold
         )
-        for row in seqs[0][:6]:
+        for row in np.concatenate([seqs[0]] * 5)[:38]:
             p = rec.step(row[swap])
         for _ in range(3):  # hidden: the held row, filled in
             p = rec.step(None)
         nexts[colour] = p.next
+        if hold is not None:  # holding still counts: its row must keep no colour
+            assert rec._hold is not None and rec._hold.weight() < 0.99
     np.testing.assert_allclose(nexts["yellow"], nexts["green"], atol=1e-12)
     with pytest.raises(ValueError, match=r"stream_means\['where'\] must have 2 values"):
         OnlineRecognizer(

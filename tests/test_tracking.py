@@ -255,9 +255,10 @@ def test_a_forward_policy_runs_with_the_recognition_it_was_trained_with(tmp_path
     assert forward_recognition_for("p_forward") is None and forward_recognition_for("ppo") is None
     assert forward_recognition_for("ppo_forward", env_id, {}) is None
     old = {"forward_model_file": "forward_tracking.pt"}
-    assert forward_recognition_for("ppo_forward", env_id, old) == {"mixture": None}
+    assert forward_recognition_for("ppo_forward", env_id, old) == {"mixture": None, "hold": None}
     new = {**old, "forward_model_recognition": {"mixture": 4.0}}
-    assert forward_recognition_for("ppo_forward", env_id, new) == {"mixture": 4.0}
+    # a setting added after the record was written: what the policy saw, the default
+    assert forward_recognition_for("ppo_forward", env_id, new) == {"mixture": 4.0, "hold": None}
     for env_id in tracking.TRACKING_IDS:
         want = forward_recognition_for("ppo_forward", env_id)
         assert want is not None
@@ -275,7 +276,7 @@ def test_a_forward_policy_runs_with_the_recognition_it_was_trained_with(tmp_path
     path = tmp_path / "forward_tracking.pt"
     save(path, checkpoint.model, checkpoint.fit_result, metadata=meta)
     record = _forward_record(path)
-    assert record["forward_model_recognition"] == {"mixture": 6.0}
+    assert record["forward_model_recognition"] == {"mixture": 6.0, "hold": None}
     assert _forward_record(tracking.MODELS_DIR / "forward_tracking.pt")[
         "forward_model_recognition"
     ] == recognition_of(checkpoint.metadata, complete=True)

@@ -72,6 +72,13 @@ METHODS: tuple[str, ...] = ("hprnnpb", "kalman_cv", "kalman_ca", "hold_last", "e
 EXTRA_METHODS: tuple[str, ...] = ("kalman_cv_ml", "kalman_ca_ml")
 #: Methods that run in the forward model's event time where it has one.
 EVENT_METHODS: tuple[str, ...] = ("kalman_cv_event", "template", "family_gaussian")
+#: The learned baselines weighed against the hold hypothesis (``hprnnpb.inference.hold``),
+#: as the HP-RNNPB is where its checkpoint records ``hold``.
+HOLD_METHODS: tuple[str, ...] = ("elman_hold", "gru_hold")
+#: Their tau, chosen on development episodes (``docs/results/design_notes.md``, "The hold
+#: hypothesis"): the best mean hidden error of the four paper-timing baseline files on
+#: held-out development members, as it is for the HP-RNNPB models.
+BASELINE_HOLD = 1.0
 
 
 @dataclass(frozen=True)
@@ -219,12 +226,20 @@ class KalmanTracker(Tracker):
 class RNNTracker(Tracker):
     """A learned baseline (:class:`hprnnpb.baselines.predictor.RecurrentPredictor`) with the
     metadata :func:`~hprnnpb.baselines.files.load_predictor` read beside it (its dwell timing, if
-    any, gates it as it gates the HP-RNNPB)."""
+    any, gates it as it gates the HP-RNNPB).
+
+    :param hold: weigh the network's predictions against the hold hypothesis, as the
+        recogniser's ``hold`` does (:mod:`hprnnpb.inference.hold`); ``None``: off.
+    """
 
     def __init__(
-        self, module: RecurrentPredictor, metadata: dict[str, Any] | None, name: str
+        self,
+        module: RecurrentPredictor,
+        metadata: dict[str, Any] | None,
+        name: str,
+        hold: float | None = None,
     ) -> None:
-        self.stream = StreamingPredictor(module, timing=dwell_timing_of(metadata))
+        self.stream = StreamingPredictor(module, timing=dwell_timing_of(metadata), hold=hold)
         self.name = name
 
     def reset(self) -> None:

@@ -6,6 +6,7 @@ import numpy as np
 import torch
 
 from hprnnpb.baselines.predictor import RecurrentPredictor
+from hprnnpb.inference.hold import HoldHypothesis
 from hprnnpb.inference.timing import DwellTiming, phase_tracker_for
 
 __all__ = ["StreamingPredictor"]
@@ -20,22 +21,38 @@ class StreamingPredictor:
     :param timing: as for :class:`~hprnnpb.inference.online.OnlineRecognizer`: a network trained in
         event time (on the waypoints) steps at the stream's phase 0, and the rows move along
         the timing's profile towards its prediction in between.
+    :param hold: as for the recogniser: ``None`` (default) moves the rows towards the
+        network's prediction; a number tau weighs it against the hold hypothesis
+        (:mod:`hprnnpb.inference.hold`), scored on the checked steps (all but the first) with
+        a memory of ``memory`` of them.
     """
 
-    def __init__(self, module: RecurrentPredictor, *, timing: DwellTiming | None = None) -> None:
+    def __init__(
+        self,
+        module: RecurrentPredictor,
+        *,
+        timing: DwellTiming | None = None,
+        hold: float | None = None,
+        memory: float | None = 400.0,
+    ) -> None:
         self._phase = phase_tracker_for(timing)
         self.module = module
         self.timing = timing
+        self.hold = None if hold is None else HoldHypothesis(hold, memory)
         self.reset()
 
     def reset(self) -> None:
         """Forget the history."""
         self._state: torch.Tensor | None = None
         self._next = np.zeros(self.module.config.n_io)
-        self._waypoint = self._start = self._next
+        self._waypoint = self._start = self._free = self._seen_row = self._next
         self._seen = False
+        self._stepped = False
+        self._checked = False  # whether a prediction of the network has been checked
         if self._phase is not None:
             self._phase.reset()
+        if self.hold is not None:
+            self.hold.reset()
 
     @torch.no_grad()
     def step(self, observation: np.ndarray | None) -> tuple[np.ndarray, np.ndarray]:
@@ -54,14 +71,26 @@ class StreamingPredictor:
         if row is None and not self._seen:
             zeros = np.zeros(self.module.config.n_io)
             return zeros, zeros
+        current = self._free if row is None else row  # the network's own fill-in when hidden
         estimate = self._next if row is None else row
         if j == 0:
-            x = torch.as_tensor(estimate, dtype=torch.float32).view(1, 1, -1)
+            if row is not None and self._stepped:
+                # the first prediction, made from one row, is not scored (as the recogniser's)
+                if self.hold is not None and self._checked:
+                    self.hold.check(row, self._waypoint, self._start)
+                self._checked = True
+            x = torch.as_tensor(current, dtype=torch.float32).view(1, 1, -1)
             out, self._state = self.module(x, self._state)
-            self._waypoint, self._start = out[0, 0].double().numpy(), np.array(estimate)
+            self._waypoint, self._start = out[0, 0].double().numpy(), np.array(current)
+            self._stepped = True
         if self.timing is None:
-            self._next = self._waypoint
+            self._free = self._waypoint
         else:  # along the move's profile towards the predicted waypoint
-            self._next = self.timing.along(estimate, j, self._waypoint, self._start)
+            self._free = self.timing.along(current, j, self._waypoint, self._start)
+        if row is not None:
+            self._seen_row = row
+        self._next = self._free
+        if self.hold is not None:  # weighed against holding still (hprnnpb.inference.hold)
+            self._next = self.hold.hedge(self._free, self._seen_row)
         self._seen = True
         return np.array(estimate, dtype=float), self._next.copy()

@@ -44,6 +44,16 @@ How it works
    (:func:`hprnnpb.inference.posterior.bank_weights`), instead of the
    working row's alone. The working row still runs closed loop from the estimate, and
    ``ahead`` continues from it with the working row.
+6. **Weighing the network against the object's holding still** (``hold``, off by default;
+   a checkpoint may turn it on, as for ``mixture``). Each checked prediction is scored
+   against the observation twice: the network's, and the hold hypothesis's (the row the
+   network stepped from); the first is not, since it was held back (4.). ``next``,
+   ``ahead`` and, while hidden, the estimate are then the posterior mean of the network's
+   and of the last row seen (:mod:`hprnnpb.inference.hold`). Under a lesion with a timing,
+   the rows scored and held lose the lesioned stream's factor, as the held row of 4. does.
+   The network runs as it would without ``hold``, on its own fill-in. On a learned movement
+   the network's weight is 1; on one the model never saw it falls as far as holding still
+   has predicted better.
 
 Every step runs the NumPy kernels of :mod:`hprnnpb.nn.kernels` on float64 copies of the
 folded weights. Why each part is as it is, with the measurements that chose it:
@@ -63,6 +73,7 @@ import numpy as np
 import torch
 
 from hpcommon.checks import ArgumentTypeError, check_non_negative, check_positive, is_int
+from hprnnpb.inference.hold import HoldHypothesis
 from hprnnpb.inference.lesion import lesioned, lesioned_row
 from hprnnpb.inference.posterior import bank_weights, check_mixture, recognition_of
 from hprnnpb.inference.surprise import split_surprise
@@ -227,6 +238,10 @@ class OnlineRecognizer:
         prediction. A number tau of steps: it follows the bank's posterior mean, the
         likelihood tempered by tau (:func:`hprnnpb.inference.posterior.bank_weights`; the
         module doc, 5.). :meth:`from_checkpoint` takes the checkpoint's choice.
+    :param hold: ``None`` (default): the predictions are the network's. A number tau of
+        checked steps: they are the posterior mean of the network's and the hold
+        hypothesis's, the likelihood tempered by tau (:mod:`hprnnpb.inference.hold`; the
+        module doc, 6.). :meth:`from_checkpoint` takes the checkpoint's choice.
 
     Example:
         >>> import numpy as np
@@ -260,6 +275,7 @@ class OnlineRecognizer:
         lesion: str | None = None,
         stream_means: Mapping[str, Any] | None = None,
         mixture: float | None = None,
+        hold: float | None = None,
     ) -> None:
         if not isinstance(model, HPRNNPB):
             raise ArgumentTypeError(f"model must be an HPRNNPB, got {type(model).__name__}")
@@ -293,6 +309,8 @@ class OnlineRecognizer:
         self.ekf_noise = check_positive("ekf_noise", ekf_noise)
         self.ekf_drift = check_non_negative("ekf_drift", ekf_drift)
         self.mixture = check_mixture(mixture)
+        self.hold = check_mixture(hold, "hold")
+        self._hold = None if self.hold is None else HoldHypothesis(self.hold, self.memory)
         self._phase = phase_tracker_for(timing)
         self.timing = timing
         self.config = model.config
@@ -413,11 +431,15 @@ class OnlineRecognizer:
         self._h = np.zeros((k, self._H))
         self._y = np.zeros((k, self.config.n_io))  # each row's prediction of the next input
         self._score = np.zeros(k)
+        if self._hold is not None:
+            self._hold.reset()
         self._n_eff = 0.0  # the effective number of scored steps (the scores' forgetting)
         self._seen = False
         self._stepped = False  # whether the network has made a prediction since the reset
         self._checked = False  # whether one of them has been checked against an observation
         self._next = np.zeros(self.config.n_io)  # the prediction of the next row
+        self._free = self._next  # the same, the network's own (``_next`` without ``hold``)
+        self._seen_row = self._next  # the last row seen: the hold hypothesis's prediction
         self._start = np.zeros(self.config.n_io)  # the row the network last stepped from
         if self._phase is not None:
             self._phase.reset()
@@ -476,7 +498,7 @@ class OnlineRecognizer:
                 self._rho[0].copy(),
                 self.config.n_pb_dorsal,
             )
-        current = self._next if hidden else x  # this step's row: seen, or filled in
+        current = self._free if hidden else x  # this step's row: seen, or the network's own
         surprise = what = where = 0.0
         if not hidden and self._seen:
             surprise = whole_surprise(x, self._next)
@@ -485,6 +507,9 @@ class OnlineRecognizer:
                 errors = ((x - self._y) ** 2).sum(axis=1)
                 decay = 1.0 if self.memory is None else 1.0 - 1.0 / self.memory
                 self._score = decay * self._score + errors
+                if self._hold is not None and self._checked:  # the module doc, 6.
+                    held = self._held  # under a lesion: what the lesioned recogniser can see
+                    self._hold.check(held(x), held(self._y[0]), held(self._start))
                 self._n_eff = decay * self._n_eff + 1.0
                 self._checked = True
                 if self.method == "ekf":
@@ -521,18 +546,26 @@ class OnlineRecognizer:
             target = self._y[0]
             if hidden and self.mixture is not None:  # the module doc, 5.
                 target = bank_weights(self._score, self._n_eff, self.mixture) @ self._y
-            self._next = self._along(current, j, target, self._start)
+            self._free = self._along(current, j, target, self._start)
             ahead = self._ahead()
         else:  # no evidence on the PB yet (module doc, 4.): hold the row
-            self._next = np.array(self._held(current), dtype=np.float64)
-            ahead = np.repeat(self._next[None], self.horizon, axis=0)
+            self._free = np.array(self._held(current), dtype=np.float64)
+            ahead = np.repeat(self._free[None], self.horizon, axis=0)
+        if not hidden:
+            self._seen_row = x
+        filled = self._next if hidden else x  # what was predicted for this step, when hidden
+        self._next = self._free
+        if self._hold is not None:  # the module doc, 6.; a lesion holds its stream's factor
+            still = self._held(self._seen_row)
+            self._next = self._hold.hedge(self._free, still)
+            ahead = self._hold.hedge(ahead, still)
         self._advance()
         n1 = self.config.n_pb_dorsal
         pb_now = lecun_tanh(self._rho[0])
         shift = pb_now - self._pb_before
         self._pb_before = pb_now
         return Prediction(
-            estimate=np.array(current, dtype=np.float64),
+            estimate=np.array(filled, dtype=np.float64),
             next=self._next.copy(),
             ahead=ahead,
             surprise=surprise,
@@ -661,7 +694,7 @@ class OnlineRecognizer:
         a timing, the network steps at the phases 0 ahead and the rows move along the
         profile in between)."""
         out = np.empty((self.horizon, self.config.n_io))
-        h, y, start, row = self._h[:1], self._y[:1], self._start, self._next
+        h, y, start, row = self._h[:1], self._y[:1], self._start, self._free
         out[0] = row
         for i in range(1, self.horizon):
             j = 0 if self._phase is None else self._phase.phase_ahead(i)
@@ -677,5 +710,6 @@ class OnlineRecognizer:
             f"OnlineRecognizer(window={self.window}, updates_per_step={self.updates_per_step}, "
             f"lr={self.lr}, horizon={self.horizon}, method={self.method!r}, "
             f"candidates={len(self._candidates)}, memory={self.memory}, "
-            f"timing={self.timing!r}, lesion={self.lesion!r}, mixture={self.mixture})"
+            f"timing={self.timing!r}, lesion={self.lesion!r}, mixture={self.mixture}, "
+            f"hold={self.hold})"
         )

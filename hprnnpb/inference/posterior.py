@@ -31,7 +31,7 @@ __all__ = [
 #: The checkpoint metadata key of the recogniser keywords chosen for the model.
 RECOGNITION_KEY = "recognition"
 #: The recogniser keywords a checkpoint may record, with the recogniser's defaults.
-RECOGNITION_DEFAULTS: dict[str, Any] = {"mixture": None}
+RECOGNITION_DEFAULTS: dict[str, Any] = {"mixture": None, "hold": None}
 #: The smallest per-step error variance the weights assume (image units squared).
 _MIN_VARIANCE = 1e-12
 
@@ -87,17 +87,19 @@ def recognition_of(metadata: Mapping[str, Any] | None, *, complete: bool = False
             f"{list(RECOGNITION_DEFAULTS)}"
         )
     out = base | dict(found)
-    if "mixture" in out:
-        out["mixture"] = check_mixture(out["mixture"])
+    for key in ("mixture", "hold"):
+        if key in out:
+            out[key] = check_mixture(out[key], key)
     return out
 
 
-def check_mixture(value: Any) -> float | None:
-    """``value`` as a ``mixture`` setting: ``None`` (off) or a positive, finite number."""
+def check_mixture(value: Any, name: str = "mixture") -> float | None:
+    """``value`` as a ``mixture`` (or ``hold``) setting: ``None`` (off) or a positive, finite
+    number of steps."""
     if value is None:
         return None
     if isinstance(value, bool) or not isinstance(value, int | float):
-        raise ArgumentTypeError(f"mixture must be a number or None, got {value!r}")
+        raise ArgumentTypeError(f"{name} must be a number or None, got {value!r}")
     if not (np.isfinite(value) and value > 0):
-        raise ValueError(f"mixture must be a positive, finite number of steps, got {value!r}")
+        raise ValueError(f"{name} must be a positive, finite number of steps, got {value!r}")
     return float(value)

@@ -227,9 +227,17 @@ def _parser() -> argparse.ArgumentParser:
     recog.add_argument(
         "--mixture",
         type=_mixture_type,
-        required=True,
+        default=argparse.SUPPRESS,
         help="fill in with the PB bank's posterior mean, its likelihood tempered by this many "
-        "steps (hprnnpb.inference.posterior.bank_weights); 'none' for off",
+        "steps (hprnnpb.inference.posterior.bank_weights); 'none' for off (default: as "
+        "recorded)",
+    )
+    recog.add_argument(
+        "--hold",
+        type=_mixture_type,
+        default=argparse.SUPPRESS,
+        help="weigh the network's predictions against the object's holding still, tempered "
+        "by this many steps (hprnnpb.inference.hold); 'none' for off (default: as recorded)",
     )
 
     speed = sub.add_parser(
@@ -364,9 +372,12 @@ def main(argv: Sequence[str] | None = None) -> int:
         elif args.command == "set-recognition":
             from nao_observe_env.training.pretrain import set_recognition
 
+            chosen = {k: getattr(args, k) for k in ("mixture", "hold") if hasattr(args, k)}
+            if not chosen:
+                raise ValueError("set-recognition needs --mixture or --hold (or both)")
             command = command_line("nao-observe", argv)
             for path in args.checkpoints:
-                settings = set_recognition(path, mixture=args.mixture, command=command)
+                settings = set_recognition(path, command=command, **chosen)
                 print(f"{path}: recognition {settings}")
         else:
             from nao_observe_env.cli.speed import env_steps_per_s

@@ -197,10 +197,11 @@ def forward_recognition_for(
     name: str, env_id: str = ENV_ID, record: Mapping[str, Any] | None = None
 ) -> dict[str, Any] | None:
     """The recogniser settings the learned policy ``name`` was trained with: its record's
-    ``forward_model_recognition``; for a record from before they were recorded, the
-    recogniser's defaults (:func:`~nao_observe_env.wrappers.pretrained.recognition_defaults`),
-    which is what it saw. ``None`` for ``p_forward``, for a policy without a forward model and
-    where no record exists: the checkpoint's own settings then serve.
+    ``forward_model_recognition``; for a record from before they were recorded, and for a
+    setting added after the record was written, the recogniser's defaults
+    (:func:`~nao_observe_env.wrappers.pretrained.recognition_defaults`), which is what it
+    saw. ``None`` for ``p_forward``, for a policy without a forward model and where no record
+    exists: the checkpoint's own settings then serve.
 
     :param record: a training run's record to read instead of the shipped policy's.
     """
@@ -212,7 +213,7 @@ def forward_recognition_for(
     if not record:
         return None
     found = record.get("forward_model_recognition")
-    return recognition_defaults() if found is None else dict(found)
+    return recognition_defaults() | dict(found or {})
 
 
 def make_tracking_env(

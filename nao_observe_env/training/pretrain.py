@@ -185,20 +185,35 @@ def add_stream_means(path: str | os.PathLike, command: str | None = None) -> dic
     return means
 
 
+#: :func:`set_recognition`'s default: leave the setting as the checkpoint records it.
+KEEP: Any = type("Keep", (), {"__repr__": lambda self: "KEEP"})()
+
+
 def set_recognition(
-    path: str | os.PathLike, *, mixture: float | None, command: str | None = None
+    path: str | os.PathLike,
+    *,
+    mixture: float | None = KEEP,
+    hold: float | None = KEEP,
+    command: str | None = None,
 ) -> dict[str, Any]:
     """Record in a forward model's checkpoint the recogniser settings chosen for it
     (``metadata["recognition"]``, which :meth:`OnlineRecognizer.from_checkpoint
     <hprnnpb.inference.online.OnlineRecognizer.from_checkpoint>` and the wrapper take as
     defaults), with the command that set them; the weights are unchanged and the file is
-    rewritten atomically. Returns the settings now recorded.
+    rewritten atomically. A setting not given (:data:`KEEP`) stays as recorded. Returns the
+    settings now recorded.
 
     :param mixture: the bank's posterior mean while hidden, tempered by this many steps
         (:func:`hprnnpb.inference.posterior.bank_weights`), or ``None`` (off).
-    :raises ValueError: for a bad value, or a checkpoint that :func:`pretrain` did not make.
+    :param hold: weigh the network's predictions against the hold hypothesis, tempered by
+        this many steps (:mod:`hprnnpb.inference.hold`), or ``None`` (off).
+    :raises ValueError: for a bad value, no setting given, or a checkpoint that
+        :func:`pretrain` did not make.
     """
-    settings = {"mixture": check_mixture(mixture)}
+    given = {k: v for k, v in (("mixture", mixture), ("hold", hold)) if v is not KEEP}
+    if not given:
+        raise ValueError("set_recognition needs at least one setting (mixture, hold)")
+    settings = {k: check_mixture(v, k) for k, v in given.items()}
     checkpoint, meta = _forward_checkpoint(path)
     recorded = recognition_of(meta) | settings
     _rewrite_metadata(path, checkpoint, meta, RECOGNITION_KEY, recorded, command)
