@@ -143,6 +143,11 @@ def test_fill_in_text_names_the_recognition() -> None:
     )
     assert fill_in_text({}) == "fill-in: the working PB's prediction"
     assert fill_in_text({"recognition": {"mixture": 3.0}}).endswith("tau = 3 steps")
+    assert fill_in_text({"recognition": {"mixture": 3.0, "hold": 1.0}}) == (
+        "fill-in: the PB bank's posterior mean, tau = 3 steps; weighed against the ball's "
+        "holding still, tau = 1 checked steps"
+    )
+    assert fill_in_text({"recognition": {"hold": None}}) == "fill-in: the working PB's prediction"
 
 
 def test_voe_quick(tmp_path: Path) -> None:

@@ -123,7 +123,13 @@ def score(tracker: Tracker, stream: Stream, dt: float, scores: Scores) -> np.nda
 def fill_in_text(forward_model: dict[str, Any]) -> str:
     """How the forward model fills in, in words: its checkpoint's recognition settings
     (:func:`hprnnpb.inference.posterior.recognition_of`)."""
-    tau = (forward_model.get("recognition") or {}).get("mixture")
-    if tau is None:
-        return "fill-in: the working PB's prediction"
-    return f"fill-in: the PB bank's posterior mean, tau = {tau:g} steps"
+    recognition = forward_model.get("recognition") or {}
+    tau, hold = recognition.get("mixture"), recognition.get("hold")
+    text = (
+        "fill-in: the working PB's prediction"
+        if tau is None
+        else f"fill-in: the PB bank's posterior mean, tau = {tau:g} steps"
+    )
+    if hold is not None:
+        text += f"; weighed against the ball's holding still, tau = {hold:g} checked steps"
+    return text
