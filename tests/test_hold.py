@@ -4,13 +4,11 @@ baselines' streaming predictor's use of it (hprnnpb.inference.hold)."""
 from __future__ import annotations
 
 import math
-from pathlib import Path
 
 import numpy as np
 import pytest
-import torch
 
-from hprnnpb import HPRNNPB, HPConfig, load
+from hprnnpb import HPRNNPB, HPConfig
 from hprnnpb.baselines.predictor import PredictorConfig, RecurrentPredictor
 from hprnnpb.baselines.streaming import StreamingPredictor
 from hprnnpb.inference.hold import HoldHypothesis
@@ -127,37 +125,3 @@ def test_streaming_predictor_weighs_its_prediction_against_holding_still() -> No
         np.testing.assert_allclose(b, last_row + g * (a - last_row), rtol=1e-6, atol=1e-12)
     held.reset()
     assert held.hold is not None and held.hold.weight() == 1.0
-
-
-def test_set_recognition_records_hold(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
-    from nao_observe_env.cli.main import main
-    from nao_observe_env.training.pretrain import RECIPES, pretrain, set_recognition
-
-    torch.set_num_threads(1)
-    out = tmp_path / "forward_smooth.pt"
-    pretrain(
-        "NaoObserve-v0",
-        {"vision": "analytic", "timing": "smooth"},
-        out=out,
-        per_class=1,
-        loops=1,
-        config=RECIPES["smooth"][0].replace(epochs=3),
-        network={"n_dorsal": 4, "n_ventral": 4},
-        progress=False,
-        command="test",
-    )
-    assert main(["set-recognition", str(out), "--mixture", "3"]) == 0
-    assert main(["set-recognition", str(out), "--hold", "1"]) == 0
-    assert "recognition {'mixture': 3.0, 'hold': 1.0}" in capsys.readouterr().out
-    checkpoint = load(out)
-    assert checkpoint.metadata["recognition"] == {"mixture": 3.0, "hold": 1.0}
-    assert OnlineRecognizer.from_checkpoint(checkpoint).hold == 1.0
-    assert main(["set-recognition", str(out), "--hold", "none"]) == 0
-    assert load(out).metadata["recognition"] == {"mixture": 3.0, "hold": None}
-    before = out.read_bytes()
-    assert main(["set-recognition", str(out)]) == 2
-    assert "needs --mixture or --hold" in capsys.readouterr().err
-    assert main(["set-recognition", str(out), "--hold", "0"]) == 2
-    with pytest.raises(ValueError, match="at least one setting"):
-        set_recognition(out)
-    assert out.read_bytes() == before

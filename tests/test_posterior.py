@@ -95,7 +95,7 @@ def test_set_recognition_writes_the_choice_and_the_wrapper_takes_it(
 
     import nao_observe_env  # noqa: F401  (registers the ids)
     from nao_observe_env.cli.main import main
-    from nao_observe_env.training.pretrain import RECIPES, pretrain
+    from nao_observe_env.training.pretrain import RECIPES, pretrain, set_recognition
     from nao_observe_env.wrappers.forward_model import ForwardModelObservation
 
     torch.set_num_threads(1)
@@ -135,6 +135,21 @@ def test_set_recognition_writes_the_choice_and_the_wrapper_takes_it(
     assert main(["set-recognition", str(out), "--mixture", "none"]) == 0
     assert load(out).metadata["recognition"] == {"mixture": None}
     assert out.read_bytes() != digest
+    # --hold is recorded beside it, and each setting not given stays as recorded
+    assert main(["set-recognition", str(out), "--mixture", "3"]) == 0
+    assert main(["set-recognition", str(out), "--hold", "1"]) == 0
+    assert "recognition {'mixture': 3.0, 'hold': 1.0}" in capsys.readouterr().out
+    assert load(out).metadata["recognition"] == {"mixture": 3.0, "hold": 1.0}
+    assert OnlineRecognizer.from_checkpoint(load(out)).hold == 1.0
+    assert main(["set-recognition", str(out), "--hold", "none"]) == 0
+    assert load(out).metadata["recognition"] == {"mixture": 3.0, "hold": None}
+    before = out.read_bytes()
+    assert main(["set-recognition", str(out)]) == 2
+    assert "needs --mixture or --hold" in capsys.readouterr().err
+    assert main(["set-recognition", str(out), "--hold", "0"]) == 2
+    with pytest.raises(ValueError, match="at least one setting"):
+        set_recognition(out)
+    assert out.read_bytes() == before
     # a checkpoint pretrain did not make is refused, and left as it was
     other = tmp_path / "other.pt"
     save(other, checkpoint.model, checkpoint.fit_result, metadata={"kind": "something"})
