@@ -145,7 +145,7 @@ def test_fill_in_text_names_the_recognition() -> None:
     assert fill_in_text({"recognition": {"mixture": 3.0}}).endswith("tau = 3 steps")
     assert fill_in_text({"recognition": {"mixture": 3.0, "hold": 1.0}}) == (
         "fill-in: the PB bank's posterior mean, tau = 3 steps; weighed against the ball's "
-        "holding still, tau = 1 checked steps"
+        "holding still, tempered by 1 checked step(s)"
     )
     assert fill_in_text({"recognition": {"hold": None}}) == "fill-in: the working PB's prediction"
 

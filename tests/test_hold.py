@@ -100,6 +100,13 @@ def test_recogniser_weighs_its_prediction_against_holding_still() -> None:
         np.testing.assert_allclose(b.ahead, last + g * (a.ahead - last), rtol=1e-12, atol=1e-15)
         filled = b.next
     assert not np.allclose(b.next, a.next)
+    # the first check after the gap scores holding still by the last row seen, the
+    # prediction it gave out, not by the network's fill-in it stepped from
+    new = _rows(12)[-1]
+    reference.check(new, plain._y[0].copy(), last)
+    plain.step(new), held.step(new)
+    assert held._hold is not None
+    np.testing.assert_allclose(held._hold._scores, reference._scores, rtol=1e-12)
     held.reset()
     assert held._hold is not None and held._hold.weight() == 1.0
     assert "hold=300.0" in repr(held)
@@ -125,3 +132,43 @@ def test_streaming_predictor_weighs_its_prediction_against_holding_still() -> No
         np.testing.assert_allclose(b, last_row + g * (a - last_row), rtol=1e-6, atol=1e-12)
     held.reset()
     assert held.hold is not None and held.hold.weight() == 1.0
+
+
+def test_a_lesion_with_hold_needs_a_timing() -> None:
+    model = HPRNNPB(HPConfig(n_dorsal=4, n_ventral=4), seed=0)
+    with pytest.raises(ValueError, match="with hold needs a timing"):
+        OnlineRecognizer(model, lesion="ventral", hold=1.0)
+
+
+def test_the_network_runs_as_without_hold_in_event_time() -> None:
+    """The shipped paper-timing model (a timing, the EKF, the bank's mixture) on a movement it
+    never saw: with ``hold`` the network's state, PB, scores and own fill-in are those of the
+    same recogniser without it, step for step, while what it gives out differs."""
+    from hprnnpb import load
+    from nao_observe_env.envs.env import NaoObserveEnv
+    from nao_observe_env.wrappers.pretrained import MODELS_DIR
+
+    checkpoint = load(MODELS_DIR / "forward_paper.pt")
+    assert checkpoint.metadata["recognition"]["hold"] == 1.0
+    held = OnlineRecognizer.from_checkpoint(checkpoint)
+    plain = OnlineRecognizer.from_checkpoint(checkpoint, hold=None)
+    assert held.timing is not None and held.mixture is not None and held.method == "ekf"
+    env = NaoObserveEnv(vision="analytic", primitives=("circle",), occlusion="random", loops=1)
+    k = len(env.colours)
+    try:
+        obs, _ = env.reset(seed=3)
+        weights, differ = [], 0
+        for _ in range(300):
+            row = obs[: 2 * k].astype(float) if obs[2 * k : 3 * k].any() else None
+            a, b = plain.step(row), held.step(row)
+            for name in ("_h", "_y", "_rho", "_score", "_free", "_start", "_P"):
+                np.testing.assert_array_equal(getattr(held, name), getattr(plain, name), name)
+            differ += not np.allclose(a.next, b.next)
+            assert held._hold is not None
+            weights.append(held._hold.weight())
+            obs, _, _, truncated, _ = env.step(np.zeros(2, np.float32))
+            if truncated:
+                break
+    finally:
+        env.close()
+    assert min(weights) < 0.5 and differ > 10

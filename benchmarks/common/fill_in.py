@@ -131,5 +131,5 @@ def fill_in_text(forward_model: dict[str, Any]) -> str:
         else f"fill-in: the PB bank's posterior mean, tau = {tau:g} steps"
     )
     if hold is not None:
-        text += f"; weighed against the ball's holding still, tau = {hold:g} checked steps"
+        text += f"; weighed against the ball's holding still, tempered by {hold:g} checked step(s)"
     return text

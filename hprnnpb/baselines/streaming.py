@@ -23,8 +23,8 @@ class StreamingPredictor:
         the timing's profile towards its prediction in between.
     :param hold: as for the recogniser: ``None`` (default) moves the rows towards the
         network's prediction; a number tau weighs it against the hold hypothesis
-        (:mod:`hprnnpb.inference.hold`), scored on the checked steps (all but the first) with
-        a memory of ``memory`` of them.
+        (:mod:`hprnnpb.inference.hold`), scored on the checked steps (all but the first).
+    :param memory: ``hold``'s forgetting, in checked steps (``None``: never forgets).
     """
 
     def __init__(
@@ -46,6 +46,7 @@ class StreamingPredictor:
         self._state: torch.Tensor | None = None
         self._next = np.zeros(self.module.config.n_io)
         self._waypoint = self._start = self._free = self._seen_row = self._next
+        self._hold_from = self._next  # the last row seen when the network last stepped
         self._seen = False
         self._stepped = False
         self._checked = False  # whether a prediction of the network has been checked
@@ -77,18 +78,19 @@ class StreamingPredictor:
             if row is not None and self._stepped:
                 # the first prediction, made from one row, is not scored (as the recogniser's)
                 if self.hold is not None and self._checked:
-                    self.hold.check(row, self._waypoint, self._start)
+                    self.hold.check(row, self._waypoint, self._hold_from)
                 self._checked = True
             x = torch.as_tensor(current, dtype=torch.float32).view(1, 1, -1)
             out, self._state = self.module(x, self._state)
             self._waypoint, self._start = out[0, 0].double().numpy(), np.array(current)
+            self._hold_from = self._start if row is not None else self._seen_row
             self._stepped = True
         if self.timing is None:
             self._free = self._waypoint
         else:  # along the move's profile towards the predicted waypoint
             self._free = self.timing.along(current, j, self._waypoint, self._start)
         if row is not None:
-            self._seen_row = row
+            self._seen_row = row.copy()
         self._next = self._free
         if self.hold is not None:  # weighed against holding still (hprnnpb.inference.hold)
             self._next = self.hold.hedge(self._free, self._seen_row)

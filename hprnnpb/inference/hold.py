@@ -6,9 +6,9 @@ last seen. On a movement it has never seen, the prediction can be worse than tha
 a family of closed curves and shown a new one, a network recalls the move of some curve it
 knows, and the ball on the paper's timing holds still three seconds of every four. Which of
 the two to believe is a question the visible history answers: both have made a prediction of
-every seen waypoint (the model its output, the hold hypothesis the row the model stepped
-from), and their squared errors are scored with the same forgetting as the recogniser's
-bank.
+every seen waypoint (the model its output, the hold hypothesis the last row seen when the
+model stepped), and their squared errors are scored with the same forgetting as the
+recogniser's bank.
 
 :class:`HoldHypothesis` keeps the two scores and weighs them as
 :func:`hprnnpb.inference.posterior.bank_weights` weighs the bank's rows (Gaussian errors of
@@ -24,10 +24,12 @@ hypothesis's is s, the last row seen. So the prediction is
     y' = s + g (y - s).
 
 The model itself runs as it would without the hold hypothesis, on its own fill-in, so its
-score is that of its own predictions and the weight cannot feed back into them. On a learned
-movement the model's errors are a small fraction of the moves and g is 1 to within rounding;
-on a new one g falls as far as the model's record is worse than holding still. g changes only
-at checked steps, so it is fixed while the object is hidden.
+score is that of its own predictions and the weight cannot feed back into them. Once the
+model has predicted a few waypoints of a learned movement, its errors are a small fraction of
+the moves and g is near 1. On a new movement g falls as far as the model's record is worse
+than holding still. Early in an episode, with tau = 1, a single check can move g a long way,
+and a model whose first predictions miss keeps a low g for a while even on a movement it
+learned. g changes only at checked steps, so it is fixed while the object is hidden.
 
 It is not in the paper. The online recogniser (``OnlineRecognizer(hold=tau)``) and the
 baselines' streaming predictor (``StreamingPredictor(hold=tau)``) use it the same way; why it
@@ -82,7 +84,8 @@ class HoldHypothesis:
 
     def check(self, observed: np.ndarray, predicted: np.ndarray, start: np.ndarray) -> None:
         """Score one checked step: the ``observed`` row against the model's ``predicted`` row
-        and against ``start``, the row it stepped from (the hold hypothesis's prediction)."""
+        and against ``start``, the last row seen when it stepped (the hold hypothesis's
+        prediction)."""
         x = np.asarray(observed, dtype=np.float64)
         errors = np.array(
             [((x - predicted) ** 2).sum(), ((x - np.asarray(start, dtype=np.float64)) ** 2).sum()]

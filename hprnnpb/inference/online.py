@@ -46,14 +46,16 @@ How it works
    ``ahead`` continues from it with the working row.
 6. **Weighing the network against the object's holding still** (``hold``, off by default;
    a checkpoint may turn it on, as for ``mixture``). Each checked prediction is scored
-   against the observation twice: the network's, and the hold hypothesis's (the row the
-   network stepped from); the first is not, since it was held back (4.). ``next``,
+   against the observation twice: the network's, and the hold hypothesis's (the last row
+   seen when the network stepped); the first is not, since it was held back (4.). ``next``,
    ``ahead`` and, while hidden, the estimate are then the posterior mean of the network's
-   and of the last row seen (:mod:`hprnnpb.inference.hold`). Under a lesion with a timing,
-   the rows scored and held lose the lesioned stream's factor, as the held row of 4. does.
-   The network runs as it would without ``hold``, on its own fill-in. On a learned movement
-   the network's weight is 1; on one the model never saw it falls as far as holding still
-   has predicted better.
+   and of the last row seen (:mod:`hprnnpb.inference.hold`), and the surprise is measured
+   against that ``next``. Under a lesion (which needs a timing here), the rows scored and
+   held lose the lesioned stream's factor, as the held row of 4. does. The network runs as
+   it would without ``hold``, on its own fill-in. Once the network has predicted a few
+   waypoints well its weight is near 1; on a movement it never saw it falls as far as
+   holding still has predicted better. Early in an episode a single check can move it a
+   long way (the design notes measure this on the paper's movements).
 
 Every step runs the NumPy kernels of :mod:`hprnnpb.nn.kernels` on float64 copies of the
 folded weights. Why each part is as it is, with the measurements that chose it:
@@ -311,6 +313,11 @@ class OnlineRecognizer:
         self.mixture = check_mixture(mixture)
         self.hold = check_mixture(hold, "hold")
         self._hold = None if self.hold is None else HoldHypothesis(self.hold, self.memory)
+        if lesion is not None and self.hold is not None and timing is None:
+            raise ValueError(
+                f"lesion={lesion!r} with hold needs a timing: without one there is no held row "
+                "to keep the lesioned stream out of the hold hypothesis's prediction"
+            )
         self._phase = phase_tracker_for(timing)
         self.timing = timing
         self.config = model.config
@@ -440,6 +447,7 @@ class OnlineRecognizer:
         self._next = np.zeros(self.config.n_io)  # the prediction of the next row
         self._free = self._next  # the same, the network's own (``_next`` without ``hold``)
         self._seen_row = self._next  # the last row seen: the hold hypothesis's prediction
+        self._hold_from = self._next  # that row when the network last stepped
         self._start = np.zeros(self.config.n_io)  # the row the network last stepped from
         if self._phase is not None:
             self._phase.reset()
@@ -509,7 +517,7 @@ class OnlineRecognizer:
                 self._score = decay * self._score + errors
                 if self._hold is not None and self._checked:  # the module doc, 6.
                     held = self._held  # under a lesion: what the lesioned recogniser can see
-                    self._hold.check(held(x), held(self._y[0]), held(self._start))
+                    self._hold.check(held(x), held(self._y[0]), held(self._hold_from))
                 self._n_eff = decay * self._n_eff + 1.0
                 self._checked = True
                 if self.method == "ekf":
@@ -531,6 +539,8 @@ class OnlineRecognizer:
                 self._propagate(fed_back=hidden)
             self._remember(current, observed=not hidden)
             self._start = np.array(current, dtype=np.float64)
+            # the hold hypothesis's prediction of the next waypoint: where the object was seen
+            self._hold_from = self._start if not hidden else self._seen_row
             self._stepped = True
             if (
                 not hidden
@@ -552,7 +562,7 @@ class OnlineRecognizer:
             self._free = np.array(self._held(current), dtype=np.float64)
             ahead = np.repeat(self._free[None], self.horizon, axis=0)
         if not hidden:
-            self._seen_row = x
+            self._seen_row = x.copy()
         filled = self._next if hidden else x  # what was predicted for this step, when hidden
         self._next = self._free
         if self._hold is not None:  # the module doc, 6.; a lesion holds its stream's factor
