@@ -311,7 +311,8 @@ def test_a_resumed_forward_run_keeps_the_forward_model_it_started_with(
 
     monkeypatch.setattr(tt, "make_tracking_env", spy)
     train_tracker(TrainConfig(**base, timesteps=256, resume=True), command="test")
-    assert seen and all(r == {"mixture": 4.0} for r in seen)
+    # its envs get what the run started with, and the default of a setting added since
+    assert seen and all(r == {"mixture": 4.0, "hold": None} for r in seen)
     again = json.loads((out / "run.json").read_text())
     assert again["forward_model_recognition"] == {"mixture": 4.0}
     assert again["resumed_from_steps"] >= 128
