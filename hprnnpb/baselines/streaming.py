@@ -45,8 +45,7 @@ class StreamingPredictor:
         """Forget the history."""
         self._state: torch.Tensor | None = None
         self._next = np.zeros(self.module.config.n_io)
-        self._waypoint = self._start = self._free = self._seen_row = self._next
-        self._hold_from = self._next  # the last row seen when the network last stepped
+        self._waypoint = self._start = self._free = self._next
         self._seen = False
         self._stepped = False
         self._checked = False  # whether a prediction of the network has been checked
@@ -74,25 +73,26 @@ class StreamingPredictor:
             return zeros, zeros
         current = self._free if row is None else row  # the network's own fill-in when hidden
         estimate = self._next if row is None else row
+        if self.hold is not None and row is not None:
+            self.hold.see(row)
         if j == 0:
             if row is not None and self._stepped:
                 # the first prediction, made from one row, is not scored (as the recogniser's)
                 if self.hold is not None and self._checked:
-                    self.hold.check(row, self._waypoint, self._hold_from)
+                    self.hold.check(row, self._waypoint)
                 self._checked = True
             x = torch.as_tensor(current, dtype=torch.float32).view(1, 1, -1)
             out, self._state = self.module(x, self._state)
             self._waypoint, self._start = out[0, 0].double().numpy(), np.array(current)
-            self._hold_from = self._start if row is not None else self._seen_row
+            if self.hold is not None:  # its prediction of the next row: the last row seen
+                self.hold.stepped()
             self._stepped = True
         if self.timing is None:
             self._free = self._waypoint
         else:  # along the move's profile towards the predicted waypoint
             self._free = self.timing.along(current, j, self._waypoint, self._start)
-        if row is not None:
-            self._seen_row = row.copy()
         self._next = self._free
         if self.hold is not None:  # weighed against holding still (hprnnpb.inference.hold)
-            self._next = self.hold.hedge(self._free, self._seen_row)
+            self._next = self.hold.hedge(self._free)
         self._seen = True
         return np.array(estimate, dtype=float), self._next.copy()

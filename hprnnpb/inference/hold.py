@@ -46,8 +46,10 @@ __all__ = ["HoldHypothesis"]
 
 
 class HoldHypothesis:
-    """The scores of a predictor and of the hold hypothesis on the checked steps, and the
-    model's weight between them (the module doc).
+    """The scores of a predictor and of the hold hypothesis on the checked steps, the
+    model's weight between them (the module doc), and the rows the hold hypothesis predicts:
+    the last row seen (:meth:`see`), and that row when the model last stepped
+    (:meth:`stepped`), its prediction of the next checked row.
 
     :param tau: the likelihood's tempering in checked steps (> 0): larger, flatter weights
         (a checked step is a waypoint in event time, a row otherwise).
@@ -81,11 +83,28 @@ class HoldHypothesis:
         """Forget the history."""
         self._scores = np.zeros(2)  # the model's, the hold hypothesis's
         self._n_eff = 0.0
+        self._g = 1.0  # the weight, which changes only at a check
+        self._seen: np.ndarray | None = None  # the last row seen
+        self._from: np.ndarray | None = None  # that row when the model last stepped
 
-    def check(self, observed: np.ndarray, predicted: np.ndarray, start: np.ndarray) -> None:
+    def see(self, row: np.ndarray) -> None:
+        """A row was seen (kept as a copy): where the hold hypothesis puts the object now."""
+        self._seen = np.array(row, dtype=np.float64)
+
+    def stepped(self) -> None:
+        """The model made a prediction of the next checked row: the hold hypothesis's is the
+        last row seen."""
+        self._from = self._seen
+
+    def check(
+        self, observed: np.ndarray, predicted: np.ndarray, start: np.ndarray | None = None
+    ) -> None:
         """Score one checked step: the ``observed`` row against the model's ``predicted`` row
-        and against ``start``, the last row seen when it stepped (the hold hypothesis's
-        prediction)."""
+        and against ``start``, the hold hypothesis's prediction (default: the last row seen
+        when the model stepped, :meth:`stepped`)."""
+        start = self._from if start is None else start
+        if start is None:
+            raise ValueError("check needs a start: no row was seen before the model stepped")
         x = np.asarray(observed, dtype=np.float64)
         errors = np.array(
             [((x - predicted) ** 2).sum(), ((x - np.asarray(start, dtype=np.float64)) ** 2).sum()]
@@ -93,19 +112,20 @@ class HoldHypothesis:
         decay = 1.0 if self.memory is None else 1.0 - 1.0 / self.memory
         self._scores = decay * self._scores + errors
         self._n_eff = decay * self._n_eff + 1.0
+        self._g = float(bank_weights(self._scores, self._n_eff, self.tau)[0])
 
     def weight(self) -> float:
         """g, the model's posterior weight against the hold hypothesis (1 before any check)."""
-        if self._n_eff == 0.0:
-            return 1.0
-        return float(bank_weights(self._scores, self._n_eff, self.tau)[0])
+        return self._g
 
-    def hedge(self, target: np.ndarray, start: np.ndarray) -> np.ndarray:
+    def hedge(self, target: np.ndarray, start: np.ndarray | None = None) -> np.ndarray:
         """``start + g (target - start)``: the posterior mean of the model's prediction
-        ``target`` (one row, or rows) and the hold hypothesis's ``start`` (``target`` itself,
-        not a copy, where g is 1)."""
-        g = self.weight()
+        ``target`` (one row, or rows) and the hold hypothesis's ``start`` (default: the last
+        row seen); ``target`` itself, not a copy, where g is 1."""
+        g = self._g
         if g == 1.0:
             return target
-        start = np.asarray(start, dtype=np.float64)
+        start = self._seen if start is None else np.asarray(start, dtype=np.float64)
+        if start is None:
+            raise ValueError("hedge needs a start: no row was seen yet")
         return start + g * (np.asarray(target, dtype=np.float64) - start)

@@ -446,8 +446,6 @@ class OnlineRecognizer:
         self._checked = False  # whether one of them has been checked against an observation
         self._next = np.zeros(self.config.n_io)  # the prediction of the next row
         self._free = self._next  # the same, the network's own (``_next`` without ``hold``)
-        self._seen_row = self._next  # the last row seen: the hold hypothesis's prediction
-        self._hold_from = self._next  # that row when the network last stepped
         self._start = np.zeros(self.config.n_io)  # the row the network last stepped from
         if self._phase is not None:
             self._phase.reset()
@@ -517,11 +515,13 @@ class OnlineRecognizer:
                 self._score = decay * self._score + errors
                 if self._hold is not None and self._checked:  # the module doc, 6.
                     held = self._held  # under a lesion: what the lesioned recogniser can see
-                    self._hold.check(held(x), held(self._y[0]), held(self._hold_from))
+                    self._hold.check(held(x), held(self._y[0]))
                 self._n_eff = decay * self._n_eff + 1.0
                 self._checked = True
                 if self.method == "ekf":
                     self._ekf_update(x - self._y[0])
+        if not hidden and self._hold is not None:  # a lesion holds its stream's factor
+            self._hold.see(self._held(x))
         if j == 0:
             # Hidden: the working row runs closed loop from the estimate (its own prediction,
             # moved along the profile), every other hypothesis from its own prediction.
@@ -539,8 +539,8 @@ class OnlineRecognizer:
                 self._propagate(fed_back=hidden)
             self._remember(current, observed=not hidden)
             self._start = np.array(current, dtype=np.float64)
-            # the hold hypothesis's prediction of the next waypoint: where the object was seen
-            self._hold_from = self._start if not hidden else self._seen_row
+            if self._hold is not None:  # its prediction of the next waypoint: the last row seen
+                self._hold.stepped()
             self._stepped = True
             if (
                 not hidden
@@ -561,14 +561,11 @@ class OnlineRecognizer:
         else:  # no evidence on the PB yet (module doc, 4.): hold the row
             self._free = np.array(self._held(current), dtype=np.float64)
             ahead = np.repeat(self._free[None], self.horizon, axis=0)
-        if not hidden:
-            self._seen_row = x.copy()
         filled = self._next if hidden else x  # what was predicted for this step, when hidden
         self._next = self._free
-        if self._hold is not None:  # the module doc, 6.; a lesion holds its stream's factor
-            still = self._held(self._seen_row)
-            self._next = self._hold.hedge(self._free, still)
-            ahead = self._hold.hedge(ahead, still)
+        if self._hold is not None:  # the module doc, 6.
+            self._next = self._hold.hedge(self._free)
+            ahead = self._hold.hedge(ahead)
         self._advance()
         n1 = self.config.n_pb_dorsal
         pb_now = lecun_tanh(self._rho[0])

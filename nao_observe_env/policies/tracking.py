@@ -213,7 +213,7 @@ def forward_recognition_for(
     if not record:
         return None
     found = record.get("forward_model_recognition")
-    return recognition_defaults() | dict(found or {})
+    return recognition_defaults(found)
 
 
 def make_tracking_env(

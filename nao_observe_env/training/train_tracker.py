@@ -260,7 +260,7 @@ def train_tracker(config: TrainConfig, command: str | None = None) -> Path:
     if recognition is not None:  # a setting added after the record was written: what it saw
         from nao_observe_env.wrappers.pretrained import recognition_defaults
 
-        recognition = recognition_defaults() | dict(recognition)
+        recognition = recognition_defaults(recognition)
     factory = _env_factory(name, config.env_id, stack, env_kwargs, forward_file, recognition)
     env = make_vec_env(factory, n_envs=n_envs, seed=config.seed, vec_env_cls=vec_cls)
     eval_env = make_vec_env(factory, n_envs=1, seed=config.seed + 1000)

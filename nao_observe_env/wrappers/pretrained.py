@@ -28,11 +28,12 @@ from __future__ import annotations
 
 import math
 import os
+from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
 from hprnnpb import HPRNNPB, FitResult, load, read_metadata
-from hprnnpb.inference.posterior import RECOGNITION_DEFAULTS
+from hprnnpb.inference.posterior import RECOGNITION_KEY, recognition_of
 from hprnnpb.io.checkpoint import weights_digest
 from nao_observe_env.envs.settings import EnvSettings
 
@@ -175,8 +176,10 @@ def model_weights(path: str | os.PathLike) -> str:
     return weights_digest(load(path).model)
 
 
-def recognition_defaults() -> dict[str, Any]:
+def recognition_defaults(recorded: Mapping[str, Any] | None = None) -> dict[str, Any]:
     """The recogniser settings a checkpoint may choose for its model, each at the
-    recogniser's default (:data:`hprnnpb.inference.posterior.RECOGNITION_DEFAULTS`): what a
-    policy trained before checkpoints recorded them saw."""
-    return dict(RECOGNITION_DEFAULTS)
+    recogniser's default (:data:`hprnnpb.inference.posterior.RECOGNITION_DEFAULTS`), with the
+    ``recorded`` ones over them (checked): what a policy saw that was trained with
+    ``recorded``, which lacks the settings added after it was written (all of them, for a
+    policy trained before checkpoints recorded any)."""
+    return recognition_of({RECOGNITION_KEY: dict(recorded or {})}, complete=True)
