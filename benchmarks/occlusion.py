@@ -27,9 +27,10 @@ the HP-RNNPB; on the paper timing all three run in event time, see :mod:`hprnnpb
 and, from the same pretraining recordings, ``kalman_cv_event``, ``template`` (the nearest
 recording, time-aligned) and ``family_gaussian`` (a Gaussian over the recordings' Fourier
 coefficients, filtered on the visible history), each in event time on the paper timing;
-and ``elman_hold`` / ``gru_hold``, the Elman and GRU baselines weighed against the hold
-hypothesis (:mod:`hprnnpb.inference.hold`, tau = ``BASELINE_HOLD``), as the HP-RNNPB is where
-its checkpoint records ``hold``. The goals compare with the better of ``gru`` and
+and ``elman_hold``, ``gru_hold``, ``kalman_cv_event_hold``, ``template_hold`` and
+``family_gaussian_hold``, those baselines weighed against the hold hypothesis
+(:mod:`hprnnpb.inference.hold`, tau = ``BASELINE_HOLD``), as the HP-RNNPB is where its
+checkpoint records ``hold``. The goals compare with the better of ``gru`` and
 ``gru_hold`` in each column.
 Writes ``occlusion.json``, ``occlusion.md`` and ``occlusion_*.png``.
 """
@@ -94,13 +95,15 @@ __all__ = [
 #: Loops per evaluation episode (80 s either way).
 EPISODE_LOOPS = {"paper": 1, "smooth": 5}
 FIRST_SEED = 10_000
-#: The Kalman variants the headline compares with (the best of them, column by column).
+#: The Kalman variants the headline compares with (the best of them, column by column),
+#: the event-time one weighed against the hold hypothesis among them.
 KALMANS: tuple[str, ...] = (
     "kalman_cv",
     "kalman_ca",
     "kalman_cv_ml",
     "kalman_ca_ml",
     "kalman_cv_event",
+    "kalman_cv_event_hold",
 )
 #: Every method, in report order.
 ALL_METHODS: tuple[str, ...] = (*METHODS, *EXTRA_METHODS, *EVENT_METHODS, *HOLD_METHODS)
@@ -131,9 +134,15 @@ def methods_for(
         "gru": RNNTracker(*models["gru"], "gru"),
         "elman_hold": RNNTracker(*models["elman"], "elman_hold", hold=BASELINE_HOLD),
         "gru_hold": RNNTracker(*models["gru"], "gru_hold", hold=BASELINE_HOLD),
-        "kalman_cv_event": EventTime(kf("kalman_cv_event"), event, "kalman_cv_event"),
-        "template": EventTime(template, event, "template"),
-        "family_gaussian": EventTime(family, event, "family_gaussian"),
+        **{
+            f"{name}{suffix}": EventTime(inner, event, f"{name}{suffix}", hold=hold)
+            for name, inner in (
+                ("kalman_cv_event", kf("kalman_cv_event")),
+                ("template", template),
+                ("family_gaussian", family),
+            )
+            for suffix, hold in (("", None), ("_hold", BASELINE_HOLD))
+        },
     }
 
 
@@ -341,6 +350,9 @@ STYLE = {
     "family_gaussian": ("C9", "--"),
     "elman_hold": ("C4", ":"),
     "gru_hold": ("C2", ":"),
+    "kalman_cv_event_hold": ("C5", ":"),
+    "template_hold": ("C8", "-."),
+    "family_gaussian_hold": ("C9", ":"),
 }
 
 
@@ -503,7 +515,10 @@ def markdown(payload: dict[str, Any], figs: dict[str, str]) -> str:
         " (`hprnnpb.inference.timing`); smooth timing: every step. *family_gaussian*: a"
         " Gaussian over the Fourier coefficients of the pretraining recordings' paths (6"
         " harmonics over two loops), the Kalman filter of that prior on the visible history,"
-        " not told where in its loop the movement is (`benchmarks.common.trackers`).",
+        " not told where in its loop the movement is (`benchmarks.common.trackers`)."
+        f" *`<method>_hold`*: that method weighed against the ball's holding still (tau ="
+        f" {BASELINE_HOLD:g} checked step; `hprnnpb.inference.hold`), as the HP-RNNPB is where"
+        " its checkpoint records `hold`; `kalman_cv_event_hold` is one of the Kalman variants.",
         "",
         "Models: "
         + (

@@ -17,9 +17,13 @@ squared error of each seen row against its own prediction, the HP-RNNPB's measur
 ones (1: always more surprised by the impossible, 0.5: chance). Seeds start at 20000
 (never used in pretraining).
 
+``family_hold_auc`` is the same Gaussian weighed against the hold hypothesis
+(``EventTime(hold=BASELINE_HOLD)``, :mod:`hprnnpb.inference.hold`), as the HP-RNNPB is where
+its checkpoint records ``hold``; its surprise is measured against the weighed prediction.
+
 Writes ``voe.json`` (``{"auc": {kind: x}, "kalman_auc": {kind: x}, "family_auc": {kind: x},
-"pairs": n, "novel": {"auc": ..., "kalman_auc": ..., "family_auc": ...}}``), ``voe.md`` and
-``voe_*.png``.
+"family_hold_auc": {kind: x}, "pairs": n, "novel": {"auc": ..., "kalman_auc": ...,
+"family_auc": ..., "family_hold_auc": ...}}``), ``voe.md`` and ``voe_*.png``.
 """
 
 from __future__ import annotations
@@ -40,7 +44,7 @@ from benchmarks.common.movements import held_out_movements
 from benchmarks.common.recordings import family_tracker, pretraining_data
 from benchmarks.common.report import Report, machine_meta, md_table, plt
 from benchmarks.common.streams import Stream, record_stream
-from benchmarks.common.trackers import EventTime, KalmanTracker, Tracker
+from benchmarks.common.trackers import BASELINE_HOLD, EventTime, KalmanTracker, Tracker
 from hpcommon.options import command_parser
 from hpcommon.progress import progress_bar
 from hprnnpb import load
@@ -70,6 +74,8 @@ LESIONS: tuple[str, ...] = ("none", "dorsal", "ventral")
 FIRST_SEED = 20_000
 AFTER_STEPS = 5
 ENV_ID = "NaoObserveOccluded-v0"
+#: The AUC keys of the held-out part, in its table's order.
+NOVEL_AUCS: tuple[str, ...] = ("auc", "kalman_auc", "family_auc", "family_hold_auc")
 FAMILY_TEXT = (
     "Family Gaussian: the occlusion benchmark's linear-Gaussian baseline "
     "(`benchmarks.common.trackers.FamilyGaussianTracker`), a Gaussian over the Fourier "
@@ -170,14 +176,14 @@ def run(
     kf = KalmanTracker(2, kalman["q"], kalman["r"], 2 * len(env.colours))
     timing = env.settings.timing
     recordings, _ = pretraining_data(timing, path, quick)
-    family = EventTime(
-        family_tracker(timing, fm.metadata, recordings),
-        dwell_timing_of(fm.metadata),
-        "family_gaussian",
-    )
+    gaussian = family_tracker(timing, fm.metadata, recordings)
+    event = dwell_timing_of(fm.metadata)
+    family = EventTime(gaussian, event, "family_gaussian")
+    family_hold = EventTime(gaussian, event, "family_gaussian_hold", hold=BASELINE_HOLD)
     conditions = ("none", *KINDS)
+    baselines = {"kalman_cv": kf, "family_gaussian": family, "family_gaussian_hold": family_hold}
     scores: dict[str, dict[str, list[float]]] = {
-        name: {k: [] for k in conditions} for name in ("hprnnpb", "kalman_cv", "family_gaussian")
+        name: {k: [] for k in conditions} for name in ("hprnnpb", *baselines)
     }
     lesioned: dict[str, dict[str, list[float]]] = {
         lesion: {k: [] for k in conditions} for lesion in LESIONS
@@ -212,7 +218,7 @@ def run(
                 if i == 0:
                     example[kind] = (stream, values)
                     example["traces"][kind] = (stream, np.stack([p.pb_values for p in preds]))
-            for name, tracker in (("kalman_cv", kf), ("family_gaussian", family)):
+            for name, tracker in baselines.items():
                 scores[name][kind].append(episode_score(surprises(tracker, stream), stream))
     finally:
         env.close()
@@ -242,6 +248,10 @@ def run(
         "kalman_auc": {k: auc(scores["kalman_cv"][k], scores["kalman_cv"]["none"]) for k in KINDS},
         "family_auc": {
             k: auc(scores["family_gaussian"][k], scores["family_gaussian"]["none"]) for k in KINDS
+        },
+        "family_hold_auc": {
+            k: auc(scores["family_gaussian_hold"][k], scores["family_gaussian_hold"]["none"])
+            for k in KINDS
         },
         "pairs": pairs,
         "first_seed": first_seed,
@@ -350,12 +360,13 @@ def markdown(payload: dict[str, Any], fig: str, dissociation: dict[str, str] | N
             f"{payload['auc'][k]:.3f}",
             f"{payload['kalman_auc'][k]:.3f}",
             f"{payload['family_auc'][k]:.3f}",
+            f"{payload['family_hold_auc'][k]:.3f}",
             f"{np.nanmedian(payload['scores']['hprnnpb'][k]):.3g}",
         ]
         for k in KINDS
     ]
     none = np.nanmedian(payload["scores"]["hprnnpb"]["none"])
-    rows.append(["none", "", "", "", f"{none:.3g}"])
+    rows.append(["none", "", "", "", "", f"{none:.3g}"])
     return "\n".join(
         [
             "# Violation of expectation",
@@ -376,6 +387,7 @@ def markdown(payload: dict[str, Any], fig: str, dissociation: dict[str, str] | N
                     "HP-RNNPB AUC",
                     "Kalman CV AUC (Mahalanobis, position only)",
                     "family Gaussian AUC",
+                    "family Gaussian + hold AUC",
                     "HP-RNNPB median score",
                 ],
                 rows,
@@ -395,9 +407,7 @@ def _novel_text(payload: dict[str, Any]) -> list[str]:
     novel = payload.get("novel")
     if not novel:
         return []
-    rows = [
-        [k, *(f"{novel[key][k]:.3f}" for key in ("auc", "kalman_auc", "family_auc"))] for k in KINDS
-    ]
+    rows = [[k, *(f"{novel[key][k]:.3f}" for key in NOVEL_AUCS if key in novel)] for k in KINDS]
     return [
         "## Held-out movements",
         "",
@@ -406,7 +416,16 @@ def _novel_text(payload: dict[str, Any]) -> list[str]:
         + "). Both episodes of a pair show the same new movement, so a high AUC means the "
         "violation surprised the model, not the movement's being new.",
         "",
-        md_table(["violation", "HP-RNNPB AUC", "Kalman CV AUC", "family Gaussian AUC"], rows),
+        md_table(
+            [
+                "violation",
+                "HP-RNNPB AUC",
+                "Kalman CV AUC",
+                "family Gaussian AUC",
+                "family Gaussian + hold AUC",
+            ][: len(rows[0])],
+            rows,
+        ),
         "",
         md_table(["goal", "met"], [[g, v] for g, v in novel["goals"].items()]),
         "",
@@ -631,6 +650,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             "auc": new["auc"],
             "kalman_auc": new["kalman_auc"],
             "family_auc": new["family_auc"],
+            "family_hold_auc": new["family_hold_auc"],
             "movements": movements,
             "pairs": pairs,
             "goals": {f"auc_{k}_ge_0.95": new["auc"][k] >= 0.95 for k in KINDS},
@@ -643,11 +663,12 @@ def main(argv: Sequence[str] | None = None) -> int:
     path = report.write_markdown(markdown(payload, fig, figs))
     print("auc: " + ", ".join(f"{k} {v:.3f}" for k, v in payload["auc"].items()))
     print("kalman_auc: " + ", ".join(f"{k} {v:.3f}" for k, v in payload["kalman_auc"].items()))
-    print("family_auc: " + ", ".join(f"{k} {v:.3f}" for k, v in payload["family_auc"].items()))
+    for key in ("family_auc", "family_hold_auc"):
+        print(f"{key}: " + ", ".join(f"{k} {v:.3f}" for k, v in payload[key].items()))
     for name, aucs in payload["dissociation"]["lesion"].items():
         print(f"lesion {name}: " + ", ".join(f"{k} {v:.3f}" for k, v in aucs.items()))
     if "novel" in payload:
-        for key in ("auc", "family_auc"):
+        for key in ("auc", "family_auc", "family_hold_auc"):
             novel = payload["novel"][key]
             print(f"novel {key}: " + ", ".join(f"{k} {v:.3f}" for k, v in novel.items()))
     print(f"Report: {path}")

@@ -352,6 +352,57 @@ def test_event_time_steps_the_filter_on_the_waypoints() -> None:
         np.testing.assert_array_equal(plain.step(row).next, kf.step(row).next)
 
 
+def test_event_time_weighs_its_inner_tracker_against_holding_still() -> None:
+    """``EventTime(hold=tau)`` gives the hold hypothesis's posterior mean of the inner
+    tracker's prediction and the last row seen (a literal replay of the weight), every step
+    without a timing and on the waypoints with one; the inner tracker and the profile run
+    on their own fill-in while hidden, as without ``hold``."""
+    from hprnnpb.inference.hold import HoldHypothesis
+    from hprnnpb.inference.timing import DwellTiming
+
+    t = 0.6 * np.arange(12)
+    rows = [np.array([0.5 + 0.2 * np.cos(a), 0.5 + 0.2 * np.sin(a), 0.0, 0.0]) for a in t]
+    plain = KalmanTracker(2, q=1e-3, r=1e-2)
+    held = EventTime(KalmanTracker(2, q=1e-3, r=1e-2), None, "kalman_cv_hold", hold=100.0)
+    plain.reset()
+    held.reset()
+    reference = HoldHypothesis(100.0)
+    last_row = last_next = None
+    for i, row in enumerate(rows):
+        if i >= 2:  # the first prediction is not scored
+            reference.check(row, last_next, last_row)
+        a, b = plain.step(row).next, held.step(row).next
+        g = reference.weight()
+        np.testing.assert_allclose(b, row + g * (a - row), rtol=1e-9, atol=1e-12)
+        last_row, last_next = row, a
+    assert 0.05 < g < 0.95
+    for _ in range(3):  # hidden: the filter's own extrapolation, weighed against the last row
+        filled = held._next
+        a, step = plain.step(None).next, held.step(None)
+        np.testing.assert_array_equal(step.estimate, filled)
+        np.testing.assert_allclose(step.next, last_row + g * (a - last_row), atol=1e-12)
+
+    period, profile = 3, (0.0, 0.5, 1.0, 1.0)
+    timing = DwellTiming(period, profile, (1.0, 1.0, 0.0))
+    waypoints = [np.array([0.5 + 0.2 * np.cos(a), 0.5, 0.0, 0.0]) for a in 0.7 * np.arange(9)]
+    moves = [
+        w0 + (w1 - w0) * profile[j] for w0, w1 in itertools.pairwise(waypoints) for j in range(3)
+    ]
+    plain_e = EventTime(KalmanTracker(2, q=1e-3, r=1e-2), timing, "kalman_cv_event")
+    held_e = EventTime(KalmanTracker(2, q=1e-3, r=1e-2), timing, "kalman_cv_event_hold", hold=1.0)
+    for tracker in (plain_e, held_e):
+        tracker.reset()
+    for row in moves[:15]:
+        plain_e.step(row)
+        held_e.step(row)
+    g = held_e.hold.weight()
+    assert 0.0 < g < 1.0
+    for _ in range(6):
+        a, step = plain_e.step(None).next, held_e.step(None)
+        np.testing.assert_allclose(held_e._free, a, atol=1e-12)  # the inner ran on its own
+        np.testing.assert_allclose(step.next, moves[14] + g * (a - moves[14]), atol=1e-12)
+
+
 def test_tracking_quick(tmp_path: Path) -> None:
     args = ["--episodes", "1", "--vision", "analytic", "--out", str(tmp_path)]
     assert tracking.main(args) == 0

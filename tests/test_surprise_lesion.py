@@ -7,7 +7,7 @@ import pytest
 import torch
 
 from hprnnpb import HPRNNPB, HPConfig
-from hprnnpb.inference.lesion import lesioned, stream_means
+from hprnnpb.inference.lesion import lesioned, lesioned_row, stream_means
 from hprnnpb.inference.online import OnlineRecognizer
 from hprnnpb.inference.surprise import (
     colour_free,
@@ -158,6 +158,27 @@ def test_stream_means_hold_the_rows_mean_what_and_where() -> None:
     np.testing.assert_allclose(means["where"], where.mean(axis=0))
 
 
+def _hold_checks(
+    rec: OnlineRecognizer, rows: np.ndarray
+) -> list[tuple[np.ndarray, np.ndarray, np.ndarray]]:
+    """Run ``rec`` afresh over ``rows`` and return what its hold hypothesis scored at each
+    check: (observed, predicted, the row seen)."""
+    assert rec._hold is not None
+    calls: list[tuple[np.ndarray, np.ndarray, np.ndarray]] = []
+    check, current = rec._hold.check, {}
+
+    def spy(observed: np.ndarray, predicted: np.ndarray, start: np.ndarray | None = None) -> None:
+        calls.append((np.array(observed), np.array(predicted), current["row"]))
+        check(observed, predicted, start)
+
+    rec._hold.check = spy  # type: ignore[method-assign]
+    rec.reset()
+    for row in rows:
+        current["row"] = np.array(row)
+        rec.step(row)
+    return calls
+
+
 @pytest.mark.parametrize("hold", [None, 100.0])
 def test_in_event_time_a_ventral_lesion_leaves_no_colour_in_the_prediction(
     hold: float | None,
@@ -189,6 +210,12 @@ def test_in_event_time_a_ventral_lesion_leaves_no_colour_in_the_prediction(
         nexts[colour] = p.next
         if hold is not None:  # holding still counts: its row must keep no colour
             assert rec._hold is not None and rec._hold.weight() < 0.99
+            checked = _hold_checks(rec, np.concatenate([seqs[0]] * 5)[:38, swap])
+            assert len(checked) >= 2
+            for observed, predicted, row in checked:  # scored as the lesioned recogniser sees
+                np.testing.assert_array_equal(observed, lesioned_row(row, "ventral", means))
+                assert not np.allclose(observed, row)
+                np.testing.assert_allclose(predicted[:2], predicted[2:], atol=1e-12)
     np.testing.assert_allclose(nexts["yellow"], nexts["green"], atol=1e-12)
     with pytest.raises(ValueError, match=r"stream_means\['where'\] must have 2 values"):
         OnlineRecognizer(

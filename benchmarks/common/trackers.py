@@ -46,6 +46,7 @@ from benchmarks.common.family_gaussian import FamilyGaussian
 from hpcommon.encoding import decode
 from hprnnpb.baselines.predictor import RecurrentPredictor
 from hprnnpb.baselines.streaming import StreamingPredictor
+from hprnnpb.inference.hold import HoldHypothesis
 from hprnnpb.inference.online import OnlineRecognizer
 from hprnnpb.inference.timing import DwellTiming, dwell_timing_of, phase_tracker_for
 
@@ -74,10 +75,19 @@ EXTRA_METHODS: tuple[str, ...] = ("kalman_cv_ml", "kalman_ca_ml")
 EVENT_METHODS: tuple[str, ...] = ("kalman_cv_event", "template", "family_gaussian")
 #: The learned baselines weighed against the hold hypothesis (``hprnnpb.inference.hold``),
 #: as the HP-RNNPB is where its checkpoint records ``hold``.
-HOLD_METHODS: tuple[str, ...] = ("elman_hold", "gru_hold")
+#: So are the event-time methods (:class:`EventTime`'s ``hold``), as their methods with
+#: ``_hold`` added.
+HOLD_METHODS: tuple[str, ...] = (
+    "elman_hold",
+    "gru_hold",
+    "kalman_cv_event_hold",
+    "template_hold",
+    "family_gaussian_hold",
+)
 #: Their tau, chosen on development episodes (``docs/results/design_notes.md``, "The hold
 #: hypothesis"): the best mean hidden error of the four paper-timing baseline files on
-#: held-out development members, as it is for the HP-RNNPB models.
+#: held-out development members, as it is for the HP-RNNPB models (for the event-time
+#: methods too: "The hold hypothesis for every baseline").
 BASELINE_HOLD = 1.0
 
 
@@ -263,20 +273,32 @@ class EventTime(Tracker):
     network's. While the ball is hidden, ``inner`` is given ``None`` (it extrapolates) and the
     estimate follows the profile. ``timing=None``: ``inner`` steps every step.
 
-    :param surprise: the squared error of each seen row against the prediction made for it.
+    :param hold: weigh ``inner``'s predictions against the hold hypothesis as the
+        recogniser's ``hold`` and the learned baselines' do (:mod:`hprnnpb.inference.hold`:
+        scored on the checked steps, all but the first; the estimate while hidden is the
+        weighed one, and ``inner`` and the profile run on their own fill-in); ``None``: off.
+    :param surprise: the squared error of each seen row against the prediction made for it
+        (``inner``'s own surprise where it steps every step without ``hold``).
     """
 
-    def __init__(self, inner: Tracker, timing: DwellTiming | None, name: str) -> None:
+    def __init__(
+        self, inner: Tracker, timing: DwellTiming | None, name: str, hold: float | None = None
+    ) -> None:
         self.inner, self.timing, self.name = inner, timing, name
         self._phase = phase_tracker_for(timing)
+        self.hold = None if hold is None else HoldHypothesis(hold)
 
     def reset(self) -> None:
         self.inner.reset()
         if self._phase is not None:
             self._phase.reset()
+        if self.hold is not None:
+            self.hold.reset()
         self._next: np.ndarray | None = None
+        self._free: np.ndarray | None = None  # ``_next`` without the hold hypothesis
         self._waypoint = self._start = None
         self._steps = 0
+        self._checked = False
 
     def _inner_step(self, row: np.ndarray | None) -> Step:
         """``inner.step(row)``, with the stream's time in cycles for a tracker that takes it
@@ -286,23 +308,39 @@ class EventTime(Tracker):
         return self.inner.step(row)
 
     def step(self, row: np.ndarray | None) -> Step:
-        if self.timing is None or self._phase is None:
+        if self.timing is None and self.hold is None:
             return self.inner.step(row)
-        self._cycles = self._steps / self.timing.period  # this step's time, in cycles
+        period = 1.0 if self.timing is None else self.timing.period
+        self._cycles = self._steps / period  # this step's time, in cycles
         self._steps += 1
-        self._phase.observe(row)
-        j = self._phase.phase
-        self._phase.advance()
+        j = 0
+        if self._phase is not None:
+            self._phase.observe(row)
+            j = self._phase.phase
+            self._phase.advance()
         if row is None and self._next is None:
             return self._inner_step(None)
         surprise = 0.0
         if row is not None and self._next is not None:
             surprise = float(((np.asarray(row, float) - self._next) ** 2).sum())
+        if row is not None and self.hold is not None:
+            self.hold.see(row)
         estimate = np.array(self._next if row is None else row, dtype=float)
+        current = estimate if row is not None or self._free is None else self._free
         if j == 0 or self._waypoint is None:
+            if self.hold is not None and row is not None and self._waypoint is not None:
+                if self._checked:  # the first prediction is not scored (as the recogniser's)
+                    self.hold.check(row, self._waypoint)
+                self._checked = True
             self._waypoint = self._inner_step(row).next
-            self._start = estimate
-        self._next = self.timing.along(estimate, j, self._waypoint, self._start)
+            self._start = current
+            if self.hold is not None:  # its prediction of the next waypoint: the last row seen
+                self.hold.stepped()
+        if self.timing is None:
+            self._free = np.array(self._waypoint, dtype=float)
+        else:
+            self._free = self.timing.along(current, j, self._waypoint, self._start)
+        self._next = self._free if self.hold is None else self.hold.hedge(self._free)
         return Step(estimate, self._next.copy(), surprise)
 
 
