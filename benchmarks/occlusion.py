@@ -29,7 +29,7 @@ recording, time-aligned) and ``family_gaussian`` (a Gaussian over the recordings
 coefficients, filtered on the visible history), each in event time on the paper timing;
 and ``elman_hold``, ``gru_hold``, ``kalman_cv_event_hold``, ``template_hold`` and
 ``family_gaussian_hold``, those baselines weighed against the hold hypothesis
-(:mod:`hprnnpb.inference.hold`, tau = ``BASELINE_HOLD``), as the HP-RNNPB is where its
+(:mod:`hprnnpb.inference.hold`, each at its tau of ``HOLD_TAUS``), as the HP-RNNPB is where its
 checkpoint records ``hold``. The goals compare with the better of ``gru`` and
 ``gru_hold`` in each column.
 Writes ``occlusion.json``, ``occlusion.md`` and ``occlusion_*.png``.
@@ -55,10 +55,10 @@ from benchmarks.common.recordings import family_tracker, pretraining_data, templ
 from benchmarks.common.report import Report, machine_meta, md_table, plt
 from benchmarks.common.streams import PX, Stream, head_sinusoid, record_stream
 from benchmarks.common.trackers import (
-    BASELINE_HOLD,
     EVENT_METHODS,
     EXTRA_METHODS,
     HOLD_METHODS,
+    HOLD_TAUS,
     METHODS,
     EventTime,
     FamilyGaussianTracker,
@@ -132,8 +132,8 @@ def methods_for(
         "hold_last": HoldLast(),
         "elman": RNNTracker(*models["elman"], "elman"),
         "gru": RNNTracker(*models["gru"], "gru"),
-        "elman_hold": RNNTracker(*models["elman"], "elman_hold", hold=BASELINE_HOLD),
-        "gru_hold": RNNTracker(*models["gru"], "gru_hold", hold=BASELINE_HOLD),
+        "elman_hold": RNNTracker(*models["elman"], "elman_hold", hold=HOLD_TAUS["elman_hold"]),
+        "gru_hold": RNNTracker(*models["gru"], "gru_hold", hold=HOLD_TAUS["gru_hold"]),
         **{
             f"{name}{suffix}": EventTime(inner, event, f"{name}{suffix}", hold=hold)
             for name, inner in (
@@ -141,7 +141,7 @@ def methods_for(
                 ("template", template),
                 ("family_gaussian", family),
             )
-            for suffix, hold in (("", None), ("_hold", BASELINE_HOLD))
+            for suffix, hold in (("", None), ("_hold", HOLD_TAUS[f"{name}_hold"]))
         },
     }
 
@@ -459,7 +459,7 @@ def _section(title: str, T: dict[str, Any]) -> list[str]:
         + [f"{b['rmse_px']:.2f} ({b['method']})" for b in bk["by_window_s"].values()]
     )
     k = T["kalman"]
-    noise = "; ".join(f"{name}: q = {k[name]['q']:g}, r = {k[name]['r']:g}" for name in KALMANS)
+    noise = "; ".join(f"{name}: q = {k[name]['q']:g}, r = {k[name]['r']:g}" for name in k)
     params = ", ".join(f"{m} {n:,}" for m, n in T["parameters"].items())
     vision = T["head_moving"]["vision"]
     return [
@@ -489,7 +489,8 @@ def _section(title: str, T: dict[str, Any]) -> list[str]:
         ),
         "",
         "Kalman noise, set on the pretraining episodes (fill-in error, or for `_ml` the "
-        f"likelihood of the innovations), image units: {noise}. *best Kalman*: the best "
+        f"likelihood of the innovations), image units: {noise} (`kalman_cv_event_hold`: "
+        "`kalman_cv_event`'s). *best Kalman*: the best "
         "variant for each column, chosen on these episodes (in the baseline's favour); the "
         "goals compare with it, and with the better of `gru` and `gru_hold` in each column.",
         "",
@@ -516,9 +517,11 @@ def markdown(payload: dict[str, Any], figs: dict[str, str]) -> str:
         " Gaussian over the Fourier coefficients of the pretraining recordings' paths (6"
         " harmonics over two loops), the Kalman filter of that prior on the visible history,"
         " not told where in its loop the movement is (`benchmarks.common.trackers`)."
-        f" *`<method>_hold`*: that method weighed against the ball's holding still (tau ="
-        f" {BASELINE_HOLD:g} checked step; `hprnnpb.inference.hold`), as the HP-RNNPB is where"
-        " its checkpoint records `hold`; `kalman_cv_event_hold` is one of the Kalman variants.",
+        " *`<method>_hold`*: that method weighed against the ball's holding still"
+        " (`hprnnpb.inference.hold`), as the HP-RNNPB is where its checkpoint records `hold`,"
+        " tempered by "
+        + ", ".join(f"{tau:g} (`{m}`)" for m, tau in HOLD_TAUS.items())
+        + " checked steps; `kalman_cv_event_hold` is one of the Kalman variants.",
         "",
         "Models: "
         + (

@@ -18,8 +18,9 @@ ones (1: always more surprised by the impossible, 0.5: chance). Seeds start at 2
 (never used in pretraining).
 
 ``family_hold_auc`` is the same Gaussian weighed against the hold hypothesis
-(``EventTime(hold=BASELINE_HOLD)``, :mod:`hprnnpb.inference.hold`), as the HP-RNNPB is where
-its checkpoint records ``hold``; its surprise is measured against the weighed prediction.
+(``EventTime(hold=HOLD_TAUS["family_gaussian_hold"])``, :mod:`hprnnpb.inference.hold`), as
+the HP-RNNPB is where its checkpoint records ``hold``; its surprise is measured against the
+weighed prediction.
 
 Writes ``voe.json`` (``{"auc": {kind: x}, "kalman_auc": {kind: x}, "family_auc": {kind: x},
 "family_hold_auc": {kind: x}, "pairs": n, "novel": {"auc": ..., "kalman_auc": ...,
@@ -44,7 +45,7 @@ from benchmarks.common.movements import held_out_movements
 from benchmarks.common.recordings import family_tracker, pretraining_data
 from benchmarks.common.report import Report, machine_meta, md_table, plt
 from benchmarks.common.streams import Stream, record_stream
-from benchmarks.common.trackers import BASELINE_HOLD, EventTime, KalmanTracker, Tracker
+from benchmarks.common.trackers import HOLD_TAUS, EventTime, KalmanTracker, Tracker
 from hpcommon.options import command_parser
 from hpcommon.progress import progress_bar
 from hprnnpb import load
@@ -179,7 +180,9 @@ def run(
     gaussian = family_tracker(timing, fm.metadata, recordings)
     event = dwell_timing_of(fm.metadata)
     family = EventTime(gaussian, event, "family_gaussian")
-    family_hold = EventTime(gaussian, event, "family_gaussian_hold", hold=BASELINE_HOLD)
+    family_hold = EventTime(
+        gaussian, event, "family_gaussian_hold", hold=HOLD_TAUS["family_gaussian_hold"]
+    )
     conditions = ("none", *KINDS)
     baselines = {"kalman_cv": kf, "family_gaussian": family, "family_gaussian_hold": family_hold}
     scores: dict[str, dict[str, list[float]]] = {

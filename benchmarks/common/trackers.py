@@ -51,8 +51,11 @@ from hprnnpb.inference.online import OnlineRecognizer
 from hprnnpb.inference.timing import DwellTiming, dwell_timing_of, phase_tracker_for
 
 __all__ = [
+    "BASELINE_HOLD",
     "EVENT_METHODS",
     "EXTRA_METHODS",
+    "HOLD_METHODS",
+    "HOLD_TAUS",
     "METHODS",
     "EventTime",
     "FamilyGaussianTracker",
@@ -85,10 +88,20 @@ HOLD_METHODS: tuple[str, ...] = (
     "family_gaussian_hold",
 )
 #: Their tau, chosen on development episodes (``docs/results/design_notes.md``, "The hold
-#: hypothesis"): the best mean hidden error of the four paper-timing baseline files on
-#: held-out development members, as it is for the HP-RNNPB models (for the event-time
-#: methods too: "The hold hypothesis for every baseline").
-BASELINE_HOLD = 1.0
+#: hypothesis"). The learned baselines': the best mean hidden error of the four paper-timing
+#: baseline files on held-out development members, as it is for the HP-RNNPB models. The
+#: event-time methods': each one's best mean hidden error of 1, 3 and 10 over both paper-timing
+#: models' data, on held-out development members and on the paper's movements ("The hold
+#: hypothesis for every baseline").
+HOLD_TAUS: dict[str, float] = {
+    "elman_hold": 1.0,
+    "gru_hold": 1.0,
+    "kalman_cv_event_hold": 10.0,
+    "template_hold": 1.0,
+    "family_gaussian_hold": 3.0,
+}
+#: The learned baselines' tau (``HOLD_TAUS["gru_hold"]``).
+BASELINE_HOLD = HOLD_TAUS["gru_hold"]
 
 
 @dataclass(frozen=True)
