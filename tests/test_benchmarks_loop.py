@@ -148,6 +148,12 @@ def test_fill_in_text_names_the_recognition() -> None:
         "holding still, tempered by 1 checked step(s)"
     )
     assert fill_in_text({"recognition": {"hold": None}}) == "fill-in: the working PB's prediction"
+    # the EKF's settings where they are not the recogniser's defaults
+    defaults = {"mixture": None, "hold": None, "ekf_noise": 0.01, "ekf_drift": 0.002}
+    assert fill_in_text({"recognition": defaults}) == "fill-in: the working PB's prediction"
+    assert fill_in_text({"recognition": {**defaults, "ekf_noise": 0.02, "ekf_drift": 2e-4}}) == (
+        "fill-in: the working PB's prediction; EKF noise 0.02, drift 0.0002"
+    )
 
 
 def test_voe_quick(tmp_path: Path) -> None:

@@ -46,7 +46,22 @@ def test_bank_weights_limits_and_scale_invariance() -> None:
 def test_recognition_settings_are_read_and_checked() -> None:
     assert recognition_of(None) == {} and recognition_of({"other": 1}) == {}
     assert recognition_of({}, complete=True) == RECOGNITION_DEFAULTS
-    assert RECOGNITION_DEFAULTS == {"mixture": None, "hold": None}
+    assert RECOGNITION_DEFAULTS == {
+        "mixture": None,
+        "hold": None,
+        "ekf_noise": 0.01,
+        "ekf_drift": 0.002,
+    }
+    # the recogniser's own defaults are these
+    rec = OnlineRecognizer(HPRNNPB(HPConfig(n_dorsal=4, n_ventral=4), seed=0))
+    assert {k: getattr(rec, k) for k in RECOGNITION_DEFAULTS} == RECOGNITION_DEFAULTS
+    assert recognition_of({"recognition": {"ekf_drift": 0}}) == {"ekf_drift": 0.0}
+    with pytest.raises(ValueError, match="ekf_noise must be positive and finite, got 0"):
+        recognition_of({"recognition": {"ekf_noise": 0}})
+    with pytest.raises(ValueError, match="ekf_drift must be a finite number >= 0, got -1"):
+        recognition_of({"recognition": {"ekf_drift": -1}})
+    with pytest.raises(TypeError, match="ekf_noise must be a number"):
+        recognition_of({"recognition": {"ekf_noise": "0.1"}})
     assert recognition_of({"recognition": {"hold": 1}}) == {"hold": 1.0}
     assert recognition_of({"recognition": {"mixture": 3}}) == {"mixture": 3.0}
     with pytest.raises(ValueError, match=r"unknown keys \['window'\]"):
@@ -143,9 +158,21 @@ def test_set_recognition_writes_the_choice_and_the_wrapper_takes_it(
     assert OnlineRecognizer.from_checkpoint(load(out)).hold == 1.0
     assert main(["set-recognition", str(out), "--hold", "none"]) == 0
     assert load(out).metadata["recognition"] == {"mixture": 3.0, "hold": None}
+    # the EKF's settings too
+    args = ["--ekf-noise", "0.02", "--ekf-drift", "0"]
+    assert main(["set-recognition", str(out), *args]) == 0
+    recorded = {"mixture": 3.0, "hold": None, "ekf_noise": 0.02, "ekf_drift": 0.0}
+    assert load(out).metadata["recognition"] == recorded
+    rec = OnlineRecognizer.from_checkpoint(load(out))
+    assert (rec.ekf_noise, rec.ekf_drift, rec.mixture) == (0.02, 0.0, 3.0)
+    for bad in (["--ekf-noise", "0"], ["--ekf-drift", "-0.1"], ["--ekf-noise", "nan"]):
+        assert main(["set-recognition", str(out), *bad]) == 2
+        assert "must be a finite number" in capsys.readouterr().err
+    assert load(out).metadata["recognition"] == recorded
+    assert main(["set-recognition", str(out), "--ekf-noise", "0.01", "--ekf-drift", "0.002"]) == 0
     before = out.read_bytes()
     assert main(["set-recognition", str(out)]) == 2
-    assert "needs --mixture or --hold" in capsys.readouterr().err
+    assert "needs at least one of --mixture, --hold, --ekf-noise" in capsys.readouterr().err
     assert main(["set-recognition", str(out), "--hold", "0"]) == 2
     with pytest.raises(ValueError, match="at least one setting"):
         set_recognition(out)

@@ -255,10 +255,11 @@ def test_a_forward_policy_runs_with_the_recognition_it_was_trained_with(tmp_path
     assert forward_recognition_for("p_forward") is None and forward_recognition_for("ppo") is None
     assert forward_recognition_for("ppo_forward", env_id, {}) is None
     old = {"forward_model_file": "forward_tracking.pt"}
-    assert forward_recognition_for("ppo_forward", env_id, old) == {"mixture": None, "hold": None}
+    defaults = {"mixture": None, "hold": None, "ekf_noise": 0.01, "ekf_drift": 0.002}
+    assert forward_recognition_for("ppo_forward", env_id, old) == defaults
     new = {**old, "forward_model_recognition": {"mixture": 4.0}}
     # a setting added after the record was written: what the policy saw, the default
-    assert forward_recognition_for("ppo_forward", env_id, new) == {"mixture": 4.0, "hold": None}
+    assert forward_recognition_for("ppo_forward", env_id, new) == {**defaults, "mixture": 4.0}
     for env_id in tracking.TRACKING_IDS:
         want = forward_recognition_for("ppo_forward", env_id)
         assert want is not None
@@ -276,7 +277,7 @@ def test_a_forward_policy_runs_with_the_recognition_it_was_trained_with(tmp_path
     path = tmp_path / "forward_tracking.pt"
     save(path, checkpoint.model, checkpoint.fit_result, metadata=meta)
     record = _forward_record(path)
-    assert record["forward_model_recognition"] == {"mixture": 6.0, "hold": None}
+    assert record["forward_model_recognition"] == {**defaults, "mixture": 6.0}
     assert _forward_record(tracking.MODELS_DIR / "forward_tracking.pt")[
         "forward_model_recognition"
     ] == recognition_of(checkpoint.metadata, complete=True)
@@ -312,7 +313,8 @@ def test_a_resumed_forward_run_keeps_the_forward_model_it_started_with(
     monkeypatch.setattr(tt, "make_tracking_env", spy)
     train_tracker(TrainConfig(**base, timesteps=256, resume=True), command="test")
     # its envs get what the run started with, and the default of a setting added since
-    assert seen and all(r == {"mixture": 4.0, "hold": None} for r in seen)
+    defaults = {"mixture": None, "hold": None, "ekf_noise": 0.01, "ekf_drift": 0.002}
+    assert seen and all(r == {**defaults, "mixture": 4.0} for r in seen)
     again = json.loads((out / "run.json").read_text())
     assert again["forward_model_recognition"] == {"mixture": 4.0}
     assert again["resumed_from_steps"] >= 128

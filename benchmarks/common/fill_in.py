@@ -14,6 +14,7 @@ from benchmarks.common.trackers import (
     Tracker,
 )
 from hpcommon.encoding import decode
+from hprnnpb.inference.posterior import RECOGNITION_DEFAULTS
 from nao_observe_env.envs.env import NaoObserveEnv
 
 __all__ = [
@@ -132,4 +133,11 @@ def fill_in_text(forward_model: dict[str, Any]) -> str:
     )
     if hold is not None:
         text += f"; weighed against the ball's holding still, tempered by {hold:g} checked step(s)"
+    ekf = {
+        k: recognition[k]
+        for k in ("ekf_noise", "ekf_drift")
+        if k in recognition and recognition[k] != RECOGNITION_DEFAULTS[k]
+    }
+    if ekf:
+        text += "; EKF " + ", ".join(f"{k.removeprefix('ekf_')} {v:g}" for k, v in ekf.items())
     return text

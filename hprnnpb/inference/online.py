@@ -77,7 +77,12 @@ import torch
 from hpcommon.checks import ArgumentTypeError, check_non_negative, check_positive, is_int
 from hprnnpb.inference.hold import HoldHypothesis
 from hprnnpb.inference.lesion import lesioned, lesioned_row
-from hprnnpb.inference.posterior import bank_weights, check_mixture, recognition_of
+from hprnnpb.inference.posterior import (
+    RECOGNITION_DEFAULTS,
+    bank_weights,
+    check_mixture,
+    recognition_of,
+)
 from hprnnpb.inference.surprise import split_surprise
 from hprnnpb.inference.surprise import surprise as whole_surprise
 from hprnnpb.inference.timing import DwellTiming, dwell_timing_of, phase_tracker_for
@@ -271,8 +276,8 @@ class OnlineRecognizer:
         switch_margin: float = 0.1,
         pb: PB | None = None,
         ekf_prior: float = 0.5,
-        ekf_noise: float = 0.01,
-        ekf_drift: float = 0.002,
+        ekf_noise: float = RECOGNITION_DEFAULTS["ekf_noise"],
+        ekf_drift: float = RECOGNITION_DEFAULTS["ekf_drift"],
         timing: DwellTiming | None = None,
         lesion: str | None = None,
         stream_means: Mapping[str, Any] | None = None,

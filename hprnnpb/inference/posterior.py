@@ -18,20 +18,27 @@ from typing import Any
 
 import numpy as np
 
-from hpcommon.checks import ArgumentTypeError
+from hpcommon.checks import ArgumentTypeError, check_non_negative, check_positive
 
 __all__ = [
     "RECOGNITION_DEFAULTS",
     "RECOGNITION_KEY",
     "bank_weights",
     "check_mixture",
+    "check_recognition",
     "recognition_of",
 ]
 
 #: The checkpoint metadata key of the recogniser keywords chosen for the model.
 RECOGNITION_KEY = "recognition"
-#: The recogniser keywords a checkpoint may record, with the recogniser's defaults.
-RECOGNITION_DEFAULTS: dict[str, Any] = {"mixture": None, "hold": None}
+#: The recogniser keywords a checkpoint may record, with the recogniser's defaults (which
+#: :class:`~hprnnpb.inference.online.OnlineRecognizer`'s signature takes from here).
+RECOGNITION_DEFAULTS: dict[str, Any] = {
+    "mixture": None,
+    "hold": None,
+    "ekf_noise": 0.01,
+    "ekf_drift": 0.002,
+}
 #: The smallest per-step error variance the weights assume (image units squared).
 _MIN_VARIANCE = 1e-12
 
@@ -87,10 +94,23 @@ def recognition_of(metadata: Mapping[str, Any] | None, *, complete: bool = False
             f"{list(RECOGNITION_DEFAULTS)}"
         )
     out = base | dict(found)
-    for key in ("mixture", "hold"):
-        if key in out:
-            out[key] = check_mixture(out[key], key)
-    return out
+    return {key: check_recognition(key, value) for key, value in out.items()}
+
+
+def check_recognition(key: str, value: Any) -> Any:
+    """``value`` checked as the recogniser setting ``key`` of :data:`RECOGNITION_DEFAULTS`:
+    ``mixture`` and ``hold`` by :func:`check_mixture`, ``ekf_noise`` a positive and
+    ``ekf_drift`` a non-negative finite number (as float).
+
+    :raises ValueError: for an unknown key or a bad value (``TypeError`` for a non-number).
+    """
+    if key in ("mixture", "hold"):
+        return check_mixture(value, key)
+    if key == "ekf_noise":
+        return check_positive(key, value)
+    if key == "ekf_drift":
+        return check_non_negative(key, value)
+    raise ValueError(f"unknown recognition setting {key!r}; known: {list(RECOGNITION_DEFAULTS)}")
 
 
 def check_mixture(value: Any, name: str = "mixture") -> float | None:

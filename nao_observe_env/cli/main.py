@@ -239,6 +239,20 @@ def _parser() -> argparse.ArgumentParser:
         help="weigh the network's predictions against the object's holding still, tempered "
         "by this many steps (hprnnpb.inference.hold); 'none' for off (default: as recorded)",
     )
+    recog.add_argument(
+        "--ekf-noise",
+        type=float_type(0.0, above=True),
+        default=argparse.SUPPRESS,
+        help="the EKF's observation noise std, image units (> 0; default: as recorded, else "
+        "the recogniser's 0.01)",
+    )
+    recog.add_argument(
+        "--ekf-drift",
+        type=float_type(0.0),
+        default=argparse.SUPPRESS,
+        help="the EKF's random walk of the PB per step (>= 0; default: as recorded, else the "
+        "recogniser's 0.002)",
+    )
 
     speed = sub.add_parser(
         "speed", help="measure env steps per second", formatter_class=HelpFormatter
@@ -372,9 +386,13 @@ def main(argv: Sequence[str] | None = None) -> int:
         elif args.command == "set-recognition":
             from nao_observe_env.training.pretrain import set_recognition
 
-            chosen = {k: getattr(args, k) for k in ("mixture", "hold") if hasattr(args, k)}
+            keys = ("mixture", "hold", "ekf_noise", "ekf_drift")
+            chosen = {k: getattr(args, k) for k in keys if hasattr(args, k)}
             if not chosen:
-                raise ValueError("set-recognition needs --mixture or --hold (or both)")
+                raise ValueError(
+                    "set-recognition needs at least one of --mixture, --hold, --ekf-noise, "
+                    "--ekf-drift"
+                )
             command = command_line("nao-observe", argv)
             for path in args.checkpoints:
                 settings = set_recognition(path, command=command, **chosen)

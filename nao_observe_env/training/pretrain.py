@@ -28,7 +28,7 @@ from hprnnpb.baselines.files import save_predictor
 from hprnnpb.baselines.fit import fit_predictor
 from hprnnpb.baselines.predictor import PredictorConfig, RecurrentPredictor
 from hprnnpb.inference.lesion import stream_means
-from hprnnpb.inference.posterior import RECOGNITION_KEY, check_mixture, recognition_of
+from hprnnpb.inference.posterior import RECOGNITION_KEY, check_recognition, recognition_of
 from hprnnpb.inference.timing import METADATA_KEY, DwellTiming, dwell_timing_of, fit_dwell_timing
 from hprnnpb.nn.threads import torch_threads
 from hprnnpb.training.fit import checkpoint_keywords
@@ -194,6 +194,8 @@ def set_recognition(
     *,
     mixture: float | None = KEEP,
     hold: float | None = KEEP,
+    ekf_noise: float = KEEP,
+    ekf_drift: float = KEEP,
     command: str | None = None,
 ) -> dict[str, Any]:
     """Record in a forward model's checkpoint the recogniser settings chosen for it
@@ -207,13 +209,17 @@ def set_recognition(
         (:func:`hprnnpb.inference.posterior.bank_weights`), or ``None`` (off).
     :param hold: weigh the network's predictions against the hold hypothesis, tempered by
         this many steps (:mod:`hprnnpb.inference.hold`), or ``None`` (off).
+    :param ekf_noise: the EKF's observation noise std (image units; the recogniser's
+        ``ekf_noise``).
+    :param ekf_drift: the EKF's random walk of rho per step (the recogniser's ``ekf_drift``).
     :raises ValueError: for a bad value, no setting given, or a checkpoint that
         :func:`pretrain` did not make.
     """
-    given = {k: v for k, v in (("mixture", mixture), ("hold", hold)) if v is not KEEP}
+    chosen = {"mixture": mixture, "hold": hold, "ekf_noise": ekf_noise, "ekf_drift": ekf_drift}
+    given = {k: v for k, v in chosen.items() if v is not KEEP}
     if not given:
-        raise ValueError("set_recognition needs at least one setting (mixture, hold)")
-    settings = {k: check_mixture(v, k) for k, v in given.items()}
+        raise ValueError(f"set_recognition needs at least one setting ({', '.join(chosen)})")
+    settings = {k: check_recognition(k, v) for k, v in given.items()}
     checkpoint, meta = _forward_checkpoint(path)
     recorded = recognition_of(meta) | settings
     _rewrite_metadata(path, checkpoint, meta, RECOGNITION_KEY, recorded, command)
