@@ -75,8 +75,13 @@ LESIONS: tuple[str, ...] = ("none", "dorsal", "ventral")
 FIRST_SEED = 20_000
 AFTER_STEPS = 5
 ENV_ID = "NaoObserveOccluded-v0"
-#: The AUC keys of the held-out part, in its table's order.
-NOVEL_AUCS: tuple[str, ...] = ("auc", "kalman_auc", "family_auc", "family_hold_auc")
+#: The AUC keys of the held-out part, with its table's headers, in order.
+NOVEL_AUCS: dict[str, str] = {
+    "auc": "HP-RNNPB AUC",
+    "kalman_auc": "Kalman CV AUC",
+    "family_auc": "family Gaussian AUC",
+    "family_hold_auc": "family Gaussian + hold AUC",
+}
 FAMILY_TEXT = (
     "Family Gaussian: the occlusion benchmark's linear-Gaussian baseline "
     "(`benchmarks.common.trackers.FamilyGaussianTracker`), a Gaussian over the Fourier "
@@ -410,7 +415,7 @@ def _novel_text(payload: dict[str, Any]) -> list[str]:
     novel = payload.get("novel")
     if not novel:
         return []
-    rows = [[k, *(f"{novel[key][k]:.3f}" for key in NOVEL_AUCS if key in novel)] for k in KINDS]
+    rows = [[k, *(f"{novel[key][k]:.3f}" for key in NOVEL_AUCS)] for k in KINDS]
     return [
         "## Held-out movements",
         "",
@@ -419,16 +424,7 @@ def _novel_text(payload: dict[str, Any]) -> list[str]:
         + "). Both episodes of a pair show the same new movement, so a high AUC means the "
         "violation surprised the model, not the movement's being new.",
         "",
-        md_table(
-            [
-                "violation",
-                "HP-RNNPB AUC",
-                "Kalman CV AUC",
-                "family Gaussian AUC",
-                "family Gaussian + hold AUC",
-            ][: len(rows[0])],
-            rows,
-        ),
+        md_table(["violation", *NOVEL_AUCS.values()], rows),
         "",
         md_table(["goal", "met"], [[g, v] for g, v in novel["goals"].items()]),
         "",
@@ -650,10 +646,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         movements = held_out_movements(family)
         new = run(pairs, kalman, quick=args.quick, primitives=movements, model=args.model)
         payload["novel"] = {
-            "auc": new["auc"],
-            "kalman_auc": new["kalman_auc"],
-            "family_auc": new["family_auc"],
-            "family_hold_auc": new["family_hold_auc"],
+            **{key: new[key] for key in NOVEL_AUCS},
             "movements": movements,
             "pairs": pairs,
             "goals": {f"auc_{k}_ge_0.95": new["auc"][k] >= 0.95 for k in KINDS},

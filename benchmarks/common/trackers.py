@@ -51,7 +51,6 @@ from hprnnpb.inference.online import OnlineRecognizer
 from hprnnpb.inference.timing import DwellTiming, dwell_timing_of, phase_tracker_for
 
 __all__ = [
-    "BASELINE_HOLD",
     "EVENT_METHODS",
     "EXTRA_METHODS",
     "HOLD_METHODS",
@@ -100,8 +99,6 @@ HOLD_TAUS: dict[str, float] = {
     "template_hold": 1.0,
     "family_gaussian_hold": 3.0,
 }
-#: The learned baselines' tau (``HOLD_TAUS["gru_hold"]``).
-BASELINE_HOLD = HOLD_TAUS["gru_hold"]
 
 
 @dataclass(frozen=True)

@@ -74,13 +74,13 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 import torch
 
-from hpcommon.checks import ArgumentTypeError, check_non_negative, check_positive, is_int
+from hpcommon.checks import ArgumentTypeError, check_positive, is_int
 from hprnnpb.inference.hold import HoldHypothesis
 from hprnnpb.inference.lesion import lesioned, lesioned_row
 from hprnnpb.inference.posterior import (
     RECOGNITION_DEFAULTS,
     bank_weights,
-    check_mixture,
+    check_recognition,
     recognition_of,
 )
 from hprnnpb.inference.surprise import split_surprise
@@ -313,10 +313,11 @@ class OnlineRecognizer:
         self.memory = None if memory is None else float(memory)
         self.switch_margin = float(switch_margin)
         self.ekf_prior = check_positive("ekf_prior", ekf_prior)
-        self.ekf_noise = check_positive("ekf_noise", ekf_noise)
-        self.ekf_drift = check_non_negative("ekf_drift", ekf_drift)
-        self.mixture = check_mixture(mixture)
-        self.hold = check_mixture(hold, "hold")
+        # the settings a checkpoint may record, checked as recognition_of checks them
+        self.ekf_noise = check_recognition("ekf_noise", ekf_noise)
+        self.ekf_drift = check_recognition("ekf_drift", ekf_drift)
+        self.mixture = check_recognition("mixture", mixture)
+        self.hold = check_recognition("hold", hold)
         self._hold = None if self.hold is None else HoldHypothesis(self.hold, self.memory)
         if lesion is not None and self.hold is not None and timing is None:
             raise ValueError(

@@ -384,10 +384,10 @@ def main(argv: Sequence[str] | None = None) -> int:
                 means = add_stream_means(path, command=command)
                 print(f"{path}: stream means recorded ({len(means['x_d'])} outputs each)")
         elif args.command == "set-recognition":
+            from hprnnpb.inference.posterior import RECOGNITION_DEFAULTS
             from nao_observe_env.training.pretrain import set_recognition
 
-            keys = ("mixture", "hold", "ekf_noise", "ekf_drift")
-            chosen = {k: getattr(args, k) for k in keys if hasattr(args, k)}
+            chosen = {k: getattr(args, k) for k in RECOGNITION_DEFAULTS if hasattr(args, k)}
             if not chosen:
                 raise ValueError(
                     "set-recognition needs at least one of --mixture, --hold, --ekf-noise, "
