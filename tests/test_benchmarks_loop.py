@@ -383,7 +383,7 @@ def test_event_time_weighs_its_inner_tracker_against_holding_still() -> None:
         last_row, last_next = row, a
     assert 0.05 < g < 0.95
     for _ in range(3):  # hidden: the filter's own extrapolation, weighed against the last row
-        filled = held._next
+        filled = held._stepper.next
         a, step = plain.step(None).next, held.step(None)
         np.testing.assert_array_equal(step.estimate, filled)
         np.testing.assert_allclose(step.next, last_row + g * (a - last_row), atol=1e-12)
@@ -405,7 +405,7 @@ def test_event_time_weighs_its_inner_tracker_against_holding_still() -> None:
     assert 0.0 < g < 1.0
     for _ in range(6):
         a, step = plain_e.step(None).next, held_e.step(None)
-        np.testing.assert_allclose(held_e._free, a, atol=1e-12)  # the inner ran on its own
+        np.testing.assert_allclose(held_e._stepper.free, a, atol=1e-12)  # the inner ran on its own
         np.testing.assert_allclose(step.next, moves[14] + g * (a - moves[14]), atol=1e-12)
 
 

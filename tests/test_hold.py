@@ -126,7 +126,7 @@ def test_streaming_predictor_weighs_its_prediction_against_holding_still() -> No
         last_row, last_next = row, a
     assert 0.05 < g < 0.95
     for _ in range(3):  # hidden: the weighted mean of the network's fill-in and the last row
-        filled = held._next
+        filled = held._stepper.next
         (_, a), (estimate, b) = plain.step(None), held.step(None)
         np.testing.assert_array_equal(estimate, filled)  # the prediction made for this step
         np.testing.assert_allclose(b, last_row + g * (a - last_row), rtol=1e-6, atol=1e-12)

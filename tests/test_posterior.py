@@ -4,6 +4,7 @@ recogniser's use of them, and the recognition settings a checkpoint records."""
 from __future__ import annotations
 
 import math
+import shlex
 from pathlib import Path
 
 import numpy as np
@@ -129,6 +130,8 @@ def test_set_recognition_writes_the_choice_and_the_wrapper_takes_it(
         command="test",
     )
     digest = out.read_bytes()
+    pristine = tmp_path / "pristine.pt"
+    pristine.write_bytes(digest)
     assert main(["set-recognition", str(out), "--mixture", "7.5"]) == 0
     assert "recognition {'mixture': 7.5}" in capsys.readouterr().out
     checkpoint = load(out)
@@ -184,3 +187,12 @@ def test_set_recognition_writes_the_choice_and_the_wrapper_takes_it(
     assert main(["set-recognition", str(other), "--mixture", "3"]) != 0
     assert "was not made by nao-observe pretrain" in capsys.readouterr().err
     assert other.read_bytes() == before
+    # every command that set the recognition is kept, oldest first (the refused ones not),
+    # and they make the recorded settings again from the pretrained file
+    history = load(out).metadata["recognition_commands"]
+    assert len(history) == 7 and history[-1] == load(out).metadata["recognition_command"]
+    assert all(c.startswith("nao-observe set-recognition ") for c in history)
+    for command in history:
+        words = shlex.split(command)[1:]
+        assert main([w if w != str(out) else str(pristine) for w in words]) == 0
+    assert load(pristine).metadata["recognition"] == load(out).metadata["recognition"]

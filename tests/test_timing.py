@@ -230,4 +230,4 @@ def test_the_baselines_stream_in_event_time_too() -> None:
     stream = StreamingPredictor(net, timing=timing)
     with pytest.raises(ValueError, match=r"\(4,\) row"):
         stream.step(np.zeros(3))
-    assert stream._phase.t == 0  # a refused row does not advance the phase
+    assert stream._stepper._phase.t == 0  # a refused row does not advance the phase

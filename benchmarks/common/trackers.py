@@ -48,7 +48,8 @@ from hprnnpb.baselines.predictor import RecurrentPredictor
 from hprnnpb.baselines.streaming import StreamingPredictor
 from hprnnpb.inference.hold import HoldHypothesis
 from hprnnpb.inference.online import OnlineRecognizer
-from hprnnpb.inference.timing import DwellTiming, dwell_timing_of, phase_tracker_for
+from hprnnpb.inference.timing import DwellTiming, dwell_timing_of
+from hprnnpb.inference.waypoints import WaypointStepper
 
 __all__ = [
     "EVENT_METHODS",
@@ -295,20 +296,17 @@ class EventTime(Tracker):
         self, inner: Tracker, timing: DwellTiming | None, name: str, hold: float | None = None
     ) -> None:
         self.inner, self.timing, self.name = inner, timing, name
-        self._phase = phase_tracker_for(timing)
-        self.hold = None if hold is None else HoldHypothesis(hold)
+        self._stepper = WaypointStepper(timing, hold=hold)
+
+    @property
+    def hold(self) -> HoldHypothesis | None:
+        """The hold hypothesis's scores and weight (``None`` where ``hold`` is off)."""
+        return self._stepper.hold
 
     def reset(self) -> None:
         self.inner.reset()
-        if self._phase is not None:
-            self._phase.reset()
-        if self.hold is not None:
-            self.hold.reset()
-        self._next: np.ndarray | None = None
-        self._free: np.ndarray | None = None  # ``_next`` without the hold hypothesis
-        self._waypoint = self._start = None
+        self._stepper.reset()
         self._steps = 0
-        self._checked = False
 
     def _inner_step(self, row: np.ndarray | None) -> Step:
         """``inner.step(row)``, with the stream's time in cycles for a tracker that takes it
@@ -323,35 +321,15 @@ class EventTime(Tracker):
         period = 1.0 if self.timing is None else self.timing.period
         self._cycles = self._steps / period  # this step's time, in cycles
         self._steps += 1
-        j = 0
-        if self._phase is not None:
-            self._phase.observe(row)
-            j = self._phase.phase
-            self._phase.advance()
-        if row is None and self._next is None:
+        before = self._stepper.next
+        nxt = self._stepper.step(row, lambda seen, current: self._inner_step(seen).next)
+        if nxt is None:  # nothing seen yet: the inner tracker's own answer
             return self._inner_step(None)
         surprise = 0.0
-        if row is not None and self._next is not None:
-            surprise = float(((np.asarray(row, float) - self._next) ** 2).sum())
-        if row is not None and self.hold is not None:
-            self.hold.see(row)
-        estimate = np.array(self._next if row is None else row, dtype=float)
-        current = estimate if row is not None or self._free is None else self._free
-        if j == 0 or self._waypoint is None:
-            if self.hold is not None and row is not None and self._waypoint is not None:
-                if self._checked:  # the first prediction is not scored (as the recogniser's)
-                    self.hold.check(row, self._waypoint)
-                self._checked = True
-            self._waypoint = self._inner_step(row).next
-            self._start = current
-            if self.hold is not None:  # its prediction of the next waypoint: the last row seen
-                self.hold.stepped()
-        if self.timing is None:
-            self._free = np.array(self._waypoint, dtype=float)
-        else:
-            self._free = self.timing.along(current, j, self._waypoint, self._start)
-        self._next = self._free if self.hold is None else self.hold.hedge(self._free)
-        return Step(estimate, self._next.copy(), surprise)
+        if row is not None and before is not None:
+            surprise = float(((np.asarray(row, float) - before) ** 2).sum())
+        estimate = np.array(before if row is None else row, dtype=float)
+        return Step(estimate, nxt.copy(), surprise)
 
 
 class TemplateTracker(Tracker):

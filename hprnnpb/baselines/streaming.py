@@ -7,7 +7,8 @@ import torch
 
 from hprnnpb.baselines.predictor import RecurrentPredictor
 from hprnnpb.inference.hold import HoldHypothesis
-from hprnnpb.inference.timing import DwellTiming, phase_tracker_for
+from hprnnpb.inference.timing import DwellTiming
+from hprnnpb.inference.waypoints import WaypointStepper
 
 __all__ = ["StreamingPredictor"]
 
@@ -25,6 +26,9 @@ class StreamingPredictor:
         network's prediction; a number tau weighs it against the hold hypothesis
         (:mod:`hprnnpb.inference.hold`), scored on the checked steps (all but the first).
     :param memory: ``hold``'s forgetting, in checked steps (``None``: never forgets).
+
+    The phase, the profile and the hold hypothesis are
+    :class:`~hprnnpb.inference.waypoints.WaypointStepper`'s; this class adds the network.
     """
 
     def __init__(
@@ -35,24 +39,26 @@ class StreamingPredictor:
         hold: float | None = None,
         memory: float | None = 400.0,
     ) -> None:
-        self._phase = phase_tracker_for(timing)
         self.module = module
         self.timing = timing
-        self.hold = None if hold is None else HoldHypothesis(hold, memory)
+        self._stepper = WaypointStepper(timing, hold=hold, memory=memory)
         self.reset()
+
+    @property
+    def hold(self) -> HoldHypothesis | None:
+        """The hold hypothesis's scores and weight (``None`` where ``hold`` is off)."""
+        return self._stepper.hold
 
     def reset(self) -> None:
         """Forget the history."""
         self._state: torch.Tensor | None = None
-        self._next = np.zeros(self.module.config.n_io)
-        self._waypoint = self._start = self._free = self._next
-        self._seen = False
-        self._stepped = False
-        self._checked = False  # whether a prediction of the network has been checked
-        if self._phase is not None:
-            self._phase.reset()
-        if self.hold is not None:
-            self.hold.reset()
+        self._stepper.reset()
+
+    def _network(self, row: np.ndarray | None, current: np.ndarray) -> np.ndarray:
+        """One network step, teacher-forced on ``current`` (the row, or its fill-in)."""
+        x = torch.as_tensor(current, dtype=torch.float32).view(1, 1, -1)
+        out, self._state = self.module(x, self._state)
+        return out[0, 0].double().numpy()
 
     @torch.no_grad()
     def step(self, observation: np.ndarray | None) -> tuple[np.ndarray, np.ndarray]:
@@ -63,36 +69,10 @@ class StreamingPredictor:
             raise ValueError(
                 f"observation must be a ({width},) row or None, got shape {np.shape(observation)}"
             )
-        j = 0
-        if self._phase is not None:
-            self._phase.observe(row)
-            j = self._phase.phase
-            self._phase.advance()
-        if row is None and not self._seen:
-            zeros = np.zeros(self.module.config.n_io)
+        before = self._stepper.next
+        nxt = self._stepper.step(row, self._network)
+        if nxt is None:  # nothing seen yet
+            zeros = np.zeros(width)
             return zeros, zeros
-        current = self._free if row is None else row  # the network's own fill-in when hidden
-        estimate = self._next if row is None else row
-        if self.hold is not None and row is not None:
-            self.hold.see(row)
-        if j == 0:
-            if row is not None and self._stepped:
-                # the first prediction, made from one row, is not scored (as the recogniser's)
-                if self.hold is not None and self._checked:
-                    self.hold.check(row, self._waypoint)
-                self._checked = True
-            x = torch.as_tensor(current, dtype=torch.float32).view(1, 1, -1)
-            out, self._state = self.module(x, self._state)
-            self._waypoint, self._start = out[0, 0].double().numpy(), np.array(current)
-            if self.hold is not None:  # its prediction of the next row: the last row seen
-                self.hold.stepped()
-            self._stepped = True
-        if self.timing is None:
-            self._free = self._waypoint
-        else:  # along the move's profile towards the predicted waypoint
-            self._free = self.timing.along(current, j, self._waypoint, self._start)
-        self._next = self._free
-        if self.hold is not None:  # weighed against holding still (hprnnpb.inference.hold)
-            self._next = self.hold.hedge(self._free)
-        self._seen = True
-        return np.array(estimate, dtype=float), self._next.copy()
+        estimate = before if row is None else row
+        return np.array(estimate, dtype=float), nxt.copy()

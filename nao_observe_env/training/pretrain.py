@@ -246,10 +246,17 @@ def _rewrite_metadata(
     value: Any,
     command: str | None,
 ) -> None:
-    """Save ``checkpoint`` to ``path`` (atomically) with ``meta[key] = value`` and the command
-    that set it as ``meta[key + "_command"]``; the weights are unchanged."""
+    """Save ``checkpoint`` to ``path`` (atomically) with ``meta[key] = value``, the command
+    that set it as ``meta[key + "_command"]`` and every command that set it, oldest first,
+    as ``meta[key + "_commands"]`` (settings that are merged, as the recognition's, need the
+    whole history to be made again); the weights are unchanged."""
+    command = command or command_line()
+    history = list(meta.get(f"{key}_commands") or [])
+    if not history and meta.get(f"{key}_command"):  # recorded before the history was kept
+        history.append(meta[f"{key}_command"])
     meta[key] = value
-    meta[f"{key}_command"] = command or command_line()
+    meta[f"{key}_command"] = command
+    meta[f"{key}_commands"] = [*history, command]
     save(path, checkpoint.model, checkpoint.fit_result, metadata=meta)
 
 
