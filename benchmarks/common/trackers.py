@@ -92,11 +92,12 @@ HOLD_METHODS: tuple[str, ...] = (
 #: baseline files on held-out development members, as it is for the HP-RNNPB models. The
 #: event-time methods': each one's best mean hidden error of 1, 3 and 10 over both paper-timing
 #: models' data, on held-out development members and on the paper's movements ("The hold
-#: hypothesis for every baseline").
+#: hypothesis for every baseline"); ``kalman_cv_event``'s, best at the grid's edge, from 10,
+#: 30, 100, 300 and 1000 over those sets on both timings ("Beyond the grid's edge").
 HOLD_TAUS: dict[str, float] = {
     "elman_hold": 1.0,
     "gru_hold": 1.0,
-    "kalman_cv_event_hold": 10.0,
+    "kalman_cv_event_hold": 100.0,
     "template_hold": 1.0,
     "family_gaussian_hold": 3.0,
 }
