@@ -196,3 +196,20 @@ def test_set_recognition_writes_the_choice_and_the_wrapper_takes_it(
         words = shlex.split(command)[1:]
         assert main([w if w != str(out) else str(pristine) for w in words]) == 0
     assert load(pristine).metadata["recognition"] == load(out).metadata["recognition"]
+    # a command that a version without the history recorded joins it; a history that is not
+    # a list of commands starts again from the last command
+    checkpoint = load(out)
+    older = "nao-observe set-recognition forward_smooth.pt --mixture 2"
+    meta = {**checkpoint.metadata, "recognition_command": older}
+    save(out, checkpoint.model, checkpoint.fit_result, metadata=meta)
+    assert main(["set-recognition", str(out), "--hold", "1"]) == 0
+    now = load(out).metadata
+    assert now["recognition_commands"] == [*history, older, now["recognition_command"]]
+    meta = {**now, "recognition_commands": "not a list"}
+    save(out, checkpoint.model, checkpoint.fit_result, metadata=meta)
+    assert main(["set-recognition", str(out), "--hold", "3"]) == 0
+    latest = load(out).metadata
+    assert latest["recognition_commands"] == [
+        now["recognition_command"],
+        latest["recognition_command"],
+    ]

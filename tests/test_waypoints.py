@@ -67,6 +67,27 @@ def test_a_stream_first_seen_mid_cycle_holds_its_row_until_a_move_starts() -> No
     assert predict.calls == []
     np.testing.assert_allclose(stepper.step(None, predict), row + 0.25 * 0.1)  # phase 0
     assert len(predict.calls) == 1
+    seen, current = predict.calls[0]  # hidden now: asked from the held row, as if seen
+    np.testing.assert_array_equal(seen, row)
+    np.testing.assert_array_equal(current, row)
+
+
+def test_event_time_first_seen_mid_cycle_fills_in_from_the_row_it_saw() -> None:
+    """An event-time tracker first seen in a hold and hidden at the next move's start makes
+    its first prediction from that row: a constant-velocity filter that saw one row predicts
+    it again, not the all-zero row of a filter that saw nothing."""
+    from benchmarks.common.trackers import EventTime, KalmanTracker
+
+    tracker = EventTime(KalmanTracker(2, 1e-3, 1e-2, 2), TIMING, "kalman_cv_event")
+    tracker.reset()
+    row = np.array([0.4, 0.6])
+    for _ in range(2):
+        tracker.step(None)
+    tracker.step(row)  # phase 2
+    for _ in range(2 * PERIOD):
+        step = tracker.step(None)
+        np.testing.assert_allclose(step.estimate, row, atol=1e-9)
+        np.testing.assert_allclose(step.next, row, atol=1e-9)
 
 
 def test_hold_hedges_the_prediction_and_leaves_the_predictors_fill_in_alone() -> None:

@@ -36,7 +36,9 @@ from hprnnpb.inference.timing import DwellTiming, phase_tracker_for
 __all__ = ["Predict", "WaypointStepper"]
 
 #: ``predict(row, current)``: the predictor's next waypoint, given the row seen (``None``
-#: while hidden) and ``current``, the row itself or, while hidden, the stepper's own fill-in.
+#: while hidden; the held row for a stream first seen mid-cycle and hidden at its first move
+#: start, so the first prediction is made from a seen row) and ``current``, the row itself
+#: or, while hidden, the stepper's own fill-in (a copy the predictor may keep).
 Predict = Callable[[np.ndarray | None, np.ndarray], np.ndarray]
 
 
@@ -108,7 +110,9 @@ class WaypointStepper:
                 if self._checked:  # the first prediction is not scored
                     self.hold.check(row, self._waypoint)
                 self._checked = True
-            self._waypoint = np.array(predict(row, current), dtype=np.float64)
+            # the first prediction is made from a row seen, the held one if hidden now
+            seen = row if row is not None or self._waypoint is not None else current
+            self._waypoint = np.array(predict(seen, current.copy()), dtype=np.float64)
             self._start = current
             if self.hold is not None:  # its prediction of the next waypoint: the last row seen
                 self.hold.stepped()

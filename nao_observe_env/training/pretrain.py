@@ -251,9 +251,13 @@ def _rewrite_metadata(
     as ``meta[key + "_commands"]`` (settings that are merged, as the recognition's, need the
     whole history to be made again); the weights are unchanged."""
     command = command or command_line()
-    history = list(meta.get(f"{key}_commands") or [])
-    if not history and meta.get(f"{key}_command"):  # recorded before the history was kept
-        history.append(meta[f"{key}_command"])
+    history = meta.get(f"{key}_commands")
+    if not (isinstance(history, list) and all(isinstance(c, str) for c in history)):
+        history = []  # none kept yet (or not a list of commands): start from the last one
+    history = list(history)
+    last = meta.get(f"{key}_command")
+    if isinstance(last, str) and last and (not history or history[-1] != last):
+        history.append(last)  # set by a version that kept the last command only
     meta[key] = value
     meta[f"{key}_command"] = command
     meta[f"{key}_commands"] = [*history, command]
