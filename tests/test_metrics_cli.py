@@ -126,3 +126,46 @@ def test_cli_reports_bad_files(tmp_path: Path, capsys: pytest.CaptureFixture) ->
     assert "not an .npz dataset" in capsys.readouterr().err
     assert main(["recognize", str(bad), str(bad)]) == 2
     assert "hprnnpb recognize: error" in capsys.readouterr().err
+
+
+def test_cli_info_says_how_a_checkpoint_was_made(
+    tmp_path: Path, capsys: pytest.CaptureFixture, toy_dataset: SequenceDataset
+) -> None:
+    from hprnnpb import save
+    from hprnnpb.cli.main import checkpoint_info
+
+    data = toy_dataset.save(tmp_path / "toy.npz")
+    trained = tmp_path / "m.pt"
+    args = ["train", str(data), "--out", str(trained), "--epochs", "3", "--n-dorsal", "4"]
+    assert main([*args, "--n-ventral", "5", "--quiet", "--target-loss", "0"]) == 0
+    model, result = load(trained)
+    meta = {
+        "kind": "forward_model",
+        "command": "nao-observe pretrain --seed 2",
+        "recognition_command": "nao-observe set-recognition m.pt --hold 1",
+        "recognition_commands": ["nao-observe set-recognition m.pt --mixture 3", "second"],
+    }
+    path = save(tmp_path / "with_meta.pt", model, result, metadata=meta)
+    capsys.readouterr()
+    assert main(["info", str(path)]) == 0
+    out = capsys.readouterr().out
+    parameters = sum(p.numel() for p in model.parameters())
+    assert f"{parameters:,} parameters" in out
+    assert '"n_dorsal": 4, "n_ventral": 5' in out
+    assert f"{result.epochs} epochs ({result.optimizer})" in out
+    assert "  command:\n    nao-observe pretrain --seed 2\n" in out
+    history = (
+        "recognition_commands (oldest first):\n    nao-observe set-recognition m.pt --mixture 3\n"
+    )
+    assert history + "    second\n" in out
+    assert main(["info", str(path), "--json"]) == 0
+    got = json.loads(capsys.readouterr().out)
+    assert got == json.loads(json.dumps(checkpoint_info(str(path))))
+    assert got["metadata"] == meta and got["parameters"] == parameters
+    assert got["fit"]["final_loss"] == pytest.approx(result.loss_history[-1])
+    assert got["fit"]["config"]["epochs"] == 3
+    # no file, or a file that is not a checkpoint: one line, status 2
+    assert main(["info", str(tmp_path / "missing.pt")]) == 2
+    assert "hprnnpb info: error:" in capsys.readouterr().err
+    assert main(["info", str(data)]) == 2
+    assert "is not a readable hprnnpb checkpoint" in capsys.readouterr().err

@@ -1,4 +1,5 @@
-"""Command line: ``hprnnpb train | recognize | predict`` over ``.npz`` datasets.
+"""Command line: ``hprnnpb train | recognize | predict`` over ``.npz`` datasets, and
+``hprnnpb info`` on a checkpoint.
 
 Examples::
 
@@ -6,6 +7,7 @@ Examples::
     hprnnpb train data.npz --out model.pt --checkpoint-every 100   # killed? add --resume
     hprnnpb recognize model.pt test.npz --out pb.json
     hprnnpb predict model.pt test.npz --out prediction.npz
+    hprnnpb info model.pt            # how it was made: network, training, recorded commands
 
 ``train``'s options are built from :class:`~hprnnpb.HPConfig` and :class:`~hprnnpb.FitConfig`
 (:mod:`hpcommon.options`): every field is an option with the library's default and help.
@@ -43,7 +45,7 @@ from hprnnpb.nn.model import HPRNNPB
 from hprnnpb.training.config import FitConfig
 from hprnnpb.training.fit import checkpoint_keywords, fit
 
-__all__ = ["build_parser", "check_features", "main", "pb_summary"]
+__all__ = ["build_parser", "check_features", "checkpoint_info", "main", "pb_summary"]
 
 
 def check_features(data: SequenceDataset, data_path: object, metadata: dict, model_path: object):
@@ -178,6 +180,68 @@ def cmd_predict(args: argparse.Namespace) -> int:
     return 0
 
 
+def checkpoint_info(path: str) -> dict[str, object]:
+    """What a checkpoint says about itself, as plain data: its network (``HPConfig``) and
+    parameter count, what training did (:class:`~hprnnpb.training.result.FitResult`, without
+    the loss history but with its last value) and its metadata (the commands that made it
+    included, e.g. ``metadata["command"]`` and ``metadata["recognition_commands"]`` for the
+    forward models ``nao-observe pretrain`` writes). Loaded safely (:func:`load`)."""
+    checkpoint = load(path)
+    model, result = checkpoint
+    history = result.loss_history
+    return {
+        "file": str(path),
+        "network": model.config.to_dict(),
+        "parameters": sum(p.numel() for p in model.parameters()),
+        "fit": {
+            "epochs": result.epochs,
+            "optimizer": result.optimizer,
+            "final_loss": float(history[-1]) if history else None,
+            "seconds": result.seconds,
+            "stopped_early": result.stopped_early,
+            "diverged": result.diverged,
+            "labels": result.labels,
+            "config": None if result.config is None else result.config.to_dict(),
+        },
+        "metadata": checkpoint.metadata,
+    }
+
+
+def _short(value: object, width: int = 100) -> str:
+    text = json.dumps(value, default=str)
+    return text if len(text) <= width else text[: width - 3] + "..."
+
+
+def cmd_info(args: argparse.Namespace) -> int:
+    info = checkpoint_info(args.checkpoint)
+    if args.json:
+        print(json.dumps(info, indent=2, default=str))
+        return 0
+    fit_, meta = info["fit"], info["metadata"]
+    assert isinstance(fit_, dict) and isinstance(meta, dict)
+    print(f"{info['file']}: {info['parameters']:,} parameters")
+    print(f"  network   {_short(info['network'], 200)}")
+    loss = fit_["final_loss"]
+    print(
+        f"  training  {fit_['epochs']} epochs ({fit_['optimizer']}), final loss "
+        f"{'-' if loss is None else f'{loss:.4g}'}, {fit_['seconds']:.0f} s"
+        + (", stopped early" if fit_["stopped_early"] else "")
+        + (", diverged" if fit_["diverged"] else "")
+    )
+    print(f"  labels    {_short(fit_['labels'])}")
+    commands = {k: v for k, v in meta.items() if k == "command" or k.endswith("_command")}
+    histories = {k: v for k, v in meta.items() if k.endswith("_commands")}
+    rest = {k: v for k, v in meta.items() if k not in commands and k not in histories}
+    for key, value in rest.items():
+        print(f"  {key:<9} {_short(value)}")
+    for key, value in commands.items():
+        print(f"  {key}:\n    {value}")
+    for key, value in histories.items():
+        lines = value if isinstance(value, list) else [value]
+        print(f"  {key} (oldest first):" + "".join(f"\n    {c}" for c in lines))
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = command_parser("hprnnpb", __doc__, version=__version__)
     sub = parser.add_subparsers(dest="command", required=True)
@@ -251,6 +315,14 @@ def build_parser() -> argparse.ArgumentParser:
         p.set_defaults(func=func)
         if name == "predict":
             p.add_argument("--prefix", type=int_type(1), default=1, help="teacher-forced steps")
+    info = sub.add_parser(
+        "info",
+        help="what a checkpoint says about itself: network, training, the commands that made it",
+        formatter_class=HelpFormatter,
+    )
+    info.add_argument("checkpoint", help="checkpoint (.pt) written by hprnnpb or nao-observe")
+    info.add_argument("--json", action="store_true", help="everything, as JSON")
+    info.set_defaults(func=cmd_info)
     return parser
 
 
