@@ -104,13 +104,19 @@ def test_cli_train_recognize_predict(
     assert "per-unit MSE" in capsys.readouterr().out
 
 
+def _train_toy(tmp_path: Path, dataset: SequenceDataset, n_ventral: int = 4) -> tuple[Path, Path]:
+    """The toy dataset saved and a 3-epoch model trained on it with the CLI."""
+    data = dataset.save(tmp_path / "toy.npz")
+    ckpt = tmp_path / "m.pt"
+    args = ["train", str(data), "--out", str(ckpt), "--epochs", "3", "--n-dorsal", "4"]
+    assert main([*args, "--n-ventral", str(n_ventral), "--quiet", "--target-loss", "0"]) == 0
+    return data, ckpt
+
+
 def test_cli_checks_prefix_before_working(
     tmp_path: Path, capsys: pytest.CaptureFixture, toy_dataset: SequenceDataset
 ) -> None:
-    data = toy_dataset.save(tmp_path / "toy.npz")
-    ckpt = tmp_path / "m.pt"
-    args = ["train", str(data), "--out", str(ckpt), "--epochs", "3", "--n-dorsal", "4"]
-    assert main([*args, "--n-ventral", "4", "--quiet", "--target-loss", "0"]) == 0
+    data, ckpt = _train_toy(tmp_path, toy_dataset)
     for prefix, extra in (("12", []), ("11", ["--out", str(tmp_path / "p.npz")])):
         assert main(["predict", str(ckpt), str(data), "--prefix", prefix, *extra]) == 2
         assert "--prefix must be in" in capsys.readouterr().err
@@ -134,10 +140,7 @@ def test_cli_info_says_how_a_checkpoint_was_made(
     from hprnnpb import save
     from hprnnpb.cli.main import checkpoint_info
 
-    data = toy_dataset.save(tmp_path / "toy.npz")
-    trained = tmp_path / "m.pt"
-    args = ["train", str(data), "--out", str(trained), "--epochs", "3", "--n-dorsal", "4"]
-    assert main([*args, "--n-ventral", "5", "--quiet", "--target-loss", "0"]) == 0
+    data, trained = _train_toy(tmp_path, toy_dataset, n_ventral=5)
     model, result = load(trained)
     meta = {
         "kind": "forward_model",
