@@ -33,6 +33,7 @@ from hpcommon.options import (
 )
 from hprnnpb import FitConfig
 from hprnnpb.data.errors import CheckpointError, DatasetError
+from hprnnpb.inference.posterior import RECOGNITION_DEFAULTS
 from nao_observe_env import ENV_IDS, __version__
 from nao_observe_env.envs.settings import EnvSettings
 from nao_observe_env.policies.tracking import TRACKING_IDS, policy_name
@@ -244,14 +245,14 @@ def _parser() -> argparse.ArgumentParser:
         type=float_type(0.0, above=True),
         default=argparse.SUPPRESS,
         help="the EKF's observation noise std, image units (> 0; default: as recorded, else "
-        "the recogniser's 0.01)",
+        f"the recogniser's {RECOGNITION_DEFAULTS['ekf_noise']:g})",
     )
     recog.add_argument(
         "--ekf-drift",
         type=float_type(0.0),
         default=argparse.SUPPRESS,
         help="the EKF's random walk of the PB per step (>= 0; default: as recorded, else the "
-        "recogniser's 0.002)",
+        f"recogniser's {RECOGNITION_DEFAULTS['ekf_drift']:g})",
     )
 
     speed = sub.add_parser(
@@ -384,15 +385,12 @@ def main(argv: Sequence[str] | None = None) -> int:
                 means = add_stream_means(path, command=command)
                 print(f"{path}: stream means recorded ({len(means['x_d'])} outputs each)")
         elif args.command == "set-recognition":
-            from hprnnpb.inference.posterior import RECOGNITION_DEFAULTS
             from nao_observe_env.training.pretrain import set_recognition
 
             chosen = {k: getattr(args, k) for k in RECOGNITION_DEFAULTS if hasattr(args, k)}
             if not chosen:
-                raise ValueError(
-                    "set-recognition needs at least one of --mixture, --hold, --ekf-noise, "
-                    "--ekf-drift"
-                )
+                options = ", ".join("--" + k.replace("_", "-") for k in RECOGNITION_DEFAULTS)
+                raise ValueError(f"set-recognition needs at least one of {options}")
             command = command_line("nao-observe", argv)
             for path in args.checkpoints:
                 settings = set_recognition(path, command=command, **chosen)

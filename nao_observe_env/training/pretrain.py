@@ -251,10 +251,9 @@ def _rewrite_metadata(
     as ``meta[key + "_commands"]`` (settings that are merged, as the recognition's, need the
     whole history to be made again); the weights are unchanged."""
     command = command or command_line()
-    history = meta.get(f"{key}_commands")
-    if not (isinstance(history, list) and all(isinstance(c, str) for c in history)):
-        history = []  # none kept yet (or not a list of commands): start from the last one
-    history = list(history)
+    kept = meta.get(f"{key}_commands")
+    # none kept yet (or not a list of commands): start from the last command
+    history = list(kept) if isinstance(kept, list) and all(isinstance(c, str) for c in kept) else []
     last = meta.get(f"{key}_command")
     if isinstance(last, str) and last and (not history or history[-1] != last):
         history.append(last)  # set by a version that kept the last command only
