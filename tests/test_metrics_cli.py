@@ -172,3 +172,35 @@ def test_cli_info_says_how_a_checkpoint_was_made(
     assert "hprnnpb info: error:" in capsys.readouterr().err
     assert main(["info", str(data)]) == 2
     assert "is not a readable hprnnpb checkpoint" in capsys.readouterr().err
+
+
+def test_cli_info_reads_a_learned_baseline(tmp_path: Path, capsys: pytest.CaptureFixture) -> None:
+    """A baseline's file (Elman / GRU) is described from its own config and metadata."""
+    from hprnnpb.baselines import PredictorConfig, RecurrentPredictor, save_predictor
+    from hprnnpb.cli.main import checkpoint_info
+
+    net = RecurrentPredictor(PredictorConfig("gru", 4, 7), seed=0)
+    meta = {
+        "kind": "gru",
+        "fit": {"epochs": 12, "optimizer": "adam", "seed": 3},
+        "seconds": 4.2,
+        "final_loss": 0.125,
+        "command": "nao-observe pretrain --baselines-only --seed 3",
+    }
+    path = save_predictor(tmp_path / "gru_paper.pt", net, meta)
+    assert main(["info", str(path)]) == 0
+    out = capsys.readouterr().out
+    count = sum(p.numel() for p in net.parameters())
+    assert f"gru_paper.pt: gru, {count:,} parameters" in out
+    assert '{"kind": "gru", "n_io": 4, "hidden": 7}' in out
+    assert "12 epochs (adam), final loss 0.125, 4 s" in out and "labels" not in out
+    assert "  command:\n    nao-observe pretrain --baselines-only --seed 3\n" in out
+    info = checkpoint_info(str(path))
+    assert info["kind"] == "gru" and info["parameters"] == count
+    assert info["fit"]["config"] == meta["fit"] and info["metadata"] == meta
+    assert main(["info", str(path), "--json"]) == 0
+    assert json.loads(capsys.readouterr().out) == json.loads(json.dumps(info))
+    # a baseline without a training record still reads
+    bare = save_predictor(tmp_path / "bare.pt", net)
+    assert main(["info", str(bare)]) == 0
+    assert "- epochs (-), final loss -, - s" in capsys.readouterr().out

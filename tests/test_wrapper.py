@@ -100,6 +100,53 @@ def test_pretraining_in_event_time_records_the_dwell_timing(tmp_path: Path) -> N
     assert not (tmp_path / "smooth.pt").exists()
 
 
+def test_baselines_only_trains_the_same_baselines_with_their_own_seed(tmp_path: Path) -> None:
+    """``forward=False`` (``--baselines-only``) trains the baselines that ``baselines=True``
+    trains beside the forward model, bit for bit at the same seed, writes no forward model,
+    and gives the baselines a seed of their own; bad combinations are refused up front."""
+    from hprnnpb.baselines.files import load_predictor
+    from nao_observe_env.cli.main import main
+
+    def run(folder: str, seed: int, *, forward: bool) -> dict[str, Path]:
+        out = tmp_path / folder / "forward_smooth.pt"
+        out.parent.mkdir()
+        result = pretrain(
+            "NaoObserve-v0",
+            FAST,
+            out=out,
+            per_class=1,
+            loops=1,
+            config=pretrain_config().replace(epochs=5, seed=seed),
+            network={"n_dorsal": 10, "n_ventral": 10},
+            baselines=True,
+            forward=forward,
+            progress=False,
+            command="test",
+        )
+        assert out.exists() == forward and (result.model is None) == (not forward)
+        return result.baselines
+
+    both = run("both", 1, forward=True)
+    only, other = run("only", 1, forward=False), run("s2", 2, forward=False)
+    assert set(both) == set(only) == {"elman", "gru"}
+    for kind in both:
+        (a, meta_a), (b, meta_b) = load_predictor(both[kind]), load_predictor(only[kind])
+        (c, meta_c) = load_predictor(other[kind])
+        for name, value in a.state_dict().items():
+            torch.testing.assert_close(b.state_dict()[name], value, rtol=0, atol=0)
+        assert not all(torch.equal(c.state_dict()[n], v) for n, v in a.state_dict().items())
+        assert meta_b["fit"]["seed"] == 1 and meta_c["fit"]["seed"] == 2
+        assert meta_b["kind"] == kind and meta_b["command"] == "test"
+        assert "stream_means" in meta_a and "stream_means" not in meta_b  # no HP-RNNPB trained
+        assert meta_b["dwell_timing"] == meta_a["dwell_timing"] and meta_b["data"] == meta_a["data"]
+    with pytest.raises(ValueError, match="trains nothing"):
+        pretrain("NaoObserve-v0", FAST, out=tmp_path / "x.pt", forward=False, progress=False)
+    out = str(tmp_path / "y.pt")
+    for extra in (["--resume"], ["--checkpoint-every", "10"]):
+        assert main(["pretrain", "--out", out, "--baselines-only", *extra]) == 2
+    assert not (tmp_path / "y.pt").exists()
+
+
 def _wrapped(model: Path, env_id: str = "NaoObserveOccluded-v0", **kwargs):
     return ForwardModelObservation(gym.make(env_id, **{**FAST, **kwargs}), model=model)
 

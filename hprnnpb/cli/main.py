@@ -20,6 +20,7 @@ import argparse
 import json
 import sys
 from collections.abc import Sequence
+from dataclasses import asdict
 
 import numpy as np
 
@@ -33,6 +34,7 @@ from hpcommon.options import (
     int_type,
 )
 from hprnnpb import __version__
+from hprnnpb.baselines.files import load_predictor
 from hprnnpb.data.dataset import SequenceDataset
 from hprnnpb.data.errors import CheckpointError, DatasetError
 from hprnnpb.evaluation.metrics import nearest_centroid, per_unit_mse
@@ -185,12 +187,42 @@ def checkpoint_info(path: str) -> dict[str, object]:
     parameter count, what training did (:class:`~hprnnpb.training.result.FitResult`, without
     the loss history but with its last value) and its metadata (the commands that made it
     included, e.g. ``metadata["command"]`` and ``metadata["recognition_commands"]`` for the
-    forward models ``nao-observe pretrain`` writes). Loaded safely (:func:`load`)."""
-    checkpoint = load(path)
+    forward models ``nao-observe pretrain`` writes). Loaded safely (:func:`load`).
+
+    A learned baseline's file (:func:`~hprnnpb.baselines.files.load_predictor`, the Elman and
+    GRU networks ``nao-observe pretrain --baselines`` writes) gives the same keys, with its
+    ``PredictorConfig`` as the network, what its metadata records of its training, and
+    ``"kind"`` (``"elman"`` or ``"gru"``; ``"hprnnpb"`` for an HP-RNNPB)."""
+    try:
+        checkpoint = load(path)
+    except CheckpointError as err:
+        try:
+            module, meta = load_predictor(path)
+        except CheckpointError:
+            raise err from None
+        fit_meta = meta.get("fit") if isinstance(meta.get("fit"), dict) else {}
+        return {
+            "file": str(path),
+            "kind": module.config.kind,
+            "network": asdict(module.config),
+            "parameters": module.config.parameter_count(),
+            "fit": {
+                "epochs": fit_meta.get("epochs"),
+                "optimizer": fit_meta.get("optimizer"),
+                "final_loss": meta.get("final_loss"),
+                "seconds": meta.get("seconds"),
+                "stopped_early": None,
+                "diverged": None,
+                "labels": None,
+                "config": fit_meta or None,
+            },
+            "metadata": meta,
+        }
     model, result = checkpoint
     history = result.loss_history
     return {
         "file": str(path),
+        "kind": "hprnnpb",
         "network": model.config.to_dict(),
         "parameters": sum(p.numel() for p in model.parameters()),
         "fit": {
@@ -219,16 +251,19 @@ def cmd_info(args: argparse.Namespace) -> int:
         return 0
     fit_, meta = info["fit"], info["metadata"]
     assert isinstance(fit_, dict) and isinstance(meta, dict)
-    print(f"{info['file']}: {info['parameters']:,} parameters")
+    print(f"{info['file']}: {info['kind']}, {info['parameters']:,} parameters")
     print(f"  network   {_short(info['network'], 200)}")
-    loss = fit_["final_loss"]
+    loss, seconds = fit_["final_loss"], fit_["seconds"]
+    epochs, optimizer = (("-" if v is None else v) for v in (fit_["epochs"], fit_["optimizer"]))
     print(
-        f"  training  {fit_['epochs']} epochs ({fit_['optimizer']}), final loss "
-        f"{'-' if loss is None else f'{loss:.4g}'}, {fit_['seconds']:.0f} s"
+        f"  training  {epochs} epochs ({optimizer}), final loss "
+        f"{'-' if loss is None else f'{loss:.4g}'}, "
+        f"{'-' if seconds is None else f'{seconds:.0f}'} s"
         + (", stopped early" if fit_["stopped_early"] else "")
         + (", diverged" if fit_["diverged"] else "")
     )
-    print(f"  labels    {_short(fit_['labels'])}")
+    if fit_["labels"] is not None:
+        print(f"  labels    {_short(fit_['labels'])}")
     commands = {k: v for k, v in meta.items() if k == "command" or k.endswith("_command")}
     histories = {k: v for k, v in meta.items() if k.endswith("_commands")}
     rest = {k: v for k, v in meta.items() if k not in commands and k not in histories}

@@ -117,6 +117,12 @@ def _parser() -> argparse.ArgumentParser:
         help="also train the Elman and GRU baselines (same data and settings), beside --out",
     )
     pre.add_argument(
+        "--baselines-only",
+        action="store_true",
+        help="train only the Elman and GRU baselines, beside --out (not written), with the "
+        "same data and settings; with --seed, a baseline's own training seed",
+    )
+    pre.add_argument(
         "--checkpoint-every",
         type=int_type(1),
         default=None,
@@ -303,7 +309,8 @@ def _pretrain(args: argparse.Namespace, argv: Sequence[str] | None) -> None:
         loops=args.loops,
         data_seed=args.data_seed,
         config=config_from_args(FitConfig, args, base=recipe),
-        baselines=args.baselines,
+        baselines=args.baselines or args.baselines_only,
+        forward=not args.baselines_only,
         checkpoint_every=args.checkpoint_every,
         resume=args.resume,
         progress=not args.quiet,
@@ -315,10 +322,14 @@ def _pretrain(args: argparse.Namespace, argv: Sequence[str] | None) -> None:
         else FamilySpec(args.family, args.movements, args.family_per_class),
     )
     r = result.fit_result
-    print(
-        f"trained on {len(result.data)} episodes ({int(result.data.lengths.sum())} steps): "
-        f"{r.epochs} epochs in {r.seconds:.0f} s, final C = {r.final_loss:.4g}; wrote {result.path}"
-    )
+    episodes = f"{len(result.data)} episodes ({int(result.data.lengths.sum())} steps)"
+    if r is None:
+        print(f"recorded {episodes}; trained the baselines only")
+    else:
+        print(
+            f"trained on {episodes}: {r.epochs} epochs in {r.seconds:.0f} s, "
+            f"final C = {r.final_loss:.4g}; wrote {result.path}"
+        )
     for kind, path in result.baselines.items():
         print(f"baseline {kind}: wrote {path}")
 

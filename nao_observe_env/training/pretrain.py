@@ -353,11 +353,12 @@ def _recorded(
 
 @dataclass(frozen=True)
 class PretrainResult:
-    """What :func:`pretrain` wrote and learned."""
+    """What :func:`pretrain` wrote and learned (``path``, ``model`` and ``fit_result`` are
+    ``None`` when only the baselines were trained)."""
 
-    path: Path
-    model: HPRNNPB
-    fit_result: FitResult
+    path: Path | None
+    model: HPRNNPB | None
+    fit_result: FitResult | None
     data: SequenceDataset
     baselines: dict[str, Path]
     #: the data's move-then-hold timing when trained in event time (else ``None``)
@@ -381,6 +382,7 @@ def pretrain(
     command: str | None = None,
     event_time: bool | None = None,
     family: FamilySpec | None = None,
+    forward: bool = True,
 ) -> PretrainResult:
     """Record, train and save a forward model for ``env_id`` (and optionally baselines).
 
@@ -405,6 +407,10 @@ def pretrain(
         The model then serves envs with any primitive (the wrapper's compatibility check
         skips the primitives for it), and its metadata records the family under
         ``metadata["data"]["family"]`` and ``metadata["env"]["family"]``.
+    :param forward: train and write the HP-RNNPB. ``False`` (``--baselines-only``): only the
+        baselines, beside ``out``, which is neither read nor written; it needs
+        ``baselines=True`` and no training checkpoints. This gives a baseline its own
+        training seed (``config.seed``), as the forward model has.
     """
     out = Path(out)
     if out.suffix != ".pt":
@@ -416,6 +422,13 @@ def pretrain(
     hp = HPConfig.from_dict(
         {**recipe_network, **dict(network or {}), "n_features": len(settings.colours)}
     )
+    if not forward and not baselines:
+        raise ValueError("forward=False (--baselines-only) trains nothing without baselines=True")
+    if not forward and (checkpoint_every or resume):
+        raise ValueError(
+            "checkpoint_every and resume (--checkpoint-every, --resume) checkpoint the "
+            "HP-RNNPB's training; forward=False (--baselines-only) trains none"
+        )
     keep = bool(checkpoint_every or resume)
     data = _recorded(settings, out, per_class, loops, data_seed, progress, keep=keep, family=family)
     timing = None if event_time is False else fit_dwell_timing(data.sequences)
@@ -426,21 +439,23 @@ def pretrain(
         )
     train_rows = [s if timing is None else timing.event_rows(s) for s in data.sequences]
     with torch_threads(1):  # tiny networks: one thread (hprnnpb.nn.threads), for the baselines too
-        model = HPRNNPB(hp, seed=config.seed)
-        result = fit(
-            model,
-            train_rows,
-            list(data.labels),
-            config,
-            progress=progress,
-            **checkpoint_keywords(out, checkpoint_every, resume),
-        )
+        model = result = path = None
+        if forward:
+            model = HPRNNPB(hp, seed=config.seed)
+            result = fit(
+                model,
+                train_rows,
+                list(data.labels),
+                config,
+                progress=progress,
+                **checkpoint_keywords(out, checkpoint_every, resume),
+            )
         recorded = settings.replace(loops=loops, occlusion=None, violation="none")
         env_meta = recorded.metadata()
         if family is not None:
             env_meta["primitives"] = [*env_meta["primitives"], *family.members]
             env_meta["family"] = family.name
-        metadata = {
+        metadata: dict[str, Any] = {
             "kind": "forward_model",
             "env_id": env_id,
             "env_kwargs": dict(env_kwargs or {}),
@@ -456,14 +471,15 @@ def pretrain(
                 "frame": "reference head pose (head still)",
                 "family": None if family is None else family.to_dict(),
             },
-            "network": hp.to_dict(),
             "fit": config.to_dict(),
             METADATA_KEY: None if timing is None else timing.to_dict(),
-            # what a lesion of one stream holds its output at (hprnnpb.inference.lesion)
-            "stream_means": stream_means(model, train_rows, result.pb),
             "command": command or command_line(),
         }
-        path = save(out, model, result, metadata=metadata)
+        if model is not None and result is not None:
+            metadata["network"] = hp.to_dict()
+            # what a lesion of one stream holds its output at (hprnnpb.inference.lesion)
+            metadata["stream_means"] = stream_means(model, train_rows, result.pb)
+            path = save(out, model, result, metadata=metadata)
         written: dict[str, Path] = {}
         if baselines:
             for kind, hidden in BASELINE_SIZES.items():
