@@ -107,7 +107,7 @@ def test_baselines_only_trains_the_same_baselines_with_their_own_seed(tmp_path: 
     from hprnnpb.baselines.files import load_predictor
     from nao_observe_env.cli.main import main
 
-    def run(folder: str, seed: int, *, forward: bool) -> dict[str, Path]:
+    def run(folder: str, seed: int, *, forward: bool, kinds=True) -> dict[str, Path]:
         out = tmp_path / folder / "forward_smooth.pt"
         out.parent.mkdir()
         result = pretrain(
@@ -118,7 +118,7 @@ def test_baselines_only_trains_the_same_baselines_with_their_own_seed(tmp_path: 
             loops=1,
             config=pretrain_config().replace(epochs=5, seed=seed),
             network={"n_dorsal": 10, "n_ventral": 10},
-            baselines=True,
+            baselines=kinds,
             forward=forward,
             progress=False,
             command="test",
@@ -128,7 +128,12 @@ def test_baselines_only_trains_the_same_baselines_with_their_own_seed(tmp_path: 
 
     both = run("both", 1, forward=True)
     only, other = run("only", 1, forward=False), run("s2", 2, forward=False)
-    assert set(both) == set(only) == {"elman", "gru"}
+    gru = run("gru", 1, forward=False, kinds=("gru",))  # one kind, as --baselines-only gru
+    assert set(both) == set(only) == {"elman", "gru"} and set(gru) == {"gru"}
+    assert not (gru["gru"].parent / "elman_smooth.pt").exists()
+    torch.testing.assert_close(
+        load_predictor(gru["gru"])[0].state_dict(), load_predictor(only["gru"])[0].state_dict()
+    )
     for kind in both:
         (a, meta_a), (b, meta_b) = load_predictor(both[kind]), load_predictor(only[kind])
         (c, meta_c) = load_predictor(other[kind])
@@ -141,8 +146,10 @@ def test_baselines_only_trains_the_same_baselines_with_their_own_seed(tmp_path: 
         assert meta_b["dwell_timing"] == meta_a["dwell_timing"] and meta_b["data"] == meta_a["data"]
     with pytest.raises(ValueError, match="trains nothing"):
         pretrain("NaoObserve-v0", FAST, out=tmp_path / "x.pt", forward=False, progress=False)
+    with pytest.raises(ValueError, match="baseline kind must be one of"):
+        pretrain("NaoObserve-v0", FAST, out=tmp_path / "x.pt", baselines=("lstm",))
     out = str(tmp_path / "y.pt")
-    for extra in (["--resume"], ["--checkpoint-every", "10"]):
+    for extra in (["--resume"], ["--checkpoint-every", "10"], ["lstm"]):
         assert main(["pretrain", "--out", out, "--baselines-only", *extra]) == 2
     assert not (tmp_path / "y.pt").exists()
 

@@ -37,6 +37,7 @@ from hprnnpb.inference.posterior import RECOGNITION_DEFAULTS
 from nao_observe_env import ENV_IDS, __version__
 from nao_observe_env.envs.settings import EnvSettings
 from nao_observe_env.policies.tracking import TRACKING_IDS, policy_name
+from nao_observe_env.training.pretrain import BASELINE_SIZES
 from nao_observe_env.training.train_tracker import ALGOS
 
 __all__ = ["main"]
@@ -118,9 +119,12 @@ def _parser() -> argparse.ArgumentParser:
     )
     pre.add_argument(
         "--baselines-only",
-        action="store_true",
-        help="train only the Elman and GRU baselines, beside --out (not written), with the "
-        "same data and settings; with --seed, a baseline's own training seed",
+        nargs="*",
+        choices=tuple(BASELINE_SIZES),
+        default=None,
+        metavar="KIND",
+        help="train only these baselines (elman, gru; none named: both), beside --out (not "
+        "written), with the same data and settings; with --seed, a baseline's own seed",
     )
     pre.add_argument(
         "--checkpoint-every",
@@ -301,6 +305,7 @@ def _pretrain(args: argparse.Namespace, argv: Sequence[str] | None) -> None:
     from nao_observe_env.training.pretrain import RECIPES, FamilySpec, env_settings, pretrain
 
     recipe = RECIPES[env_settings(args.env_id, args.env_kwargs).timing][0]
+    only = args.baselines_only  # None: not given; []: every kind
     result = pretrain(
         args.env_id,
         args.env_kwargs,
@@ -309,8 +314,8 @@ def _pretrain(args: argparse.Namespace, argv: Sequence[str] | None) -> None:
         loops=args.loops,
         data_seed=args.data_seed,
         config=config_from_args(FitConfig, args, base=recipe),
-        baselines=args.baselines or args.baselines_only,
-        forward=not args.baselines_only,
+        baselines=args.baselines if only is None else (tuple(only) or True),
+        forward=only is None,
         checkpoint_every=args.checkpoint_every,
         resume=args.resume,
         progress=not args.quiet,

@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import json
 import os
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -375,7 +376,7 @@ def pretrain(
     data_seed: int = 0,
     config: FitConfig | None = None,
     network: dict[str, Any] | None = None,
-    baselines: bool = False,
+    baselines: bool | Sequence[str] = False,
     checkpoint_every: int | None = None,
     resume: bool = False,
     progress: bool = True,
@@ -386,6 +387,8 @@ def pretrain(
 ) -> PretrainResult:
     """Record, train and save a forward model for ``env_id`` (and optionally baselines).
 
+    :param baselines: also train the learned baselines: ``True`` every kind of
+        :data:`BASELINE_SIZES`, or a sequence of those kinds (``("elman",)``).
     :param out: the checkpoint (``.pt``); baselines go beside it (:func:`baseline_out`:
         ``forward_smooth.pt`` -> ``elman_smooth.pt``, ``gru_smooth.pt``); a training
         checkpoint as ``<out>.resume.pt``.
@@ -422,8 +425,12 @@ def pretrain(
     hp = HPConfig.from_dict(
         {**recipe_network, **dict(network or {}), "n_features": len(settings.colours)}
     )
-    if not forward and not baselines:
-        raise ValueError("forward=False (--baselines-only) trains nothing without baselines=True")
+    if isinstance(baselines, bool):
+        kinds = tuple(BASELINE_SIZES) if baselines else ()
+    else:
+        kinds = tuple(check_choice("baseline kind", k, BASELINE_SIZES) for k in baselines)
+    if not forward and not kinds:
+        raise ValueError("forward=False (--baselines-only) trains nothing without baselines")
     if not forward and (checkpoint_every or resume):
         raise ValueError(
             "checkpoint_every and resume (--checkpoint-every, --resume) checkpoint the "
@@ -481,21 +488,21 @@ def pretrain(
             metadata["stream_means"] = stream_means(model, train_rows, result.pb)
             path = save(out, model, result, metadata=metadata)
         written: dict[str, Path] = {}
-        if baselines:
-            for kind, hidden in BASELINE_SIZES.items():
-                net = RecurrentPredictor(
-                    PredictorConfig(kind, 2 * data.n_features, hidden), seed=config.seed
-                )
-                done = fit_predictor(net, train_rows, config, progress=progress)
-                written[kind] = save_predictor(
-                    baseline_out(out, kind, settings.timing),
-                    net,
-                    {
-                        **metadata,
-                        "kind": kind,
-                        "seconds": done.seconds,
-                        "final_loss": done.loss_history[-1],
-                        "parameters": net.config.parameter_count(),
-                    },
-                )
+        for kind in kinds:
+            hidden = BASELINE_SIZES[kind]
+            net = RecurrentPredictor(
+                PredictorConfig(kind, 2 * data.n_features, hidden), seed=config.seed
+            )
+            done = fit_predictor(net, train_rows, config, progress=progress)
+            written[kind] = save_predictor(
+                baseline_out(out, kind, settings.timing),
+                net,
+                {
+                    **metadata,
+                    "kind": kind,
+                    "seconds": done.seconds,
+                    "final_loss": done.loss_history[-1],
+                    "parameters": net.config.parameter_count(),
+                },
+            )
     return PretrainResult(path, model, result, data, written, timing)
