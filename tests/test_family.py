@@ -226,3 +226,24 @@ def test_the_shipped_family_models_and_the_default(suffix: str, env_id: str, tim
     assert find_forward_model(settings).name == f"forward_{suffix}.pt"
     new = settings.replace(primitives=("circle", "mixed-2000"))
     assert find_forward_model(new) == path
+
+
+@pytest.mark.parametrize("timing", ["paper", "smooth"])
+def test_the_shipped_paper_data_baselines_share_the_default_models_data(timing: str) -> None:
+    """The Elman and GRU files beside the wrapper's default model were trained on its
+    recordings (same data record, same dwell timing), each by a recorded pretrain command,
+    with the fit recipe's settings but for the training seed, chosen for each network on
+    development episodes (design notes, "The baselines' training seeds")."""
+    from hprnnpb.baselines.files import load_predictor
+    from nao_observe_env.wrappers.pretrained import MODELS_DIR
+
+    meta = read_metadata(MODELS_DIR / f"forward_{timing}.pt")
+    for kind in ("elman", "gru"):
+        _, base = load_predictor(MODELS_DIR / f"{kind}_{timing}.pt")
+        assert base["kind"] == kind and base["command"].startswith("nao-observe pretrain ")
+        data = {k: v for k, v in base["data"].items() if k != "family"}
+        assert data == {k: v for k, v in meta["data"].items() if k != "family"}
+        assert base["dwell_timing"] == meta["dwell_timing"] and base["env"] == meta["env"]
+        # every setting but the seed (a file made before a FitConfig field existed lacks it)
+        shared = (base["fit"].keys() & meta["fit"].keys()) - {"seed"}
+        assert len(shared) > 20 and all(base["fit"][k] == meta["fit"][k] for k in shared)
