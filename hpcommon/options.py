@@ -8,7 +8,8 @@ command with one line that names the option and what it accepts, and exit status
 (:class:`~hprnnpb.HPConfig`, :class:`~hprnnpb.FitConfig`, the env's ``EnvSettings``), each
 value checked by the class itself as it is parsed; :func:`config_from_args` builds the
 settings back from the parsed options. :func:`command_line` gives the command as run, for
-the records that say what made a file.
+the records that say what made a file. :func:`run_quietly_piped` runs a command's work so
+that a reader who stops reading (``... | head``) is not reported as an error.
 """
 
 from __future__ import annotations
@@ -38,6 +39,7 @@ __all__ = [
     "int_type",
     "option_name",
     "plain",
+    "run_quietly_piped",
 ]
 
 _C = TypeVar("_C")
@@ -55,6 +57,23 @@ def command_line(prog: str | None = None, argv: Sequence[str] | None = None) -> 
     if prog is None:
         return " ".join(shlex.quote(w) for w in [sys.argv[0], *words])
     return " ".join([prog, *(shlex.quote(w) for w in words)])
+
+
+def run_quietly_piped(work: Callable[[], int]) -> int:
+    """``work()``'s exit status, with its output flushed before it returns. If the reader of
+    standard output has gone (``hprnnpb info model.pt | head``), the rest of the output goes
+    to the null device and the status is 1, with no traceback and no error line, as Python's
+    documentation advises (``signal``, "Note on SIGPIPE")."""
+    import os
+
+    try:
+        status = work()
+        sys.stdout.flush()  # a broken pipe shows here, not at the interpreter's exit
+        return status
+    except BrokenPipeError:
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+        return 1
 
 
 def plain(text: str) -> str:

@@ -204,3 +204,23 @@ def test_cli_info_reads_a_learned_baseline(tmp_path: Path, capsys: pytest.Captur
     bare = save_predictor(tmp_path / "bare.pt", net)
     assert main(["info", str(bare)]) == 0
     assert "- epochs (-), final loss -, - s" in capsys.readouterr().out
+
+
+def test_a_reader_that_stops_reading_is_not_an_error() -> None:
+    """``hprnnpb info model.pt | head``: when the reader goes away, the command stops with
+    status 1 and writes nothing to stderr (no traceback, no "error: Broken pipe" line)."""
+    import subprocess
+    import sys
+
+    from nao_observe_env.wrappers.pretrained import MODELS_DIR
+
+    path = str(MODELS_DIR / "forward_paper.pt")
+    script = f"from hprnnpb.cli.main import main; raise SystemExit(main(['info', {path!r}]))"
+    proc = subprocess.Popen(
+        [sys.executable, "-c", script], stdout=subprocess.PIPE, stderr=subprocess.PIPE
+    )
+    assert proc.stdout is not None and proc.stderr is not None
+    proc.stdout.close()  # the reader is gone before the first line is written
+    err = proc.stderr.read().decode()
+    proc.stderr.close()
+    assert proc.wait(timeout=120) == 1 and err == ""

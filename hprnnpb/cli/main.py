@@ -32,6 +32,7 @@ from hpcommon.options import (
     config_from_args,
     float_type,
     int_type,
+    run_quietly_piped,
 )
 from hprnnpb import __version__
 from hprnnpb.baselines.files import load_predictor
@@ -365,8 +366,14 @@ def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``hprnnpb`` console script."""
     args = build_parser().parse_args(argv)
     args.argv = None if argv is None else list(argv)
+    return run_quietly_piped(lambda: _run(args))
+
+
+def _run(args: argparse.Namespace) -> int:
     try:  # the modes set their own torch threads (hprnnpb.nn.threads)
         return args.func(args)
+    except BrokenPipeError:
+        raise  # the reader went away: run_quietly_piped
     except (DatasetError, CheckpointError, OSError, ValueError, TypeError) as exc:
         print(f"hprnnpb {args.command}: error: {exc}", file=sys.stderr)
         return 2

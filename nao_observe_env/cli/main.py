@@ -30,6 +30,7 @@ from hpcommon.options import (
     config_from_args,
     float_type,
     int_type,
+    run_quietly_piped,
 )
 from hprnnpb import FitConfig
 from hprnnpb.data.errors import CheckpointError, DatasetError
@@ -386,6 +387,10 @@ def main(argv: Sequence[str] | None = None) -> int:
         args = _parser().parse_args(argv)
     except SystemExit as exc:  # --help (0) or a usage error (2), already printed
         return int(exc.code or 0)
+    return run_quietly_piped(lambda: _run(args, argv))
+
+
+def _run(args: argparse.Namespace, argv: Sequence[str] | None) -> int:
     try:
         if args.command == "record":
             _record(args)
@@ -416,6 +421,8 @@ def main(argv: Sequence[str] | None = None) -> int:
 
             for vision, n in (("render", args.steps), ("analytic", 10 * args.steps)):
                 print(f"{vision}: {env_steps_per_s(vision, n):.0f} steps/s")
+    except BrokenPipeError:
+        raise  # the reader went away: run_quietly_piped
     except (
         ValueError,
         TypeError,
