@@ -49,7 +49,16 @@ from typing import Any
 import numpy as np
 import torch
 
-from benchmarks.common.fill_in import WINDOWS_S, Scores, draw_episode, fill_in_text, rmse, score
+from benchmarks.common.fill_in import (
+    EPISODE_LOOPS,
+    FIRST_SEED,
+    WINDOWS_S,
+    Scores,
+    draw_episode,
+    fill_in_text,
+    rmse,
+    score,
+)
 from benchmarks.common.movements import NOVEL_MEMBERS, held_out_movements
 from benchmarks.common.recordings import family_tracker, pretraining_data, template_tracker
 from benchmarks.common.report import Report, machine_meta, md_table, plt
@@ -92,9 +101,6 @@ __all__ = [
     "score",
 ]
 
-#: Loops per evaluation episode (80 s either way).
-EPISODE_LOOPS = {"paper": 1, "smooth": 5}
-FIRST_SEED = 10_000
 #: The Kalman variants the headline compares with (the best of them, column by column),
 #: the event-time one weighed against the hold hypothesis among them.
 KALMANS: tuple[str, ...] = (

@@ -11,7 +11,7 @@ from typing import Any
 import numpy as np
 import pytest
 
-from benchmarks import demo, occlusion, soak, tracking, voe
+from benchmarks import demo, model_seeds, occlusion, soak, tracking, voe
 from benchmarks.common.fill_in import fill_in_text
 from benchmarks.common.recordings import family_tracker, pretraining_data, recording_period
 from benchmarks.common.report import Report
@@ -81,6 +81,47 @@ def test_occlusion_quick_paper_timing_meets_its_goals(tmp_path: Path) -> None:
     meta = read_metadata(MODELS_DIR / fm["file"])
     assert fm["recognition"] == recognition_of(meta, complete=True)
     assert fill_in_text(fm) in (tmp_path / "occlusion.md").read_text()
+
+
+def test_model_seeds_quick(tmp_path: Path) -> None:
+    """Every network retrained from each seed with the shipped recipe and scored: the seed
+    reaches each network (the GRU's seeds differ), the summaries follow the seeds' values, and
+    the shipped files are scored beside them."""
+    args = ["--quick", "--seeds", "1-2", "--timings", "paper", "--out", str(tmp_path)]
+    assert model_seeds.main(args) == 0
+    payload = json.loads((tmp_path / "model_seeds.json").read_text())
+    T = payload["timings"]["paper"]
+    assert (
+        payload["seeds"] == [1, 2]
+        and T["episodes"] == 4
+        and T["forward_model"] == "forward_paper.pt"
+    )
+    assert T["network"] == {
+        k: v
+        for k, v in read_metadata(MODELS_DIR / "forward_paper.pt")["network"].items()
+        if k != "n_features"
+    }
+    hidden = T["per_seed"]["hidden_px"]
+    assert set(hidden) == set(model_seeds.METHODS) and all(len(v) == 2 for v in hidden.values())
+    assert hidden["gru"][0] != hidden["gru"][1]  # the seed reaches the baselines
+    for method, values in hidden.items():
+        assert T["mean"]["hidden_px"][method] == pytest.approx(np.mean(values))
+        assert T["sd"]["hidden_px"][method] == pytest.approx(np.std(values, ddof=1))
+        assert np.isfinite(T["shipped"][method]["hidden_px"])
+    better = [min(a, b) for a, b in zip(hidden["gru"], hidden["gru_hold"], strict=True)]
+    assert T["p_hprnnpb_beats_gru"] == model_seeds.superiority(hidden["hprnnpb"], better)
+    text = (tmp_path / "model_seeds.md").read_text()
+    assert (
+        "quick run" in text
+        and "| hprnnpb |" in text
+        and (tmp_path / "model_seeds_paper.png").exists()
+    )
+
+
+def test_superiority_counts_every_pair() -> None:
+    assert model_seeds.superiority([1.0, 2.0], [3.0, 0.0]) == 0.5  # 1<3, 2<3 of four pairs
+    assert model_seeds.superiority([1.0], [1.0]) == 0.5  # a tie counts half
+    assert model_seeds.superiority([1.0, 1.5], [2.0, 4.0, 8.0]) == 1.0
 
 
 def test_pretraining_data_is_the_models_data_with_gaps_cut_in() -> None:

@@ -18,6 +18,8 @@ from hprnnpb.inference.posterior import RECOGNITION_DEFAULTS
 from nao_observe_env.envs.env import NaoObserveEnv
 
 __all__ = [
+    "EPISODE_LOOPS",
+    "FIRST_SEED",
     "VISIBLE_BEFORE_S",
     "WINDOWS_S",
     "Scores",
@@ -28,6 +30,11 @@ __all__ = [
     "score",
 ]
 
+#: Loops per evaluation episode (80 s either way).
+EPISODE_LOOPS = {"paper": 1, "smooth": 5}
+#: The first seed of the evaluation episodes (seeds ``FIRST_SEED + i``, never used in
+#: pretraining; the development episodes use 20000 and above).
+FIRST_SEED = 10_000
 #: Window lengths (s) of every evaluation episode.
 WINDOWS_S: tuple[float, ...] = (1.0, 2.0, 4.0, 8.0)
 

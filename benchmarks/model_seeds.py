@@ -1,0 +1,298 @@
+"""Training seeds: how much of the occlusion benchmark's comparison is the seed a network was
+trained from.
+
+    python -m benchmarks.model_seeds [--quick] [--seeds 1-5] [--episodes 10]
+                                     [--timings paper smooth] [--out reports/]
+
+``benchmarks.occlusion`` compares one file of each network: the HP-RNNPB the wrapper loads by
+default and the Elman and GRU files trained on its data. Each is one draw from its training
+seed. Here every network is trained again from each seed of ``--seeds`` with the shipped
+forward model's own recipe (the network, fit settings and data its checkpoint records), by
+:func:`~nao_observe_env.training.pretrain.pretrain` with ``baselines=True``: the three
+networks on the same recordings with the same settings, the recordings made once per timing.
+Each HP-RNNPB gets the shipped model's recognition record (``set_recognition``). Every
+network is then scored as ``benchmarks.occlusion`` scores it, on its test episodes (seeds
+10000 + i, the paper's movements, head still, analytic vision): ``hprnnpb``, ``elman``,
+``gru`` and the weighed ``elman_hold`` and ``gru_hold``; the shipped files beside them.
+
+Nothing is chosen here. The report gives each seed's hidden and one-step visible RMSE, their
+mean and standard deviation, and how often an HP-RNNPB seed beats a GRU seed (every pair, the
+better of ``gru`` and ``gru_hold`` for each GRU seed, as the occlusion goals compare).
+
+Writes ``model_seeds.json``, ``model_seeds.md`` and ``model_seeds_<timing>.png``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import shutil
+import tempfile
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+
+from benchmarks.common.fill_in import EPISODE_LOOPS, FIRST_SEED, Scores, draw_episode, rmse, score
+from benchmarks.common.grids import parse_seeds
+from benchmarks.common.report import Report, machine_meta, md_table, plt
+from benchmarks.common.streams import Stream, record_stream
+from benchmarks.common.trackers import HOLD_TAUS, OnlineHPRNNPB, RNNTracker, Tracker
+from hpcommon.options import argument_type, command_parser, int_type
+from hpcommon.progress import progress_bar
+from hprnnpb import FitConfig, load, read_metadata
+from hprnnpb.baselines.files import load_predictor
+from hprnnpb.inference.online import OnlineRecognizer
+from hprnnpb.inference.posterior import recognition_of
+from nao_observe_env.envs.env import NaoObserveEnv
+from nao_observe_env.envs.settings import EnvSettings
+from nao_observe_env.training.pretrain import data_path, pretrain, set_recognition
+from nao_observe_env.wrappers.pretrained import baseline_path, find_forward_model
+
+__all__ = ["METHODS", "main", "markdown", "run", "run_timing", "superiority"]
+
+#: The networks scored for every seed, in report order.
+METHODS: tuple[str, ...] = ("hprnnpb", "elman", "gru", "elman_hold", "gru_hold")
+#: ``--quick``: the recipe's epochs cut to this, one recording per class (analytic vision)
+#: and one episode seed.
+QUICK_EPOCHS = 20
+
+
+def _trackers(folder: Path, timing: str) -> dict[str, Tracker]:
+    """Fresh trackers of every method for the files in ``folder`` (``forward_<timing>.pt``,
+    ``elman_<timing>.pt``, ``gru_<timing>.pt``, as ``pretrain --baselines`` writes them)."""
+    fm = load(folder / f"forward_{timing}.pt")
+    out: dict[str, Tracker] = {"hprnnpb": OnlineHPRNNPB(OnlineRecognizer.from_checkpoint(fm))}
+    for kind in ("elman", "gru"):
+        module, meta = load_predictor(folder / f"{kind}_{timing}.pt")
+        out[kind] = RNNTracker(module, meta, kind)
+        out[f"{kind}_hold"] = RNNTracker(
+            module, meta, f"{kind}_hold", hold=HOLD_TAUS[f"{kind}_hold"]
+        )
+    return out
+
+
+def _scores(trackers: dict[str, Tracker], streams: list[Stream], dt: float) -> dict[str, dict]:
+    """Hidden and one-step visible RMSE (px) of every tracker over every stream."""
+    found = {name: Scores.empty() for name in trackers}
+    for stream in streams:
+        for name, tracker in trackers.items():
+            score(tracker, stream, dt, found[name])
+    return {
+        name: {"hidden_px": rmse(sc.hidden), "visible_px": rmse(sc.visible)}
+        for name, sc in found.items()
+    }
+
+
+def _streams(timing: str, n_episodes: int) -> tuple[list[Stream], float]:
+    """The occlusion benchmark's head-still test episodes of ``timing`` (seeds from 10000),
+    every primitive x colour, recorded once."""
+    env = NaoObserveEnv(vision="analytic", timing=timing, loops=EPISODE_LOOPS[timing])
+    streams = []
+    try:
+        for i in range(n_episodes):
+            for prim in env.primitives:
+                for colour in env.colours:
+                    options = draw_episode(env, FIRST_SEED + i, prim, colour)
+                    stream = record_stream(env, FIRST_SEED + i, options, None)
+                    stream.meta["occlusion"] = options["occlusion"]
+                    streams.append(stream)
+        return streams, env.dt
+    finally:
+        env.close()
+
+
+def superiority(ours: Sequence[float], theirs: Sequence[float]) -> float:
+    """The share of pairs (our seed, their seed) in which ours has the lower error (ties
+    count half): the probability that a seed of ours beats a seed of theirs."""
+    a, b = np.asarray(ours, float)[:, None], np.asarray(theirs, float)[None, :]
+    return float(((a < b) + 0.5 * (a == b)).mean())
+
+
+def run_timing(
+    timing: str, seeds: Sequence[int], n_episodes: int, work: Path, *, quick: bool = False
+) -> dict[str, Any]:
+    """Train every network from each seed with the shipped recipe of ``timing`` and score it."""
+    shipped = find_forward_model(EnvSettings(vision="analytic", timing=timing))
+    meta = read_metadata(shipped)
+    config = FitConfig.from_dict(meta["fit"])
+    network = {k: v for k, v in meta["network"].items() if k != "n_features"}
+    recognition = recognition_of(meta)
+    data, env_kwargs = dict(meta["data"]), dict(meta["env_kwargs"])
+    if quick:  # fewer recordings, and the exact projection instead of the rendered camera
+        config = config.replace(epochs=QUICK_EPOCHS)
+        data["per_class"], env_kwargs["vision"] = 1, "analytic"
+    streams, dt = _streams(timing, n_episodes)
+    per_seed: dict[str, dict[str, list[float]]] = {"hidden_px": {}, "visible_px": {}}
+    seconds: list[float] = []
+    recordings: Path | None = None
+    for seed in progress_bar(list(seeds), desc=f"seeds[{timing}]"):
+        folder = work / timing / f"seed{seed}"
+        folder.mkdir(parents=True)
+        out = folder / f"forward_{timing}.pt"
+        if recordings is not None:  # the same recordings: pretrain reads them back
+            for suffix in (".npz", ".json"):
+                shutil.copy(recordings.with_suffix(suffix), data_path(out).with_suffix(suffix))
+        result = pretrain(
+            meta["env_id"],
+            env_kwargs,
+            out=out,
+            per_class=data["per_class"],
+            loops=data["loops"],
+            data_seed=data["seed"],
+            config=config.replace(seed=seed),
+            network=network,
+            baselines=True,
+            checkpoint_every=config.epochs,  # keeps the recordings for the next seed
+            progress=False,
+            command=f"benchmarks.model_seeds: {meta.get('command')} --seed {seed}",
+        )
+        recordings = data_path(out)
+        assert result.fit_result is not None
+        seconds.append(result.fit_result.seconds)
+        if recognition:
+            set_recognition(out, **recognition, command="benchmarks.model_seeds")
+        for key, value in _scores(_trackers(folder, timing), streams, dt).items():
+            for metric in per_seed:
+                per_seed[metric].setdefault(key, []).append(value[metric])
+    shipped_files = Path(tempfile.mkdtemp(dir=work))
+    shutil.copy(shipped, shipped_files / f"forward_{timing}.pt")
+    for kind in ("elman", "gru"):
+        shutil.copy(baseline_path(kind, timing), shipped_files / f"{kind}_{timing}.pt")
+    reference = _scores(_trackers(shipped_files, timing), streams, dt)
+    hidden = per_seed["hidden_px"]
+    better_gru = [min(a, b) for a, b in zip(hidden["gru"], hidden["gru_hold"], strict=True)]
+    return {
+        "forward_model": shipped.name,
+        "command": meta.get("command"),
+        "network": network,
+        "recognition": recognition,
+        "epochs": config.epochs,
+        "episodes": len(streams),
+        "per_seed": per_seed,
+        "mean": {m: {k: float(np.mean(v)) for k, v in d.items()} for m, d in per_seed.items()},
+        "sd": {
+            m: {k: float(np.std(v, ddof=1)) if len(v) > 1 else 0.0 for k, v in d.items()}
+            for m, d in per_seed.items()
+        },
+        "shipped": reference,
+        "hprnnpb_train_seconds": seconds,
+        "p_hprnnpb_beats_gru": superiority(hidden["hprnnpb"], better_gru),
+        "p_hprnnpb_beats_elman": superiority(
+            hidden["hprnnpb"],
+            [min(a, b) for a, b in zip(hidden["elman"], hidden["elman_hold"], strict=True)],
+        ),
+    }
+
+
+def run(
+    seeds: Sequence[int], n_episodes: int, timings: Sequence[str], *, quick: bool = False
+) -> dict[str, Any]:
+    """The payload of model_seeds.json: :func:`run_timing` for each timing."""
+    with tempfile.TemporaryDirectory(prefix="model_seeds_") as work:
+        found = {t: run_timing(t, seeds, n_episodes, Path(work), quick=quick) for t in timings}
+    return {"meta": machine_meta(), "quick": quick, "seeds": list(seeds), "timings": found}
+
+
+def _figure(report: Report, timing: str, T: dict[str, Any], seeds: Sequence[int]) -> str:
+    fig, ax = plt.subplots(figsize=(6.4, 3.4))
+    for i, method in enumerate(METHODS):
+        values = T["per_seed"]["hidden_px"][method]
+        x = i + np.linspace(-0.15, 0.15, len(values)) if len(values) > 1 else [i]
+        ax.scatter(
+            x, values, s=22, color="C0", zorder=3, label="a training seed" if i == 0 else None
+        )
+        ax.hlines(np.mean(values), i - 0.3, i + 0.3, color="C0", lw=2)
+        ax.scatter(
+            [i],
+            [T["shipped"][method]["hidden_px"]],
+            marker="*",
+            s=120,
+            color="C3",
+            zorder=4,
+            label="the shipped file" if i == 0 else None,
+        )
+    ax.set_xticks(range(len(METHODS)), METHODS)
+    ax.set_ylabel("hidden RMSE (px)")
+    ax.set_title(f"{timing} timing: {len(seeds)} training seeds, {T['episodes']} episodes")
+    ax.legend(fontsize=8)
+    return report.figure(fig, timing)
+
+
+def markdown(payload: dict[str, Any], figs: dict[str, str]) -> str:
+    """The text of model_seeds.md."""
+    seeds = payload["seeds"]
+    lines = [
+        "# Training seeds: the occlusion comparison, seed by seed",
+        "",
+        f"`python -m benchmarks.model_seeds` ({payload['meta']['date']}"
+        + (", **quick run**" if payload["quick"] else "")
+        + "): every network retrained from seeds "
+        + ", ".join(map(str, seeds))
+        + " with the shipped forward model's recipe and data, and scored on the occlusion "
+        "benchmark's test episodes (the paper's movements, head still, analytic vision). "
+        "Hidden RMSE in px at 160x120, one-step visible RMSE in brackets. *mean ± sd*: over "
+        "the seeds; *shipped*: the files `benchmarks.occlusion` compares. Nothing is chosen "
+        "on these episodes.",
+    ]
+    for timing, T in payload["timings"].items():
+        header = ["method", *[f"seed {s}" for s in seeds], "mean ± sd", "shipped"]
+        rows = []
+        for m in METHODS:
+            h, v = T["per_seed"]["hidden_px"][m], T["per_seed"]["visible_px"][m]
+            rows.append(
+                [
+                    m,
+                    *[f"{a:.2f} ({b:.2f})" for a, b in zip(h, v, strict=True)],
+                    f"{T['mean']['hidden_px'][m]:.2f} ± {T['sd']['hidden_px'][m]:.2f}",
+                    f"{T['shipped'][m]['hidden_px']:.2f} ({T['shipped'][m]['visible_px']:.2f})",
+                ]
+            )
+        secs = T["hprnnpb_train_seconds"]
+        lines += [
+            "",
+            f"## {timing} timing ({T['episodes']} episodes)",
+            "",
+            f"Recipe: `{T['forward_model']}`'s (`{T['command']}`), {T['epochs']} epochs; "
+            f"recognition {T['recognition'] or 'the defaults'}; the HP-RNNPB trained in "
+            f"{np.mean(secs):.0f} s a seed.",
+            "",
+            md_table(header, rows),
+            "",
+            f"An HP-RNNPB seed beats a GRU seed (the better of `gru` and `gru_hold`) in "
+            f"**{T['p_hprnnpb_beats_gru']:.0%}** of the {len(seeds) ** 2} pairs, and an Elman "
+            f"seed in {T['p_hprnnpb_beats_elman']:.0%}.",
+            "",
+            f"![{timing}]({figs[timing]})",
+        ]
+    return "\n".join(lines) + "\n"
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    parser = command_parser("python -m benchmarks.model_seeds", __doc__)
+    parser.add_argument("--quick", action="store_true", help="short training, one episode seed")
+    parser.add_argument(
+        "--seeds", type=argument_type(parse_seeds), default="1-5", help="training seeds"
+    )
+    parser.add_argument(
+        "--episodes", type=int_type(1), default=None, help="episode seeds (default: 10, quick: 1)"
+    )
+    parser.add_argument(
+        "--timings", nargs="+", choices=("paper", "smooth"), default=["paper", "smooth"]
+    )
+    parser.add_argument("--out", default="reports", help="output folder")
+    args: argparse.Namespace = parser.parse_args(argv)
+    episodes = args.episodes or (1 if args.quick else 10)
+    torch.set_num_threads(1)
+    payload = run(args.seeds, episodes, args.timings, quick=args.quick)
+    report = Report("model_seeds", args.out)
+    figs = {t: _figure(report, t, T, args.seeds) for t, T in payload["timings"].items()}
+    report.write_json(payload)
+    md = report.write_markdown(markdown(payload, figs))
+    print(f"Report: {md}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
