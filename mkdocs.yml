@@ -61,6 +61,7 @@ nav:
       - The paper's optimizer: results/paper_optimizer.md
       - Object permanence: results/occlusion.md
       - Object permanence, family models: results/family/occlusion.md
+      - Object permanence, seed by seed: results/model_seeds.md
       - Violation of expectation: results/voe.md
       - Violation of expectation, family model: results/family/voe.md
       - Predictive tracking: results/tracking.md

@@ -34,7 +34,15 @@ from typing import Any
 import numpy as np
 import torch
 
-from benchmarks.common.fill_in import EPISODE_LOOPS, FIRST_SEED, Scores, draw_episode, rmse, score
+from benchmarks.common.fill_in import (
+    EPISODE_LOOPS,
+    EPISODE_SEEDS,
+    FIRST_SEED,
+    Scores,
+    draw_episode,
+    rmse,
+    score,
+)
 from benchmarks.common.grids import parse_seeds
 from benchmarks.common.report import Report, machine_meta, md_table, plt
 from benchmarks.common.streams import Stream, record_stream
@@ -161,6 +169,9 @@ def run_timing(
     for kind in ("elman", "gru"):
         shutil.copy(baseline_path(kind, timing), shipped_files / f"{kind}_{timing}.pt")
     reference = _scores(_trackers(shipped_files, timing), streams, dt)
+    # the episodes benchmarks.occlusion scores (its first EPISODE_SEEDS seeds), for its numbers
+    first = streams[: len(streams) // n_episodes * min(EPISODE_SEEDS, n_episodes)]
+    reference_first = _scores(_trackers(shipped_files, timing), first, dt)
     hidden = per_seed["hidden_px"]
     better_gru = [min(a, b) for a, b in zip(hidden["gru"], hidden["gru_hold"], strict=True)]
     return {
@@ -177,6 +188,7 @@ def run_timing(
             for m, d in per_seed.items()
         },
         "shipped": reference,
+        "shipped_occlusion_episodes": reference_first,
         "hprnnpb_train_seconds": seconds,
         "p_hprnnpb_beats_gru": superiority(hidden["hprnnpb"], better_gru),
         "p_hprnnpb_beats_elman": superiority(
@@ -192,7 +204,13 @@ def run(
     """The payload of model_seeds.json: :func:`run_timing` for each timing."""
     with tempfile.TemporaryDirectory(prefix="model_seeds_") as work:
         found = {t: run_timing(t, seeds, n_episodes, Path(work), quick=quick) for t in timings}
-    return {"meta": machine_meta(), "quick": quick, "seeds": list(seeds), "timings": found}
+    return {
+        "meta": machine_meta(),
+        "quick": quick,
+        "seeds": list(seeds),
+        "episode_seeds": [FIRST_SEED, FIRST_SEED + n_episodes - 1],
+        "timings": found,
+    }
 
 
 def _figure(report: Report, timing: str, T: dict[str, Any], seeds: Sequence[int]) -> str:
@@ -223,6 +241,8 @@ def _figure(report: Report, timing: str, T: dict[str, Any], seeds: Sequence[int]
 def markdown(payload: dict[str, Any], figs: dict[str, str]) -> str:
     """The text of model_seeds.md."""
     seeds = payload["seeds"]
+    first, last = payload["episode_seeds"]
+    occ = f"shipped, seeds {first}-{min(last, FIRST_SEED + EPISODE_SEEDS - 1)}"
     lines = [
         "# Training seeds: the occlusion comparison, seed by seed",
         "",
@@ -231,13 +251,15 @@ def markdown(payload: dict[str, Any], figs: dict[str, str]) -> str:
         + "): every network retrained from seeds "
         + ", ".join(map(str, seeds))
         + " with the shipped forward model's recipe and data, and scored on the occlusion "
-        "benchmark's test episodes (the paper's movements, head still, analytic vision). "
+        f"benchmark's test episodes of seeds {first}-{last} (the paper's movements, head "
+        f"still, analytic vision; `occlusion.md` scores seeds {FIRST_SEED}-"
+        f"{FIRST_SEED + EPISODE_SEEDS - 1} of them). "
         "Hidden RMSE in px at 160x120, one-step visible RMSE in brackets. *mean ± sd*: over "
-        "the seeds; *shipped*: the files `benchmarks.occlusion` compares. Nothing is chosen "
-        "on these episodes.",
+        "the seeds; *shipped*: the files `benchmarks.occlusion` compares, on these episodes "
+        "and on its own. Nothing is chosen on these episodes.",
     ]
     for timing, T in payload["timings"].items():
-        header = ["method", *[f"seed {s}" for s in seeds], "mean ± sd", "shipped"]
+        header = ["method", *[f"seed {s}" for s in seeds], "mean ± sd", "shipped", occ]
         rows = []
         for m in METHODS:
             h, v = T["per_seed"]["hidden_px"][m], T["per_seed"]["visible_px"][m]
@@ -247,15 +269,17 @@ def markdown(payload: dict[str, Any], figs: dict[str, str]) -> str:
                     *[f"{a:.2f} ({b:.2f})" for a, b in zip(h, v, strict=True)],
                     f"{T['mean']['hidden_px'][m]:.2f} ± {T['sd']['hidden_px'][m]:.2f}",
                     f"{T['shipped'][m]['hidden_px']:.2f} ({T['shipped'][m]['visible_px']:.2f})",
+                    f"{T['shipped_occlusion_episodes'][m]['hidden_px']:.2f}",
                 ]
             )
         secs = T["hprnnpb_train_seconds"]
+        recognition = ", ".join(f"{k} {v:g}" for k, v in (T["recognition"] or {}).items())
         lines += [
             "",
             f"## {timing} timing ({T['episodes']} episodes)",
             "",
             f"Recipe: `{T['forward_model']}`'s (`{T['command']}`), {T['epochs']} epochs; "
-            f"recognition {T['recognition'] or 'the defaults'}; the HP-RNNPB trained in "
+            f"recognition: {recognition or 'the defaults'}; the HP-RNNPB trained in "
             f"{np.mean(secs):.0f} s a seed.",
             "",
             md_table(header, rows),

@@ -51,6 +51,7 @@ import torch
 
 from benchmarks.common.fill_in import (
     EPISODE_LOOPS,
+    EPISODE_SEEDS,
     FIRST_SEED,
     WINDOWS_S,
     Scores,
@@ -569,7 +570,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser = command_parser("python -m benchmarks.occlusion", __doc__, out="reports")
     parser.add_argument("--quick", action="store_true", help="1 seed, smaller Kalman grid")
     parser.add_argument(
-        "--seeds", type=int_type(1), default=None, help="seeds per class (5; quick 1)"
+        "--seeds",
+        type=int_type(1),
+        default=None,
+        help=f"seeds per class ({EPISODE_SEEDS}; quick 1)",
     )
     parser.add_argument(
         "--timings",
@@ -612,7 +616,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     )
     args = parser.parse_args(argv)
     torch.set_num_threads(1)
-    n_seeds = args.seeds or (1 if args.quick else 5)
+    n_seeds = args.seeds or (1 if args.quick else EPISODE_SEEDS)
     seeds = [FIRST_SEED + i for i in range(n_seeds)]
     vision = args.moving_vision or ("analytic" if args.quick else "render")
     t0 = time.perf_counter()

@@ -108,6 +108,9 @@ def test_model_seeds_quick(tmp_path: Path) -> None:
         assert T["mean"]["hidden_px"][method] == pytest.approx(np.mean(values))
         assert T["sd"]["hidden_px"][method] == pytest.approx(np.std(values, ddof=1))
         assert np.isfinite(T["shipped"][method]["hidden_px"])
+    # one episode seed: the occlusion benchmark's own episodes are these
+    assert payload["episode_seeds"] == [10000, 10000]
+    assert T["shipped_occlusion_episodes"] == T["shipped"]
     better = [min(a, b) for a, b in zip(hidden["gru"], hidden["gru_hold"], strict=True)]
     assert T["p_hprnnpb_beats_gru"] == model_seeds.superiority(hidden["hprnnpb"], better)
     text = (tmp_path / "model_seeds.md").read_text()

@@ -19,6 +19,7 @@ from nao_observe_env.envs.env import NaoObserveEnv
 
 __all__ = [
     "EPISODE_LOOPS",
+    "EPISODE_SEEDS",
     "FIRST_SEED",
     "VISIBLE_BEFORE_S",
     "WINDOWS_S",
@@ -35,6 +36,8 @@ EPISODE_LOOPS = {"paper": 1, "smooth": 5}
 #: The first seed of the evaluation episodes (seeds ``FIRST_SEED + i``, never used in
 #: pretraining; the development episodes use 20000 and above).
 FIRST_SEED = 10_000
+#: Episode seeds per primitive x colour in a full ``benchmarks.occlusion`` run.
+EPISODE_SEEDS = 5
 #: Window lengths (s) of every evaluation episode.
 WINDOWS_S: tuple[float, ...] = (1.0, 2.0, 4.0, 8.0)
 
