@@ -128,7 +128,7 @@ def test_baselines_only_trains_the_same_baselines_with_their_own_seed(tmp_path: 
 
     both = run("both", 1, forward=True)
     only, other = run("only", 1, forward=False), run("s2", 2, forward=False)
-    gru = run("gru", 1, forward=False, kinds=("gru",))  # one kind, as --baselines-only gru
+    gru = run("gru", 1, forward=False, kinds="gru")  # one kind, as --baselines-only gru
     assert set(both) == set(only) == {"elman", "gru"} and set(gru) == {"gru"}
     assert not (gru["gru"].parent / "elman_smooth.pt").exists()
     torch.testing.assert_close(

@@ -388,7 +388,7 @@ def pretrain(
     """Record, train and save a forward model for ``env_id`` (and optionally baselines).
 
     :param baselines: also train the learned baselines: ``True`` every kind of
-        :data:`BASELINE_SIZES`, or a sequence of those kinds (``("elman",)``).
+        :data:`BASELINE_SIZES`, or one kind or a sequence of them (``"gru"``, ``("elman",)``).
     :param out: the checkpoint (``.pt``); baselines go beside it (:func:`baseline_out`:
         ``forward_smooth.pt`` -> ``elman_smooth.pt``, ``gru_smooth.pt``); a training
         checkpoint as ``<out>.resume.pt``.
@@ -412,7 +412,7 @@ def pretrain(
         ``metadata["data"]["family"]`` and ``metadata["env"]["family"]``.
     :param forward: train and write the HP-RNNPB. ``False`` (``--baselines-only``): only the
         baselines, beside ``out``, which is neither read nor written; it needs
-        ``baselines=True`` and no training checkpoints. This gives a baseline its own
+        ``baselines`` and no training checkpoints. This gives a baseline its own
         training seed (``config.seed``), as the forward model has.
     """
     out = Path(out)
@@ -427,6 +427,8 @@ def pretrain(
     )
     if isinstance(baselines, bool):
         kinds = tuple(BASELINE_SIZES) if baselines else ()
+    elif isinstance(baselines, str):
+        kinds = (check_choice("baseline kind", baselines, BASELINE_SIZES),)
     else:
         kinds = tuple(check_choice("baseline kind", k, BASELINE_SIZES) for k in baselines)
     if not forward and not kinds:
