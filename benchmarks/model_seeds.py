@@ -46,12 +46,11 @@ from benchmarks.common.fill_in import (
 from benchmarks.common.grids import parse_seeds
 from benchmarks.common.report import Report, machine_meta, md_table, plt
 from benchmarks.common.streams import Stream, record_stream
-from benchmarks.common.trackers import HOLD_TAUS, OnlineHPRNNPB, RNNTracker, Tracker
+from benchmarks.common.trackers import learned_trackers
 from hpcommon.options import argument_type, command_parser, int_type
 from hpcommon.progress import progress_bar
 from hprnnpb import FitConfig, load, read_metadata
 from hprnnpb.baselines.files import load_predictor
-from hprnnpb.inference.online import OnlineRecognizer
 from hprnnpb.inference.posterior import recognition_of
 from nao_observe_env.envs.env import NaoObserveEnv
 from nao_observe_env.envs.settings import EnvSettings
@@ -67,29 +66,30 @@ METHODS: tuple[str, ...] = ("hprnnpb", "elman", "gru", "elman_hold", "gru_hold")
 QUICK_EPOCHS = 20
 
 
-def _trackers(folder: Path, timing: str) -> dict[str, Tracker]:
-    """Fresh trackers of every method for the files in ``folder`` (``forward_<timing>.pt``,
-    ``elman_<timing>.pt``, ``gru_<timing>.pt``, as ``pretrain --baselines`` writes them)."""
-    fm = load(folder / f"forward_{timing}.pt")
-    out: dict[str, Tracker] = {"hprnnpb": OnlineHPRNNPB(OnlineRecognizer.from_checkpoint(fm))}
-    for kind in ("elman", "gru"):
-        module, meta = load_predictor(folder / f"{kind}_{timing}.pt")
-        out[kind] = RNNTracker(module, meta, kind)
-        out[f"{kind}_hold"] = RNNTracker(
-            module, meta, f"{kind}_hold", hold=HOLD_TAUS[f"{kind}_hold"]
-        )
-    return out
+def _paths(folder: Path, timing: str) -> dict[str, Path]:
+    """The files ``pretrain --baselines`` writes in ``folder``, by method."""
+    paths = {"hprnnpb": folder / f"forward_{timing}.pt"}
+    return paths | {kind: folder / f"{kind}_{timing}.pt" for kind in ("elman", "gru")}
 
 
-def _scores(trackers: dict[str, Tracker], streams: list[Stream], dt: float) -> dict[str, dict]:
-    """Hidden and one-step visible RMSE (px) of every tracker over every stream."""
+def _scores(paths: dict[str, Path], streams: list[Stream], dt: float) -> dict[str, Scores]:
+    """The squared errors of every learned method (:func:`learned_trackers`) of the files
+    ``paths`` over every stream."""
+    models = {"hprnnpb": load(paths["hprnnpb"])}
+    models |= {kind: load_predictor(paths[kind]) for kind in ("elman", "gru")}
+    trackers = learned_trackers(models)
     found = {name: Scores.empty() for name in trackers}
     for stream in streams:
         for name, tracker in trackers.items():
             score(tracker, stream, dt, found[name])
+    return found
+
+
+def _rmse(scores: dict[str, Scores]) -> dict[str, dict[str, float]]:
+    """Hidden and one-step visible RMSE (px) of each method."""
     return {
         name: {"hidden_px": rmse(sc.hidden), "visible_px": rmse(sc.visible)}
-        for name, sc in found.items()
+        for name, sc in scores.items()
     }
 
 
@@ -104,7 +104,6 @@ def _streams(timing: str, n_episodes: int) -> tuple[list[Stream], float]:
                 for colour in env.colours:
                     options = draw_episode(env, FIRST_SEED + i, prim, colour)
                     stream = record_stream(env, FIRST_SEED + i, options, None)
-                    stream.meta["occlusion"] = options["occlusion"]
                     streams.append(stream)
         return streams, env.dt
     finally:
@@ -161,19 +160,23 @@ def run_timing(
         seconds.append(result.fit_result.seconds)
         if recognition:
             set_recognition(out, **recognition, command="benchmarks.model_seeds")
-        for key, value in _scores(_trackers(folder, timing), streams, dt).items():
+        for key, value in _rmse(_scores(_paths(folder, timing), streams, dt)).items():
             for metric in per_seed:
                 per_seed[metric].setdefault(key, []).append(value[metric])
-    shipped_files = Path(tempfile.mkdtemp(dir=work))
-    shutil.copy(shipped, shipped_files / f"forward_{timing}.pt")
-    for kind in ("elman", "gru"):
-        shutil.copy(baseline_path(kind, timing), shipped_files / f"{kind}_{timing}.pt")
-    reference = _scores(_trackers(shipped_files, timing), streams, dt)
-    # the episodes benchmarks.occlusion scores (its first EPISODE_SEEDS seeds), for its numbers
-    first = streams[: len(streams) // n_episodes * min(EPISODE_SEEDS, n_episodes)]
-    reference_first = _scores(_trackers(shipped_files, timing), first, dt)
+    # the shipped files, once: on the episodes benchmarks.occlusion scores (its first
+    # EPISODE_SEEDS seeds, for its numbers), then on the rest
+    paths = {"hprnnpb": shipped} | {kind: baseline_path(kind, timing) for kind in ("elman", "gru")}
+    split = len(streams) // n_episodes * min(EPISODE_SEEDS, n_episodes)
+    first, rest = _scores(paths, streams[:split], dt), _scores(paths, streams[split:], dt)
+    every = {
+        m: Scores(first[m].hidden + rest[m].hidden, first[m].visible + rest[m].visible, {}, {})
+        for m in first
+    }
     hidden = per_seed["hidden_px"]
-    better_gru = [min(a, b) for a, b in zip(hidden["gru"], hidden["gru_hold"], strict=True)]
+
+    def better(kind: str) -> list[float]:  # the better of the plain and the weighed network
+        return [min(a, b) for a, b in zip(hidden[kind], hidden[f"{kind}_hold"], strict=True)]
+
     return {
         "forward_model": shipped.name,
         "command": meta.get("command"),
@@ -187,14 +190,11 @@ def run_timing(
             m: {k: float(np.std(v, ddof=1)) if len(v) > 1 else 0.0 for k, v in d.items()}
             for m, d in per_seed.items()
         },
-        "shipped": reference,
-        "shipped_occlusion_episodes": reference_first,
+        "shipped": _rmse(every),
+        "shipped_occlusion_episodes": _rmse(first),
         "hprnnpb_train_seconds": seconds,
-        "p_hprnnpb_beats_gru": superiority(hidden["hprnnpb"], better_gru),
-        "p_hprnnpb_beats_elman": superiority(
-            hidden["hprnnpb"],
-            [min(a, b) for a, b in zip(hidden["elman"], hidden["elman_hold"], strict=True)],
-        ),
+        "p_hprnnpb_beats_gru": superiority(hidden["hprnnpb"], better("gru")),
+        "p_hprnnpb_beats_elman": superiority(hidden["hprnnpb"], better("elman")),
     }
 
 

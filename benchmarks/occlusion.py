@@ -74,10 +74,9 @@ from benchmarks.common.trackers import (
     FamilyGaussianTracker,
     HoldLast,
     KalmanTracker,
-    OnlineHPRNNPB,
-    RNNTracker,
     TemplateTracker,
     Tracker,
+    learned_trackers,
     tune_event_kalman,
     tune_kalman,
 )
@@ -86,7 +85,6 @@ from hpcommon.options import command_parser, int_type
 from hpcommon.progress import progress_bar
 from hprnnpb import load, read_metadata
 from hprnnpb.baselines.files import load_predictor
-from hprnnpb.inference.online import OnlineRecognizer
 from hprnnpb.inference.posterior import recognition_of
 from hprnnpb.inference.timing import dwell_timing_of
 from nao_observe_env.envs.env import NaoObserveEnv
@@ -134,13 +132,9 @@ def methods_for(
         return KalmanTracker(order, kalman[name]["q"], kalman[name]["r"])
 
     return {
-        "hprnnpb": OnlineHPRNNPB(OnlineRecognizer.from_checkpoint(fm)),
+        **learned_trackers(models),
         **{name: kf(name) for name in ("kalman_cv", "kalman_ca", *EXTRA_METHODS)},
         "hold_last": HoldLast(),
-        "elman": RNNTracker(*models["elman"], "elman"),
-        "gru": RNNTracker(*models["gru"], "gru"),
-        "elman_hold": RNNTracker(*models["elman"], "elman_hold", hold=HOLD_TAUS["elman_hold"]),
-        "gru_hold": RNNTracker(*models["gru"], "gru_hold", hold=HOLD_TAUS["gru_hold"]),
         **{
             f"{name}{suffix}": EventTime(inner, event, f"{name}{suffix}", hold=hold)
             for name, inner in (
@@ -244,13 +238,11 @@ def run_timing(
         jobs = [(s, p, c) for s in seeds for p in env.primitives for c in env.colours]
         for seed, prim, colour in progress_bar(jobs, desc=f"occlusion[{timing}]"):
             options = draw_episode(env, seed, prim, colour)
-            windows = options["occlusion"]
             for head, target, where in (
                 ("still", None, env),
                 ("moving", head_sinusoid(), moving_env),
             ):
                 stream = record_stream(where, seed, options, target)
-                stream.meta["occlusion"] = windows
                 for name, tracker in methods_for(timing, models, kalman, template, family).items():
                     sc = results[head].setdefault(name, Scores.empty())
                     est = score(tracker, stream, env.dt, sc)

@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import argparse
 import math
+import os
 import re
 import shlex
 import sys
@@ -64,8 +65,6 @@ def run_quietly_piped(work: Callable[[], int]) -> int:
     standard output has gone (``hprnnpb info model.pt | head``), the rest of the output goes
     to the null device and the status is 1, with no traceback and no error line, as Python's
     documentation advises (``signal``, "Note on SIGPIPE")."""
-    import os
-
     try:
         status = work()
         sys.stdout.flush()  # a broken pipe shows here, not at the interpreter's exit

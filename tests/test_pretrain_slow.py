@@ -22,8 +22,7 @@ from nao_observe_env.wrappers.pretrained import find_forward_model
 def _hidden_rmse(checkpoint, streams) -> float:
     tracker = OnlineHPRNNPB(OnlineRecognizer.from_checkpoint(checkpoint))  # event time if any
     scores = Scores.empty()
-    for stream, windows in streams:
-        stream.meta["occlusion"] = windows
+    for stream in streams:  # record_stream keeps the windows asked for
         score(tracker, stream, 0.2, scores)
     return float(np.sqrt(np.mean(scores.hidden)))
 
@@ -50,7 +49,7 @@ def test_a_short_pretraining_predicts_like_the_shipped_model(tmp_path: Path, tim
     streams = []
     for seed in range(40_000, 40_004):
         options = {"primitive": ("cosine", "square")[seed % 2], "occlusion": windows}
-        streams.append((record_stream(env, seed, options), windows))
+        streams.append(record_stream(env, seed, options))
     env.close()
     fresh = _hidden_rmse(load(out), streams)
     shipped = _hidden_rmse(load(find_forward_model(env.settings)), streams)

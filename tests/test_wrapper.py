@@ -28,17 +28,7 @@ def small_model(tmp_path_factory: pytest.TempPathFactory) -> Path:
     (1 episode per class, 1 loop, 60 epochs; 10 + 10 hidden units)."""
     torch.set_num_threads(1)
     out = tmp_path_factory.mktemp("fm") / "forward_smooth.pt"
-    result = pretrain(
-        "NaoObserve-v0",
-        FAST,
-        out=out,
-        per_class=1,
-        loops=1,
-        config=pretrain_config(),
-        network={"n_dorsal": 10, "n_ventral": 10},
-        progress=False,
-        command="test",
-    )
+    result = small_pretrain(out)
     assert result.path == out and len(result.data) == 4
     return out
 
@@ -47,6 +37,21 @@ def pretrain_config():
     from nao_observe_env.training.pretrain import RECIPES
 
     return RECIPES["smooth"][0].replace(epochs=60)
+
+
+def small_pretrain(out: Path, **changes):
+    """``pretrain`` of the small smooth-timing model (1 episode per class, 1 loop, 10 + 10
+    hidden units, :func:`pretrain_config`), with ``changes`` over those keywords."""
+    keywords = {
+        "out": out,
+        "per_class": 1,
+        "loops": 1,
+        "config": pretrain_config(),
+        "network": {"n_dorsal": 10, "n_ventral": 10},
+        "progress": False,
+        "command": "test",
+    }
+    return pretrain("NaoObserve-v0", FAST, **(keywords | changes))
 
 
 def test_pretraining_records_its_settings(small_model: Path) -> None:
@@ -110,19 +115,8 @@ def test_baselines_only_trains_the_same_baselines_with_their_own_seed(tmp_path: 
     def run(folder: str, seed: int, *, forward: bool, kinds=True) -> dict[str, Path]:
         out = tmp_path / folder / "forward_smooth.pt"
         out.parent.mkdir()
-        result = pretrain(
-            "NaoObserve-v0",
-            FAST,
-            out=out,
-            per_class=1,
-            loops=1,
-            config=pretrain_config().replace(epochs=5, seed=seed),
-            network={"n_dorsal": 10, "n_ventral": 10},
-            baselines=kinds,
-            forward=forward,
-            progress=False,
-            command="test",
-        )
+        config = pretrain_config().replace(epochs=5, seed=seed)
+        result = small_pretrain(out, config=config, baselines=kinds, forward=forward)
         assert out.exists() == forward and (result.model is None) == (not forward)
         return result.baselines
 

@@ -29,7 +29,8 @@ class Stream:
         ball's colour at that step.
     :param hidden: (T,) the env reported the ball not visible.
     :param head: (T, 2) head angles.
-    :param meta: the episode's seed, primitive, colour, windows, violation.
+    :param meta: the episode's seed, primitive, colour, windows (the plan's), occlusion (the
+        windows asked for in ``options``), violation.
     """
 
     rows: np.ndarray
@@ -114,5 +115,7 @@ def record_stream(
         "colour": env.colours[int(decode(np.asarray(truth[:1]))[1][0])],
         "violation": info["violation"],
         "windows": [(w.start_s, w.end_s) for w in env.plan.windows] if env.plan else [],
+        # the occlusion windows asked for (s), which the scoring groups hidden steps by
+        "occlusion": list((options or {}).get("occlusion", [])),
     }
     return Stream(np.array(rows), np.array(truth), np.array(hidden), np.array(heads), meta)

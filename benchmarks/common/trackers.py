@@ -66,6 +66,7 @@ __all__ = [
     "Step",
     "TemplateTracker",
     "Tracker",
+    "learned_trackers",
     "tune_event_kalman",
     "tune_kalman",
 ]
@@ -275,6 +276,26 @@ class RNNTracker(Tracker):
         estimate, nxt = self.stream.step(row)
         self._next = nxt
         return Step(estimate, nxt, surprise)
+
+
+def learned_trackers(models: dict[str, Any]) -> dict[str, Tracker]:
+    """Fresh trackers of the learned methods: ``hprnnpb`` (the online recogniser with the
+    settings its checkpoint records), ``elman``, ``gru`` and, weighed against the hold
+    hypothesis at their :data:`HOLD_TAUS`, ``elman_hold`` and ``gru_hold``.
+
+    :param models: ``{"hprnnpb": checkpoint, "elman": (module, metadata), "gru": (module,
+        metadata)}``, as :func:`hprnnpb.load` and
+        :func:`~hprnnpb.baselines.files.load_predictor` read them.
+    """
+    out: dict[str, Tracker] = {
+        "hprnnpb": OnlineHPRNNPB(OnlineRecognizer.from_checkpoint(models["hprnnpb"]))
+    }
+    for kind in ("elman", "gru"):
+        out[kind] = RNNTracker(*models[kind], kind)
+        out[f"{kind}_hold"] = RNNTracker(
+            *models[kind], f"{kind}_hold", hold=HOLD_TAUS[f"{kind}_hold"]
+        )
+    return out
 
 
 class EventTime(Tracker):

@@ -89,7 +89,6 @@ def forward_trial(config: dict[str, Any]) -> dict[str, Any]:
                     else:
                         options = draw_episode(env, seed, prim, colour)
                     stream = record_stream(env, seed, options)
-                    stream.meta["occlusion"] = options.get("occlusion", [])
                     score(model, stream, env.dt, ours)
                     score(HoldLast(), stream, env.dt, hold)
     finally:
