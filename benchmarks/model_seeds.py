@@ -1,8 +1,8 @@
 """Training seeds: how much of the occlusion benchmark's comparison is the seed a network was
 trained from.
 
-    python -m benchmarks.model_seeds [--quick] [--seeds 1-5] [--episodes 10]
-                                     [--timings paper smooth] [--out reports/]
+    python -m benchmarks.model_seeds [--quick] [--seeds 1-5] [--episodes N]
+                                     [--timings paper smooth] [--family-models] [--out reports/]
 
 ``benchmarks.occlusion`` compares one file of each network: the HP-RNNPB the wrapper loads by
 default and the Elman and GRU files trained on its data. Each is one draw from its training
@@ -12,8 +12,16 @@ forward model's own recipe (the network, fit settings and data its checkpoint re
 networks on the same recordings with the same settings, the recordings made once per timing.
 Each HP-RNNPB gets the shipped model's recognition record (``set_recognition``). Every
 network is then scored as ``benchmarks.occlusion`` scores it, on its test episodes (seeds
-10000 + i, the paper's movements, head still, analytic vision): ``hprnnpb``, ``elman``,
-``gru`` and the weighed ``elman_hold`` and ``gru_hold``; the shipped files beside them.
+10000 + i, head still, analytic vision): ``hprnnpb``, ``elman``, ``gru`` and the weighed
+``elman_hold`` and ``gru_hold``; the shipped files beside them.
+
+- By default the recipe is the paper-data models' (``forward_<timing>.pt``), scored on the
+  paper's movements (``--episodes`` default 10).
+- ``--family-models``: the family models' (``forward_family_<timing>.pt``, trained on the
+  members of a movement family, with the family's recordings), scored on the occlusion
+  benchmark's held-out movements, which no network was trained on (its novel part:
+  ``benchmarks.common.movements.held_out_movements``; ``--episodes`` default 4, of which
+  the novel part scores the first 2).
 
 Nothing is chosen here. The report gives each seed's hidden and one-step visible RMSE, their
 mean and standard deviation, and how often an HP-RNNPB seed beats a GRU seed (every pair, the
@@ -44,6 +52,8 @@ from benchmarks.common.fill_in import (
     score,
 )
 from benchmarks.common.grids import parse_seeds
+from benchmarks.common.models import model_paths
+from benchmarks.common.movements import NOVEL_EPISODE_SEEDS, held_out_movements
 from benchmarks.common.report import Report, machine_meta, md_table, plt
 from benchmarks.common.streams import Stream, record_stream
 from benchmarks.common.trackers import learned_trackers
@@ -53,9 +63,7 @@ from hprnnpb import FitConfig, load, read_metadata
 from hprnnpb.baselines.files import load_predictor
 from hprnnpb.inference.posterior import recognition_of
 from nao_observe_env.envs.env import NaoObserveEnv
-from nao_observe_env.envs.settings import EnvSettings
-from nao_observe_env.training.pretrain import data_path, pretrain, set_recognition
-from nao_observe_env.wrappers.pretrained import baseline_path, find_forward_model
+from nao_observe_env.training.pretrain import FamilySpec, data_path, pretrain, set_recognition
 
 __all__ = ["METHODS", "main", "markdown", "run", "run_timing", "superiority"]
 
@@ -93,10 +101,13 @@ def _rmse(scores: dict[str, Scores]) -> dict[str, dict[str, float]]:
     }
 
 
-def _streams(timing: str, n_episodes: int) -> tuple[list[Stream], float]:
+def _streams(
+    timing: str, n_episodes: int, primitives: Sequence[str] | None = None
+) -> tuple[list[Stream], float]:
     """The occlusion benchmark's head-still test episodes of ``timing`` (seeds from 10000),
-    every primitive x colour, recorded once."""
-    env = NaoObserveEnv(vision="analytic", timing=timing, loops=EPISODE_LOOPS[timing])
+    every primitive (the env's, or ``primitives``) x colour, recorded once."""
+    extra = {} if primitives is None else {"primitives": tuple(primitives)}
+    env = NaoObserveEnv(vision="analytic", timing=timing, loops=EPISODE_LOOPS[timing], **extra)
     streams = []
     try:
         for i in range(n_episodes):
@@ -118,11 +129,25 @@ def superiority(ours: Sequence[float], theirs: Sequence[float]) -> float:
 
 
 def run_timing(
-    timing: str, seeds: Sequence[int], n_episodes: int, work: Path, *, quick: bool = False
+    timing: str,
+    seeds: Sequence[int],
+    n_episodes: int,
+    work: Path,
+    *,
+    quick: bool = False,
+    family: bool = False,
 ) -> dict[str, Any]:
-    """Train every network from each seed with the shipped recipe of ``timing`` and score it."""
-    shipped = find_forward_model(EnvSettings(vision="analytic", timing=timing))
+    """Train every network from each seed with the shipped recipe of ``timing`` and score it:
+    the paper-data models' recipe on the paper's movements, or with ``family`` the family
+    models' recipe on the held-out movements."""
+    paths = model_paths(timing, family=family)
+    shipped = paths["hprnnpb"]
     meta = read_metadata(shipped)
+    spec = (meta.get("data") or {}).get("family")
+    if family and not spec:
+        raise ValueError(f"{shipped} records no movement family")
+    family_spec = FamilySpec(**spec) if spec else None
+    movements = held_out_movements(family_spec.name) if family_spec and family else None
     config = FitConfig.from_dict(meta["fit"])
     network = {k: v for k, v in meta["network"].items() if k != "n_features"}
     recognition = recognition_of(meta)
@@ -130,10 +155,13 @@ def run_timing(
     if quick:  # fewer recordings, and the exact projection instead of the rendered camera
         config = config.replace(epochs=QUICK_EPOCHS)
         data["per_class"], env_kwargs["vision"] = 1, "analytic"
-    streams, dt = _streams(timing, n_episodes)
+        if movements is not None:
+            movements = movements[:2]
+    streams, dt = _streams(timing, n_episodes, movements)
     per_seed: dict[str, dict[str, list[float]]] = {"hidden_px": {}, "visible_px": {}}
     seconds: list[float] = []
     recordings: Path | None = None
+    trained_on: dict[str, Any] = {}
     for seed in progress_bar(list(seeds), desc=f"seeds[{timing}]"):
         folder = work / timing / f"seed{seed}"
         folder.mkdir(parents=True)
@@ -150,12 +178,14 @@ def run_timing(
             data_seed=data["seed"],
             config=config.replace(seed=seed),
             network=network,
+            family=family_spec,
             baselines=True,
             checkpoint_every=config.epochs,  # keeps the recordings for the next seed
             progress=False,
             command=f"benchmarks.model_seeds: {meta.get('command')} --seed {seed}",
         )
         recordings = data_path(out)
+        trained_on = read_metadata(out)["data"]  # the same for every seed
         assert result.fit_result is not None
         seconds.append(result.fit_result.seconds)
         if recognition:
@@ -163,10 +193,10 @@ def run_timing(
         for key, value in _rmse(_scores(_paths(folder, timing), streams, dt)).items():
             for metric in per_seed:
                 per_seed[metric].setdefault(key, []).append(value[metric])
-    # the shipped files, once: on the episodes benchmarks.occlusion scores (its first
-    # EPISODE_SEEDS seeds, for its numbers), then on the rest
-    paths = {"hprnnpb": shipped} | {kind: baseline_path(kind, timing) for kind in ("elman", "gru")}
-    split = len(streams) // n_episodes * min(EPISODE_SEEDS, n_episodes)
+    # the shipped files, once: on the episodes benchmarks.occlusion scores (the first
+    # EPISODE_SEEDS seeds, or NOVEL_EPISODE_SEEDS in its novel part), then on the rest
+    own = NOVEL_EPISODE_SEEDS if movements is not None else EPISODE_SEEDS
+    split = len(streams) // n_episodes * min(own, n_episodes)
     first, rest = _scores(paths, streams[:split], dt), _scores(paths, streams[split:], dt)
     every = {
         m: Scores(first[m].hidden + rest[m].hidden, first[m].visible + rest[m].visible, {}, {})
@@ -179,10 +209,13 @@ def run_timing(
 
     return {
         "forward_model": shipped.name,
+        "movements": movements,
+        "occlusion_episode_seeds": [FIRST_SEED, FIRST_SEED + min(own, n_episodes) - 1],
         "command": meta.get("command"),
         "network": network,
         "recognition": recognition,
         "epochs": config.epochs,
+        "data": trained_on,
         "episodes": len(streams),
         "per_seed": per_seed,
         "mean": {m: {k: float(np.mean(v)) for k, v in d.items()} for m, d in per_seed.items()},
@@ -195,18 +228,28 @@ def run_timing(
         "hprnnpb_train_seconds": seconds,
         "p_hprnnpb_beats_gru": superiority(hidden["hprnnpb"], better("gru")),
         "p_hprnnpb_beats_elman": superiority(hidden["hprnnpb"], better("elman")),
+        "hprnnpb_over_gru": float(np.mean(hidden["hprnnpb"]) / np.mean(better("gru"))),
     }
 
 
 def run(
-    seeds: Sequence[int], n_episodes: int, timings: Sequence[str], *, quick: bool = False
+    seeds: Sequence[int],
+    n_episodes: int,
+    timings: Sequence[str],
+    *,
+    quick: bool = False,
+    family: bool = False,
 ) -> dict[str, Any]:
     """The payload of model_seeds.json: :func:`run_timing` for each timing."""
     with tempfile.TemporaryDirectory(prefix="model_seeds_") as work:
-        found = {t: run_timing(t, seeds, n_episodes, Path(work), quick=quick) for t in timings}
+        found = {
+            t: run_timing(t, seeds, n_episodes, Path(work), quick=quick, family=family)
+            for t in timings
+        }
     return {
         "meta": machine_meta(),
         "quick": quick,
+        "family_models": family,
         "seeds": list(seeds),
         "episode_seeds": [FIRST_SEED, FIRST_SEED + n_episodes - 1],
         "timings": found,
@@ -242,18 +285,36 @@ def markdown(payload: dict[str, Any], figs: dict[str, str]) -> str:
     """The text of model_seeds.md."""
     seeds = payload["seeds"]
     first, last = payload["episode_seeds"]
-    occ = f"shipped, seeds {first}-{min(last, FIRST_SEED + EPISODE_SEEDS - 1)}"
+    family = payload.get("family_models", False)
+    own_first, own_last = next(iter(payload["timings"].values()))["occlusion_episode_seeds"]
+    occ = f"shipped, seeds {own_first}-{own_last}"
+    if family:
+        movements = next(iter(payload["timings"].values()))["movements"]
+        what = (
+            "the family models' recipe (`nao-observe pretrain --family`) and data, and scored "
+            "on the occlusion benchmark's held-out movements ("
+            + ", ".join(f"`{m}`" for m in movements)
+            + f"; none is in any network's training data), test episodes of seeds {first}-"
+            f"{last} (head still, analytic vision; the novel part of `occlusion.md` scores "
+            f"seeds {own_first}-{own_last} of them)"
+        )
+    else:
+        what = (
+            "the shipped forward model's recipe and data, and scored on the occlusion "
+            f"benchmark's test episodes of seeds {first}-{last} (the paper's movements, head "
+            f"still, analytic vision; `occlusion.md` scores seeds {own_first}-{own_last} of "
+            "them)"
+        )
     lines = [
-        "# Training seeds: the occlusion comparison, seed by seed",
+        "# Training seeds: the occlusion comparison, seed by seed"
+        + (" (the family models, held-out movements)" if family else ""),
         "",
-        f"`python -m benchmarks.model_seeds` ({payload['meta']['date']}"
+        f"`python -m benchmarks.model_seeds{' --family-models' if family else ''}` "
+        f"({payload['meta']['date']}"
         + (", **quick run**" if payload["quick"] else "")
         + "): every network retrained from seeds "
         + ", ".join(map(str, seeds))
-        + " with the shipped forward model's recipe and data, and scored on the occlusion "
-        f"benchmark's test episodes of seeds {first}-{last} (the paper's movements, head "
-        f"still, analytic vision; `occlusion.md` scores seeds {FIRST_SEED}-"
-        f"{FIRST_SEED + EPISODE_SEEDS - 1} of them). "
+        + f" with {what}. "
         "Hidden RMSE in px at 160x120, one-step visible RMSE in brackets. *mean ± sd*: over "
         "the seeds; *shipped*: the files `benchmarks.occlusion` compares, on these episodes "
         "and on its own. Nothing is chosen on these episodes.",
@@ -286,7 +347,9 @@ def markdown(payload: dict[str, Any], figs: dict[str, str]) -> str:
             "",
             f"An HP-RNNPB seed beats a GRU seed (the better of `gru` and `gru_hold`) in "
             f"**{T['p_hprnnpb_beats_gru']:.0%}** of the {len(seeds) ** 2} pairs, and an Elman "
-            f"seed in {T['p_hprnnpb_beats_elman']:.0%}.",
+            f"seed in {T['p_hprnnpb_beats_elman']:.0%}. The HP-RNNPB's mean is "
+            f"{T['hprnnpb_over_gru']:.2f}x the GRU's"
+            + (" (the held-out goal asks for at most 0.8x)." if family else "."),
             "",
             f"![{timing}]({figs[timing]})",
         ]
@@ -300,16 +363,25 @@ def main(argv: Sequence[str] | None = None) -> int:
         "--seeds", type=argument_type(parse_seeds), default="1-5", help="training seeds"
     )
     parser.add_argument(
-        "--episodes", type=int_type(1), default=None, help="episode seeds (default: 10, quick: 1)"
+        "--episodes",
+        type=int_type(1),
+        default=None,
+        help="episode seeds (default: 10, with --family-models 4; quick: 1)",
+    )
+    parser.add_argument(
+        "--family-models",
+        action="store_true",
+        help="the family models' recipe (forward_family_<timing>.pt), scored on the held-out "
+        "movements",
     )
     parser.add_argument(
         "--timings", nargs="+", choices=("paper", "smooth"), default=["paper", "smooth"]
     )
     parser.add_argument("--out", default="reports", help="output folder")
     args: argparse.Namespace = parser.parse_args(argv)
-    episodes = args.episodes or (1 if args.quick else 10)
+    episodes = args.episodes or (1 if args.quick else 4 if args.family_models else 10)
     torch.set_num_threads(1)
-    payload = run(args.seeds, episodes, args.timings, quick=args.quick)
+    payload = run(args.seeds, episodes, args.timings, quick=args.quick, family=args.family_models)
     report = Report("model_seeds", args.out)
     figs = {t: _figure(report, t, T, args.seeds) for t, T in payload["timings"].items()}
     report.write_json(payload)

@@ -40,7 +40,6 @@ from __future__ import annotations
 import argparse
 import copy
 import functools
-import os
 import time
 from collections.abc import Sequence
 from pathlib import Path
@@ -60,7 +59,12 @@ from benchmarks.common.fill_in import (
     rmse,
     score,
 )
-from benchmarks.common.movements import NOVEL_MEMBERS, held_out_movements
+from benchmarks.common.models import model_paths
+from benchmarks.common.movements import (
+    NOVEL_EPISODE_SEEDS,
+    NOVEL_MEMBERS,
+    held_out_movements,
+)
 from benchmarks.common.recordings import family_tracker, pretraining_data, template_tracker
 from benchmarks.common.report import Report, machine_meta, md_table, plt
 from benchmarks.common.streams import PX, Stream, head_sinusoid, record_stream
@@ -88,8 +92,6 @@ from hprnnpb.baselines.files import load_predictor
 from hprnnpb.inference.posterior import recognition_of
 from hprnnpb.inference.timing import dwell_timing_of
 from nao_observe_env.envs.env import NaoObserveEnv
-from nao_observe_env.envs.settings import EnvSettings
-from nao_observe_env.wrappers.pretrained import MODELS_DIR, baseline_path, find_forward_model
 
 __all__ = [
     "WINDOWS_S",
@@ -161,38 +163,6 @@ def _tuned(timing: str, path: Path, quick: bool) -> tuple[tuple[np.ndarray, ...]
     kalman = tune_kalman(tuning, PX.repeat(1), width, **grid)
     kalman |= tune_event_kalman(tuning, PX.repeat(1), width, dwell_timing_of(fm.metadata), **grid)
     return recordings, kalman
-
-
-def model_paths(
-    timing: str, folder: str | os.PathLike | None = None, *, family: bool = False
-) -> dict[str, Path]:
-    """The forward model and the learned baselines for ``timing``: the shipped ones that fit
-    the paper's movements (``folder=None``), the shipped family models and the baselines
-    trained on their data (``family=True``: ``forward_family_<timing>.pt``,
-    ``elman_family_<timing>.pt``, ``gru_family_<timing>.pt``), or ``forward_<timing>.pt``,
-    ``elman_<timing>.pt`` and ``gru_<timing>.pt`` in ``folder`` (what ``nao-observe
-    pretrain --baselines`` writes)."""
-    if family:
-        folder = MODELS_DIR
-        names = {m: f"{m}_family_{timing}.pt" for m in ("forward", "elman", "gru")}
-    else:
-        names = {m: f"{m}_{timing}.pt" for m in ("forward", "elman", "gru")}
-    if folder is None:
-        settings = EnvSettings(vision="analytic", timing=timing)
-        return {
-            "hprnnpb": find_forward_model(settings),
-            "elman": baseline_path("elman", timing),
-            "gru": baseline_path("gru", timing),
-        }
-    folder = Path(folder)
-    paths = {"hprnnpb": folder / names["forward"]}
-    paths |= {kind: folder / names[kind] for kind in ("elman", "gru")}
-    for path in paths.values():
-        if not path.exists():
-            raise ValueError(
-                f"{path} does not exist (make it with nao-observe pretrain --baselines)"
-            )
-    return paths
 
 
 def run_timing(
@@ -634,7 +604,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             "timings": {
                 t: run_timing(
                     t,
-                    seeds[:1] if args.quick else seeds[:2],
+                    seeds[:1] if args.quick else seeds[:NOVEL_EPISODE_SEEDS],
                     args.quick,
                     primitives=movements,
                     paths=paths[t],

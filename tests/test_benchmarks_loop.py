@@ -13,6 +13,7 @@ import pytest
 
 from benchmarks import demo, model_seeds, occlusion, soak, tracking, voe
 from benchmarks.common.fill_in import fill_in_text
+from benchmarks.common.movements import held_out_movements
 from benchmarks.common.recordings import family_tracker, pretraining_data, recording_period
 from benchmarks.common.report import Report
 from benchmarks.common.streams import record_stream
@@ -30,7 +31,7 @@ from hprnnpb.inference.posterior import recognition_of
 from hprnnpb.inference.timing import dwell_timing_of
 from nao_observe_env.envs.env import NaoObserveEnv
 from nao_observe_env.envs.settings import EnvSettings
-from nao_observe_env.training.pretrain import record_forward_data
+from nao_observe_env.training.pretrain import FamilySpec, record_forward_data
 from nao_observe_env.wrappers.pretrained import MODELS_DIR, find_forward_model
 
 
@@ -119,6 +120,27 @@ def test_model_seeds_quick(tmp_path: Path) -> None:
         and "| hprnnpb |" in text
         and (tmp_path / "model_seeds_paper.png").exists()
     )
+
+
+def test_model_seeds_quick_family_models(tmp_path: Path) -> None:
+    """``--family-models``: the family model's recipe, trained on the family's recordings,
+    scored on held-out movements that are in no network's training data."""
+    args = ["--quick", "--family-models", "--seeds", "1", "--timings", "paper"]
+    assert model_seeds.main([*args, "--out", str(tmp_path)]) == 0
+    payload = json.loads((tmp_path / "model_seeds.json").read_text())
+    T = payload["timings"]["paper"]
+    shipped = read_metadata(MODELS_DIR / "forward_family_paper.pt")
+    assert payload["family_models"] and T["forward_model"] == "forward_family_paper.pt"
+    assert T["data"]["family"] == shipped["data"]["family"]  # trained on the family
+    members = set(FamilySpec(**shipped["data"]["family"]).members)
+    assert T["movements"] == held_out_movements("mixed")[:2]
+    assert not members & set(T["movements"]) and {"cosine", "square"}.isdisjoint(T["movements"])
+    assert T["episodes"] == 2 * 2  # two movements x two colours, one episode seed
+    hidden = T["per_seed"]["hidden_px"]
+    better = min(hidden["gru"][0], hidden["gru_hold"][0])
+    assert T["hprnnpb_over_gru"] == pytest.approx(hidden["hprnnpb"][0] / better)
+    text = (tmp_path / "model_seeds.md").read_text()
+    assert "--family-models" in text and "`circle`, `figure_eight`" in text
 
 
 def test_superiority_counts_every_pair() -> None:

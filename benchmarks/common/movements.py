@@ -5,10 +5,13 @@ and held-out members of a movement family)."""
 
 from __future__ import annotations
 
-__all__ = ["NOVEL_MEMBERS", "held_out_movements"]
+__all__ = ["NOVEL_EPISODE_SEEDS", "NOVEL_MEMBERS", "held_out_movements"]
 
 #: Held-out members of the forward model's movement family in the novel parts.
 NOVEL_MEMBERS = 3
+#: Episode seeds (from ``benchmarks.common.fill_in.FIRST_SEED``) of each held-out movement x
+#: colour in ``benchmarks.occlusion``'s novel part.
+NOVEL_EPISODE_SEEDS = 2
 
 
 def held_out_movements(family: str, use: str = "test", members: int = NOVEL_MEMBERS) -> list[str]:
