@@ -62,6 +62,7 @@ nav:
       - Object permanence: results/occlusion.md
       - Object permanence, family models: results/family/occlusion.md
       - Object permanence, seed by seed: results/model_seeds.md
+      - Object permanence, family models seed by seed: results/family/model_seeds.md
       - Violation of expectation: results/voe.md
       - Violation of expectation, family model: results/family/voe.md
       - Predictive tracking: results/tracking.md

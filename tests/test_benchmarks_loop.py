@@ -13,6 +13,7 @@ import pytest
 
 from benchmarks import demo, model_seeds, occlusion, soak, tracking, voe
 from benchmarks.common.fill_in import fill_in_text
+from benchmarks.common.models import model_paths
 from benchmarks.common.movements import held_out_movements
 from benchmarks.common.recordings import family_tracker, pretraining_data, recording_period
 from benchmarks.common.report import Report
@@ -141,6 +142,27 @@ def test_model_seeds_quick_family_models(tmp_path: Path) -> None:
     assert T["hprnnpb_over_gru"] == pytest.approx(hidden["hprnnpb"][0] / better)
     text = (tmp_path / "model_seeds.md").read_text()
     assert "--family-models" in text and "`circle`, `figure_eight`" in text
+
+
+def test_model_paths_names_each_set_of_files(tmp_path: Path) -> None:
+    """The shipped family files, a folder of pretrain --baselines output, and a clear refusal
+    of a folder that lacks one."""
+    family = model_paths("smooth", family=True)
+    assert {k: p.name for k, p in family.items()} == {
+        "hprnnpb": "forward_family_smooth.pt",
+        "elman": "elman_family_smooth.pt",
+        "gru": "gru_family_smooth.pt",
+    }
+    assert all(p.is_file() for p in family.values())
+    assert model_paths("paper")["hprnnpb"] == find_forward_model(
+        EnvSettings(vision="analytic", timing="paper")
+    )
+    for name in ("forward_paper.pt", "elman_paper.pt"):
+        (tmp_path / name).write_bytes(b"")
+    with pytest.raises(ValueError, match=r"gru_paper\.pt does not exist.*--baselines"):
+        model_paths("paper", tmp_path)
+    (tmp_path / "gru_paper.pt").write_bytes(b"")
+    assert model_paths("paper", tmp_path)["gru"] == tmp_path / "gru_paper.pt"
 
 
 def test_superiority_counts_every_pair() -> None:
