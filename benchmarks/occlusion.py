@@ -505,6 +505,20 @@ def markdown(payload: dict[str, Any], figs: dict[str, str]) -> str:
         ),
         "",
     ]
+    models = payload["meta"].get("models", "paper data")
+    if models in ("family", "paper data"):  # the shipped files: their seed page
+        flag, where = (
+            (" --family-models", "the held-out movements of the novel part below")
+            if models == "family"
+            else ("", "the paper's movements")
+        )
+        lines += [
+            "Each network here is one file, one draw of its training seed. "
+            f"`python -m benchmarks.model_seeds{flag}` ([model_seeds.md](model_seeds.md), "
+            "beside this page) retrains each from five seeds with the same recipe and data, "
+            f"and scores them on {where}: this page's episodes and more.",
+            "",
+        ]
     for timing, T in payload["timings"].items():
         lines += _section(f"{timing} timing", T)
         lines += [f"![episode]({figs[f'episode_{timing}']})", ""]

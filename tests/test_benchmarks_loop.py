@@ -67,6 +67,20 @@ def test_occlusion_quick(tmp_path: Path) -> None:
     assert (tmp_path / "occlusion_error_vs_steps.png").exists()
 
 
+@pytest.mark.parametrize("folder", ["docs/results", "docs/results/family"])
+def test_occlusion_pages_are_what_their_json_says(folder: str) -> None:
+    """The shipped occlusion pages re-render from their JSON unchanged (a generator edited
+    without regenerating the pages fails here), and each links its training-seed page."""
+    root = Path(__file__).resolve().parents[1] / folder
+    payload = json.loads((root / "occlusion.json").read_text())
+    figs = {"error": "occlusion_error_vs_steps.png"}
+    for t in ("paper", "smooth"):
+        figs |= {f"{k}_{t}": f"occlusion_{k}_{t}.png" for k in ("episode", "novel_episode")}
+    text = occlusion.markdown(payload, figs)
+    assert text == (root / "occlusion.md").read_text()
+    assert "[model_seeds.md](model_seeds.md)" in text and (root / "model_seeds.md").is_file()
+
+
 def test_occlusion_quick_paper_timing_meets_its_goals(tmp_path: Path) -> None:
     """The shipped paper-timing model runs in event time (hprnnpb.inference.timing): it fills in at
     under half the constant-velocity Kalman filter's error (every step, it held still)."""
