@@ -74,12 +74,6 @@ METHODS: tuple[str, ...] = ("hprnnpb", "elman", "gru", "elman_hold", "gru_hold")
 QUICK_EPOCHS = 20
 
 
-def _paths(folder: Path, timing: str) -> dict[str, Path]:
-    """The files ``pretrain --baselines`` writes in ``folder``, by method."""
-    paths = {"hprnnpb": folder / f"forward_{timing}.pt"}
-    return paths | {kind: folder / f"{kind}_{timing}.pt" for kind in ("elman", "gru")}
-
-
 def _scores(paths: dict[str, Path], streams: list[Stream], dt: float) -> dict[str, Scores]:
     """The squared errors of every learned method (:func:`learned_trackers`) of the files
     ``paths`` over every stream."""
@@ -144,10 +138,12 @@ def run_timing(
     shipped = paths["hprnnpb"]
     meta = read_metadata(shipped)
     spec = (meta.get("data") or {}).get("family")
-    if family and not spec:
-        raise ValueError(f"{shipped} records no movement family")
     family_spec = FamilySpec(**spec) if spec else None
-    movements = held_out_movements(family_spec.name) if family_spec and family else None
+    movements: list[str] | None = None  # None: the env's own, the paper's movements
+    if family:
+        if family_spec is None:
+            raise ValueError(f"{shipped} records no movement family")
+        movements = held_out_movements(family_spec.name)
     config = FitConfig.from_dict(meta["fit"])
     network = {k: v for k, v in meta["network"].items() if k != "n_features"}
     recognition = recognition_of(meta)
@@ -184,13 +180,15 @@ def run_timing(
             progress=False,
             command=f"benchmarks.model_seeds: {meta.get('command')} --seed {seed}",
         )
+        if recordings is None:  # the first seed's: the same recordings for every seed
+            trained_on = read_metadata(out)["data"]
         recordings = data_path(out)
-        trained_on = read_metadata(out)["data"]  # the same for every seed
         assert result.fit_result is not None
         seconds.append(result.fit_result.seconds)
         if recognition:
             set_recognition(out, **recognition, command="benchmarks.model_seeds")
-        for key, value in _rmse(_scores(_paths(folder, timing), streams, dt)).items():
+        files = {"hprnnpb": out, **result.baselines}  # what pretrain wrote
+        for key, value in _rmse(_scores(files, streams, dt)).items():
             for metric in per_seed:
                 per_seed[metric].setdefault(key, []).append(value[metric])
     # the shipped files, once: on the episodes benchmarks.occlusion scores (the first
