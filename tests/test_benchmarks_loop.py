@@ -6,12 +6,13 @@ from __future__ import annotations
 import itertools
 import json
 from pathlib import Path
+from types import SimpleNamespace
 from typing import Any
 
 import numpy as np
 import pytest
 
-from benchmarks import demo, model_seeds, occlusion, soak, tracking, voe
+from benchmarks import demo, fill_in_parts, model_seeds, occlusion, soak, tracking, voe
 from benchmarks.common.fill_in import fill_in_text
 from benchmarks.common.models import model_paths
 from benchmarks.common.movements import held_out_movements
@@ -27,6 +28,7 @@ from benchmarks.common.trackers import (
     TemplateTracker,
 )
 from benchmarks.sweep import main as sweep
+from hpcommon.encoding import encode
 from hprnnpb import read_metadata
 from hprnnpb.inference.posterior import recognition_of
 from hprnnpb.inference.timing import dwell_timing_of
@@ -97,6 +99,45 @@ def test_occlusion_quick_paper_timing_meets_its_goals(tmp_path: Path) -> None:
     meta = read_metadata(MODELS_DIR / fm["file"])
     assert fm["recognition"] == recognition_of(meta, complete=True)
     assert fill_in_text(fm) in (tmp_path / "occlusion.md").read_text()
+
+
+def test_fill_in_parts_scores_the_ball_layer_in_pixels() -> None:
+    """Errors in px at 160x120 on the layer that shows the ball; the other layer is not
+    scored (as the occlusion benchmark scores)."""
+    truth = encode(np.array([[0.5, 0.5], [0.25, 0.75]]), 1, 2)
+    estimate = truth.copy()
+    estimate[0, 2:] += (0.1, 0.0)  # 16 px along u
+    estimate[1, 3] -= 0.05  # 6 px along v
+    estimate[:, :2] = 0.9  # the empty layer: not scored
+    assert fill_in_parts._squared_px(estimate, truth) == pytest.approx([256.0, 36.0])
+
+
+def test_fill_in_parts_quick(tmp_path: Path) -> None:
+    """Both parts on the long id's model: the offline part on one recording in 51 of its
+    training data, the env part on its own movements and on its training members."""
+    assert fill_in_parts.main(["--quick", "--out", str(tmp_path)]) == 0
+    payload = json.loads((tmp_path / "fill_in_parts.json").read_text())
+    off, env = payload["offline"], payload["env"]
+    meta = read_metadata(MODELS_DIR / "forward_family_tracking.pt")
+    assert payload["model"] == "forward_family_tracking.pt"
+    assert off["of"] == meta["data"]["sequences"] and off["sequences"] == 4  # 0, 51, 102, 153
+    assert set(off["rmse_px"]) == set(fill_in_parts.OFFLINE_METHODS)
+    assert all(np.isfinite(v["10"]) and v["10"] > 0 for v in off["rmse_px"].values())
+    assert off["loop_rows"] == pytest.approx(80 / 3, rel=0.01)  # 3 loops in 80 rows
+    assert env["training_members"] == 96 and set(env["sets"]) == {"held_out", "training"}
+    held, trained = (env["sets"][k]["p_forward"]["hidden_deg"] for k in ("held_out", "training"))
+    assert np.isfinite(held) and np.isfinite(trained) and held != trained  # other movements
+    text = (tmp_path / "fill_in_parts.md").read_text()
+    assert "| own PB |" in text and (tmp_path / "fill_in_parts_parts.png").exists()
+
+
+def test_fill_in_parts_refuses_a_table_the_data_no_longer_makes(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    one = SimpleNamespace(sequences=[np.zeros((80, 4))], labels=["cosine,yellow"], dt=0.2)
+    monkeypatch.setattr(fill_in_parts, "record_training_data", lambda meta: one)
+    with pytest.raises(ValueError, match="PB table has 204 rows for 1 recordings"):
+        fill_in_parts.offline_part(MODELS_DIR / "forward_family_tracking.pt")
 
 
 def test_model_seeds_quick(tmp_path: Path) -> None:
