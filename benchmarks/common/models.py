@@ -21,21 +21,19 @@ def model_paths(
     ``elman_family_<timing>.pt``, ``gru_family_<timing>.pt``), or ``forward_<timing>.pt``,
     ``elman_<timing>.pt`` and ``gru_<timing>.pt`` in ``folder`` (what ``nao-observe
     pretrain --baselines`` writes)."""
-    if family:
-        folder = MODELS_DIR
-        names = {m: f"{m}_family_{timing}.pt" for m in ("forward", "elman", "gru")}
-    else:
-        names = {m: f"{m}_{timing}.pt" for m in ("forward", "elman", "gru")}
-    if folder is None:
+    if folder is None and not family:
         settings = EnvSettings(vision="analytic", timing=timing)
         return {
             "hprnnpb": find_forward_model(settings),
             "elman": baseline_path("elman", timing),
             "gru": baseline_path("gru", timing),
         }
-    folder = Path(folder)
-    paths = {"hprnnpb": folder / names["forward"]}
-    paths |= {kind: folder / names[kind] for kind in ("elman", "gru")}
+    infix = "_family" if family else ""
+    root = Path(MODELS_DIR if family or folder is None else folder)
+    paths = {
+        kind: root / f"{stem}{infix}_{timing}.pt"
+        for kind, stem in (("hprnnpb", "forward"), ("elman", "elman"), ("gru", "gru"))
+    }
     for path in paths.values():
         if not path.exists():
             raise ValueError(
