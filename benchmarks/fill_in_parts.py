@@ -316,15 +316,20 @@ def main(argv: Sequence[str] | None = None) -> int:
     torch.set_num_threads(1)
     if args.quick:
         args.every, args.seen, args.ahead, args.episodes = 51, [10], 5, 1
-    payload = run(
-        args.env_id,
-        args.model,
-        every=args.every,
-        seen=args.seen,
-        ahead=args.ahead,
-        episodes=args.episodes,
-        references=not args.quick,
-    )
+    if args.model is not None and not Path(args.model).is_file():
+        parser.error(f"--model {args.model}: no such file")
+    try:
+        payload = run(
+            args.env_id,
+            args.model,
+            every=args.every,
+            seen=args.seen,
+            ahead=args.ahead,
+            episodes=args.episodes,
+            references=not args.quick,
+        )
+    except ValueError as err:  # a model or settings the parts cannot run with
+        parser.error(str(err))
     report = Report("fill_in_parts", args.out)
     fig = _figure(report, payload)
     report.write_json(payload)

@@ -140,6 +140,18 @@ def test_fill_in_parts_refuses_a_table_the_data_no_longer_makes(
         fill_in_parts.offline_part(MODELS_DIR / "forward_family_tracking.pt")
 
 
+def test_fill_in_parts_refuses_bad_input(tmp_path: Path, capsys: pytest.CaptureFixture) -> None:
+    for args, message in (
+        (["--model", str(tmp_path / "none.pt")], "none.pt: no such file"),
+        (["--seen", "100", "--episodes", "1"], "no recording has 100 + 15 rows"),
+        (["--every", "0"], "--every: must be an int >= 1"),
+    ):
+        with pytest.raises(SystemExit):
+            fill_in_parts.main([*args, "--out", str(tmp_path)])
+        assert message in capsys.readouterr().err
+    assert not (tmp_path / "fill_in_parts.json").exists()  # nothing written
+
+
 def test_model_seeds_quick(tmp_path: Path) -> None:
     """Every network retrained from each seed with the shipped recipe and scored: the seed
     reaches each network (the GRU's seeds differ), the summaries follow the seeds' values, and
