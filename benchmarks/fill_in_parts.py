@@ -62,7 +62,15 @@ from nao_observe_env.policies.tracking import load_policy as load_tracking_polic
 from nao_observe_env.training.pretrain import env_settings, record_training_data
 from nao_observe_env.wrappers.pretrained import find_forward_model, read_metadata
 
-__all__ = ["DEV_FIRST_SEED", "OFFLINE_METHODS", "env_part", "main", "markdown", "offline_part"]
+__all__ = [
+    "DEV_FIRST_SEED",
+    "OFFLINE_METHODS",
+    "env_part",
+    "main",
+    "markdown",
+    "offline_part",
+    "training_members",
+]
 
 #: The first development seed of the env part (the tracking ids' development range).
 DEV_FIRST_SEED = 20_100
@@ -155,6 +163,17 @@ def offline_part(
     }
 
 
+def training_members(model_path: str | Path) -> list[str]:
+    """The movement family's members the forward model at ``model_path`` was trained on.
+
+    :raises ValueError: for a model trained on none (the env part has no training set then).
+    """
+    members = [p for p in read_metadata(model_path)["env"]["primitives"] if member_kind(p)]
+    if not members:
+        raise ValueError(f"{model_path} was trained on no movement family's member")
+    return members
+
+
 def env_part(
     env_id: str, model_path: str | Path, *, episodes: int = 40, references: bool = True
 ) -> dict[str, Any]:
@@ -164,9 +183,7 @@ def env_part(
 
     :raises ValueError: for a model trained on no family member.
     """
-    members = [p for p in read_metadata(model_path)["env"]["primitives"] if member_kind(p)]
-    if not members:
-        raise ValueError(f"{model_path} was trained on no movement family's member")
+    members = training_members(model_path)
     policy = load_tracking_policy("p_forward", env_id)
     sets: dict[str, dict[str, Any]] = {}
     for name, kwargs in (("held_out", {}), ("training", {"primitives": tuple(members)})):
@@ -206,6 +223,7 @@ def run(
 ) -> dict[str, Any]:
     """Both parts for ``model`` (default: ``env_id``'s default forward model)."""
     path = Path(model) if model is not None else find_forward_model(env_settings(env_id))
+    training_members(path)  # refused before the offline part's minute, not after
     return {
         "meta": machine_meta(),
         "env_id": env_id,

@@ -145,6 +145,7 @@ def test_fill_in_parts_refuses_bad_input(tmp_path: Path, capsys: pytest.CaptureF
         (["--model", str(tmp_path / "none.pt")], "none.pt: no such file"),
         (["--seen", "100", "--episodes", "1"], "no recording has 100 + 15 rows"),
         (["--every", "0"], "--every: must be an int >= 1"),
+        (["--env-id", "NaoObserveTracking-v0"], "trained on no movement family's member"),
     ):
         with pytest.raises(SystemExit):
             fill_in_parts.main([*args, "--out", str(tmp_path)])
