@@ -133,8 +133,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     payload = run(args.seeds, changes, args.finalists, args.out)
     records = payload.pop("_records")
     report = Report("finalists", args.out)
-    report.write_json(payload)
-    md = report.write_markdown(markdown(payload, records))
+    md = report.write(payload, markdown(payload, records))
     print(f"Report: {md}")
     return 0
 

@@ -83,8 +83,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     torch.set_num_threads(1)
     payload = run(args.seeds)
     report = Report("halving", args.out)
-    report.write_json(payload)
-    md = report.write_markdown(markdown(payload))
+    md = report.write(payload, markdown(payload))
     print(f"Report: {md}")
     return 0
 

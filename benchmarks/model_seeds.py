@@ -382,8 +382,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     payload = run(args.seeds, episodes, args.timings, quick=args.quick, family=args.family_models)
     report = Report("model_seeds", args.out)
     figs = {t: _figure(report, t, T, args.seeds) for t, T in payload["timings"].items()}
-    report.write_json(payload)
-    md = report.write_markdown(markdown(payload, figs))
+    md = report.write(payload, markdown(payload, figs))
     print(f"Report: {md}")
     return 0
 

@@ -647,8 +647,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             else (str(args.models_dir) if args.models_dir else "paper data"),
         },
     }
-    report.write_json(payload)
-    md = report.write_markdown(markdown(payload, figs))
+    md = report.write(payload, markdown(payload, figs))
     parts = [("", timings)] + ([("novel ", novel["timings"])] if novel else [])
     for label, part in parts:
         for timing, T in part.items():

@@ -375,8 +375,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     _print_summary(payload)
     report = Report("speed", args.out)
     figs = figures(report, payload)
-    report.write_json(payload)
-    md = report.write_markdown(markdown(payload, figs))
+    md = report.write(payload, markdown(payload, figs))
     print(f"Report: {md}")
     return 0
 
