@@ -321,7 +321,13 @@ def main(argv: Sequence[str] | None = None) -> int:
         action="store_true",
         help="4 recordings, P = 10, 5 rows ahead, 1 episode, no references",
     )
-    parser.add_argument("--env-id", choices=TRACKING_IDS, default=LONG_ENV_ID)
+    parser.add_argument(
+        "--env-id",
+        choices=TRACKING_IDS,
+        default=LONG_ENV_ID,
+        help="tracking id; the model must have been trained on a movement family (the long "
+        "id's default is; for the other, give --model)",
+    )
     parser.add_argument("--model", default=None, help="forward model (default: the id's)")
     parser.add_argument("--every", type=int_type(1), default=6, help="one recording in N")
     parser.add_argument(
