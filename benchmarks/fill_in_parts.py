@@ -356,7 +356,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         parser.error(str(err))
     report = Report("fill_in_parts", args.out)
     fig = _figure(report, payload)
-    md = report.write(payload, markdown(payload, fig))
+    report.write_json(payload)
+    md = report.write_markdown(markdown(payload, fig))
     print(f"Report: {md}")
     return 0
 

@@ -133,7 +133,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     payload = run(args.seeds, changes, args.finalists, args.out)
     records = payload.pop("_records")
     report = Report("finalists", args.out)
-    md = report.write(payload, markdown(payload, records))
+    report.write_json(payload)
+    md = report.write_markdown(markdown(payload, records))
     print(f"Report: {md}")
     return 0
 

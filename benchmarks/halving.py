@@ -83,7 +83,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     torch.set_num_threads(1)
     payload = run(args.seeds)
     report = Report("halving", args.out)
-    md = report.write(payload, markdown(payload))
+    report.write_json(payload)
+    md = report.write_markdown(markdown(payload))
     print(f"Report: {md}")
     return 0
 

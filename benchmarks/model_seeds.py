@@ -382,7 +382,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     payload = run(args.seeds, episodes, args.timings, quick=args.quick, family=args.family_models)
     report = Report("model_seeds", args.out)
     figs = {t: _figure(report, t, T, args.seeds) for t, T in payload["timings"].items()}
-    md = report.write(payload, markdown(payload, figs))
+    report.write_json(payload)
+    md = report.write_markdown(markdown(payload, figs))
     print(f"Report: {md}")
     return 0
 

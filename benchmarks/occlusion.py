@@ -647,7 +647,8 @@ def main(argv: Sequence[str] | None = None) -> int:
             else (str(args.models_dir) if args.models_dir else "paper data"),
         },
     }
-    md = report.write(payload, markdown(payload, figs))
+    report.write_json(payload)
+    md = report.write_markdown(markdown(payload, figs))
     parts = [("", timings)] + ([("novel ", novel["timings"])] if novel else [])
     for label, part in parts:
         for timing, T in part.items():

@@ -127,7 +127,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     payload = run(args.epochs, args.gamma_max, args.variants)
     report = Report("paper_optimizer", args.out)
     figs = figures(report, payload)
-    md = report.write(payload, markdown(payload, figs))
+    report.write_json(payload)
+    md = report.write_markdown(markdown(payload, figs))
     for name, r in payload["runs"].items():
         print(
             f"{name}: {r['epochs']} epochs, diverged {r['diverged']}, lowest {r['lowest_cost']:.3f}"

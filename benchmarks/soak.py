@@ -278,7 +278,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     payload = run(args.phases, scale, quick=args.quick)
     report = Report("soak", args.out)
     figs = figures(report, payload)
-    md = report.write(payload, markdown(payload, figs))
+    report.write_json(payload)
+    md = report.write_markdown(markdown(payload, figs))
     print(f"errors: {payload['errors']}; goals: {payload['goals']}")
     print(f"Report: {md}")
     return 0

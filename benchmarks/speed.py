@@ -375,7 +375,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     _print_summary(payload)
     report = Report("speed", args.out)
     figs = figures(report, payload)
-    md = report.write(payload, markdown(payload, figs))
+    report.write_json(payload)
+    md = report.write_markdown(markdown(payload, figs))
     print(f"Report: {md}")
     return 0
 

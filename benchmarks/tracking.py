@@ -1015,7 +1015,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     found = payload.pop("_sources")
     for key in ("_examples", "_frames", "_curves"):
         payload.pop(key)
-    md = report.write(payload, markdown(payload, figs))
+    report.write_json(payload)
+    md = report.write_markdown(markdown(payload, figs))
     for env_id, part in payload["ids"].items():
         for name, r in part["policies"].items():
             print(

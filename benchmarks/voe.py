@@ -655,7 +655,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     fig = figure(report, payload)
     figs = dissociation_figures(report, payload)
     payload.pop("_example")
-    path = report.write(payload, markdown(payload, fig, figs))
+    report.write_json(payload)
+    path = report.write_markdown(markdown(payload, fig, figs))
     print("auc: " + ", ".join(f"{k} {v:.3f}" for k, v in payload["auc"].items()))
     print("kalman_auc: " + ", ".join(f"{k} {v:.3f}" for k, v in payload["kalman_auc"].items()))
     for key in ("family_auc", "family_hold_auc"):

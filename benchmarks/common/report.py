@@ -86,12 +86,6 @@ class Report:
         atomic_write_bytes(path, text.encode())
         return path
 
-    def write(self, payload: dict, text: str) -> Path:
-        """The benchmark's NAME.json (``payload``), then its NAME.md (``text``); returns the
-        markdown's path."""
-        self.write_json(payload)
-        return self.write_markdown(text)
-
 
 def machine_meta() -> dict[str, Any]:
     """Where and with what a benchmark ran."""
