@@ -39,7 +39,7 @@ Writes ``fill_in_parts.json``, ``fill_in_parts.md`` and ``fill_in_parts_parts.pn
 from __future__ import annotations
 
 import argparse
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -47,10 +47,9 @@ import numpy as np
 import torch
 
 from benchmarks.common.episodes import metrics, run_episode
-from benchmarks.common.fill_in import rmse
+from benchmarks.common.fill_in import rmse, squared_px
 from benchmarks.common.floors import floors
 from benchmarks.common.report import Report, machine_meta, md_table, plt
-from benchmarks.common.streams import PX
 from hpcommon.encoding import decode
 from hpcommon.options import command_parser, int_type
 from hprnnpb import generate, load
@@ -90,7 +89,7 @@ def _recognisers(checkpoint: Any) -> dict[str, OnlineRecognizer]:
     table = len(checkpoint.fit_result.pb)
     return {
         "recogniser": OnlineRecognizer.from_checkpoint(checkpoint),
-        "whole table": OnlineRecognizer.from_checkpoint(checkpoint, max_table=max(table, 1)),
+        "whole table": OnlineRecognizer.from_checkpoint(checkpoint, max_table=table),
         "no mixture": OnlineRecognizer.from_checkpoint(checkpoint, mixture=None),
     }
 
@@ -106,11 +105,7 @@ def _squared_px(estimate: np.ndarray, truth: np.ndarray) -> list[float]:
     """Each row's squared error in px, on the layer that shows the ball (as the occlusion
     benchmark scores)."""
     layers = decode(truth)[1]
-    out = []
-    for est, row, layer in zip(estimate, truth, layers, strict=True):
-        sl = slice(2 * layer, 2 * layer + 2)
-        out.append(float((((est[sl] - row[sl]) * PX) ** 2).sum()))
-    return out
+    return [squared_px(e, t, k) for e, t, k in zip(estimate, truth, layers, strict=True)]
 
 
 def offline_part(
@@ -122,7 +117,7 @@ def offline_part(
     :raises ValueError: when no recording is long enough for the largest P plus ``ahead``.
     """
     checkpoint = load(model_path)
-    meta = read_metadata(model_path)
+    meta = checkpoint.metadata
     data = record_training_data(meta)
     table = checkpoint.fit_result.pb
     if len(table) != len(data.sequences):
@@ -141,9 +136,9 @@ def offline_part(
     errors: dict[str, dict[int, list[float]]] = {m: {p: [] for p in seen} for m in OFFLINE_METHODS}
     for i in picked:
         x = np.asarray(data.sequences[i], dtype=np.float64)
+        own = PB(table.rho_d[i : i + 1], table.rho_v[i : i + 1])
         for p in seen:
             truth = x[p : p + ahead]
-            own = PB(table.rho_d[i : i + 1], table.rho_v[i : i + 1])
             filled = {
                 "own PB": generate(checkpoint.model, own, x[:p], ahead),
                 "hold last": np.repeat(x[p - 1 : p], ahead, axis=0),
@@ -163,27 +158,33 @@ def offline_part(
     }
 
 
-def training_members(model_path: str | Path) -> list[str]:
-    """The movement family's members the forward model at ``model_path`` was trained on.
+def training_members(model_path: str | Path, metadata: Mapping[str, Any]) -> list[str]:
+    """The movement family's members the forward model at ``model_path`` (whose checkpoint
+    metadata is ``metadata``) was trained on.
 
     :raises ValueError: for a model trained on none (the env part has no training set then).
     """
-    members = [p for p in read_metadata(model_path)["env"]["primitives"] if member_kind(p)]
+    members = [p for p in metadata["env"]["primitives"] if member_kind(p)]
     if not members:
         raise ValueError(f"{model_path} was trained on no movement family's member")
     return members
 
 
 def env_part(
-    env_id: str, model_path: str | Path, *, episodes: int = 40, references: bool = True
+    env_id: str,
+    model_path: str | Path,
+    members: Sequence[str],
+    *,
+    episodes: int = 40,
+    references: bool = True,
 ) -> dict[str, Any]:
     """Part 2 (see the module's docstring): ``{"first_seed", "episodes", "training_members",
     "sets": {"held_out" | "training": {method: metrics}}}``, each with the means of
     :func:`benchmarks.common.episodes.metrics` over the episodes.
 
-    :raises ValueError: for a model trained on no family member.
+    :param members: the family members the model was trained on (:func:`training_members`),
+        the env's movements in the ``"training"`` set.
     """
-    members = training_members(model_path)
     policy = load_tracking_policy("p_forward", env_id)
     sets: dict[str, dict[str, Any]] = {}
     for name, kwargs in (("held_out", {}), ("training", {"primitives": tuple(members)})):
@@ -223,14 +224,15 @@ def run(
 ) -> dict[str, Any]:
     """Both parts for ``model`` (default: ``env_id``'s default forward model)."""
     path = Path(model) if model is not None else find_forward_model(env_settings(env_id))
-    training_members(path)  # refused before the offline part's minute, not after
+    meta = read_metadata(path)
+    members = training_members(path, meta)  # refused before the offline part's minute
     return {
         "meta": machine_meta(),
         "env_id": env_id,
         "model": path.name,
-        "command": read_metadata(path).get("command"),
+        "command": meta.get("command"),
         "offline": offline_part(path, every=every, seen=seen, ahead=ahead),
-        "env": env_part(env_id, path, episodes=episodes, references=references),
+        "env": env_part(env_id, path, members, episodes=episodes, references=references),
     }
 
 

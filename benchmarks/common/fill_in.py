@@ -29,6 +29,7 @@ __all__ = [
     "fill_in_text",
     "rmse",
     "score",
+    "squared_px",
 ]
 
 #: Loops per evaluation episode (80 s either way).
@@ -101,6 +102,13 @@ def _window_of(stream: Stream, start: int, dt: float) -> str | None:
     return None
 
 
+def squared_px(estimate: np.ndarray, truth: np.ndarray, layer: int) -> float:
+    """The squared error (px at 160x120) of an estimated row against the true one, on colour
+    layer ``layer``, the one that shows the ball (the other layers are not scored)."""
+    sl = slice(2 * layer, 2 * layer + 2)
+    return float((((estimate[sl] - truth[sl]) * PX) ** 2).sum())
+
+
 def score(tracker: Tracker, stream: Stream, dt: float, scores: Scores) -> np.ndarray:
     """Run ``tracker`` over ``stream`` and add its squared errors; returns its estimates."""
     tracker.reset()
@@ -113,12 +121,11 @@ def score(tracker: Tracker, stream: Stream, dt: float, scores: Scores) -> np.nda
     ):
         step = tracker.step(obs)
         estimates.append(step.estimate)
-        sl = slice(2 * layers[t], 2 * layers[t] + 2)
         if hidden:
             if since == 0:
                 gap_window = _window_of(stream, t, dt)
             since += 1
-            err = float((((step.estimate[sl] - truth[sl]) * PX) ** 2).sum())
+            err = squared_px(step.estimate, truth, layers[t])
             scores.hidden.append(err)
             scores.by_step.setdefault(since, []).append(err)
             if gap_window is not None:
@@ -126,7 +133,7 @@ def score(tracker: Tracker, stream: Stream, dt: float, scores: Scores) -> np.nda
         else:
             since = 0
             if prev_next is not None:
-                scores.visible.append(float((((prev_next[sl] - truth[sl]) * PX) ** 2).sum()))
+                scores.visible.append(squared_px(prev_next, truth, layers[t]))
         prev_next = step.next
     return np.array(estimates)
 
