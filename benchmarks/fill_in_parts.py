@@ -46,7 +46,7 @@ from typing import Any
 import numpy as np
 import torch
 
-from benchmarks.common.episodes import metrics, run_episode
+from benchmarks.common.episodes import DEV_FIRST_SEED, metrics, run_episode
 from benchmarks.common.fill_in import rmse, squared_px
 from benchmarks.common.floors import floors
 from benchmarks.common.report import Report, machine_meta, md_table, plt
@@ -71,8 +71,6 @@ __all__ = [
     "training_members",
 ]
 
-#: The first development seed of the env part (the tracking ids' development range).
-DEV_FIRST_SEED = 20_100
 #: The offline part's fill-ins, in the report's order (see the module's docstring).
 OFFLINE_METHODS: tuple[str, ...] = (
     "own PB",

@@ -33,7 +33,6 @@ Writes ``model_seeds.json``, ``model_seeds.md`` and ``model_seeds_<timing>.png``
 from __future__ import annotations
 
 import argparse
-import shutil
 import tempfile
 from collections.abc import Sequence
 from pathlib import Path
@@ -52,26 +51,22 @@ from benchmarks.common.fill_in import (
     score,
 )
 from benchmarks.common.grids import parse_seeds
-from benchmarks.common.models import model_paths
+from benchmarks.common.models import Recipe, model_paths
 from benchmarks.common.movements import NOVEL_EPISODE_SEEDS, held_out_movements
 from benchmarks.common.report import Report, machine_meta, md_table, plt
 from benchmarks.common.streams import Stream, record_stream
 from benchmarks.common.trackers import learned_trackers
 from hpcommon.options import argument_type, command_parser, int_type
 from hpcommon.progress import progress_bar
-from hprnnpb import FitConfig, load, read_metadata
+from hprnnpb import load, read_metadata
 from hprnnpb.baselines.files import load_predictor
-from hprnnpb.inference.posterior import recognition_of
 from nao_observe_env.envs.env import NaoObserveEnv
-from nao_observe_env.training.pretrain import FamilySpec, data_path, pretrain, set_recognition
+from nao_observe_env.training.pretrain import data_path
 
 __all__ = ["METHODS", "main", "markdown", "run", "run_timing", "superiority"]
 
 #: The networks scored for every seed, in report order.
 METHODS: tuple[str, ...] = ("hprnnpb", "elman", "gru", "elman_hold", "gru_hold")
-#: ``--quick``: the recipe's epochs cut to this, one recording per class (analytic vision)
-#: and one episode seed.
-QUICK_EPOCHS = 20
 
 
 def _scores(paths: dict[str, Path], streams: list[Stream], dt: float) -> dict[str, Scores]:
@@ -137,20 +132,14 @@ def run_timing(
     paths = model_paths(timing, family=family)
     shipped = paths["hprnnpb"]
     meta = read_metadata(shipped)
-    spec = (meta.get("data") or {}).get("family")
-    family_spec = FamilySpec(**spec) if spec else None
+    recipe = Recipe.of(meta)
     movements: list[str] | None = None  # None: the env's own, the paper's movements
     if family:
-        if family_spec is None:
+        if recipe.family is None:
             raise ValueError(f"{shipped} records no movement family")
-        movements = held_out_movements(family_spec.name)
-    config = FitConfig.from_dict(meta["fit"])
-    network = {k: v for k, v in meta["network"].items() if k != "n_features"}
-    recognition = recognition_of(meta)
-    data, env_kwargs = dict(meta["data"]), dict(meta["env_kwargs"])
+        movements = held_out_movements(recipe.family.name)
     if quick:  # fewer recordings, and the exact projection instead of the rendered camera
-        config = config.replace(epochs=QUICK_EPOCHS)
-        data["per_class"], env_kwargs["vision"] = 1, "analytic"
+        recipe = recipe.quick()
         if movements is not None:
             movements = movements[:2]
     streams, dt = _streams(timing, n_episodes, movements)
@@ -159,34 +148,15 @@ def run_timing(
     recordings: Path | None = None
     trained_on: dict[str, Any] = {}
     for seed in progress_bar(list(seeds), desc=f"seeds[{timing}]"):
-        folder = work / timing / f"seed{seed}"
-        folder.mkdir(parents=True)
-        out = folder / f"forward_{timing}.pt"
-        if recordings is not None:  # the same recordings: pretrain reads them back
-            for suffix in (".npz", ".json"):
-                shutil.copy(recordings.with_suffix(suffix), data_path(out).with_suffix(suffix))
-        result = pretrain(
-            meta["env_id"],
-            env_kwargs,
-            out=out,
-            per_class=data["per_class"],
-            loops=data["loops"],
-            data_seed=data["seed"],
-            config=config.replace(seed=seed),
-            network=network,
-            family=family_spec,
-            baselines=True,
-            checkpoint_every=config.epochs,  # keeps the recordings for the next seed
-            progress=False,
-            command=f"benchmarks.model_seeds: {meta.get('command')} --seed {seed}",
+        out = work / timing / f"seed{seed}" / f"forward_{timing}.pt"
+        result = recipe.train(
+            out, seed, recordings=recordings, baselines=True, command="benchmarks.model_seeds"
         )
         if recordings is None:  # the first seed's: the same recordings for every seed
             trained_on = read_metadata(out)["data"]
         recordings = data_path(out)
         assert result.fit_result is not None
         seconds.append(result.fit_result.seconds)
-        if recognition:
-            set_recognition(out, **recognition, command="benchmarks.model_seeds")
         files = {"hprnnpb": out, **result.baselines}  # what pretrain wrote
         for key, value in _rmse(_scores(files, streams, dt)).items():
             for metric in per_seed:
@@ -209,10 +179,10 @@ def run_timing(
         "forward_model": shipped.name,
         "movements": movements,
         "occlusion_episode_seeds": [FIRST_SEED, FIRST_SEED + min(own, n_episodes) - 1],
-        "command": meta.get("command"),
-        "network": network,
-        "recognition": recognition,
-        "epochs": config.epochs,
+        "command": recipe.command,
+        "network": recipe.network,
+        "recognition": recipe.recognition,
+        "epochs": recipe.config.epochs,
         "data": trained_on,
         "episodes": len(streams),
         "per_seed": per_seed,

@@ -12,9 +12,9 @@ from typing import Any
 import numpy as np
 import pytest
 
-from benchmarks import demo, fill_in_parts, model_seeds, occlusion, soak, tracking, voe
+from benchmarks import demo, ensemble, fill_in_parts, model_seeds, occlusion, soak, tracking, voe
 from benchmarks.common.fill_in import fill_in_text
-from benchmarks.common.models import model_paths
+from benchmarks.common.models import QUICK_EPOCHS, model_paths
 from benchmarks.common.movements import held_out_movements
 from benchmarks.common.recordings import family_tracker, pretraining_data, recording_period
 from benchmarks.common.report import Report
@@ -151,6 +151,54 @@ def test_fill_in_parts_refuses_bad_input(tmp_path: Path, capsys: pytest.CaptureF
             fill_in_parts.main([*args, "--out", str(tmp_path)])
         assert message in capsys.readouterr().err
     assert not (tmp_path / "fill_in_parts.json").exists()  # nothing written
+
+
+def test_ensemble_quick(tmp_path: Path) -> None:
+    """The long id's model alone, a member trained again from another seed alone, and the
+    two as an ensemble, in the env; the step's cost for both sizes."""
+    assert ensemble.main(["--quick", "--out", str(tmp_path)]) == 0
+    payload = json.loads((tmp_path / "ensemble.json").read_text())
+    assert payload["env_id"] == "NaoObserveTrackingLong-v0" and payload["quick"]
+    assert payload["model"] == "forward_family_tracking.pt" and payload["model_seed"] == 2
+    assert payload["seeds"] == [1] and payload["episodes"] == 1
+    assert [m["size"] for m in payload["ensemble"]] == [2] and len(payload["single"]) == 2
+    for m in payload["single"] + payload["ensemble"]:
+        assert set(ensemble.SHOWN) <= set(m) and np.isfinite(m["hidden_deg"])
+    alone = {m["hidden_deg"] for m in payload["single"]}
+    assert payload["ensemble"][0]["hidden_deg"] not in alone  # the mean is neither member
+    assert set(payload["step_ms"]) == {"1", "2"} and min(payload["step_ms"].values()) > 0
+    text = (tmp_path / "ensemble.md").read_text()
+    assert "| ensemble of the first 2 |" in text and (tmp_path / "ensemble_sizes.png").exists()
+
+
+def test_ensemble_members_keep_the_shipped_recipe(tmp_path: Path) -> None:
+    """A member is the shipped model's recipe with only the fit seed changed (quick: fewer
+    epochs, members and recordings), and it keeps the shipped model's recognition."""
+    shipped = MODELS_DIR / "forward_family_tracking.pt"
+    files, seconds = ensemble.train_members(shipped, [5], tmp_path, quick=True)
+    want, got = read_metadata(shipped), read_metadata(files[0])
+    assert got["fit"]["seed"] == 5 and got["fit"]["epochs"] == QUICK_EPOCHS
+    assert {k: v for k, v in got["fit"].items() if k not in ("seed", "epochs")} == {
+        k: v for k, v in want["fit"].items() if k not in ("seed", "epochs")
+    }
+    assert got["network"] == want["network"] and got["env_id"] == want["env_id"]
+    assert got["data"]["family"]["movements"] == ensemble.QUICK_MOVEMENTS
+    assert recognition_of(got) == recognition_of(want) == {"mixture": 10.0}
+    assert got["command"].startswith("benchmarks.ensemble: nao-observe pretrain") and seconds[0] > 0
+    assert got["command"].endswith("--seed 5")
+
+
+def test_ensemble_refuses_bad_seeds(tmp_path: Path, capsys: pytest.CaptureFixture) -> None:
+    for args, message in (
+        (["--seeds", "2"], "seed 2 is the one forward_family_tracking.pt was trained from"),
+        (["--seeds", "1", "1"], "seeds must differ, got [1, 1]"),
+        (["--seeds", "-1"], "--seeds: must be an int >= 0"),
+        (["--episodes", "0"], "--episodes: must be an int >= 1"),
+    ):
+        with pytest.raises(SystemExit):
+            ensemble.main([*args, "--out", str(tmp_path)])
+        assert message in capsys.readouterr().err
+    assert not (tmp_path / "ensemble.json").exists()  # nothing written
 
 
 def test_model_seeds_quick(tmp_path: Path) -> None:

@@ -40,7 +40,7 @@ import json
 import math
 import os
 import zipfile
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -221,7 +221,7 @@ def make_tracking_env(
     env_id: str = ENV_ID,
     *,
     frame_stack: int | None = None,
-    forward_model: str | os.PathLike | None = None,
+    forward_model: str | os.PathLike | Sequence[str | os.PathLike] | None = None,
     recognition: Mapping[str, Any] | None = None,
     **env_kwargs: Any,
 ) -> gym.Env:
@@ -237,7 +237,8 @@ def make_tracking_env(
         the others.
     :param forward_model: the forward model's checkpoint for a ``*_forward`` policy
         (default: the one the shipped policy was trained with, :func:`forward_model_for`,
-        else the wrapper's default).
+        else the wrapper's default), or a list of them: an ensemble (the wrapper's
+        ``model=[...]``).
     :param recognition: the recogniser keywords for a ``*_forward`` policy (default: those the
         shipped policy was trained with, :func:`forward_recognition_for`; ``{}``: the
         checkpoint's own, :func:`hprnnpb.inference.posterior.recognition_of`).

@@ -10,6 +10,7 @@ features and in ``info["forward_model"]``.
 from __future__ import annotations
 
 import os
+from collections.abc import Sequence
 from typing import Any, SupportsFloat
 
 import cv2
@@ -19,6 +20,7 @@ from gymnasium import spaces
 
 from hpcommon.checks import ArgumentTypeError
 from hprnnpb import HPRNNPB, paper
+from hprnnpb.inference.ensemble import EnsembleRecognizer
 from hprnnpb.inference.online import OnlineRecognizer, Prediction, checkpoint_defaults
 from nao_observe_env.envs.env import NaoObserveEnv
 from nao_observe_env.geometry.gaze import ReferenceFrame
@@ -84,7 +86,11 @@ class ForwardModelObservation(
     :param model: an :class:`hprnnpb.HPRNNPB`, a checkpoint path, or ``None`` for the shipped
         checkpoint that fits the env's settings (checked: timing, dt, speed, colours,
         layout, primitives; a model pretrained on a movement family, ``nao-observe pretrain
-        --family``, serves any primitive).
+        --family``, serves any primitive). A list of them is an ensemble
+        (:class:`~hprnnpb.inference.ensemble.EnsembleRecognizer`): each is checked and
+        recognised on its own, with its own checkpoint's recognition, and the estimate and the
+        predictions are their means; the PB in the observation and ``info`` is the first
+        one's, and every member must have the same PB sizes.
     :param allow_new_primitives: serve an env whose primitives the model was not trained on
         (the other settings are still checked); the recogniser then finds the PB values
         that explain the new movement best. ``NaoObserveTrackingLong-v0`` needs it with a
@@ -120,7 +126,7 @@ class ForwardModelObservation(
     def __init__(
         self,
         env: gym.Env,
-        model: HPRNNPB | str | os.PathLike | None = None,
+        model: HPRNNPB | str | os.PathLike | Sequence[HPRNNPB | str | os.PathLike] | None = None,
         *,
         horizon: int = 5,
         window: int = 20,
@@ -155,24 +161,43 @@ class ForwardModelObservation(
             )
         self._base = base
         settings = base.settings
-        self.model, fit_result, self.model_metadata = load_forward_model(
-            model, settings, allow_new_primitives=bool(allow_new_primitives)
-        )
-        # the bank: a grid over PB space plus the PB learned for every training sequence;
-        # the checkpoint sets the rest: a model trained in event time steps at the moves'
-        # starts (hprnnpb.inference.timing), and the recognition chosen for the model
-        for key, value in checkpoint_defaults(self.model_metadata).items():
-            recognizer_kwargs.setdefault(key, value)
-        recognizer_kwargs["lesion"] = lesion
-        self.recognizer = OnlineRecognizer.with_table(
-            self.model,
-            fit_result.pb if fit_result is not None else None,
-            window=window,
-            updates_per_step=updates_per_step,
-            lr=lr,
-            horizon=horizon,
-            method=method,
-            **recognizer_kwargs,
+        members = list(model) if isinstance(model, (list, tuple)) else [model]
+        if not members:
+            raise ValueError(
+                "model is an empty list: give a network or checkpoint, or a list of them "
+                "for an ensemble"
+            )
+        new = bool(allow_new_primitives)
+        loaded = [load_forward_model(m, settings, allow_new_primitives=new) for m in members]
+        self.model, _, self.model_metadata = loaded[0]
+        sizes = [(net.config.n_pb_dorsal, net.config.n_pb_ventral) for net, _, _ in loaded]
+        for i, size in enumerate(sizes[1:], start=1):
+            if size != sizes[0]:
+                raise ValueError(
+                    f"ensemble member {i} has PB sizes (dorsal, ventral) {size}, member 0 "
+                    f"{sizes[0]}: the observation holds one PB, so every member must have the "
+                    "same PB sizes"
+                )
+        #: every network that serves the env (one, or an ensemble's members)
+        self.models: tuple[HPRNNPB, ...] = tuple(net for net, _, _ in loaded)
+        # each member's bank: a grid over PB space plus the PB learned for every training
+        # sequence; its checkpoint sets the rest: a model trained in event time steps at the
+        # moves' starts (hprnnpb.inference.timing), and the recognition chosen for the model
+        recognizers = [
+            OnlineRecognizer.with_table(
+                net,
+                fit_result.pb if fit_result is not None else None,
+                window=window,
+                updates_per_step=updates_per_step,
+                lr=lr,
+                horizon=horizon,
+                method=method,
+                **{**checkpoint_defaults(metadata), **recognizer_kwargs, "lesion": lesion},
+            )
+            for net, fit_result, metadata in loaded
+        ]
+        self.recognizer: OnlineRecognizer | EnsembleRecognizer = (
+            recognizers[0] if len(recognizers) == 1 else EnsembleRecognizer(recognizers)
         )
         self.horizon = int(horizon)
         self._k = len(settings.colours)
