@@ -67,6 +67,7 @@ nav:
       - Violation of expectation, family model: results/family/voe.md
       - Predictive tracking: results/tracking.md
       - "The long id's fill-in, part by part": results/fill_in_parts.md
+      - "The long id's fill-in, an ensemble of forward models": results/ensemble.md
       - Predictive tracking at 400k env steps: results/tracking_400k/tracking.md
       - "Predictive tracking at 800k env steps (the short id)": results/tracking_800k/tracking.md
       - "Predictive tracking at 400k, development checkpoints": results/tracking_400k/best/tracking.md

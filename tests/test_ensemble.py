@@ -161,3 +161,39 @@ def test_an_ensemble_member_that_does_not_fit_the_env_is_named() -> None:
     paper = MODELS_DIR / "forward_paper.pt"  # made for the paper timing, not the smooth one
     with pytest.raises(ValueError, match=r"forward_paper\.pt does not fit this env"):
         ForwardModelObservation(_occluded(), model=[MODELS_DIR / "forward_smooth.pt", paper])
+
+
+def test_the_shipped_ensemble_is_the_shipped_recipe_from_other_seeds() -> None:
+    """Each member of forward_family_tracking.pt's ensemble was made by its command with only
+    --seed (and --out) changed, and without --baselines (the Elman and GRU files it also
+    wrote): the same data, network, fit settings and recognition, and other weights."""
+    from hprnnpb import read_metadata
+    from nao_observe_env.wrappers.pretrained import model_weights, shipped_ensemble
+
+    main, *members = shipped_ensemble()
+    want = read_metadata(main)
+
+    def command(meta: dict) -> list[str]:  # without --seed S, --out PATH and --baselines
+        words = [w for w in meta["command"].split() if w != "--baselines"]
+        drop = {i + d for i, w in enumerate(words) if w in ("--seed", "--out") for d in (0, 1)}
+        return [w for i, w in enumerate(words) if i not in drop]
+
+    digests = {model_weights(main)}
+    for path in members:
+        got = read_metadata(path)
+        seed = int(path.stem.rpartition("_seed")[2])
+        assert got["fit"] == {**want["fit"], "seed": seed} and seed != want["fit"]["seed"]
+        assert command(got) == command(want) and f"--seed {seed}" in got["command"]
+        for key in ("network", "data", "env", "env_id", "env_kwargs", "recognition"):
+            assert got[key] == want[key], key
+        digests.add(model_weights(path))
+    assert len(digests) == 1 + len(members) >= 3
+
+
+def test_shipped_ensemble_names_what_is_missing() -> None:
+    from nao_observe_env.wrappers.pretrained import shipped_ensemble
+
+    with pytest.raises(ValueError, match=r"'nope\.pt' is not a shipped forward model"):
+        shipped_ensemble("nope.pt")
+    with pytest.raises(ValueError, match=r"forward_paper\.pt has no shipped ensemble"):
+        shipped_ensemble("forward_paper.pt")

@@ -22,6 +22,12 @@ paper-data model that fits the other settings comes first (it is first in
 phase better than the family model, ``docs/results/design_notes.md``. The learned
 baselines trained with each: ``gru_<timing>.pt`` / ``elman_<timing>.pt`` (paper data) and
 ``gru_family_<timing>.pt`` / ``elman_family_<timing>.pt``.
+
+An ensemble (the wrapper's ``model=[...]``, :class:`hprnnpb.inference.ensemble.
+EnsembleRecognizer`) is never a default. For ``forward_family_tracking.pt`` the same recipe
+is shipped trained from two more seeds in ``models/ensemble/`` (:data:`ENSEMBLE_DIR`):
+:func:`shipped_ensemble` gives the three files, and ``docs/results/ensemble.md`` what they
+buy on the long tracking id and what they cost.
 """
 
 from __future__ import annotations
@@ -38,6 +44,7 @@ from hprnnpb.io.checkpoint import weights_digest
 from nao_observe_env.envs.settings import EnvSettings
 
 __all__ = [
+    "ENSEMBLE_DIR",
     "MODELS_DIR",
     "baseline_path",
     "compatibility_errors",
@@ -45,11 +52,15 @@ __all__ = [
     "load_forward_model",
     "model_weights",
     "recognition_defaults",
+    "shipped_ensemble",
     "shipped_models",
 ]
 
 #: Folder of the shipped checkpoints.
 MODELS_DIR = Path(__file__).resolve().parents[1] / "models"
+#: Folder of the shipped ensemble members: ``<stem>_seed<S>.pt``, the recipe of
+#: ``MODELS_DIR / "<stem>.pt"`` trained from seed S (never a default, :func:`shipped_ensemble`).
+ENSEMBLE_DIR = MODELS_DIR / "ensemble"
 
 
 def shipped_models() -> list[Path]:
@@ -59,6 +70,33 @@ def shipped_models() -> list[Path]:
     cannot (movements they were not trained on); by name within each."""
     paths = [p for p in MODELS_DIR.glob("forward_*.pt") if not p.name.endswith(".resume.pt")]
     return sorted(paths, key=lambda p: (p.name.startswith("forward_family_"), p.name))
+
+
+def shipped_ensemble(name: str = "forward_family_tracking.pt") -> list[Path]:
+    """A shipped forward model and the members of its shipped ensemble (:data:`ENSEMBLE_DIR`),
+    the model first, then by seed: what ``ForwardModelObservation(env, model=...)`` takes as
+    an ensemble.
+
+    >>> [p.name for p in shipped_ensemble()]  # doctest: +NORMALIZE_WHITESPACE
+    ['forward_family_tracking.pt', 'forward_family_tracking_seed1.pt',
+     'forward_family_tracking_seed3.pt']
+
+    :raises ValueError: for a model that is not shipped, or has no shipped ensemble.
+    """
+    model = MODELS_DIR / name
+    if not model.is_file():
+        found = ", ".join(p.name for p in shipped_models())
+        raise ValueError(f"{name!r} is not a shipped forward model (shipped: {found})")
+    members = sorted(
+        ENSEMBLE_DIR.glob(f"{model.stem}_seed*.pt"),
+        key=lambda p: int(p.stem.rpartition("_seed")[2]),
+    )
+    if not members:
+        raise ValueError(
+            f"{name} has no shipped ensemble (members in {ENSEMBLE_DIR.name}/: "
+            f"{', '.join(sorted(p.name for p in ENSEMBLE_DIR.glob('*.pt'))) or 'none'})"
+        )
+    return [model, *members]
 
 
 def _close(a: Any, b: Any) -> bool:
