@@ -136,12 +136,10 @@ def run(
     with tempfile.TemporaryDirectory(prefix="ensemble-") as work:
         trained, seconds = train_members(shipped, seeds, Path(work), quick=quick)
         models = [shipped, *trained]
-        names = [f"{shipped.name} (shipped, seed {meta['fit']['seed']})"] + [
-            f"seed {s}" for s in seeds
-        ]
+        own = [meta["fit"]["seed"], *seeds]
         single = [
-            {"model": name, **tracked(env_id, [path], episodes)}
-            for name, path in zip(progress_bar(names, desc="alone"), models, strict=True)
+            {"model": path.name, "seed": seed, **tracked(env_id, [path], episodes)}
+            for seed, path in zip(progress_bar(own, desc="alone"), models, strict=True)
         ]
         sizes = list(range(2, len(models) + 1))
         together = [
@@ -179,12 +177,14 @@ def _figure(report: Report, payload: dict[str, Any]) -> str:
         label="ensemble of the first k",
     )
     a.axhline(float(np.mean(single)), color="grey", ls=":", label="mean alone")
+    a.set_xticks(sizes)
     a.set_xlabel("networks (k)")
     a.set_ylabel("hidden error (deg)")
     a.set_title(f"{payload['env_id']}, {payload['episodes']} dev episodes", fontsize=9)
     a.legend(fontsize=8)
     ks = sorted(payload["step_ms"], key=int)
     b.plot([int(k) for k in ks], [payload["step_ms"][k] for k in ks], "o-")
+    b.set_xticks([int(k) for k in ks])
     b.set_xlabel("networks (k)")
     b.set_ylabel("recogniser step, median ms")
     b.set_ylim(bottom=0)
@@ -195,7 +195,10 @@ def markdown(payload: dict[str, Any], fig: str) -> str:
     """The report's text."""
     first, n = payload["first_seed"], payload["episodes"]
     single = payload["single"]
-    rows = [[f"`{m['model']}`"] + [f"{m[k]:.2f}" for k in SHOWN] for m in single]
+    names = [f"`{single[0]['model']}` (shipped, seed {single[0]['seed']})"] + [
+        f"its recipe, seed {m['seed']}" for m in single[1:]
+    ]
+    rows = [[name] + [f"{m[k]:.2f}" for k in SHOWN] for name, m in zip(names, single, strict=True)]
     rows.append(
         ["mean of the models alone"] + [f"{np.mean([m[k] for m in single]):.2f}" for k in SHOWN]
     )
