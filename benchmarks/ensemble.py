@@ -264,11 +264,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         payload = run(args.env_id, args.seeds, episodes=args.episodes, quick=args.quick)
     except ValueError as err:  # seeds the members cannot be trained from
         parser.error(str(err))
-    report = Report("ensemble", args.out)
-    fig = _figure(report, payload)
-    report.write_json(payload)
-    md = report.write_markdown(markdown(payload, fig))
-    print(f"Report: {md}")
+    Report("ensemble", args.out).publish(payload, _figure, markdown)
     return 0
 
 

@@ -354,11 +354,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         )
     except ValueError as err:  # a model or settings the parts cannot run with
         parser.error(str(err))
-    report = Report("fill_in_parts", args.out)
-    fig = _figure(report, payload)
-    report.write_json(payload)
-    md = report.write_markdown(markdown(payload, fig))
-    print(f"Report: {md}")
+    Report("fill_in_parts", args.out).publish(payload, _figure, markdown)
     return 0
 
 

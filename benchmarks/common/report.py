@@ -6,7 +6,7 @@ import json
 import os
 import platform
 import time
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from pathlib import Path
 from typing import Any
 
@@ -85,6 +85,21 @@ class Report:
         path = self.out / f"{self.name}.md"
         atomic_write_bytes(path, text.encode())
         return path
+
+    def publish(
+        self,
+        payload: dict,
+        figure: Callable[[Report, dict], str],
+        markdown: Callable[[dict, str], str],
+    ) -> Path:
+        """A one-figure benchmark's outputs, in the order that keeps the results: the JSON
+        first, then ``figure(self, payload)`` (the figure's file name), then
+        ``markdown(payload, figure_name)``; prints and returns the markdown's path. A figure
+        or a page that fails leaves the JSON written."""
+        self.write_json(payload)
+        md = self.write_markdown(markdown(payload, figure(self, payload)))
+        print(f"Report: {md}")
+        return md
 
 
 def machine_meta() -> dict[str, Any]:
