@@ -276,9 +276,9 @@ def test_a_forward_policy_runs_with_the_recognition_it_was_trained_with(tmp_path
     meta = {**checkpoint.metadata, "recognition": {"mixture": 6.0}}
     path = tmp_path / "forward_tracking.pt"
     save(path, checkpoint.model, checkpoint.fit_result, metadata=meta)
-    record = _forward_record(path)
+    record = _forward_record([path])
     assert record["forward_model_recognition"] == {**defaults, "mixture": 6.0}
-    assert _forward_record(tracking.MODELS_DIR / "forward_tracking.pt")[
+    assert _forward_record([tracking.MODELS_DIR / "forward_tracking.pt"])[
         "forward_model_recognition"
     ] == recognition_of(checkpoint.metadata, complete=True)
 
@@ -321,6 +321,58 @@ def test_a_resumed_forward_run_keeps_the_forward_model_it_started_with(
     (out / tt.FORWARD_RECORD).write_text(json.dumps({**start, "forward_model_weights": "0" * 64}))
     with pytest.raises(ValueError, match="trained with other weights"):
         train_tracker(TrainConfig(**base, timesteps=384, resume=True), command="test")
+
+
+def test_a_forward_run_with_an_ensemble_records_and_checks_every_member(
+    tmp_path: Path,
+) -> None:
+    """``forward_ensemble``: the run trains through the default's shipped ensemble, records
+    each member's file and weights, and its envs, resumed or rebuilt from the record, run
+    that ensemble; a member that changed is refused, naming the option to retrain with."""
+    import nao_observe_env.training.train_tracker as tt
+    from hprnnpb.inference.ensemble import EnsembleRecognizer
+    from nao_observe_env.policies.tracking import LONG_ENV_ID, forward_model_for
+    from nao_observe_env.wrappers.pretrained import model_weights, shipped_ensemble
+
+    out = tmp_path / "ens"
+    base = _short_run(
+        out,
+        forward_model=True,
+        forward_ensemble=True,
+        env_id=LONG_ENV_ID,
+        eval_freq=10**6,
+        checkpoint_freq=128,
+    )
+    train_tracker(TrainConfig(**base, timesteps=128), command="test")
+    record = json.loads((out / "run.json").read_text())
+    files = shipped_ensemble()
+    assert record["forward_model_file"] == files[0].name
+    assert record["forward_model_ensemble"] == [
+        {"file": f"ensemble/{p.name}", "weights": model_weights(p)} for p in files[1:]
+    ]
+    assert forward_model_for("ppo_forward", LONG_ENV_ID, record) == files
+    env = make_tracking_env("ppo_forward", LONG_ENV_ID, forward_model=files, recognition={})
+    recognizer = env.get_wrapper_attr("recognizer")
+    assert isinstance(recognizer, EnsembleRecognizer) and len(recognizer.members) == 3
+    env.close()
+    train_tracker(TrainConfig(**base, timesteps=256, resume=True), command="test")
+    assert (
+        json.loads((out / "run.json").read_text())["forward_model_ensemble"]
+        == (record["forward_model_ensemble"])
+    )
+    member = {**record["forward_model_ensemble"][1], "weights": "0" * 64}
+    changed = {**record, "forward_model_ensemble": [record["forward_model_ensemble"][0], member]}
+    with pytest.raises(ValueError, match=r"other weights .* --forward-ensemble --env-id"):
+        forward_model_for("ppo_forward", LONG_ENV_ID, changed)
+    gone = {**record, "forward_model_ensemble": [{"file": "ensemble/gone.pt", "weights": "x"}]}
+    with pytest.raises(ValueError, match=r"ensemble/gone\.pt, which is not in"):
+        forward_model_for("ppo_forward", LONG_ENV_ID, gone)
+    with pytest.raises(ValueError, match="forward_ensemble is for the"):
+        TrainConfig(algo="ppo", forward_model=False, forward_ensemble=True)
+    short = _short_run(tmp_path / "short", forward_model=True, forward_ensemble=True)
+    with pytest.raises(ValueError, match=r"forward_tracking\.pt has no shipped ensemble"):
+        train_tracker(TrainConfig(**short, timesteps=128), command="test")
+    assert not (tmp_path / "short" / tt.FORWARD_RECORD).exists()  # refused before it started
 
 
 def test_a_recurrent_policy_keeps_its_state_through_an_episode(tmp_path: Path) -> None:

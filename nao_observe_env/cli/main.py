@@ -193,6 +193,13 @@ def _parser() -> argparse.ArgumentParser:
         "without --frame-stack; without otherwise)",
     )
     tt.add_argument(
+        "--forward-ensemble",
+        action="store_true",
+        help="with the forward model: the default's shipped ensemble (several networks, their "
+        "predictions averaged; nao_observe_env.wrappers.pretrained.shipped_ensemble), "
+        "recorded in the policy's record",
+    )
+    tt.add_argument(
         "--frame-stack",
         type=int_type(2),
         default=None,
@@ -350,6 +357,7 @@ def _train_tracker(args: argparse.Namespace, argv: Sequence[str] | None) -> None
     config = TrainConfig(
         algo=args.algo,
         forward_model=forward,
+        forward_ensemble=args.forward_ensemble,
         env_id=args.env_id,
         frame_stack=args.frame_stack,
         timesteps=args.timesteps,

@@ -158,16 +158,19 @@ def frame_stack_of(name: str, env_id: str = ENV_ID) -> int | None:
 
 def forward_model_for(
     name: str, env_id: str = ENV_ID, record: Mapping[str, Any] | None = None
-) -> Path | None:
+) -> Path | list[Path] | None:
     """The forward model the shipped policy ``name`` was trained with: the file its record
     names (``forward_model_file``, in the package's models folder), checked against the
     weights digest it records (``forward_model_weights``, :func:`hprnnpb.io.checkpoint.
-    weights_digest`). ``None`` for a policy without a forward model, or one whose record names
-    none (the wrapper's default then serves it).
+    weights_digest`). A policy trained with an ensemble (``nao-observe train-tracker
+    --forward-ensemble``) also records its other members (``forward_model_ensemble``: each
+    one's ``file``, relative to the models folder, and ``weights``): then the list of all of
+    them, that file first, each checked the same way. ``None`` for a policy without a forward
+    model, or one whose record names none (the wrapper's default then serves it).
 
     :param record: a training run's record (its ``run.json``) to read instead of the shipped
         policy's, for a policy file that is not the shipped one.
-    :raises ValueError: when the named file is missing or holds other weights.
+    :raises ValueError: when a named file is missing or holds other weights.
     """
     if not uses_forward_model(name):
         return None
@@ -176,19 +179,31 @@ def forward_model_for(
     file = record.get("forward_model_file")
     if not file:
         return None
+    retrain = f"nao-observe train-tracker {' '.join(train_flags(name, env_id))}"
+    if record.get("forward_model_ensemble"):
+        retrain += " --forward-ensemble"
+    first = _recorded_model(what, file, record.get("forward_model_weights"), retrain, env_id)
+    members = record.get("forward_model_ensemble") or []
+    if not members:
+        return first
+    return [first] + [
+        _recorded_model(what, m.get("file"), m.get("weights"), retrain, env_id) for m in members
+    ]
+
+
+def _recorded_model(what: str, file: Any, want: Any, retrain: str, env_id: str) -> Path:
+    """A forward model a policy's record names, checked (see :func:`forward_model_for`)."""
     from nao_observe_env.wrappers.pretrained import model_weights
 
     path = MODELS_DIR / str(file)
-    if not path.is_file():
+    if not file or not path.is_file():
         raise ValueError(
             f"{what} was trained with the forward model {file}, which is not in {MODELS_DIR}"
         )
-    want = record.get("forward_model_weights")
     if want and model_weights(path) != want:
         raise ValueError(
             f"{what} was trained with other weights than {path.name} holds now (digest "
-            f"{want[:12]}...): retrain it with `nao-observe train-tracker "
-            f"{' '.join(train_flags(name, env_id))} --env-id {env_id} --ship`"
+            f"{str(want)[:12]}...): retrain it with `{retrain} --env-id {env_id} --ship`"
         )
     return path
 

@@ -94,6 +94,9 @@ class TrainConfig:
 
     algo: str = "ppo"
     forward_model: bool = True
+    #: with the forward model: the default's shipped ensemble instead of the default alone
+    #: (:func:`~nao_observe_env.wrappers.pretrained.shipped_ensemble`)
+    forward_ensemble: bool = False
     env_id: str = ENV_ID
     #: K observations for ``ppo_stack`` (``None``: no stacking; the YAML's K is
     #: ``frame_stack`` of ``ppo_stack.yml``, which ``--frame-stack`` overrides).
@@ -113,7 +116,9 @@ class TrainConfig:
         check_choice("env_id", self.env_id, TRACKING_IDS)
         if self.frame_stack is not None:
             check_int("frame_stack", self.frame_stack, 2)
-        policy_name(self.algo, self.forward_model, self.frame_stack)  # a known variant
+        name = policy_name(self.algo, self.forward_model, self.frame_stack)  # a known variant
+        if self.forward_ensemble and not uses_forward_model(name):
+            raise ValueError(f"forward_ensemble is for the *_forward policies, not {name!r}")
         for name in ("timesteps", "n_envs"):
             if getattr(self, name) is not None:
                 check_int(name, getattr(self, name), 1)
@@ -132,7 +137,7 @@ def _env_factory(
     env_id: str,
     frame_stack: int | None,
     env_kwargs: dict[str, Any],
-    forward_model: Path | None = None,
+    forward_model: Path | list[Path] | None = None,
     recognition: dict[str, Any] | None = None,
 ):
     def make() -> Any:
@@ -147,17 +152,26 @@ def _env_factory(
     return make
 
 
-def _forward_record(path: Path) -> dict[str, Any]:
+def _forward_record(paths: list[Path]) -> dict[str, Any]:
+    """What a run records of its forward model (one file, or an ensemble's, the first one
+    first): see :func:`~nao_observe_env.policies.tracking.forward_model_for`."""
     from hprnnpb.inference.posterior import recognition_of
     from hprnnpb.io.checkpoint import load, weights_digest
+    from nao_observe_env.wrappers.pretrained import MODELS_DIR, model_weights
 
-    checkpoint = load(path)
-    return {
-        "forward_model_file": path.name,
+    checkpoint = load(paths[0])
+    record: dict[str, Any] = {
+        "forward_model_file": paths[0].name,
         "forward_model_weights": weights_digest(checkpoint.model),
         # the recogniser settings the wrapper takes from the checkpoint, all of them
         "forward_model_recognition": recognition_of(checkpoint.metadata, complete=True),
     }
+    if len(paths) > 1:
+        record["forward_model_ensemble"] = [
+            {"file": path.relative_to(MODELS_DIR).as_posix(), "weights": model_weights(path)}
+            for path in paths[1:]
+        ]
+    return record
 
 
 def _forward_model_file(env_id: str, env_kwargs: dict[str, Any]) -> Path:
@@ -176,29 +190,37 @@ FORWARD_RECORD = "forward_model.json"
 
 
 def _run_forward_model(
-    name: str, env_id: str, env_kwargs: dict[str, Any], out: Path, resume: bool
-) -> tuple[Path | None, dict[str, Any]]:
+    name: str, env_id: str, env_kwargs: dict[str, Any], out: Path, resume: bool, ensemble: bool
+) -> tuple[Path | list[Path] | None, dict[str, Any]]:
     """The forward model a run trains with and its record (``None, {}`` for a policy
-    without one). A fresh run takes the wrapper's default and writes its file, weights
-    digest and recognition settings to ``out/forward_model.json``; a resumed run reads them
-    back, so it continues with what it started with however the defaults changed meanwhile
-    (checked: the file must still hold the same weights). A run started before the file
-    existed gets today's default.
+    without one). A fresh run takes the wrapper's default (with ``ensemble``, its shipped
+    ensemble, :func:`~nao_observe_env.wrappers.pretrained.shipped_ensemble`) and writes the
+    file, weights digest and recognition settings to ``out/forward_model.json``; a resumed run
+    reads them back, so it continues with what it started with however the defaults changed
+    meanwhile (checked: each file must still hold the same weights). A run started before the
+    file existed gets today's default.
 
-    :raises ValueError: when the recorded file is missing or holds other weights.
+    :raises ValueError: when a recorded file is missing or holds other weights, or the
+        default has no shipped ensemble.
     """
     if not uses_forward_model(name):
         return None, {}
     path = out / FORWARD_RECORD
     if resume and path.is_file():
         record = _read_json(path)
-        found = forward_model_for(name, env_id, record)  # the same file, the same weights
+        found = forward_model_for(name, env_id, record)  # the same files, the same weights
         if found is not None:
             return found, record
     model = _forward_model_file(env_id, env_kwargs)
-    record = _forward_record(model)
+    if ensemble:
+        from nao_observe_env.wrappers.pretrained import shipped_ensemble
+
+        files = shipped_ensemble(model.name)
+    else:
+        files = [model]
+    record = _forward_record(files)
     atomic_write_bytes(path, json.dumps(record, indent=2).encode())
-    return model, record
+    return (files if ensemble else model), record
 
 
 def _quiet_logger(verbose: int) -> Any:
@@ -255,7 +277,9 @@ def train_tracker(config: TrainConfig, command: str | None = None) -> Path:
 
     # -- set-up ------------------------------------------------------------------------
     vec_cls = SubprocVecEnv if n_envs > 1 else DummyVecEnv
-    forward_file, forward = _run_forward_model(name, config.env_id, env_kwargs, out, config.resume)
+    forward_file, forward = _run_forward_model(
+        name, config.env_id, env_kwargs, out, config.resume, config.forward_ensemble
+    )
     recognition = forward.get("forward_model_recognition")
     if recognition is not None:  # a setting added after the record was written: what it saw
         from nao_observe_env.wrappers.pretrained import recognition_defaults
