@@ -116,9 +116,9 @@ class TrainConfig:
         check_choice("env_id", self.env_id, TRACKING_IDS)
         if self.frame_stack is not None:
             check_int("frame_stack", self.frame_stack, 2)
-        name = policy_name(self.algo, self.forward_model, self.frame_stack)  # a known variant
-        if self.forward_ensemble and not uses_forward_model(name):
-            raise ValueError(f"forward_ensemble is for the *_forward policies, not {name!r}")
+        policy = policy_name(self.algo, self.forward_model, self.frame_stack)  # a known variant
+        if self.forward_ensemble and not uses_forward_model(policy):
+            raise ValueError(f"forward_ensemble is for the *_forward policies, not {policy!r}")
         for name in ("timesteps", "n_envs"):
             if getattr(self, name) is not None:
                 check_int(name, getattr(self, name), 1)
