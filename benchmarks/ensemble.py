@@ -42,7 +42,7 @@ from benchmarks.common.report import Report, machine_meta, md_table, plt
 from hpcommon.options import command_parser, int_type
 from hpcommon.progress import progress_bar
 from hprnnpb import load, read_metadata
-from hprnnpb.inference.ensemble import EnsembleRecognizer
+from hprnnpb.inference.ensemble import recognizer_of
 from hprnnpb.inference.online import OnlineRecognizer
 from nao_observe_env.policies.tracking import LONG_ENV_ID, TRACKING_IDS, make_tracking_env
 from nao_observe_env.policies.tracking import load_policy as load_tracking_policy
@@ -98,8 +98,7 @@ def tracked(env_id: str, models: Sequence[Path], episodes: int) -> dict[str, flo
     """``p_forward``'s metrics (:func:`benchmarks.common.episodes.metrics`) on ``episodes``
     development episodes of ``env_id``, with one model or an ensemble of several."""
     policy = load_tracking_policy("p_forward", env_id)
-    model = models[0] if len(models) == 1 else list(models)
-    env = make_tracking_env("p_forward", env_id, forward_model=model, recognition={})
+    env = make_tracking_env("p_forward", env_id, forward_model=list(models), recognition={})
     try:
         return metrics([run_episode(policy, env, DEV_FIRST_SEED + i) for i in range(episodes)])
     finally:
@@ -112,8 +111,7 @@ def step_ms(models: Sequence[Path], recordings: Path) -> float:
     for a third of every :data:`_HIDDEN_EVERY` rows."""
     with np.load(recordings, allow_pickle=False) as data:
         rows = np.asarray(data["sequences"][:_STREAM_ROWS], dtype=np.float64)
-    members = [OnlineRecognizer.from_checkpoint(load(path)) for path in models]
-    rec = members[0] if len(members) == 1 else EnsembleRecognizer(members)
+    rec = recognizer_of([OnlineRecognizer.from_checkpoint(load(path)) for path in models])
     times = []
     for t, row in enumerate(rows):
         seen = t % _HIDDEN_EVERY < 2 * _HIDDEN_EVERY // 3

@@ -10,7 +10,7 @@ import torch
 
 import nao_observe_env  # noqa: F401  (registers the ids)
 from hprnnpb import HPRNNPB, HPConfig
-from hprnnpb.inference.ensemble import EnsembleRecognizer
+from hprnnpb.inference.ensemble import EnsembleRecognizer, recognizer_of
 from hprnnpb.inference.online import OnlineRecognizer
 from hprnnpb.inference.surprise import split_surprise, surprise
 from nao_observe_env.wrappers.forward_model import ForwardModelObservation
@@ -70,6 +70,15 @@ def test_one_member_is_that_recogniser(trained) -> None:
         np.testing.assert_array_equal(p.estimate, a.estimate)
         np.testing.assert_array_equal(p.next, a.next)
         assert p.surprise == pytest.approx(a.surprise)
+
+
+def test_recognizer_of_one_network_is_that_recogniser(trained) -> None:
+    one, two = _members(trained)
+    assert recognizer_of([one]) is one
+    both = recognizer_of([one, two])
+    assert isinstance(both, EnsembleRecognizer) and both.members == (one, two)
+    with pytest.raises(ValueError, match="at least one member"):
+        recognizer_of([])
 
 
 def test_reset_starts_every_member_again(trained) -> None:

@@ -27,7 +27,7 @@ from hprnnpb.inference.surprise import split_surprise
 from hprnnpb.inference.surprise import surprise as whole_surprise
 from hprnnpb.nn.config import HPConfig
 
-__all__ = ["EnsembleRecognizer"]
+__all__ = ["EnsembleRecognizer", "recognizer_of"]
 
 
 class EnsembleRecognizer:
@@ -83,8 +83,7 @@ class EnsembleRecognizer:
                     f"{first.horizon}: give every member the same horizon"
                 )
         self.members: tuple[OnlineRecognizer, ...] = tuple(members)
-        self._next: np.ndarray | None = None
-        self._seen = False
+        self._next: np.ndarray | None = None  # the mean next, once a row has been seen
 
     @property
     def config(self) -> HPConfig:
@@ -101,7 +100,6 @@ class EnsembleRecognizer:
         for member in self.members:
             member.reset()
         self._next = None
-        self._seen = False
 
     def step(self, observation: np.ndarray | None) -> Prediction:
         """Consume one time step (as :meth:`OnlineRecognizer.step`) in every member.
@@ -115,12 +113,12 @@ class EnsembleRecognizer:
         hidden = first.hidden
         next_ = np.mean([p.next for p in found], axis=0)
         surprise = what = where = 0.0
-        if not hidden and self._seen and self._next is not None:
+        if not hidden and self._next is not None:
             x = np.asarray(observation, dtype=np.float64).reshape(-1)
             surprise = whole_surprise(x, self._next)
             what, where = split_surprise(x, self._next)
-        self._seen = self._seen or not hidden
-        self._next = next_
+        if not hidden or self._next is not None:  # nothing seen yet: nothing predicted
+            self._next = next_
         return Prediction(
             estimate=np.mean([p.estimate for p in found], axis=0),
             next=next_.copy(),
@@ -137,3 +135,10 @@ class EnsembleRecognizer:
 
     def __repr__(self) -> str:
         return f"EnsembleRecognizer({len(self.members)} members: {self.members[0]!r}, ...)"
+
+
+def recognizer_of(members: Sequence[OnlineRecognizer]) -> OnlineRecognizer | EnsembleRecognizer:
+    """The recogniser of one network or several: a single member as it is (no ensemble's
+    bookkeeping), more as an :class:`EnsembleRecognizer` (which checks them)."""
+    members = list(members)
+    return members[0] if len(members) == 1 else EnsembleRecognizer(members)

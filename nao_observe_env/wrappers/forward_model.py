@@ -20,7 +20,7 @@ from gymnasium import spaces
 
 from hpcommon.checks import ArgumentTypeError
 from hprnnpb import HPRNNPB, paper
-from hprnnpb.inference.ensemble import EnsembleRecognizer
+from hprnnpb.inference.ensemble import EnsembleRecognizer, recognizer_of
 from hprnnpb.inference.online import OnlineRecognizer, Prediction, checkpoint_defaults
 from nao_observe_env.envs.env import NaoObserveEnv
 from nao_observe_env.geometry.gaze import ReferenceFrame
@@ -196,9 +196,7 @@ class ForwardModelObservation(
             )
             for net, fit_result, metadata in loaded
         ]
-        self.recognizer: OnlineRecognizer | EnsembleRecognizer = (
-            recognizers[0] if len(recognizers) == 1 else EnsembleRecognizer(recognizers)
-        )
+        self.recognizer: OnlineRecognizer | EnsembleRecognizer = recognizer_of(recognizers)
         self.horizon = int(horizon)
         self._k = len(settings.colours)
         self._n_pb = self.model.config.n_pb_dorsal + self.model.config.n_pb_ventral
