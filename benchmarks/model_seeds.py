@@ -2,7 +2,8 @@
 trained from.
 
     python -m benchmarks.model_seeds [--quick] [--seeds 1-5] [--episodes N]
-                                     [--timings paper smooth] [--family-models] [--out reports/]
+                                     [--timings paper smooth] [--family-models]
+                                     [--ensembles [K ...]] [--out reports/]
 
 ``benchmarks.occlusion`` compares one file of each network: the HP-RNNPB the wrapper loads by
 default and the Elman and GRU files trained on its data. Each is one draw from its training
@@ -22,6 +23,14 @@ network is then scored as ``benchmarks.occlusion`` scores it, on its test episod
   benchmark's held-out movements, which no network was trained on (its novel part:
   ``benchmarks.common.movements.held_out_movements``; ``--episodes`` default 4, of which
   the novel part scores the first 2).
+
+``--ensembles K ...`` (default: every seed) scores as well, for each K, the ensemble of the
+first K seeds' networks of every method, side by side on the same stream with their
+predictions averaged: the HP-RNNPBs through one
+:class:`~hprnnpb.inference.ensemble.EnsembleRecognizer`, as the env wrapper runs several
+forward models, and each baseline as the mean of its networks
+(:class:`~benchmarks.common.trackers.MeanTracker`). Both get the same members' count, so an
+ensemble of ours meets an ensemble of theirs.
 
 Nothing is chosen here. The report gives each seed's hidden and one-step visible RMSE, their
 mean and standard deviation, and how often an HP-RNNPB seed beats a GRU seed (every pair, the
@@ -55,7 +64,7 @@ from benchmarks.common.models import Recipe, model_paths
 from benchmarks.common.movements import NOVEL_EPISODE_SEEDS, held_out_movements
 from benchmarks.common.report import Report, machine_meta, md_table, plt
 from benchmarks.common.streams import Stream, record_stream
-from benchmarks.common.trackers import learned_trackers
+from benchmarks.common.trackers import ensemble_trackers, learned_trackers
 from hpcommon.options import argument_type, command_parser, int_type
 from hpcommon.progress import progress_bar
 from hprnnpb import load, read_metadata
@@ -69,12 +78,20 @@ __all__ = ["METHODS", "main", "markdown", "run", "run_timing", "superiority"]
 METHODS: tuple[str, ...] = ("hprnnpb", "elman", "gru", "elman_hold", "gru_hold")
 
 
-def _scores(paths: dict[str, Path], streams: list[Stream], dt: float) -> dict[str, Scores]:
-    """The squared errors of every learned method (:func:`learned_trackers`) of the files
-    ``paths`` over every stream."""
-    models = {"hprnnpb": load(paths["hprnnpb"])}
-    models |= {kind: load_predictor(paths[kind]) for kind in ("elman", "gru")}
-    trackers = learned_trackers(models)
+def _scores(
+    members: Sequence[dict[str, Path]], streams: list[Stream], dt: float
+) -> dict[str, Scores]:
+    """The squared errors of every learned method over every stream: of one set of files
+    (:func:`learned_trackers`, as :mod:`benchmarks.occlusion` runs them), or the ensemble of
+    several (:func:`ensemble_trackers`: each method the mean of its networks)."""
+
+    def models(paths: dict[str, Path]) -> dict[str, Any]:
+        return {"hprnnpb": load(paths["hprnnpb"])} | {
+            kind: load_predictor(paths[kind]) for kind in ("elman", "gru")
+        }
+
+    loaded = [models(paths) for paths in members]
+    trackers = learned_trackers(loaded[0]) if len(loaded) == 1 else ensemble_trackers(loaded)
     found = {name: Scores.empty() for name in trackers}
     for stream in streams:
         for name, tracker in trackers.items():
@@ -125,10 +142,13 @@ def run_timing(
     *,
     quick: bool = False,
     family: bool = False,
+    ensembles: Sequence[int] = (),
 ) -> dict[str, Any]:
     """Train every network from each seed with the shipped recipe of ``timing`` and score it:
     the paper-data models' recipe on the paper's movements, or with ``family`` the family
-    models' recipe on the held-out movements."""
+    models' recipe on the held-out movements. Each size k of ``ensembles`` scores too the
+    ensemble of the first k seeds' networks of every method (:func:`ensemble_trackers`)."""
+    _check_ensembles(ensembles, seeds)
     paths = model_paths(timing, family=family)
     shipped = paths["hprnnpb"]
     meta = read_metadata(shipped)
@@ -147,6 +167,7 @@ def run_timing(
     seconds: list[float] = []
     recordings: Path | None = None
     trained_on: dict[str, Any] = {}
+    trained: list[dict[str, Path]] = []
     for seed in progress_bar(list(seeds), desc=f"seeds[{timing}]"):
         out = work / timing / f"seed{seed}" / f"forward_{timing}.pt"
         result = recipe.train(
@@ -157,15 +178,21 @@ def run_timing(
         recordings = data_path(out)
         assert result.fit_result is not None
         seconds.append(result.fit_result.seconds)
-        files = {"hprnnpb": out, **result.baselines}  # what pretrain wrote
-        for key, value in _rmse(_scores(files, streams, dt)).items():
+        trained.append({"hprnnpb": out, **result.baselines})  # what pretrain wrote
+        for key, value in _rmse(_scores(trained[-1:], streams, dt)).items():
             for metric in per_seed:
                 per_seed[metric].setdefault(key, []).append(value[metric])
+    ensembled: dict[str, dict[str, Any]] = {}
+    for k in progress_bar(list(ensembles), desc=f"ensembles[{timing}]"):
+        found = _rmse(_scores(trained[:k], streams, dt))
+        ensembled[str(k)] = {"seeds": list(seeds[:k])} | {
+            metric: {m: v[metric] for m, v in found.items()} for metric in per_seed
+        }
     # the shipped files, once: on the episodes benchmarks.occlusion scores (the first
     # EPISODE_SEEDS seeds, or NOVEL_EPISODE_SEEDS in its novel part), then on the rest
     own = NOVEL_EPISODE_SEEDS if movements is not None else EPISODE_SEEDS
     split = len(streams) // n_episodes * min(own, n_episodes)
-    first, rest = _scores(paths, streams[:split], dt), _scores(paths, streams[split:], dt)
+    first, rest = _scores([paths], streams[:split], dt), _scores([paths], streams[split:], dt)
     every = {
         m: Scores(first[m].hidden + rest[m].hidden, first[m].visible + rest[m].visible, {}, {})
         for m in first
@@ -197,7 +224,18 @@ def run_timing(
         "p_hprnnpb_beats_gru": superiority(hidden["hprnnpb"], better("gru")),
         "p_hprnnpb_beats_elman": superiority(hidden["hprnnpb"], better("elman")),
         "hprnnpb_over_gru": float(np.mean(hidden["hprnnpb"]) / np.mean(better("gru"))),
+        "ensembles": ensembled,
+        "hprnnpb_ensemble_over_gru": {
+            k: E["hidden_px"]["hprnnpb"] / min(E["hidden_px"]["gru"], E["hidden_px"]["gru_hold"])
+            for k, E in ensembled.items()
+        },
     }
+
+
+def _check_ensembles(ensembles: Sequence[int], seeds: Sequence[int]) -> None:
+    bad = [k for k in ensembles if not 1 <= k <= len(seeds)]
+    if bad:
+        raise ValueError(f"ensemble sizes must be 1 to the {len(seeds)} training seeds, got {bad}")
 
 
 def run(
@@ -207,11 +245,15 @@ def run(
     *,
     quick: bool = False,
     family: bool = False,
+    ensembles: Sequence[int] = (),
 ) -> dict[str, Any]:
     """The payload of model_seeds.json: :func:`run_timing` for each timing."""
+    _check_ensembles(ensembles, seeds)
     with tempfile.TemporaryDirectory(prefix="model_seeds_") as work:
         found = {
-            t: run_timing(t, seeds, n_episodes, Path(work), quick=quick, family=family)
+            t: run_timing(
+                t, seeds, n_episodes, Path(work), quick=quick, family=family, ensembles=ensembles
+            )
             for t in timings
         }
     return {
@@ -219,6 +261,7 @@ def run(
         "quick": quick,
         "family_models": family,
         "seeds": list(seeds),
+        "ensembles": list(ensembles),
         "episode_seeds": [FIRST_SEED, FIRST_SEED + n_episodes - 1],
         "timings": found,
     }
@@ -242,11 +285,56 @@ def _figure(report: Report, timing: str, T: dict[str, Any], seeds: Sequence[int]
             zorder=4,
             label="the shipped file" if i == 0 else None,
         )
+        if T.get("ensembles"):
+            k, E = list(T["ensembles"].items())[-1]
+            ax.scatter(
+                [i + 0.3],
+                [E["hidden_px"][method]],
+                marker="D",
+                s=40,
+                color="C2",
+                zorder=4,
+                label=f"the ensemble of {k} seeds" if i == 0 else None,
+            )
     ax.set_xticks(range(len(METHODS)), METHODS)
     ax.set_ylabel("hidden RMSE (px)")
     ax.set_title(f"{timing} timing: {len(seeds)} training seeds, {T['episodes']} episodes")
     ax.legend(fontsize=8)
     return report.figure(fig, timing)
+
+
+def _ensemble_text(T: dict[str, Any]) -> list[str]:
+    """The ensembles' table of one timing, and how the HP-RNNPB's compares with the GRU's."""
+    ensembles = T.get("ensembles") or {}
+    if not ensembles:
+        return []
+    sizes = list(ensembles)
+    rows = []
+    for m in METHODS:
+        alone = T["per_seed"]["hidden_px"][m]
+        cells = []
+        for k in sizes:
+            h = ensembles[k]["hidden_px"][m]
+            mean_alone = float(np.mean(alone[: int(k)]))
+            cells.append(
+                f"{h:.2f} ({ensembles[k]['visible_px'][m]:.2f}; {h / mean_alone - 1:+.0%})"
+            )
+        rows.append([m, *cells])
+    largest = sizes[-1]
+    ratio = T["hprnnpb_ensemble_over_gru"][largest]
+    return [
+        "",
+        "Ensembles: each method's networks of the first k seeds, run side by side on the same "
+        "stream and their predictions averaged (the HP-RNNPB's through `EnsembleRecognizer`, "
+        "as `ForwardModelObservation(model=[...])` runs them; each baseline's as the mean of "
+        "its networks). Hidden px (one-step visible px; the change against the mean of the "
+        "same seeds alone):",
+        "",
+        md_table(["method", *[f"{k} seeds" for k in sizes]], rows),
+        "",
+        f"The HP-RNNPB ensemble of {largest} is {ratio:.2f}x the better GRU ensemble of "
+        f"{largest} (`gru` or `gru_hold`).",
+    ]
 
 
 def markdown(payload: dict[str, Any], figs: dict[str, str]) -> str:
@@ -301,6 +389,7 @@ def markdown(payload: dict[str, Any], figs: dict[str, str]) -> str:
                     f"{T['shipped_occlusion_episodes'][m]['hidden_px']:.2f}",
                 ]
             )
+        ensemble_lines = _ensemble_text(T)
         secs = T["hprnnpb_train_seconds"]
         recognition = ", ".join(f"{k} {v:g}" for k, v in (T["recognition"] or {}).items())
         lines += [
@@ -318,6 +407,7 @@ def markdown(payload: dict[str, Any], figs: dict[str, str]) -> str:
             f"seed in {T['p_hprnnpb_beats_elman']:.0%}. The HP-RNNPB's mean is "
             f"{T['hprnnpb_over_gru']:.2f}x the GRU's"
             + (" (the held-out goal asks for at most 0.8x)." if family else "."),
+            *ensemble_lines,
             "",
             f"![{timing}]({figs[timing]})",
         ]
@@ -345,11 +435,34 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument(
         "--timings", nargs="+", choices=("paper", "smooth"), default=["paper", "smooth"]
     )
+    parser.add_argument(
+        "--ensembles",
+        type=int_type(1),
+        nargs="*",
+        default=None,
+        metavar="K",
+        help="also score the ensemble of the first K seeds' networks of every method, for each "
+        "K given (default: every seed, where there are several; none: no ensembles)",
+    )
     parser.add_argument("--out", default="reports", help="output folder")
     args: argparse.Namespace = parser.parse_args(argv)
     episodes = args.episodes or (1 if args.quick else 4 if args.family_models else 10)
+    ensembles = args.ensembles
+    if ensembles is None:
+        ensembles = [len(args.seeds)] if len(args.seeds) > 1 else []
+    try:
+        _check_ensembles(ensembles, args.seeds)
+    except ValueError as err:
+        parser.error(f"--ensembles: {err}")
     torch.set_num_threads(1)
-    payload = run(args.seeds, episodes, args.timings, quick=args.quick, family=args.family_models)
+    payload = run(
+        args.seeds,
+        episodes,
+        args.timings,
+        quick=args.quick,
+        family=args.family_models,
+        ensembles=ensembles,
+    )
     report = Report("model_seeds", args.out)
     figs = {t: _figure(report, t, T, args.seeds) for t, T in payload["timings"].items()}
     report.write_json(payload)

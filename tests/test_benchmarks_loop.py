@@ -25,7 +25,10 @@ from benchmarks.common.trackers import (
     FamilyGaussianTracker,
     HoldLast,
     KalmanTracker,
+    MeanTracker,
     TemplateTracker,
+    ensemble_trackers,
+    learned_trackers,
 )
 from benchmarks.sweep import main as sweep
 from hpcommon.encoding import encode
@@ -205,8 +208,8 @@ def test_model_seeds_quick(tmp_path: Path) -> None:
     """Every network retrained from each seed with the shipped recipe and scored: the seed
     reaches each network (the GRU's seeds differ), the summaries follow the seeds' values, and
     the shipped files are scored beside them."""
-    args = ["--quick", "--seeds", "1-2", "--timings", "paper", "--out", str(tmp_path)]
-    assert model_seeds.main(args) == 0
+    args = ["--quick", "--seeds", "1-2", "--timings", "paper", "--ensembles", "1", "2"]
+    assert model_seeds.main([*args, "--out", str(tmp_path)]) == 0
     payload = json.loads((tmp_path / "model_seeds.json").read_text())
     T = payload["timings"]["paper"]
     assert (
@@ -231,12 +234,37 @@ def test_model_seeds_quick(tmp_path: Path) -> None:
     assert T["shipped_occlusion_episodes"] == T["shipped"]
     better = [min(a, b) for a, b in zip(hidden["gru"], hidden["gru_hold"], strict=True)]
     assert T["p_hprnnpb_beats_gru"] == model_seeds.superiority(hidden["hprnnpb"], better)
+    # an ensemble of one seed is that seed's networks; of two, every method's mean
+    ensembles = T["ensembles"]
+    assert payload["ensembles"] == [1, 2] and [E["seeds"] for E in ensembles.values()] == [
+        [1],
+        [1, 2],
+    ]
+    for metric in ("hidden_px", "visible_px"):
+        assert ensembles["1"][metric] == {m: v[0] for m, v in T["per_seed"][metric].items()}
+    two = ensembles["2"]["hidden_px"]
+    assert set(two) == set(model_seeds.METHODS) and two["gru"] not in hidden["gru"]
+    assert T["hprnnpb_ensemble_over_gru"]["2"] == pytest.approx(
+        two["hprnnpb"] / min(two["gru"], two["gru_hold"])
+    )
     text = (tmp_path / "model_seeds.md").read_text()
     assert (
         "quick run" in text
         and "| hprnnpb |" in text
+        and "| method | 1 seeds | 2 seeds |" in text
         and (tmp_path / "model_seeds_paper.png").exists()
     )
+
+
+def test_model_seeds_refuses_bad_ensembles(tmp_path: Path, capsys: pytest.CaptureFixture) -> None:
+    for args, message in (
+        (["--seeds", "1-2", "--ensembles", "3"], "ensemble sizes must be 1 to the 2 training"),
+        (["--ensembles", "0"], "--ensembles: must be an int >= 1"),
+    ):
+        with pytest.raises(SystemExit):
+            model_seeds.main([*args, "--quick", "--out", str(tmp_path)])
+        assert message in capsys.readouterr().err
+    assert not (tmp_path / "model_seeds.json").exists()  # nothing written
 
 
 def test_model_seeds_quick_family_models(tmp_path: Path) -> None:
@@ -457,6 +485,78 @@ def test_template_fills_in_a_recording_it_holds() -> None:
     np.testing.assert_allclose(tracker.step(None).estimate, rec[200 - 70])
     with pytest.raises(ValueError, match="longer than history"):
         TemplateTracker([rec[:5]], history=12, period=70)
+
+
+def test_a_mean_tracker_is_the_mean_of_its_members_run_alone() -> None:
+    """Members on their own fill-in, the means step by step, the surprise against the mean
+    prediction, and the refusals."""
+    rows = [np.array([0.2 + 0.01 * t, 0.5, 0, 0]) for t in range(12)]
+    stream = [*rows[:8], None, None, None, rows[11]]
+
+    def members() -> list[KalmanTracker]:
+        return [KalmanTracker(2, q=1e-4, r=1e-3), KalmanTracker(3, q=1e-5, r=1e-2)]
+
+    alone = []
+    for member in members():
+        member.reset()
+        alone.append([member.step(row) for row in stream])
+    mean = MeanTracker(members(), "kalman_mean")
+    mean.reset()
+    prev_next = None
+    for t, row in enumerate(stream):
+        step = mean.step(row)
+        np.testing.assert_allclose(step.estimate, (alone[0][t].estimate + alone[1][t].estimate) / 2)
+        np.testing.assert_allclose(step.next, (alone[0][t].next + alone[1][t].next) / 2)
+        if row is None or prev_next is None:
+            assert step.surprise == 0.0
+        else:
+            assert step.surprise == pytest.approx(float(((row - prev_next) ** 2).sum()))
+        prev_next = step.next
+    mean.reset()  # a reset starts every member afresh
+    assert mean.step(stream[0]).surprise == 0.0
+    with pytest.raises(ValueError, match="at least one member"):
+        MeanTracker([], "empty")
+
+    class Clocked(HoldLast):  # a tracker that takes the row's time, as the family Gaussian
+        name, timed = "clocked", True
+
+    with pytest.raises(ValueError, match=r"take the row.s time.*clocked"):
+        MeanTracker([HoldLast(), Clocked()], "timed")
+
+
+def test_ensemble_trackers_run_every_method_of_several_files() -> None:
+    """The HP-RNNPBs through one EnsembleRecognizer, each baseline as the mean of its
+    networks; one member is learned_trackers of it, step for step."""
+    from hprnnpb import load
+    from hprnnpb.baselines.files import load_predictor
+    from hprnnpb.inference.ensemble import EnsembleRecognizer
+
+    files = [model_paths("smooth"), model_paths("smooth", family=True)]
+    members = [
+        {"hprnnpb": load(f["hprnnpb"])} | {k: load_predictor(f[k]) for k in ("elman", "gru")}
+        for f in files
+    ]
+    both, one, single = (
+        ensemble_trackers(members),
+        ensemble_trackers(members[:1]),
+        (learned_trackers(members[0])),
+    )
+    assert set(both) == set(single) == set(one)
+    assert isinstance(both["hprnnpb"].recognizer, EnsembleRecognizer)
+    assert all(isinstance(both[m], MeanTracker) for m in both if m != "hprnnpb")
+    t = np.arange(10)
+    rows = list(encode(np.stack([0.5 + 0.1 * np.sin(t / 4), 0.5 + 0 * t], 1), 0, 2))
+    stream = [*rows[:6], None, None, rows[8], rows[9]]
+    for name in single:
+        for tracker in (both[name], one[name], single[name]):
+            tracker.reset()
+        for row in stream:
+            a, b = one[name].step(row), single[name].step(row)
+            np.testing.assert_allclose(a.estimate, b.estimate)
+            np.testing.assert_allclose(a.next, b.next)
+            assert np.all(np.isfinite(both[name].step(row).estimate))
+    with pytest.raises(ValueError, match="at least one member"):
+        ensemble_trackers([])
 
 
 def _sinusoid_paths(n: int, length: int, period: int, seed: int) -> list[np.ndarray]:

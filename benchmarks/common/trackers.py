@@ -46,6 +46,7 @@ from benchmarks.common.family_gaussian import FamilyGaussian
 from hpcommon.encoding import decode
 from hprnnpb.baselines.predictor import RecurrentPredictor
 from hprnnpb.baselines.streaming import StreamingPredictor
+from hprnnpb.inference.ensemble import EnsembleRecognizer, recognizer_of
 from hprnnpb.inference.hold import HoldHypothesis
 from hprnnpb.inference.online import OnlineRecognizer
 from hprnnpb.inference.timing import DwellTiming, dwell_timing_of
@@ -61,11 +62,13 @@ __all__ = [
     "FamilyGaussianTracker",
     "HoldLast",
     "KalmanTracker",
+    "MeanTracker",
     "OnlineHPRNNPB",
     "RNNTracker",
     "Step",
     "TemplateTracker",
     "Tracker",
+    "ensemble_trackers",
     "learned_trackers",
     "tune_event_kalman",
     "tune_kalman",
@@ -133,7 +136,7 @@ class OnlineHPRNNPB(Tracker):
 
     name = "hprnnpb"
 
-    def __init__(self, recognizer: OnlineRecognizer) -> None:
+    def __init__(self, recognizer: OnlineRecognizer | EnsembleRecognizer) -> None:
         self.recognizer = recognizer
 
     def reset(self) -> None:
@@ -295,6 +298,60 @@ def learned_trackers(models: dict[str, Any]) -> dict[str, Tracker]:
         out[f"{kind}_hold"] = RNNTracker(
             *models[kind], f"{kind}_hold", hold=HOLD_TAUS[f"{kind}_hold"]
         )
+    return out
+
+
+class MeanTracker(Tracker):
+    """The mean of several trackers of one method on the same stream: an ensemble of a
+    learned baseline's networks, as :class:`~hprnnpb.inference.ensemble.EnsembleRecognizer`
+    is one of HP-RNNPBs. Each member runs on its own fill-in; the estimate and the next-row
+    prediction are the members' means, and the surprise is the squared error of a seen row
+    against the mean prediction made for it (0 while hidden and at the first seen row).
+
+    :raises ValueError: for no members, or a member that takes the row's time.
+    """
+
+    def __init__(self, members: Sequence[Tracker], name: str) -> None:
+        self.members = list(members)
+        if not self.members:
+            raise ValueError(f"{name}: an ensemble needs at least one member")
+        timed = [m.name for m in self.members if m.timed]
+        if timed:
+            raise ValueError(
+                f"{name}: members that take the row's time cannot be averaged: {timed}"
+            )
+        self.name = name
+
+    def reset(self) -> None:
+        for member in self.members:
+            member.reset()
+        self._next: np.ndarray | None = None
+
+    def step(self, row: np.ndarray | None) -> Step:
+        steps = [member.step(row) for member in self.members]
+        surprise = 0.0
+        if row is not None and self._next is not None:
+            surprise = float(((np.asarray(row) - self._next) ** 2).sum())
+        self._next = np.mean([s.next for s in steps], axis=0)
+        return Step(np.mean([s.estimate for s in steps], axis=0), self._next.copy(), surprise)
+
+
+def ensemble_trackers(members: Sequence[dict[str, Any]]) -> dict[str, Tracker]:
+    """:func:`learned_trackers` of an ensemble: ``hprnnpb`` through one
+    :class:`~hprnnpb.inference.ensemble.EnsembleRecognizer` of every member's checkpoint (as
+    the env wrapper runs several forward models; one member is its own recogniser), each
+    baseline as the :class:`MeanTracker` of its members' networks.
+
+    :param members: one ``models`` dict of :func:`learned_trackers` per member.
+    """
+    if not members:
+        raise ValueError("an ensemble needs at least one member")
+    recognizers = [OnlineRecognizer.from_checkpoint(models["hprnnpb"]) for models in members]
+    each = [learned_trackers(models) for models in members]
+    out: dict[str, Tracker] = {"hprnnpb": OnlineHPRNNPB(recognizer_of(recognizers))}
+    for name in each[0]:
+        if name != "hprnnpb":
+            out[name] = MeanTracker([t[name] for t in each], name)
     return out
 
 
