@@ -64,7 +64,7 @@ from benchmarks.common.models import Recipe, model_paths
 from benchmarks.common.movements import NOVEL_EPISODE_SEEDS, held_out_movements
 from benchmarks.common.report import Report, machine_meta, md_table, plt
 from benchmarks.common.streams import Stream, record_stream
-from benchmarks.common.trackers import ensemble_trackers, learned_trackers
+from benchmarks.common.trackers import ensemble_trackers
 from hpcommon.options import argument_type, command_parser, int_type
 from hpcommon.progress import progress_bar
 from hprnnpb import load, read_metadata
@@ -81,9 +81,9 @@ METHODS: tuple[str, ...] = ("hprnnpb", "elman", "gru", "elman_hold", "gru_hold")
 def _scores(
     members: Sequence[dict[str, Path]], streams: list[Stream], dt: float
 ) -> dict[str, Scores]:
-    """The squared errors of every learned method over every stream: of one set of files
-    (:func:`learned_trackers`, as :mod:`benchmarks.occlusion` runs them), or the ensemble of
-    several (:func:`ensemble_trackers`: each method the mean of its networks)."""
+    """The squared errors of every learned method over every stream: of one set of files, as
+    :mod:`benchmarks.occlusion` runs them, or the ensemble of several (each method the mean
+    of its networks; :func:`ensemble_trackers`, which gives one set's own numbers)."""
 
     def models(paths: dict[str, Path]) -> dict[str, Any]:
         return {"hprnnpb": load(paths["hprnnpb"])} | {
@@ -91,7 +91,7 @@ def _scores(
         }
 
     loaded = [models(paths) for paths in members]
-    trackers = learned_trackers(loaded[0]) if len(loaded) == 1 else ensemble_trackers(loaded)
+    trackers = ensemble_trackers(loaded)
     found = {name: Scores.empty() for name in trackers}
     for stream in streams:
         for name, tracker in trackers.items():
@@ -233,6 +233,7 @@ def run_timing(
 
 
 def _check_ensembles(ensembles: Sequence[int], seeds: Sequence[int]) -> None:
+    """Refuse an ensemble size that is not 1 to the number of training seeds."""
     bad = [k for k in ensembles if not 1 <= k <= len(seeds)]
     if bad:
         raise ValueError(f"ensemble sizes must be 1 to the {len(seeds)} training seeds, got {bad}")
