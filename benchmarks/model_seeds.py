@@ -248,8 +248,8 @@ def run(
     family: bool = False,
     ensembles: Sequence[int] = (),
 ) -> dict[str, Any]:
-    """The payload of model_seeds.json: :func:`run_timing` for each timing."""
-    _check_ensembles(ensembles, seeds)
+    """The payload of model_seeds.json: :func:`run_timing` for each timing (each checks
+    ``ensembles`` before it trains anything)."""
     with tempfile.TemporaryDirectory(prefix="model_seeds_") as work:
         found = {
             t: run_timing(

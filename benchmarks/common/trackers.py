@@ -290,9 +290,13 @@ def learned_trackers(models: dict[str, Any]) -> dict[str, Tracker]:
         metadata)}``, as :func:`hprnnpb.load` and
         :func:`~hprnnpb.baselines.files.load_predictor` read them.
     """
-    out: dict[str, Tracker] = {
-        "hprnnpb": OnlineHPRNNPB(OnlineRecognizer.from_checkpoint(models["hprnnpb"]))
-    }
+    recognizer = OnlineRecognizer.from_checkpoint(models["hprnnpb"])
+    return {"hprnnpb": OnlineHPRNNPB(recognizer)} | _baseline_trackers(models)
+
+
+def _baseline_trackers(models: dict[str, Any]) -> dict[str, Tracker]:
+    """The learned baselines' trackers of :func:`learned_trackers` (all but ``hprnnpb``)."""
+    out: dict[str, Tracker] = {}
     for kind in ("elman", "gru"):
         out[kind] = RNNTracker(*models[kind], kind)
         out[f"{kind}_hold"] = RNNTracker(
@@ -347,11 +351,10 @@ def ensemble_trackers(members: Sequence[dict[str, Any]]) -> dict[str, Tracker]:
     if not members:
         raise ValueError("an ensemble needs at least one member")
     recognizers = [OnlineRecognizer.from_checkpoint(models["hprnnpb"]) for models in members]
-    each = [learned_trackers(models) for models in members]
+    each = [_baseline_trackers(models) for models in members]
     out: dict[str, Tracker] = {"hprnnpb": OnlineHPRNNPB(recognizer_of(recognizers))}
     for name in each[0]:
-        if name != "hprnnpb":
-            out[name] = MeanTracker([t[name] for t in each], name)
+        out[name] = MeanTracker([t[name] for t in each], name)
     return out
 
 

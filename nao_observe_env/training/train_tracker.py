@@ -220,7 +220,7 @@ def _run_forward_model(
         files = [model]
     record = _forward_record(files)
     atomic_write_bytes(path, json.dumps(record, indent=2).encode())
-    return (files if ensemble else model), record
+    return files, record  # one file is a one-item list: the wrapper's single model
 
 
 def _quiet_logger(verbose: int) -> Any:
